@@ -1,0 +1,354 @@
+"""Footstep plan and reference trajectories the MPC tracks (paper Sect. IV-A and VII).
+
+A straight walk along the feet's initial heading at an average speed, with the paper's
+reference profiles: swing feet linear in x/y and parabolic in z, and the *moving box*
+ZMP region (IV-A) whose center is also the ZMP approximation x̃_z of the anticipative
+tail (14). Independent of the robot model: feet are given as sole poses and sizes.
+
+Timeline (s, from t = 0):
+  [0, initial_double_support)          double support, box: feet midpoint -> first support foot
+  per step k: [t_lift, t_land)         single support, box on the support sole
+              [t_land, next t_lift)    double support, box slides to the foot that just landed
+  after the last touchdown             final double support, box slides to the feet midpoint
+                                       and stays there forever.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from jismpc.errors import ConfigError
+
+FEET = ("left", "right")
+
+
+def _other(foot: str) -> str:
+    return "right" if foot == "left" else "left"
+
+
+def _check_real(name: str, value: object) -> float:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def _check_positive(name: str, value: object) -> float:
+    v = _check_real(name, value)
+    if v <= 0.0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
+    return v
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    """Timing and shape of a straight walk (paper Sect. VII, "Reference trajectories").
+
+    ``first_swing`` defaults to "right": the left foot is the first support, so the box
+    first moves left. ``com_height`` None means the robot's nominal CoM height plus
+    ``com_height_offset``; an explicit ``com_height`` is used as is.
+    """
+
+    speed: float
+    step_duration: float
+    single_support: float
+    steps: int = 10
+    com_height: float | None = None
+    com_height_offset: float = 0.0
+    swing_height: float = 0.06
+    first_swing: str = "right"
+    initial_double_support: float = 1.0
+    final_double_support: float = 1.0
+
+    def __post_init__(self) -> None:
+        if _check_real("speed", self.speed) < 0.0:
+            raise ConfigError(f"speed must be >= 0, got {self.speed!r}")
+        for name in ("step_duration", "single_support", "initial_double_support",
+                     "final_double_support", "swing_height"):
+            _check_positive(name, getattr(self, name))
+        if self.single_support >= self.step_duration:
+            raise ConfigError(
+                f"single_support must be inside (0, step_duration={self.step_duration}), "
+                f"got {self.single_support!r}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, numbers.Integral) or self.steps < 0:
+            raise ConfigError(f"steps must be an integer >= 0, got {self.steps!r}")
+        if self.com_height is not None:
+            _check_positive("com_height", self.com_height)
+        _check_real("com_height_offset", self.com_height_offset)
+        if self.first_swing not in FEET:
+            raise ConfigError(f"first_swing must be one of {FEET}, got {self.first_swing!r}")
+
+    @property
+    def double_support(self) -> float:
+        """Double-support time of each step (s)."""
+        return self.step_duration - self.single_support
+
+    @property
+    def step_length(self) -> float:
+        """Distance between consecutive footprints along the heading (m)."""
+        return self.speed * self.step_duration
+
+    def target_com_height(self, nominal: float) -> float:
+        """Desired CoM height z_{c,d}: explicit ``com_height``, else nominal + offset."""
+        if self.com_height is not None:
+            return float(self.com_height)
+        return _check_positive("nominal", nominal) + self.com_height_offset
+
+    def replace(self, **overrides: object) -> GaitParams:
+        """A copy with some fields overridden (validated again)."""
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = sorted(set(overrides) - set(names))
+        if unknown:
+            raise ConfigError(f"unknown gait parameter(s) {unknown}; valid: {names}")
+        return dataclasses.replace(self, **overrides)
+
+
+GAITS: dict[str, GaitParams] = {
+    "standard": GaitParams(speed=0.3, step_duration=1.0, single_support=0.7),
+    "long-step": GaitParams(speed=0.5, step_duration=1.0, single_support=0.7, com_height_offset=-0.01),
+    "short-step": GaitParams(speed=0.3, step_duration=0.6, single_support=0.4),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Footstep:
+    """A footprint: sole center (z = 0, read-only) and yaw, occupied from ``t_land``
+    after a swing from ``t_lift`` (both -inf for the feet's initial footprints)."""
+
+    foot: str
+    position: np.ndarray
+    yaw: float
+    t_lift: float
+    t_land: float
+
+    def __post_init__(self) -> None:
+        self.position.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """Gait phase at a time; ``step`` is -1 in the initial double support, else the step
+    whose single support is running or has just ended."""
+
+    support: str
+    swing_foot: str | None
+    step: int
+    progress: float
+    t_phase_end: float
+
+
+def _rectangle_corners(center: np.ndarray, yaw: float, half: np.ndarray) -> np.ndarray:
+    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
+    return center[:2] + (signs * half) @ R.T
+
+
+def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """Separating-axis test on two rectangles given by their corners (4, 2)."""
+    for corners in (a, b):
+        for edge in (corners[1] - corners[0], corners[3] - corners[0]):
+            pa, pb = a @ edge, b @ edge
+            if pa.max() <= pb.min() + 1e-12 or pb.max() <= pa.min() + 1e-12:
+                return False
+    return True
+
+
+def _pose(name: str, value: object) -> np.ndarray:
+    pose = np.asarray(value, dtype=np.float64)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ConfigError(f"{name} must be a finite (x, y, yaw), got {value!r}")
+    return pose
+
+
+class FootstepPlan:
+    """Footsteps, swing-foot references and the moving ZMP box of a straight walk."""
+
+    def __init__(self, gait: GaitParams, left_sole: tuple[float, float, float],
+                 right_sole: tuple[float, float, float], sole_length: float, sole_width: float,
+                 zmp_box: tuple[float, float] = (0.1, 0.1)):
+        if not isinstance(gait, GaitParams):
+            raise ConfigError(f"gait must be a GaitParams, got {type(gait).__name__}")
+        self.gait = gait
+        self.sole_size = np.array([_check_positive("sole_length", sole_length),
+                                   _check_positive("sole_width", sole_width)])
+        box = np.asarray(zmp_box, dtype=np.float64)
+        if box.shape != (2,) or not np.all(np.isfinite(box)) or np.any(box <= 0.0):
+            raise ConfigError(f"zmp_box must be two positive sizes (bx, by), got {zmp_box!r}")
+        self.box_size = box
+        poses = {"left": _pose("left_sole", left_sole), "right": _pose("right_sole", right_sole)}
+        self._check_box_fits(poses)
+        self.heading = math.atan2(math.sin(poses["left"][2]) + math.sin(poses["right"][2]),
+                                  math.cos(poses["left"][2]) + math.cos(poses["right"][2]))
+        self.footsteps = self._build_footsteps(poses)
+        self._check_feet_apart()
+        n = gait.steps
+        walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
+        self.duration = gait.initial_double_support + walking + gait.final_double_support
+        self._tracks = {foot: self._foot_track(foot) for foot in FEET}
+        self._knot_t, self._knot_c = self._box_knots()
+        self._lands = np.array([f.t_land for f in self.footsteps[2:]])
+        self._segments = self._build_segments()
+        self._seg_start = np.array([s[0] for s in self._segments])
+
+    @property
+    def footstep_count(self) -> int:
+        """Number of planned steps (the initial footprints excluded)."""
+        return self.gait.steps
+
+    # --- construction -------------------------------------------------------------
+    def _check_box_fits(self, poses: dict[str, np.ndarray]) -> None:
+        """The world-aligned box must fit in each (rotated) sole: ZMP constraints (IV-A)."""
+        a, b = self.box_size / 2.0
+        A, B = self.sole_size / 2.0
+        for foot, pose in poses.items():
+            c, s = abs(math.cos(pose[2])), abs(math.sin(pose[2]))
+            if a * c + b * s > A + 1e-12 or a * s + b * c > B + 1e-12:
+                raise ConfigError(
+                    f"zmp_box {tuple(self.box_size)} does not fit inside the {foot} sole "
+                    f"(sole_length={A * 2}, sole_width={B * 2}, yaw={pose[2]:.3f} rad)")
+
+    def _build_footsteps(self, poses: dict[str, np.ndarray]) -> list[Footstep]:
+        """[swing foot start, support foot start, landing of step 1, ..., landing of step n]."""
+        g = self.gait
+        d = np.array([math.cos(self.heading), math.sin(self.heading)])
+        normal = np.array([-d[1], d[0]])
+        if (poses["left"][:2] - poses["right"][:2]) @ normal <= 0.0:
+            raise ConfigError("left_sole must be on the left of right_sole (seen along the heading)")
+        swing, support = g.first_swing, _other(g.first_swing)
+        s_support = poses[support][:2] @ d
+        steps = [Footstep(foot, np.array([*poses[foot][:2], 0.0]), float(poses[foot][2]),
+                          -math.inf, -math.inf) for foot in (swing, support)]
+        for k in range(g.steps):
+            foot = swing if k % 2 == 0 else support
+            start = poses[foot][:2]
+            s_target = s_support + min(k + 1, g.steps - 1) * g.step_length
+            xy = start + (s_target - start @ d) * d
+            t_lift = g.initial_double_support + k * g.step_duration
+            steps.append(Footstep(foot, np.array([*xy, 0.0]), float(poses[foot][2]),
+                                  t_lift, t_lift + g.single_support))
+        return steps
+
+    def _check_feet_apart(self) -> None:
+        half = self.sole_size / 2.0
+        for a, b in zip(self.footsteps[:-1], self.footsteps[1:]):
+            if _rectangles_overlap(_rectangle_corners(a.position, a.yaw, half),
+                                   _rectangle_corners(b.position, b.yaw, half)):
+                raise ConfigError(f"left_sole and right_sole overlap (footprints at "
+                                  f"{a.position[:2].round(3)} and {b.position[:2].round(3)})")
+
+    def _foot_track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        prints = [f for f in self.footsteps if f.foot == foot]
+        return (np.array([f.position for f in prints]), np.array([f.yaw for f in prints]),
+                np.array([f.t_lift for f in prints[1:]]), np.array([f.t_land for f in prints[1:]]))
+
+    def _box_knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """Knots of the piecewise-linear box center (moving box, paper IV-A)."""
+        f = self.footsteps
+        start = (f[0].position[:2] + f[1].position[:2]) / 2
+        end = (f[-1].position[:2] + f[-2].position[:2]) / 2
+        times, centers = [0.0], [start]
+        for k, step in enumerate(f[2:]):
+            support = f[k + 1].position[:2]
+            times += [step.t_lift, step.t_land]
+            centers += [support, support]
+        if not self.gait.steps:
+            times.append(self.gait.initial_double_support)
+            centers.append(start)
+        times.append(self.duration)
+        centers.append(end)
+        return np.array(times), np.array(centers)
+
+    def _build_segments(self) -> list[tuple[float, float, str, str | None, int]]:
+        """(start, end, support, swing foot, step) of every phase, in time order."""
+        g = self.gait
+        steps = self.footsteps[2:]
+        first_end = steps[0].t_lift if steps else g.initial_double_support
+        segments = [(0.0, first_end, "double", None, -1)]
+        if not steps:
+            segments.append((first_end, self.duration, "double", None, -1))
+        for k, step in enumerate(steps):
+            end = steps[k + 1].t_lift if k + 1 < len(steps) else self.duration
+            segments.append((step.t_lift, step.t_land, _other(step.foot), step.foot, k))
+            segments.append((step.t_land, end, "double", None, k))
+        return segments
+
+    # --- queries ------------------------------------------------------------------
+    @staticmethod
+    def sample(t0: float, dt: float, n: int) -> np.ndarray:
+        """Times t0 + dt * (0..n-1), e.g. the MPC's control or preview instants."""
+        return t0 + dt * np.arange(n, dtype=np.float64)
+
+    def phase(self, t: float) -> Phase:
+        """The gait phase at time t (clamped to [0, duration])."""
+        i = int(np.clip(np.searchsorted(self._seg_start, t, side="right") - 1, 0, len(self._segments) - 1))
+        start, end, support, swing, step = self._segments[i]
+        progress = float(np.clip((t - start) / (end - start), 0.0, 1.0))
+        return Phase(support, swing, step, progress, end)
+
+    def in_contact(self, foot: str, t: float) -> bool:
+        """False only while ``foot`` swings, t in [t_lift, t_land)."""
+        _, _, lifts, lands = self._track(foot)
+        j = np.searchsorted(lifts, t, side="right") - 1
+        return bool(j < 0 or t >= lands[j])
+
+    def steps_completed(self, t: float) -> int:
+        """Number of planned steps whose touchdown time is <= t."""
+        return int(np.searchsorted(self._lands, t, side="right"))
+
+    def foot_reference(self, foot: str, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Sole reference (pos, vel, acc, yaw) at time t; see :meth:`foot_references`."""
+        p, v, a, yaw = self.foot_references(foot, np.array([t], dtype=np.float64))
+        return p[0], v[0], a[0], float(yaw[0])
+
+    def foot_references(self, foot: str, times: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Swing profile of Sect. VII at N times: linear x/y, parabola z = 4 h s (1 - s)
+        with s the swing progress; the footprint (zero velocity) while in contact."""
+        t = self._times(times)
+        prints, yaws, lifts, lands = self._track(foot)
+        j = np.searchsorted(lifts, t, side="right") - 1
+        jc = np.clip(j, 0, None)
+        T = self.gait.single_support
+        swinging = (j >= 0) & (t < lands[jc]) if lands.size else np.zeros(t.size, dtype=bool)
+        landed = np.where(swinging, jc, j + 1)
+        pos, vel, acc = prints[landed].copy(), np.zeros((t.size, 3)), np.zeros((t.size, 3))
+        yaw = yaws[landed]
+        if np.any(swinging):
+            k = jc[swinging]
+            s = (t[swinging] - lifts[k]) / T
+            p0, p1 = prints[k], prints[k + 1]
+            h = self.gait.swing_height
+            pos[swinging, :2] = p0[:, :2] + s[:, None] * (p1[:, :2] - p0[:, :2])
+            pos[swinging, 2] = 4.0 * h * s * (1.0 - s)
+            vel[swinging, :2] = (p1[:, :2] - p0[:, :2]) / T
+            vel[swinging, 2] = 4.0 * h * (1.0 - 2.0 * s) / T
+            acc[swinging, 2] = -8.0 * h / T**2
+            yaw[swinging] = yaws[k] + s * (yaws[k + 1] - yaws[k])
+        return pos, vel, acc, yaw
+
+    def zmp_reference(self, times: np.ndarray) -> np.ndarray:
+        """Moving-box center (N, 2): the ZMP approximation x̃_z of the anticipative tail (14)."""
+        t = self._times(times)
+        return np.stack([np.interp(t, self._knot_t, self._knot_c[:, i]) for i in (0, 1)], axis=1)
+
+    def zmp_box(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Moving box of paper IV-A: bounds (lo, hi), each (N, 2), of X_z^min/X_z^max; clamped
+        to the initial box for t < 0 and to the final one for t > duration."""
+        center = self.zmp_reference(times)
+        return center - self.box_size / 2.0, center + self.box_size / 2.0
+
+    def _track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if foot not in self._tracks:
+            raise ConfigError(f"foot must be one of {FEET}, got {foot!r}")
+        return self._tracks[foot]
+
+    @staticmethod
+    def _times(times: np.ndarray) -> np.ndarray:
+        t = np.asarray(times, dtype=np.float64)
+        if t.ndim > 1 or np.isnan(t).any():
+            raise ConfigError(f"times must be a 1-D array of numbers, got shape {t.shape}")
+        return t.reshape(-1)

@@ -1,0 +1,245 @@
+"""The robot model layer: reduction, standing posture, and the Jacobians/drifts the MPC uses."""
+
+from __future__ import annotations
+
+import dataclasses
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.spatial import ConvexHull
+
+from jismpc.errors import ConfigError
+from jismpc.robot import ROBOTS, Robot
+
+NAMES = sorted(ROBOTS)
+COM_HEIGHT = {"g1": (0.6, 0.7), "talos": (0.85, 1.0)}
+
+
+@pytest.fixture(scope="module", params=NAMES)
+def robot(request) -> Robot:
+    return Robot(request.param)
+
+
+def random_state(robot: Robot, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """A configuration near q0 (joint noise, random base pose) and a random velocity."""
+    q = robot.q0.copy()
+    q[7:] = np.clip(q[7:] + rng.uniform(-0.2, 0.2, robot.nj), robot.q_min, robot.q_max)
+    q[:3] = rng.uniform(-1.0, 1.0, 3)
+    quat = rng.standard_normal(4)
+    q[3:7] = quat / np.linalg.norm(quat)
+    return q, rng.standard_normal(robot.nv)
+
+
+def full_model_configuration(robot: Robot, q: np.ndarray) -> tuple[pin.Model, np.ndarray]:
+    """The unreduced model and the configuration equal to q with locked joints at their values."""
+    full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
+    q_full = pin.neutral(full)
+    q_full[:7] = q[:7]
+    values = dict(robot.locked_joints) | {n: q[7 + i] for i, n in enumerate(robot.joint_names)}
+    for name, value in values.items():
+        q_full[full.joints[full.getJointId(name)].idx_q] = value
+    return full, q_full
+
+
+def test_reduced_to_paper_joints(robot: Robot):
+    full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
+    movable = {n for n, j in zip(full.names[2:], full.joints[2:]) if j.nv > 0}
+    assert 18 <= robot.nj <= 22 and robot.nj == len(robot.joint_names)
+    assert robot.nq == robot.nv + 1 and robot.model.joints[1].shortname() == "JointModelFreeFlyer"
+    assert set(robot.joint_names) == set(robot.preset.actuated_joints)
+    assert set(robot.locked_joints) == movable - set(robot.joint_names)
+    assert not set(robot.locked_joints) & set(robot.model.names)
+    assert robot.q_min.shape == robot.q_max.shape == robot.v_max.shape == (robot.nj,)
+    assert np.all(robot.v_max > 0) and np.all(robot.q_min < robot.q_max)
+
+
+def test_joint_regulation_weights_match_paper(robot: Robot):
+    w = robot.joint_regulation_weights
+    assert np.count_nonzero(w) == 10
+    assert sorted(w[w > 0] * 1e3) == pytest.approx([5, 5, 5, 5, 5, 10, 10, 10, 50, 50])
+    for name, weight in robot.preset.joint_regulation.items():
+        assert w[robot.joint_index(name)] == weight
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_task_jacobians_match_finite_differences(robot: Robot, seed: int):
+    rng = np.random.default_rng(seed)
+    q, v = random_state(robot, rng)
+    dv = rng.standard_normal(robot.nv)
+    eps = 1e-6
+    lin = robot.linearize(np.array([pin.integrate(robot.model, q, s * eps * dv) for s in (-1, 0, 1)]),
+                          np.tile(v, (3, 1)))
+
+    def slope(x):
+        return (x[2] - x[0]) / (2 * eps)
+
+    def rot_slope(R):
+        return pin.log3(R[2] @ R[0].T) / (2 * eps)
+
+    np.testing.assert_allclose(slope(lin.com), lin.J_com[1] @ dv, atol=1e-6)
+    for pos, rot, J in ((lin.lf_pos, lin.lf_rot, lin.lf_J), (lin.rf_pos, lin.rf_rot, lin.rf_J)):
+        np.testing.assert_allclose(slope(pos), J[1, :3] @ dv, atol=1e-6)
+        np.testing.assert_allclose(rot_slope(rot), J[1, 3:] @ dv, atol=1e-6)
+    np.testing.assert_allclose(rot_slope(lin.torso_rot), lin.J_torso[1] @ dv, atol=1e-6)
+    np.testing.assert_allclose(slope(lin.qj), dv[6:], atol=1e-6)
+
+
+@pytest.mark.parametrize("seed", [2, 3])
+def test_drifts_match_finite_differences_at_constant_velocity(robot: Robot, seed: int):
+    """Along q(t) = q ⊕ tν with ν constant (ν̇ = 0): d/dt (J(q(t)) ν) = J̇ν, the drift term."""
+    rng = np.random.default_rng(seed)
+    q, v = random_state(robot, rng)
+    h = 1e-5
+    lin = robot.linearize(np.array([pin.integrate(robot.model, q, s * h * v) for s in (-1, 0, 1)]),
+                          np.tile(v, (3, 1)))
+
+    def slope(J):
+        return (J[2] @ v - J[0] @ v) / (2 * h)
+
+    np.testing.assert_allclose(slope(lin.J_com), lin.d_com[1], atol=1e-5)
+    np.testing.assert_allclose(slope(lin.lf_J), lin.lf_d[1], atol=1e-5)
+    np.testing.assert_allclose(slope(lin.rf_J), lin.rf_d[1], atol=1e-5)
+    np.testing.assert_allclose(slope(lin.J_torso), lin.d_torso[1], atol=1e-5)
+    np.testing.assert_allclose(slope(lin.A_l), lin.d_l[1], atol=1e-5 * robot.mass)
+    np.testing.assert_allclose(lin.com_vel[1], lin.J_com[1] @ v, atol=1e-12)
+    np.testing.assert_allclose((lin.com[2] - lin.com[0]) / (2 * h), lin.com_vel[1], atol=1e-6)
+
+
+def test_centroidal_quantities_match_pinocchio_and_full_model(robot: Robot):
+    rng = np.random.default_rng(4)
+    q, v = random_state(robot, rng)
+    lin = robot.linearize_one(q, v)
+    data = robot.model.createData()
+    h = pin.computeCentroidalMomentum(robot.model, data, q, v)
+    np.testing.assert_allclose(lin.l[0], h.angular, atol=1e-12)
+    np.testing.assert_allclose(lin.A_l[0] @ v, h.angular, atol=1e-12)
+    full, q_full = full_model_configuration(robot, q)
+    assert robot.mass == pytest.approx(pin.computeTotalMass(full), rel=1e-12)
+    np.testing.assert_allclose(lin.com[0], pin.centerOfMass(full, full.createData(), q_full), atol=1e-12)
+    np.testing.assert_allclose(robot.com(q), lin.com[0], atol=1e-12)
+
+
+def test_linearize_batch_equals_single_samples(robot: Robot):
+    rng = np.random.default_rng(5)
+    states = [random_state(robot, rng) for _ in range(3)]
+    batch = robot.linearize(np.array([s[0] for s in states]), np.array([s[1] for s in states]))
+    for i, (q, v) in enumerate(states):
+        one = robot.linearize_one(q, v)
+        for f in dataclasses.fields(batch):
+            np.testing.assert_array_equal(getattr(batch, f.name)[i], getattr(one, f.name)[0])
+
+
+def sole_poses(robot: Robot, q: np.ndarray) -> list[pin.SE3]:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return [data.oMf[robot.frame_id(s)].copy() for s in (robot.left_sole, robot.right_sole)]
+
+
+def test_standing_configuration(robot: Robot):
+    left, right = sole_poses(robot, robot.q0)
+    for sole in (left, right):
+        assert sole.translation[2] == pytest.approx(0.0, abs=1e-9)
+        np.testing.assert_allclose(sole.rotation, np.eye(3), atol=1e-9)
+    np.testing.assert_allclose(left.translation[:2], right.translation[:2] * [1, -1], atol=1e-6)
+    assert left.translation[1] > 0.05
+    mid = (left.translation + right.translation) / 2
+    np.testing.assert_allclose(mid, 0.0, atol=1e-9)
+    com = robot.com(robot.q0)
+    assert np.linalg.norm(com[:2] - mid[:2]) < 0.01
+    lo, hi = COM_HEIGHT[robot.name]
+    assert lo < robot.com_height < hi and robot.com_height == pytest.approx(com[2])
+    assert np.all(robot.q0[7:] >= robot.q_min) and np.all(robot.q0[7:] <= robot.q_max)
+    np.testing.assert_allclose(robot.base_rpy(robot.q0), 0.0, atol=1e-12)
+
+
+def test_knees_bent_lower_the_com_by_5_to_8_percent(robot: Robot):
+    straight = robot.q0.copy()
+    for name in robot.preset.actuated_joints[:12]:
+        straight[7 + robot.joint_index(name)] = 0.0
+    sole_z = sole_poses(robot, straight)[0].translation[2]
+    ratio = robot.com_height / (robot.com(straight)[2] - sole_z)
+    assert 0.92 <= ratio <= 0.95
+
+
+def foot_contact_points(robot: Robot, foot: str) -> np.ndarray:
+    """Lowest points of the foot link's collision spheres / boxes, in the foot frame (URDF data)."""
+    link = next(e for e in ET.parse(robot.urdf_path).getroot().iter("link") if e.get("name") == foot)
+    points = []
+    for collision in link.iter("collision"):
+        center = np.array([float(x) for x in collision.find("origin").get("xyz").split()])
+        sphere, box = collision.find("geometry/sphere"), collision.find("geometry/box")
+        if sphere is not None:
+            points.append(center - [0, 0, float(sphere.get("radius"))])
+        if box is not None:
+            half = np.array([float(x) for x in box.get("size").split()]) / 2
+            points += [center + half * [sx, sy, -1] for sx in (-1, 1) for sy in (-1, 1)]
+    return np.array(points)
+
+
+def test_sole_rectangle_lies_on_the_collision_geometry(robot: Robot):
+    p = robot.preset
+    for foot in (p.left_foot, p.right_foot):
+        points = foot_contact_points(robot, foot)
+        assert p.sole_offset[2] == pytest.approx(points[:, 2].min(), abs=1e-9)
+        hull = ConvexHull(points[np.isclose(points[:, 2], points[:, 2].min()), :2])
+        corners = np.array(p.sole_offset[:2]) + np.array(
+            [[sx * p.sole_length / 2, sy * p.sole_width / 2] for sx in (-1, 1) for sy in (-1, 1)])
+        assert np.all(corners @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-9)
+        assert p.sole_length * p.sole_width >= 0.85 * hull.volume
+    assert np.all(robot.zmp_box <= 0.1)
+    assert robot.zmp_box[0] < robot.sole_length and robot.zmp_box[1] < robot.sole_width
+
+
+def test_integrate_is_the_double_integrator(robot: Robot):
+    rng = np.random.default_rng(6)
+    q, v = random_state(robot, rng)
+    a, dt = rng.standard_normal(robot.nv), 0.1
+    q_next, v_next = robot.integrate(q, v, a, dt)
+    np.testing.assert_allclose(v_next, v + a * dt, atol=1e-15)
+    np.testing.assert_allclose(q_next[7:], q[7:] + v[6:] * dt + a[6:] * dt**2 / 2, atol=1e-14)
+    np.testing.assert_allclose(q_next, pin.integrate(robot.model, q, v * dt + a * dt**2 / 2), atol=1e-15)
+    assert np.linalg.norm(q_next[3:7]) == pytest.approx(1.0, abs=1e-12)
+
+
+def test_base_rpy_inverts_rpy_to_matrix(robot: Robot):
+    q = robot.q0.copy()
+    rpy = np.array([0.1, -0.2, 0.3])
+    q[3:7] = pin.SE3ToXYZQUAT(pin.SE3(pin.rpy.rpyToMatrix(rpy), np.zeros(3)))[3:]
+    np.testing.assert_allclose(robot.base_rpy(q), rpy, atol=1e-12)
+
+
+def test_bad_inputs_raise_config_error(robot: Robot):
+    q, v = robot.q0, np.zeros(robot.nv)
+    with pytest.raises(ConfigError, match="qs"):
+        robot.linearize(q[None, :-1], v[None])
+    with pytest.raises(ConfigError, match="vs"):
+        robot.linearize(q[None], np.full((1, robot.nv), np.nan))
+    with pytest.raises(ConfigError, match="vs"):
+        robot.linearize(np.tile(q, (2, 1)), v[None])
+    bad_quat = q.copy()
+    bad_quat[3:7] = [0.0, 0.0, 0.0, 2.0]
+    with pytest.raises(ConfigError, match="quaternion"):
+        robot.com(bad_quat)
+    with pytest.raises(ConfigError, match="dt"):
+        robot.integrate(q, v, v, 0.0)
+    with pytest.raises(ConfigError, match="a must"):
+        robot.integrate(q, v, v[:-1], 0.1)
+    with pytest.raises(ConfigError, match="left_sole") as info:
+        robot.frame_id("no_such_frame")
+    assert robot.torso in str(info.value)
+    with pytest.raises(ConfigError, match=robot.joint_names[0]):
+        robot.joint_index("no_such_joint")
+
+
+def test_invalid_presets_are_rejected():
+    with pytest.raises(ConfigError, match="talos"):
+        Robot("nao")
+    g1 = ROBOTS["g1"]
+    with pytest.raises(ConfigError, match="zmp_box"):
+        dataclasses.replace(g1, zmp_box=(0.1, g1.sole_width))
+    with pytest.raises(ConfigError, match="joint_regulation"):
+        dataclasses.replace(g1, joint_regulation={"left_wrist_roll_joint": 1.0})
+    with pytest.raises(ConfigError, match="valid"):
+        Robot(dataclasses.replace(g1, posture={"no_such_joint": 0.1}))
