@@ -6,7 +6,8 @@ ZMP region (IV-A) whose center is also the ZMP approximation x̃_z of the antici
 tail (14). Independent of the robot model: feet are given as sole poses and sizes.
 
 Timeline (s, from t = 0):
-  [0, initial_double_support)          double support, box: feet midpoint -> first support foot
+  [0, initial_double_support)          double support, box: held at the feet midpoint, then sliding
+                                       to the first support foot during the last double_support seconds
   per step k: [t_lift, t_land)         single support, box on the support sole
               [t_land, next t_lift)    double support, box slides to the foot that just landed
   after the last touchdown             final double support, box slides to the feet midpoint
@@ -141,6 +142,14 @@ class Phase:
     t_phase_end: float
 
 
+def _quintic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its time derivatives."""
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+    return s, ds, dds
+
+
 def _rectangle_corners(center: np.ndarray, yaw: float, half: np.ndarray) -> np.ndarray:
     R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
     signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
@@ -251,6 +260,11 @@ class FootstepPlan:
         start = (f[0].position[:2] + f[1].position[:2]) / 2
         end = (f[-1].position[:2] + f[-2].position[:2]) / 2
         times, centers = [0.0], [start]
+        if self.gait.steps:
+            # hold at the midpoint, then slide to the first support foot in one double-support
+            # time: a box leaving at t = 0 would leave a robot at rest outside its feasibility region
+            times.append(max(0.0, f[2].t_lift - self.gait.double_support))
+            centers.append(start)
         for k, step in enumerate(f[2:]):
             support = f[k + 1].position[:2]
             times += [step.t_lift, step.t_land]
@@ -306,8 +320,13 @@ class FootstepPlan:
 
     def foot_references(self, foot: str, times: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """Swing profile of Sect. VII at N times: linear x/y, parabola z = 4 h s (1 - s)
-        with s the swing progress; the footprint (zero velocity) while in contact."""
+        """Swing profile of Sect. VII at N times: a straight x/y segment and a parabola in z,
+        ``z = 4 h s (1 - s)``, both as functions of the path parameter ``s(tau)``, the quintic
+        ``10 tau^3 - 15 tau^4 + 6 tau^5`` of the swing's time fraction ``tau``. The path is the
+        paper's; the time law starts and ends with zero velocity and acceleration, matching
+        the contact constraint (17) that holds the foot still right before lift-off and after
+        touchdown (a linear-in-time profile would land at 0.9 m/s on the standard gait). The
+        footprint (zero velocity) while in contact."""
         t = self._times(times)
         prints, yaws, lifts, lands = self._track(foot)
         j = np.searchsorted(lifts, t, side="right") - 1
@@ -319,14 +338,16 @@ class FootstepPlan:
         yaw = yaws[landed]
         if np.any(swinging):
             k = jc[swinging]
-            s = (t[swinging] - lifts[k]) / T
+            s, ds, dds = _quintic((t[swinging] - lifts[k]) / T, T)
             p0, p1 = prints[k], prints[k + 1]
             h = self.gait.swing_height
-            pos[swinging, :2] = p0[:, :2] + s[:, None] * (p1[:, :2] - p0[:, :2])
-            pos[swinging, 2] = 4.0 * h * s * (1.0 - s)
-            vel[swinging, :2] = (p1[:, :2] - p0[:, :2]) / T
-            vel[swinging, 2] = 4.0 * h * (1.0 - 2.0 * s) / T
-            acc[swinging, 2] = -8.0 * h / T**2
+            step = p1[:, :2] - p0[:, :2]
+            pos[swinging, :2] = p0[:, :2] + s[:, None] * step
+            vel[swinging, :2] = ds[:, None] * step
+            acc[swinging, :2] = dds[:, None] * step
+            pos[swinging, 2] = 4.0 * h * s * np.maximum(0.0, 1.0 - s)
+            vel[swinging, 2] = 4.0 * h * (1.0 - 2.0 * s) * ds
+            acc[swinging, 2] = 4.0 * h * ((1.0 - 2.0 * s) * dds - 2.0 * ds**2)
             yaw[swinging] = yaws[k] + s * (yaws[k + 1] - yaws[k])
         return pos, vel, acc, yaw
 

@@ -156,7 +156,8 @@ def test_swing_is_continuous_and_matches_its_derivatives(name):
     g = GAITS[name].replace(steps=4)
     plan = make_plan(g, yaw=0.3)
     t = np.arange(-0.5, plan.duration + 0.5, 1e-4)
-    v_max = 2 * g.step_length / g.single_support + 4 * g.swing_height / g.single_support
+    # the quintic time law peaks at ds/dt = 1.875 / T_ss
+    v_max = 1.875 * (2 * g.step_length + 4 * g.swing_height) / g.single_support
     for foot in FEET:
         p, v, a, _ = plan.foot_references(foot, t)
         jumps = np.linalg.norm(np.diff(p, axis=0), axis=1)
@@ -305,3 +306,15 @@ def test_random_gaits_keep_the_box_supported(speed, step_duration, ss_ratio, ste
                    steps=steps, first_swing=first)
     plan = make_plan(g, yaw=yaw, box=(0.05, 0.03), stagger=stagger)
     assert_box_in_support_polygon(plan, np.linspace(-0.1, plan.duration + 0.1, 120))
+
+
+@pytest.mark.parametrize("name", list(GAITS))
+def test_swing_starts_and_lands_at_rest(name):
+    """Zero velocity and acceleration at lift-off and touchdown, as the contact constraint needs."""
+    g = GAITS[name].replace(steps=3)
+    plan = make_plan(g, yaw=0.0)
+    for f in plan.footsteps[2:]:
+        for t in (f.t_lift, f.t_land - 1e-9):
+            _, v, a, _ = plan.foot_reference(f.foot, t)
+            np.testing.assert_allclose(v, 0.0, atol=1e-6)
+            np.testing.assert_allclose(a, 0.0, atol=1e-3)
