@@ -1,0 +1,175 @@
+"""A dense QP kept separate from its solver: ``min 1/2 x^T H x + g^T x  s.t.  lo <= A x <= hi``.
+
+:class:`QP` is plain data: inspect it, check a candidate solution, save it to ``.npz``
+when a solve fails. :class:`OSQPSolver` sets OSQP up once for a fixed sparsity pattern
+and afterwards only updates values in place, warm-starting every solve.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+from .errors import ConfigError
+
+INF = np.inf
+
+
+@dataclass
+class QP:
+    H: np.ndarray  # (n, n) symmetric
+    g: np.ndarray  # (n,)
+    A: np.ndarray  # (m, n)
+    lo: np.ndarray  # (m,)
+    hi: np.ndarray  # (m,)
+    row_names: tuple[str, ...] = ()  # one label per constraint block, see ``blocks``
+    blocks: tuple[tuple[int, int], ...] = ()  # (start, stop) rows of each named block
+
+    @property
+    def n(self) -> int:
+        return self.H.shape[0]
+
+    def violation(self, x: np.ndarray) -> np.ndarray:
+        """Per-row constraint violation (>= 0) of ``x``."""
+        Ax = self.A @ x
+        return np.maximum(0.0, np.maximum(self.lo - Ax, Ax - self.hi))
+
+    def block_violation(self, x: np.ndarray) -> dict[str, float]:
+        v = self.violation(x)
+        return {name: float(v[a:b].max(initial=0.0)) for name, (a, b) in zip(self.row_names, self.blocks)}
+
+    def objective(self, x: np.ndarray) -> float:
+        return float(0.5 * x @ self.H @ x + self.g @ x)
+
+    def save(self, path: str | Path) -> Path:
+        """Write the problem to ``path`` (.npz) so a failure can be replayed offline."""
+        path = Path(path)
+        np.savez_compressed(
+            path, H=self.H, g=self.g, A=self.A, lo=self.lo, hi=self.hi,
+            row_names=np.array(self.row_names), blocks=np.array(self.blocks, dtype=int).reshape(-1, 2),
+        )
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "QP":
+        z = np.load(path)
+        return cls(z["H"], z["g"], z["A"], z["lo"], z["hi"], tuple(str(s) for s in z["row_names"]),
+                   tuple(tuple(int(v) for v in b) for b in z["blocks"]))
+
+
+@dataclass(frozen=True)
+class OSQPSettings:
+    """OSQP settings for the condensed JIS-MPC QP (dense, badly scaled: weights 1e-5 .. 5e2).
+
+    Tolerances are tight because the first-step accelerations are applied to the robot;
+    the warm start from the shifted previous solution keeps iteration counts low.
+    ``adaptive_rho_interval`` is fixed (not time-based) so runs are reproducible.
+    """
+
+    eps_abs: float = 1e-6
+    eps_rel: float = 1e-6
+    max_iter: int = 4000
+    adaptive_rho_interval: int = 25
+    polish: bool = True
+    scaling: int = 10
+    rho: float = 0.1
+    sigma: float = 1e-6
+    check_termination: int = 10
+
+    def as_kwargs(self) -> dict:
+        return dict(
+            eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
+            adaptive_rho_interval=self.adaptive_rho_interval, polishing=self.polish,
+            scaling=self.scaling, rho=self.rho, sigma=self.sigma,
+            check_termination=self.check_termination, warm_starting=True, verbose=False,
+        )
+
+
+@dataclass
+class QPSolution:
+    x: np.ndarray
+    y: np.ndarray
+    status: str
+    ok: bool
+    iterations: int
+    prim_res: float
+    dual_res: float
+    solve_ms: float = field(default=0.0)
+
+
+_OK = {"solved", "solved inaccurate"}
+
+
+class OSQPSolver:
+    """OSQP on a fixed pattern: the upper triangle of ``H`` (dense) and the nonzeros of ``A_mask``."""
+
+    def __init__(self, n: int, A_mask: np.ndarray, settings: OSQPSettings = OSQPSettings()):
+        if A_mask.ndim != 2 or A_mask.shape[1] != n:
+            raise ConfigError(f"A_mask: expected shape (m, {n}), got {A_mask.shape}")
+        self.n, self.m = n, A_mask.shape[0]
+        self.settings = settings
+        # CSC order of the upper triangle: column j holds rows 0..j.
+        cols, rows = np.tril_indices(n)
+        self._P_idx = (rows, cols)
+        A_pat = sp.csc_matrix(A_mask.astype(float))
+        A_pat.sort_indices()
+        a_cols = np.repeat(np.arange(n), np.diff(A_pat.indptr))
+        self._A_idx = (A_pat.indices, a_cols)
+        self._P_pat = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
+        self._A_pat = A_pat
+        self._solver: osqp.OSQP | None = None
+
+    def _values(self, qp: QP) -> tuple[np.ndarray, np.ndarray]:
+        return qp.H[self._P_idx], qp.A[self._A_idx]
+
+    def solve(self, qp: QP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
+        """Solve ``qp`` (same pattern every call), warm-started from ``(x0, y0)`` when given."""
+        if qp.A.shape != (self.m, self.n):
+            raise ConfigError(f"qp.A: expected shape {(self.m, self.n)}, got {qp.A.shape}")
+        t0 = time.perf_counter()
+        Px, Ax = self._values(qp)
+        lo, hi = np.maximum(qp.lo, -osqp.constant("OSQP_INFTY")), np.minimum(qp.hi, osqp.constant("OSQP_INFTY"))
+        if self._solver is None:
+            self._solver = osqp.OSQP()
+            P = self._P_pat.copy()
+            P.data = Px
+            A = self._A_pat.copy()
+            A.data = Ax
+            self._solver.setup(P, qp.g, A, lo, hi, **self.settings.as_kwargs())
+        else:
+            self._solver.update(Px=Px, Ax=Ax, q=qp.g, l=lo, u=hi)
+        if x0 is not None:
+            self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
+        res = self._solver.solve(raise_error=False)
+        status = str(res.info.status)
+        x = np.asarray(res.x, dtype=float)
+        ok = status in _OK and bool(np.all(np.isfinite(x)))
+        return QPSolution(
+            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=int(res.info.iter),
+            prim_res=float(res.info.prim_res), dual_res=float(res.info.dual_res),
+            solve_ms=1e3 * (time.perf_counter() - t0),
+        )
+
+
+def solve_active_set(qp: QP, x_guess: np.ndarray, tol: float = 1e-7) -> np.ndarray:
+    """Exact solution of ``qp`` on the active set of ``x_guess`` (equalities plus rows at a bound).
+
+    The tests use it to check OSQP's applied accelerations: given the active set OSQP found,
+    the KKT system of the equality-constrained QP is solved directly (least squares, so
+    redundant active rows do no harm).
+    """
+    Ax = qp.A @ x_guess
+    scale = 1.0 + np.abs(Ax)
+    at_lo = np.abs(Ax - qp.lo) <= tol * scale
+    at_hi = np.abs(Ax - qp.hi) <= tol * scale
+    rows = np.flatnonzero(at_lo | at_hi | (qp.lo == qp.hi))
+    b = np.where(at_hi[rows], qp.hi[rows], qp.lo[rows])
+    A = qp.A[rows]
+    n, r = qp.n, rows.size
+    K = np.block([[qp.H, A.T], [A, np.zeros((r, r))]])
+    return np.linalg.lstsq(K, np.concatenate([-qp.g, b]), rcond=None)[0][:n]
