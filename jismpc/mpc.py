@@ -1,0 +1,407 @@
+"""JIS-MPC (paper Sect. III-VI): one condensed QP over generalized accelerations per control step.
+
+Decision variables ``w = (nu_dot^k, ..., nu_dot^{k+C-1})``. Every task is predicted with the
+double integrator (7)-(8) linearized along the auxiliary trajectory (the previous solution,
+shifted by one control period and re-integrated from the measured state), and condensed by
+the C++ core. The controller never touches a simulator: state in, joint accelerations out.
+
+    mpc = JISMPC(robot, plan)
+    out = mpc.step(t, q, v)            # out.joint_acc -> the robot's acceleration-controlled joints
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from .errors import ConfigError
+from .feasibility import CentroidalFeasibility, kernels
+from .qp import QP, OSQPSettings, OSQPSolver, QPSolution
+from .reference import GRAVITY, angular_momentum_zmp_gains
+
+FEET = ("left", "right")
+
+
+@dataclass(frozen=True)
+class MPCParams:
+    """Horizon, weights (paper Sect. VII) and options; validated on construction."""
+
+    delta: float = 0.1  # s, prediction step
+    C: int = 10  # control horizon steps (T_C = 1 s)
+    H: int = 20  # preview steps of the anticipative tail (T_H = 2 s)
+    control_dt: float = 0.01  # s, how often step() is called (for shifting the solution)
+    w_acc: float = 1e-4  # W_nu_dot
+    w_f: float = 0.5  # W_f, feasibility-center (or ZMP-center) tracking
+    w_l: tuple[float, float, float] = (1e-4, 1e-4, 1.0)  # W_l, angular momentum
+    w_torso: float = 1e-2  # W_theta_t
+    w_feet: float = 500.0  # W_lf = W_rf
+    w_com_height: float = 1.0  # W_zc
+    w_joints: float = 1.0  # scale on the robot preset's W_qj
+    w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
+    contact_gain: float = 10.0  # 1/s, feedback of the sole pose error to its contact anchor in (17)
+    joint_limits: bool = True
+    track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
+    backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
+    osqp: OSQPSettings = field(default_factory=OSQPSettings)
+
+    def __post_init__(self):
+        for name in ("delta", "control_dt", "w_f", "w_acc", "w_torso", "w_feet", "w_com_height"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"{name}: expected a positive number, got {value!r}")
+        if not (isinstance(self.C, int) and self.C >= 2):
+            raise ConfigError(f"C: expected an integer >= 2, got {self.C!r}")
+        if not (isinstance(self.H, int) and self.H > self.C):
+            raise ConfigError(f"H: expected an integer > C = {self.C}, got {self.H!r}")
+        if self.control_dt > self.delta:
+            raise ConfigError(f"control_dt: must not exceed delta = {self.delta}, got {self.control_dt}")
+        if len(self.w_l) != 3 or min(self.w_l) < 0:
+            raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
+        if self.track not in ("feasibility", "zmp"):
+            raise ConfigError(f"track: expected 'feasibility' or 'zmp', got {self.track!r}")
+        if self.backend not in ("core", "numpy"):
+            raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
+
+
+@dataclass
+class MPCOutput:
+    """What one iteration returns: the command and a readable account of how it was found."""
+
+    joint_acc: np.ndarray  # (nj,) u^{*,k}, to apply now
+    nu_dot: np.ndarray  # (nv,) first optimal generalized acceleration (base + joints)
+    status: str  # OSQP status, or "fallback:<status>" when the previous plan was reused
+    ok: bool
+    iterations: int
+    feasibility_margin: float  # m, distance of f^k to the border of F^k (negative: outside)
+    f: np.ndarray  # (2,) f^k
+    f_min: np.ndarray
+    f_max: np.ndarray
+    zmp_pred: np.ndarray  # (2,) predicted ZMP at k
+    zmp_box: tuple[np.ndarray, np.ndarray]  # (lo, hi) at k
+    timings_ms: dict[str, float]
+    task_errors: dict[str, float]
+    active: dict[str, int]
+    qp: QP | None = None
+    l: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # centroidal angular momentum now
+    w: np.ndarray | None = None  # (C, nv) the whole optimal sequence (or the fallback plan)
+    polished: bool = False  # OSQP's polishing step returned the exact active-set solution
+
+    def summary(self) -> str:
+        """A status dump a person can read."""
+        lines = [f"QP {self.status} in {self.iterations} it ({'ok' if self.ok else 'FAILED'})"]
+        lines.append(f"feasibility margin {self.feasibility_margin * 100:+.2f} cm  f = {np.round(self.f, 4)}")
+        lines.append(
+            f"ZMP pred ({self.zmp_pred[0]:+.3f}, {self.zmp_pred[1]:+.3f}) m in box "
+            f"[{self.zmp_box[0][0]:+.3f}, {self.zmp_box[1][0]:+.3f}] x [{self.zmp_box[0][1]:+.3f}, {self.zmp_box[1][1]:+.3f}]"
+        )
+        lines += [f"  {k:<22s} {v:.4g}" for k, v in self.task_errors.items()]
+        lines.append("  active: " + ", ".join(f"{k} {v}" for k, v in self.active.items()))
+        lines.append("  timings: " + ", ".join(f"{k} {v:.2f} ms" for k, v in self.timings_ms.items()))
+        return "\n".join(lines)
+
+
+def _pose_error(lin, tag: str, target: np.ndarray) -> np.ndarray:
+    """6-D sole error to a flat footprint at ``target = (x, y, yaw)`` on the ground z = 0."""
+    pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
+    xyz = np.array([target[0], target[1], 0.0])
+    return np.concatenate([pos - xyz, pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, target[2]).T)])
+
+
+class JISMPC:
+    """Joint-Level IS-MPC for a :class:`~jismpc.robot.Robot` walking a :class:`~jismpc.plan.FootstepPlan`."""
+
+    def __init__(self, robot, plan, params: MPCParams = MPCParams(), com_height: float | None = None):
+        self.robot, self.plan, self.params = robot, plan, params
+        self.z_c = float(com_height if com_height is not None else robot.com_height)
+        if not (np.isfinite(self.z_c) and 0.1 < self.z_c < 3.0):
+            raise ConfigError(f"com_height: expected a height in (0.1, 3) m, got {com_height!r}")
+        p = params
+        self.k = kernels(p.backend)
+        self.nv, self.nj = robot.nv, robot.nj
+        self.n = p.C * self.nv
+        self.feas = CentroidalFeasibility(p.C, p.H, p.delta, self.z_c, backend=p.backend)
+        self.eta = self.feas.eta
+        self.Psi, self.Psi_v = self.k.prediction_matrices(p.C, p.delta)
+        self.K_f = self.feas.a * self.Psi + self.feas.b * self.Psi_v
+        self.g_lx, self.g_ly = angular_momentum_zmp_gains(robot.mass)
+        self.q_ref = robot.q0[7:].copy()
+        self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
+        wq = p.w_joints * np.asarray(robot.joint_regulation_weights, dtype=float)
+        self._reg = np.flatnonzero(wq > 0)  # regulated joints
+        self._S = np.zeros((self.nj, self.nv))
+        self._S[:, 6:] = np.eye(self.nj)
+        self._W = {
+            "torso": np.full((p.C, 3), float(p.w_torso)),
+            "foot": np.full((p.C, 6), float(p.w_feet)),
+            "com_z": np.full((p.C, 1), float(p.w_com_height)),
+            "joints": np.tile(wq[self._reg], (p.C, 1)),
+            "joint_vel": np.tile(p.w_qdot_ratio * wq[self._reg], (p.C, 1)),
+            "l": np.tile(np.asarray(p.w_l, dtype=float), (p.C, 1)),
+            "f": np.full((p.C, 2), float(p.w_f)),
+        }
+        self._layout()
+        self._solver = OSQPSolver(self.n, self._A_mask, p.osqp)
+        self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
+        self._y: np.ndarray | None = None
+        self.failures = 0
+        self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
+        self.iterations = 0
+
+    # ------------------------------------------------------------------ layout
+    def _layout(self) -> None:
+        """Constraint rows: stability (2, eq), ZMP (2C), contact (6C per foot, eq), joint limits (C nj)."""
+        C, nv, nj = self.params.C, self.nv, self.nj
+        sizes = [("stability", 2), ("zmp", 2 * C), ("contact_left", 6 * C), ("contact_right", 6 * C)]
+        if self.params.joint_limits:
+            sizes.append(("joint_limits", C * nj))
+        starts = np.cumsum([0] + [s for _, s in sizes])
+        self._blocks = {name: (int(starts[i]), int(starts[i + 1])) for i, (name, _) in enumerate(sizes)}
+        self.m = int(starts[-1])
+        mask = np.zeros((self.m, self.n), dtype=bool)
+        lower = np.kron(np.tril(np.ones((C, C), dtype=bool)), np.ones((1, nv), dtype=bool))  # (C, C nv)
+        a, b = self._blocks["stability"]
+        mask[a:b] = True
+        a, b = self._blocks["zmp"]
+        mask[a:b] = np.vstack([lower, lower])
+        for foot in FEET:
+            a, b = self._blocks[f"contact_{foot}"]
+            mask[a:b] = np.repeat(lower, 6, axis=0)
+        if self.params.joint_limits:
+            a, b = self._blocks["joint_limits"]
+            self._P_q = np.kron(self.Psi, self._S)  # (C nj, C nv), constant
+            mask[a:b] = self._P_q != 0
+        self._A_mask = mask
+
+    # ------------------------------------------------------------------ auxiliary trajectory
+    def _auxiliary(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shift the previous solution by one control period and integrate it from the measured state."""
+        p = self.params
+        s = p.control_dt / p.delta
+        w = self._w
+        w_shift = (1.0 - s) * w + s * np.vstack([w[1:], w[-1:]])
+        qs = np.empty((p.C, self.robot.nq))
+        vs = np.empty((p.C, self.nv))
+        qs[0], vs[0] = q, v
+        for i in range(p.C - 1):
+            qs[i + 1], vs[i + 1] = self.robot.integrate(qs[i], vs[i], w_shift[i], p.delta)
+        return qs, vs, w_shift
+
+    # ------------------------------------------------------------------ assembly
+    def _targets(self, t: float) -> dict:
+        """Plan samples over the horizon: feet references at k+1..k+C, ZMP boxes at k..k+C+H."""
+        p = self.params
+        t_next = t + p.delta * np.arange(1, p.C + 1)
+        feet = {}
+        for foot in FEET:
+            pos = np.array([self.plan.foot_reference(foot, ti)[0] for ti in t_next])
+            yaw = self.plan.foot_reference(foot, t)[3]
+            feet[foot] = (pos, yaw)
+        contact = {foot: np.array([self.plan.in_contact(foot, ti) for ti in t_next]) for foot in FEET}
+        times = t + p.delta * np.arange(p.C + p.H + 1)
+        lo, hi = self.plan.zmp_box(times)
+        return dict(feet=feet, contact=contact, lo=lo, hi=hi, z_ref=self.plan.zmp_reference(times))
+
+    def _lsq(self, H, g, K, J, d, e0, W) -> None:
+        self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
+
+    def _assemble(self, t, q, v, lin, com_xy, com_vel_xy, tg) -> tuple[QP, dict]:
+        p, C, nv = self.params, self.params.C, self.nv
+        k = self.k
+        H = np.zeros((self.n, self.n))
+        g = np.zeros(self.n)
+        errors = {}
+        # -- kinematic tasks r (8): torso orientation, feet pose, CoM height, joints
+        e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
+        pos, vel = k.free_evolution(e_t, lin.J_torso[0] @ v, C, p.delta)
+        self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
+        errors["torso_rad"] = float(np.linalg.norm(e_t))
+        for foot, tag in zip(FEET, ("lf", "rf")):
+            ref_pos, yaw = tg["feet"][foot]
+            R = getattr(lin, f"{tag}_rot")[0]
+            r0 = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, yaw).T)])
+            J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
+            pos, _ = k.free_evolution(r0, J[0] @ v, C, p.delta)
+            pos[:, :3] -= ref_pos
+            self._lsq(H, g, self.Psi, J, d, pos, self._W["foot"])
+            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[:3] - self.plan.foot_reference(foot, t)[0]))
+        z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
+        pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
+        self._lsq(H, g, self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], pos, self._W["com_z"])
+        errors["com_height_m"] = float(z0 - self.z_c)
+        S = np.broadcast_to(self._S[self._reg], (C, self._reg.size, nv))
+        zero = np.zeros((C, self._reg.size))
+        pos, vel = k.free_evolution(q[7:][self._reg] - self.q_ref[self._reg], v[6:][self._reg], C, p.delta)
+        self._lsq(H, g, self.Psi, S, zero, pos, self._W["joints"])
+        self._lsq(H, g, self.Psi_v, S, zero, vel, self._W["joint_vel"])
+        errors["joints_rad"] = float(np.linalg.norm(q[7:][self._reg] - self.q_ref[self._reg]))
+        # -- angular momentum (9): l^{i+1} = l^i + delta ldot^i
+        l0 = lin.l[0]
+        self._lsq(H, g, self.Psi_v, lin.A_l, lin.d_l, np.tile(l0, (C, 1)), self._W["l"])
+        errors["angular_momentum"] = float(np.linalg.norm(l0))
+        # -- centroidal quantities: CoM x/y state, ZMP rows (11), DCM row (15), feasibility (18)
+        Jxy, dxy = lin.J_com[:, :2], lin.d_com[:, :2]
+        f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], C + 1)
+        f_now = self.feas.f(com_xy, com_vel_xy)
+        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now)))
+        P_z, p_z = self._zmp_rows(lin, com_xy, com_vel_xy)
+        if p.track == "feasibility":
+            pos, vel = k.free_evolution(com_xy, com_vel_xy, C, p.delta)
+            e0 = self.feas.a * pos + self.feas.b * vel - 0.5 * (f_min[1:] + f_max[1:])
+            self._lsq(H, g, self.K_f, Jxy, dxy, e0, self._W["f"])
+        else:
+            center = 0.5 * (tg["lo"][:C] + tg["hi"][:C])
+            r = p_z - center.T.reshape(-1)
+            H += p.w_f * P_z.T @ P_z
+            g += p.w_f * P_z.T @ r
+        H[np.diag_indices(self.n)] += p.w_acc
+        # -- constraints
+        A = np.zeros((self.m, self.n))
+        lo = np.full(self.m, -np.inf)
+        hi = np.full(self.m, np.inf)
+        a, b = self._blocks["stability"]
+        A[a:b] = (self.feas.Phi_u[None, :, None] * Jxy.transpose(1, 0, 2)).reshape(2, self.n)
+        phi = np.array([k.dcm_free(com_xy[j], com_vel_xy[j], C, p.delta, self.eta) for j in range(2)])
+        tail = self.feas.tail_weights @ tg["z_ref"][C : p.H + 1]
+        lo[a:b] = hi[a:b] = tail - phi - self.feas.Phi_u @ dxy
+        a, b = self._blocks["zmp"]
+        A[a:b] = P_z
+        lo[a:b] = tg["lo"][:C].T.reshape(-1) - p_z
+        hi[a:b] = tg["hi"][:C].T.reshape(-1) - p_z
+        for foot, tag in zip(FEET, ("lf", "rf")):
+            a, b = self._blocks[f"contact_{foot}"]
+            targets = self._footprints(t, foot, lin, tag, t + p.delta * np.arange(1, C + 1))
+            A[a:b], rhs = self._contact_rows(lin, v, tag, targets)
+            on = np.repeat(tg["contact"][foot], 6)
+            lo[a:b] = np.where(on, rhs, -np.inf)
+            hi[a:b] = np.where(on, rhs, np.inf)
+        if p.joint_limits:
+            a, b = self._blocks["joint_limits"]
+            A[a:b] = self._P_q
+            pos, _ = k.free_evolution(q[7:], v[6:], C, p.delta)
+            lo[a:b] = (self.robot.q_min[None, :] - pos).reshape(-1)
+            hi[a:b] = (self.robot.q_max[None, :] - pos).reshape(-1)
+        names = tuple(self._blocks)
+        qp = QP(H, g, A, lo, hi, names, tuple(self._blocks[nm] for nm in names))
+        extra = dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, P_z=P_z, p_z=p_z, errors=errors)
+        return qp, extra
+
+    def _contact_rows(self, lin, v, tag: str, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(17) for one foot at k+1..k+C as ``A w = rhs``: zero sole velocity, with the pose error
+        to its footprint fed back, ``v + lambda e = 0`` (``e``: height, roll, pitch to the ground
+        plane; x, y, yaw to ``targets[a]``). A foot landing late settles onto the ground instead of
+        freezing above it, and a landing velocity does not leave a drift."""
+        p, C = self.params, self.params.C
+        J, d = np.ascontiguousarray(getattr(lin, f"{tag}_J")), np.ascontiguousarray(getattr(lin, f"{tag}_d"))
+        P_v, p_v = self.k.condense(self.Psi_v, J, d)
+        P_p, p_p = self.k.condense(self.Psi, J, d)
+        pos, vel = self.k.free_evolution(np.zeros(6), J[0] @ v, C, p.delta)
+        pos += np.array([_pose_error(lin, tag, target) for target in targets])
+        gain = p.contact_gain
+        return P_v + gain * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
+
+    def _footprints(self, t: float, foot: str, lin, tag: str, t_next: np.ndarray) -> np.ndarray:
+        """(x, y, yaw) that ``foot`` is held at, per node: where it touched down for its current
+        contact, the planned footprint for a later one."""
+        if not self.plan.in_contact(foot, t):
+            self._anchors[foot] = None
+        elif self._anchors[foot] is None:
+            pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
+            self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
+        pos, _, _, yaw = self.plan.foot_references(foot, t_next)
+        targets = np.column_stack([pos[:, :2], yaw])
+        if self._anchors[foot] is not None:
+            same = np.cumprod([self.plan.in_contact(foot, ti) for ti in t_next]).astype(bool)
+            targets[same] = self._anchors[foot]
+        return targets
+
+    def _zmp_rows(self, lin, com_xy, com_vel_xy) -> tuple[np.ndarray, np.ndarray]:
+        """(11) for x then y: ``X_z = M Xddot_c + M_l Ldot + mu`` as ``P_z w + p_z`` (2C rows)."""
+        p, C = self.params, self.params.C
+        k = self.k
+        Ps, ps = [], []
+        for axis, (l_row, gain) in enumerate(((1, self.g_ly), (0, self.g_lx))):
+            P, pc = k.condense(self.feas.M, np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
+                               np.ascontiguousarray(lin.d_com[:, axis : axis + 1]))
+            A_l = lin.A_l[:, l_row]  # (C, nv): block-diagonal term M_l Ldot
+            for i in range(C):
+                P[i, i * self.nv : (i + 1) * self.nv] += gain * A_l[i]
+            Ps.append(P)
+            ps.append(pc + gain * lin.d_l[:, l_row] + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta))
+        return np.vstack(Ps), np.concatenate(ps)
+
+    # ------------------------------------------------------------------ the iteration
+    def _check_state(self, q, v, com_xy, com_vel_xy):
+        q = np.asarray(q, dtype=float)
+        v = np.asarray(v, dtype=float)
+        for name, arr, size in (("q", q, self.robot.nq), ("v", v, self.nv)):
+            if arr.shape != (size,):
+                raise ConfigError(f"{name}: expected shape ({size},), got {arr.shape}")
+            if not np.all(np.isfinite(arr)):
+                raise ConfigError(f"{name}: contains NaN or inf")
+        out = []
+        for name, arr in (("com_xy", com_xy), ("com_vel_xy", com_vel_xy)):
+            if arr is None:
+                out.append(None)
+                continue
+            arr = np.asarray(arr, dtype=float)
+            if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+                raise ConfigError(f"{name}: expected 2 finite numbers, got {arr!r}")
+            out.append(arr)
+        return q, v, out[0], out[1]
+
+    def step(self, t: float, q, v, com_xy=None, com_vel_xy=None, keep_qp: bool = False) -> MPCOutput:
+        """One MPC iteration at time ``t`` from the measured ``(q, v)`` (Pinocchio convention).
+
+        ``com_xy``/``com_vel_xy``: the filtered CoM (x, y) state when an estimator runs; by
+        default the model's CoM at ``(q, v)``.
+        """
+        if not np.isfinite(t):
+            raise ConfigError(f"t: expected a finite time, got {t!r}")
+        q, v, com_xy, com_vel_xy = self._check_state(q, v, com_xy, com_vel_xy)
+        t0 = time.perf_counter()
+        qs, vs, w_shift = self._auxiliary(q, v)
+        lin = self.robot.linearize(qs, vs)
+        if com_xy is None:
+            com_xy = lin.com[0, :2].copy()
+        if com_vel_xy is None:
+            com_vel_xy = lin.com_vel[0, :2].copy()
+        t1 = time.perf_counter()
+        tg = self._targets(t)
+        qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
+        t2 = time.perf_counter()
+        sol = self._solver.solve(qp, w_shift.reshape(-1), self._y)
+        t3 = time.perf_counter()
+        self.iterations += 1
+        w = self._accept(sol, w_shift)
+        zmp = extra["P_z"] @ w.reshape(-1) + extra["p_z"]
+        n_act = self._active(qp, w.reshape(-1))
+        return MPCOutput(
+            joint_acc=w[0, 6:].copy(), nu_dot=w[0].copy(),
+            status=sol.status if sol.ok else f"fallback:{sol.status}", ok=sol.ok, iterations=sol.iterations,
+            feasibility_margin=extra["margin"], f=extra["f"], f_min=extra["f_min"], f_max=extra["f_max"],
+            zmp_pred=np.array([zmp[0], zmp[self.params.C]]),
+            zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()),
+            timings_ms={"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * (t2 - t1), "solve": 1e3 * (t3 - t2)},
+            task_errors=extra["errors"], active=n_act, qp=qp if (keep_qp or not sol.ok) else None,
+            l=lin.l[0].copy(), w=w.copy(), polished=sol.polished,
+        )
+
+    def _accept(self, sol: QPSolution, w_shift: np.ndarray) -> np.ndarray:
+        """Keep the QP solution, or fall back to the shifted previous plan when the solve failed."""
+        if sol.ok:
+            self._w = sol.x.reshape(self.params.C, self.nv)
+            self._y = sol.y
+        else:
+            self.failures += 1
+            self._w = w_shift
+            self._y = None
+        return self._w
+
+    def _active(self, qp: QP, x: np.ndarray, tol: float = 1e-6) -> dict[str, int]:
+        Ax = qp.A @ x
+        ineq = qp.lo < qp.hi
+        act = ineq & ((Ax - qp.lo < tol) | (qp.hi - Ax < tol))
+        return {name: int(act[a:b].sum()) for name, (a, b) in self._blocks.items() if name != "stability"}

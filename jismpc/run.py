@@ -1,0 +1,262 @@
+"""A closed-loop walk: robot + footstep plan + controller + DART, logged and summarized.
+
+This is the only place where the controller meets the simulator, and it uses nothing but
+the controller's public API (measured state in, joint accelerations out)::
+
+    result = walk(WalkConfig(robot="g1", gait="standard"), out_dir="runs/standard")
+    result.summary["fell"], result.summary["iter_ms"]["median"]
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from .errors import ConfigError
+from .estimation import CoMKalmanFilter, KalmanConfig
+from .plan import GAITS, FootstepPlan, GaitParams
+from .robot import ROBOTS, Robot
+
+CONTROLLERS = ("jis", "is")
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    """One run: which robot, gait (preset + explicit overrides), controller and disturbance."""
+
+    robot: str = "g1"
+    gait: str = "standard"
+    gait_overrides: dict = field(default_factory=dict)  # GaitParams fields, e.g. {"speed": 0.2}
+    controller: str = "jis"
+    joint_limits: bool = True
+    track: str = "feasibility"
+    push: object | None = None  # jismpc.sim.Push
+    kalman: bool = True  # filter the measured CoM (paper Sect. VII)
+    mpc_overrides: dict = field(default_factory=dict)  # MPCParams / ISMPCParams fields
+
+    def __post_init__(self):
+        if self.robot not in ROBOTS:
+            raise ConfigError(f"robot: unknown {self.robot!r}; valid: {sorted(ROBOTS)}")
+        if self.gait not in GAITS:
+            raise ConfigError(f"gait: unknown {self.gait!r}; valid: {sorted(GAITS)}")
+        if self.controller not in CONTROLLERS:
+            raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
+        self.gait_params()  # validates the overrides
+
+    def gait_params(self) -> GaitParams:
+        return GAITS[self.gait].replace(**self.gait_overrides)
+
+
+def make_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
+    """The footstep plan that starts from the robot's standing posture ``q0``."""
+    lin = robot.linearize(robot.q0[None], np.zeros((1, robot.nv)))
+    yaw = [float(np.arctan2(R[1, 0], R[0, 0])) for R in (lin.lf_rot[0], lin.rf_rot[0])]
+    return FootstepPlan(
+        gait, (*lin.lf_pos[0, :2], yaw[0]), (*lin.rf_pos[0, :2], yaw[1]),
+        robot.sole_length, robot.sole_width, tuple(robot.zmp_box),
+    )
+
+
+def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
+    """JIS-MPC or the IS-MPC baseline, both with the same ``step`` API."""
+    gait = config.gait_params()
+    z_c = gait.target_com_height(robot.com_height)
+    if config.controller == "jis":
+        from .mpc import JISMPC, MPCParams
+
+        params = MPCParams(joint_limits=config.joint_limits, track=config.track, **_preset_mpc(robot),
+                           **config.mpc_overrides)
+        return JISMPC(robot, plan, params, com_height=z_c)
+    from .ismpc import ISMPC, ISMPCParams
+
+    params = ISMPCParams(joint_limits=config.joint_limits, **config.mpc_overrides)
+    return ISMPC(robot, plan, params, com_height=z_c)
+
+
+def _preset_mpc(robot: Robot) -> dict:
+    return dict(getattr(robot.preset, "mpc", {}) or {})
+
+
+@dataclass
+class WalkResult:
+    summary: dict
+    log: dict[str, list]
+    out_dir: Path | None
+
+
+LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw", "com_x", "com_y", "com_z",
+            "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin",
+            "qp_status", "iter_ms", "push_fx", "push_fy", "push_fz", "zmp_pred_x", "zmp_pred_y",
+            "left_contact", "right_contact", "torso_err_rad", "l_x", "l_y", "l_z", "qp_iterations"]
+
+
+def walk(config: WalkConfig, out_dir: str | Path | None = None,
+         progress: Callable[[float, float], None] | None = None, sim_config=None) -> WalkResult:
+    """Simulate ``config`` in DART until the plan ends or the robot falls; write results to ``out_dir``."""
+    from .sim import SimConfig, Simulation
+
+    robot = Robot(config.robot)
+    gait = config.gait_params()
+    plan = make_plan(robot, gait)
+    ctrl = make_controller(config, robot, plan)
+    sim = Simulation(robot, sim_config or SimConfig(), push=config.push)
+    sim.reset()
+    dt = sim.config.dt
+    kf = CoMKalmanFilter(KalmanConfig(dt=dt))
+    q, v = sim.state()
+    lin = robot.linearize(q[None], v[None])
+    kf.reset(lin.com[0], lin.com_vel[0])
+    log = {k: [] for k in LOG_BASE + [f"q_{n}" for n in robot.joint_names]}
+    n_steps = int(round(plan.duration / dt))
+    iter_ms, zmp_violation, margins, fell = [], [], [], False
+    com_acc = np.zeros(3)
+    wall0 = time.perf_counter()
+    for k in range(n_steps):
+        t = sim.time
+        q, v = sim.state()
+        lin = robot.linearize(q[None], v[None])
+        if config.kalman:
+            p_est, v_est = kf.update(lin.com[0], com_acc)
+            com_xy, com_vel_xy = p_est[:2], v_est[:2]
+        else:
+            com_xy, com_vel_xy = lin.com[0, :2], lin.com_vel[0, :2]
+        t0 = time.perf_counter()
+        out = ctrl.step(t, q, v, com_xy=com_xy, com_vel_xy=com_vel_xy)
+        iter_ms.append(1e3 * (time.perf_counter() - t0))
+        com_acc = lin.J_com[0] @ out.nu_dot + lin.d_com[0]
+        sim.step(out.joint_acc)
+        m = sim.measure()
+        margins.append(out.feasibility_margin)
+        zmp_violation.append(_box_violation(m.zmp, m, sim, robot))
+        _log_row(log, m, out, robot, sim, q, iter_ms[-1])
+        if progress is not None:
+            progress(sim.time, plan.duration)
+        if sim.fallen():
+            fell = True
+            break
+    wall = time.perf_counter() - wall0
+    q, v = sim.state()
+    summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_log(out_dir / "log.csv", log)
+        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    return WalkResult(summary, log, out_dir)
+
+
+def _box_violation(zmp: np.ndarray, m, sim, robot: Robot) -> float:
+    """Distance (m) of the measured ZMP outside the soles actually in contact (0 inside)."""
+    if not np.all(np.isfinite(zmp)):
+        return 0.0
+    corners = []
+    q, _ = sim.state()
+    lin = robot.linearize(q[None], np.zeros((1, robot.nv)))
+    half = np.array([robot.sole_length, robot.sole_width]) / 2
+    for inside, tag in zip(m.feet_in_contact, ("lf", "rf")):
+        if inside:
+            R = getattr(lin, f"{tag}_rot")[0][:2, :2]
+            c = getattr(lin, f"{tag}_pos")[0][:2]
+            corners += [c + R @ (half * s) for s in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+    if not corners:
+        return 0.0
+    return _distance_outside_hull(zmp, np.array(corners))
+
+
+def _distance_outside_hull(p: np.ndarray, pts: np.ndarray) -> float:
+    """Distance from ``p`` to the convex hull of 2-D points ``pts`` (0 inside)."""
+    hull = _convex_hull(pts)
+    inside, best = True, np.inf
+    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
+        edge = b - a
+        cross = edge[0] * (p - a)[1] - edge[1] * (p - a)[0]
+        if cross < 0:
+            inside = False
+        s = np.clip((p - a) @ edge / (edge @ edge), 0.0, 1.0)
+        best = min(best, float(np.linalg.norm(p - (a + s * edge))))
+    return 0.0 if inside else best
+
+
+def _convex_hull(pts: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (monotone chain)."""
+    pts = np.unique(pts.round(12), axis=0)
+    if len(pts) < 3:
+        return pts
+
+    def half(points):
+        out = []
+        for p in points:
+            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def _log_row(log, m, out, robot, sim, q, ms) -> None:
+    force = sim.push.force if (sim.push is not None and m.push_active) else np.zeros(3)
+    row = dict(
+        t=m.t, base_x=m.base_pos[0], base_y=m.base_pos[1], base_z=m.base_pos[2],
+        base_roll=m.base_rpy[0], base_pitch=m.base_rpy[1], base_yaw=m.base_rpy[2],
+        com_x=m.com[0], com_y=m.com[1], com_z=m.com[2], zmp_x=m.zmp[0], zmp_y=m.zmp[1],
+        zmp_min_x=out.zmp_box[0][0], zmp_max_x=out.zmp_box[1][0], zmp_min_y=out.zmp_box[0][1],
+        zmp_max_y=out.zmp_box[1][1], feasibility_margin=out.feasibility_margin, qp_status=out.status,
+        iter_ms=ms, push_fx=force[0], push_fy=force[1], push_fz=force[2], zmp_pred_x=out.zmp_pred[0],
+        zmp_pred_y=out.zmp_pred[1], left_contact=int(m.feet_in_contact[0]), right_contact=int(m.feet_in_contact[1]),
+        torso_err_rad=out.task_errors.get("torso_rad", math.nan), l_x=out.l[0], l_y=out.l[1], l_z=out.l[2],
+        qp_iterations=out.iterations,
+    )
+    row.update({f"q_{name}": value for name, value in zip(robot.joint_names, q[7:])})
+    for key, value in row.items():
+        log[key].append(float(value) if isinstance(value, (np.floating, np.integer)) else value)
+
+
+def write_log(path: Path, log: dict[str, list]) -> None:
+    keys = list(log)
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(keys)
+        for row in zip(*(log[k] for k in keys)):
+            w.writerow([f"{x:.6g}" if isinstance(x, float) else x for x in row])
+
+
+def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall) -> dict:
+    q, _ = sim.state()
+    qj = np.array([log[f"q_{n}"] for n in robot.joint_names])
+    viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
+    ms = np.array(iter_ms)
+    completed = _steps_taken(plan, log, fell)
+    return dict(
+        robot=robot.name, controller=config.controller,
+        gait=dict(speed=gait.speed, step_duration=gait.step_duration, single_support=gait.single_support,
+                  steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
+        joint_limits=config.joint_limits, track=config.track, fell=bool(fell),
+        steps_planned=plan.footstep_count if hasattr(plan, "footstep_count") else gait.steps,
+        steps_completed=completed, sim_time_s=float(sim.time), wall_time_s=float(wall),
+        real_time_factor=float(sim.time / wall) if wall > 0 else math.nan,
+        iterations=int(ctrl.iterations),
+        iter_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), max=float(ms.max())),
+        qp_failures=int(ctrl.failures), max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
+        joint_limit_violation_rad=float(viol.max(initial=0.0)),
+        feasibility_margin_min_m=float(min(margins, default=math.nan)),
+        final_base_position=[float(x) for x in q[:3]],
+        footsteps_planned=[[float(f.position[0]), float(f.position[1]), float(f.yaw), f.foot] for f in plan.footsteps],
+        push=None if config.push is None else asdict(config.push),
+        zmp_box_size=[float(x) for x in robot.zmp_box],
+    )
+
+
+def _steps_taken(plan: FootstepPlan, log: dict, fell: bool) -> int:
+    """Planned steps whose touchdown happened while the robot was still up (upright at the end)."""
+    t_end = log["t"][-1] if log["t"] else 0.0
+    done = plan.steps_completed(t_end)
+    return int(done - 1 if fell and done > 0 else done)

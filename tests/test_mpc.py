@@ -1,0 +1,155 @@
+"""JIS-MPC: its QP is the paper's, OSQP's answer is the QP's exact answer, and it walks (kinematically)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from jismpc.mpc import JISMPC, MPCParams
+from jismpc.plan import GAITS
+from jismpc.qp import solve_active_set
+from jismpc.robot import Robot
+from jismpc.run import make_plan
+
+DT = 0.01
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot("g1")
+
+
+@pytest.fixture(scope="module")
+def rollout(robot):
+    """Open-loop kinematic rollout of the standard gait (2 steps), re-planning every 10 ms."""
+    plan = make_plan(robot, GAITS["standard"].replace(steps=2))
+    mpc = JISMPC(robot, plan, MPCParams())
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    record = dict(t=[], q=[], v=[], out=[])
+    for k in range(int(round(plan.duration / DT))):
+        t = k * DT
+        out = mpc.step(t, q, v, keep_qp=(k % 40 == 0))
+        record["t"].append(t)
+        record["q"].append(q)
+        record["v"].append(v)
+        record["out"].append(out)
+        q, v = robot.integrate(q, v, out.nu_dot, DT)
+    record["q_end"], record["plan"], record["mpc"] = q, plan, mpc
+    return record
+
+
+def test_rollout_walks_the_plan(robot, rollout):
+    plan, mpc = rollout["plan"], rollout["mpc"]
+    assert mpc.failures == 0
+    qs = np.array(rollout["q"] + [rollout["q_end"]])
+    lin = robot.linearize(qs, np.zeros((len(qs), robot.nv)))
+    times = np.array(rollout["t"] + [rollout["t"][-1] + DT])
+    for foot, pos in (("left", lin.lf_pos), ("right", lin.rf_pos)):
+        for step in (f for f in plan.footsteps[2:] if f.foot == foot):
+            k = int(np.searchsorted(times, step.t_land + 0.3))  # after the landing has settled
+            assert np.linalg.norm(pos[k] - step.position) < 0.01, (foot, step.t_land, pos[k], step.position)
+        # a support foot stays still: once settled (0.3 s after touchdown, the landing velocity
+        # decays through the nodes of (17)), it moves less than 2 mm over its contact interval
+        contact = np.array([plan.in_contact(foot, t) for t in times])
+        starts = np.flatnonzero(np.diff(contact.astype(int)) == 1) + 1
+        for a, b in zip(np.r_[0, starts], np.r_[np.flatnonzero(np.diff(contact.astype(int)) == -1) + 1, len(times)]):
+            seg = pos[a + (30 if a else 0) : b]
+            if len(seg):
+                assert np.ptp(seg, axis=0).max() < 2e-3, (foot, times[a], np.ptp(seg, axis=0))
+    end = plan.footsteps[-2].position[:2] / 2 + plan.footsteps[-1].position[:2] / 2
+    assert np.linalg.norm(lin.com[-1, :2] - end) < 0.02  # ends over its feet
+    assert np.abs(robot.base_rpy(rollout["q_end"])[:2]).max() < 0.1  # upright
+
+
+def test_predicted_zmp_in_box_and_joint_limits_hold(robot, rollout):
+    for out in rollout["out"]:
+        lo, hi = out.zmp_box
+        assert np.all(out.zmp_pred >= lo - 1e-4) and np.all(out.zmp_pred <= hi + 1e-4)
+    qj = np.array([q[7:] for q in rollout["q"]])
+    assert np.all(qj >= robot.q_min - 1e-6) and np.all(qj <= robot.q_max + 1e-6)
+
+
+def test_solutions_satisfy_the_qp_constraints(rollout):
+    recorded = [out for out in rollout["out"] if out.qp is not None]
+    assert len(recorded) >= 5
+    for out in recorded:
+        x = out.w.reshape(-1)
+        viol = out.qp.block_violation(x)
+        scale = 1.0 + np.abs(out.qp.A @ x).max()
+        assert max(viol.values()) < 1e-4 * scale, viol
+
+
+def test_applied_accelerations_match_an_exact_solve(robot, rollout):
+    """OSQP's first-step nu_dot against the exact optimum (an active-set solve of the same QP).
+
+    Tolerances: 1e-6 relative when OSQP's polishing succeeded (most solves), 5e-2 otherwise.
+    """
+    nv = robot.nv
+    recorded = [o for o in rollout["out"] if o.qp is not None]
+    polished = 0
+    for out in recorded:
+        x = out.w.reshape(-1)
+        exact = solve_active_set(out.qp, x)
+        assert out.qp.violation(exact).max() < 1e-7 * (1 + np.abs(out.qp.A @ exact).max())
+        err = np.linalg.norm(x[:nv] - exact[:nv]) / (1e-3 + np.linalg.norm(exact[:nv]))
+        assert err < (1e-6 if out.polished else 5e-2), (out.polished, err)
+        assert out.qp.objective(exact) <= out.qp.objective(x) + 1e-9 * (1 + abs(out.qp.objective(x)))
+        polished += out.polished
+    assert polished >= 0.7 * len(recorded)
+
+
+def test_qp_has_every_term_of_the_paper(robot, rollout):
+    out = next(o for o in rollout["out"] if o.qp is not None)
+    C, nv, nj = 10, robot.nv, robot.nj
+    names = out.qp.row_names
+    assert names == ("stability", "zmp", "contact_left", "contact_right", "joint_limits")
+    sizes = {n: b - a for n, (a, b) in zip(names, out.qp.blocks)}
+    assert sizes == {"stability": 2, "zmp": 2 * C, "contact_left": 6 * C, "contact_right": 6 * C,
+                     "joint_limits": C * nj}
+    assert out.qp.n == C * nv
+    # the stability rows are equalities; the Hessian is symmetric positive definite
+    a, b = out.qp.blocks[0]
+    np.testing.assert_array_equal(out.qp.lo[a:b], out.qp.hi[a:b])
+    np.testing.assert_allclose(out.qp.H, out.qp.H.T, atol=1e-9)
+    assert np.linalg.eigvalsh(out.qp.H).min() > 0
+
+
+def test_joint_limits_option_and_zmp_tracking_option(robot):
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    free = JISMPC(robot, plan, MPCParams(joint_limits=False))
+    assert "joint_limits" not in free._blocks
+    zmp = JISMPC(robot, plan, MPCParams(track="zmp"))
+    out = zmp.step(0.0, robot.q0, np.zeros(robot.nv))
+    assert out.ok
+
+
+def test_bad_inputs_are_clear_errors(robot):
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    mpc = JISMPC(robot, plan)
+    v = np.zeros(robot.nv)
+    with pytest.raises(ValueError, match="q: expected shape"):
+        mpc.step(0.0, robot.q0[:-1], v)
+    with pytest.raises(ValueError, match="v: contains NaN"):
+        mpc.step(0.0, robot.q0, np.full(robot.nv, np.nan))
+    with pytest.raises(ValueError, match="com_xy"):
+        mpc.step(0.0, robot.q0, v, com_xy=[0.0, np.nan])
+    with pytest.raises(ValueError, match="track"):
+        MPCParams(track="center")
+    with pytest.raises(ValueError, match="H"):
+        MPCParams(C=10, H=5)
+    with pytest.raises(ValueError, match="w_feet"):
+        MPCParams(w_feet=-1.0)
+
+
+def test_failed_qp_falls_back_to_the_shifted_plan(robot):
+    """An infeasible QP (a CoM state far outside F^k) is reported and the previous plan is reused."""
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    mpc = JISMPC(robot, plan)
+    first = mpc.step(0.0, robot.q0, np.zeros(robot.nv))
+    assert first.ok
+    out = mpc.step(0.01, robot.q0, np.zeros(robot.nv), com_xy=np.array([0.0, 0.5]), com_vel_xy=np.array([0.0, 2.0]))
+    assert not out.ok and out.status.startswith("fallback:")
+    assert out.feasibility_margin < 0
+    assert mpc.failures == 1
+    assert out.qp is not None  # kept for inspection
+    assert np.all(np.isfinite(out.joint_acc))
