@@ -75,7 +75,7 @@ class MPCOutput:
     status: str  # OSQP status, or "fallback:<status>" when the previous plan was reused
     ok: bool
     iterations: int
-    feasibility_margin: float  # m, distance of f^k to the border of F^k (negative: outside)
+    feasibility_margin: float  # m, distance of f^k to the border of F^k over a (CoM units; < 0 outside)
     f: np.ndarray  # (2,) f^k
     f_min: np.ndarray
     f_max: np.ndarray
@@ -92,7 +92,7 @@ class MPCOutput:
     def summary(self) -> str:
         """A status dump a person can read."""
         lines = [f"QP {self.status} in {self.iterations} it ({'ok' if self.ok else 'FAILED'})"]
-        lines.append(f"feasibility margin {self.feasibility_margin * 100:+.2f} cm  f = {np.round(self.f, 4)}")
+        lines.append(f"feasibility margin {self.feasibility_margin * 100:+.2f} cm (CoM units)  f = {np.round(self.f, 4)}")
         lines.append(
             f"ZMP pred ({self.zmp_pred[0]:+.3f}, {self.zmp_pred[1]:+.3f}) m in box "
             f"[{self.zmp_box[0][0]:+.3f}, {self.zmp_box[1][0]:+.3f}] x [{self.zmp_box[0][1]:+.3f}, {self.zmp_box[1][1]:+.3f}]"
@@ -245,7 +245,8 @@ class JISMPC:
         Jxy, dxy = lin.J_com[:, :2], lin.d_com[:, :2]
         f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], C + 1)
         f_now = self.feas.f(com_xy, com_vel_xy)
-        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now)))
+        # in CoM-position units: how far the CoM (at rest) is from the border of F^k
+        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
         P_z, p_z = self._zmp_rows(lin, com_xy, com_vel_xy)
         if p.track == "feasibility":
             pos, vel = k.free_evolution(com_xy, com_vel_xy, C, p.delta)

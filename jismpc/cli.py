@@ -1,0 +1,214 @@
+"""Command line: ``jismpc walk``, ``jismpc push-campaign``, ``jismpc replay`` (see README).
+
+Exit status: 0 the plan was walked; 1 the run finished but the robot fell or the controller
+failed; 2 bad input (one line on stderr, nothing written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from .errors import ConfigError, JisMpcError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad input as one line and exit status 2."""
+
+    def error(self, message: str):
+        raise ConfigError(message)
+
+
+def _number(kind, lo=None, strict=False):
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+        if not math.isfinite(value) or (lo is not None and (value <= lo if strict else value < lo)):
+            bound = f"> {lo}" if strict else f">= {lo}"
+            raise argparse.ArgumentTypeError(f"expected a finite number {bound}, got {text!r}")
+        return value
+
+    return parse
+
+
+def _push(text: str):
+    from .sim import Push
+
+    parts = text.split(",")
+    if not 2 <= len(parts) <= 4:
+        raise argparse.ArgumentTypeError(f"expected ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]], got {text!r}")
+    try:
+        values = [float(p) for p in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers in ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]], got {text!r}") from None
+    keys = ("angle_deg", "force_n", "time_s", "duration_s")
+    try:
+        return Push(**dict(zip(keys, values)))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def _range(text: str) -> list[float]:
+    try:
+        lo, hi, step = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected LO:HI:STEP, got {text!r}") from None
+    if not (step > 0 and hi >= lo > 0):
+        raise argparse.ArgumentTypeError(f"expected 0 < LO <= HI and STEP > 0, got {text!r}")
+    n = int(math.floor((hi - lo) / step + 1e-9)) + 1
+    return [lo + i * step for i in range(n)]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .plan import GAITS
+    from .robot import ROBOTS
+
+    p = _Parser(prog="jismpc", description="Joint-Level IS-MPC: whole-body MPC for humanoid walking.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    w = sub.add_parser("walk", help="walk a footstep plan in DART and write summary, log and plots")
+    w.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
+    w.add_argument("--gait", choices=list(GAITS), default="standard")
+    w.add_argument("--speed", type=_number(float, 0.0), help="m/s (overrides the gait preset)")
+    w.add_argument("--step-duration", type=_number(float, 0.0, strict=True), help="s, single + double support")
+    w.add_argument("--single-support", type=_number(float, 0.0, strict=True), help="s")
+    w.add_argument("--steps", type=_number(int, 0), help="number of steps")
+    w.add_argument("--com-height", type=_number(float, 0.0, strict=True), help="m, desired CoM height")
+    w.add_argument("--controller", choices=("jis", "is"), default="jis")
+    w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
+    w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
+    w.add_argument("--push", type=_push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
+    w.add_argument("--out", type=Path, help="output folder (default: a new runs/walk-<time> folder)")
+    w.add_argument("--quiet", action="store_true", help="no progress bar")
+    w.add_argument("--no-replay", action="store_true", help="skip replay.html and snapshots.png")
+    r = sub.add_parser("replay", help="re-create replay.html and snapshots.png from a run folder")
+    r.add_argument("run_dir", type=Path)
+    c = sub.add_parser("push-campaign", help="largest push survived per direction (the paper's Fig. 4)")
+    c.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
+    c.add_argument("--controllers", default="jis,is")
+    c.add_argument("--directions", type=_number(int, 1), default=12)
+    c.add_argument("--forces", type=_range, default=_range("30:180:10"))
+    c.add_argument("--time", type=_number(float, 0.0), default=3.0)
+    c.add_argument("--duration", type=_number(float, 0.0, strict=True), default=0.1)
+    c.add_argument("--speed", type=_number(float, 0.0), default=0.2)
+    c.add_argument("--workers", type=_number(int, 1), default=None)
+    c.add_argument("--mode", choices=("bisect", "grid"), default="bisect",
+                   help="bisect: binary search per direction (survival is nearly monotone in force)")
+    c.add_argument("--out", type=Path)
+    c.add_argument("--quiet", action="store_true")
+    return p
+
+
+def _gait_overrides(args) -> dict:
+    names = {"speed": "speed", "step_duration": "step_duration", "single_support": "single_support",
+             "steps": "steps", "com_height": "com_height"}
+    return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
+
+
+def _fresh_dir(kind: str) -> Path:
+    base = Path("runs") / f"{kind}-{time.strftime('%Y%m%d-%H%M%S')}"
+    path, i = base, 1
+    while path.exists():
+        path, i = Path(f"{base}-{i}"), i + 1
+    return path
+
+
+class Progress:
+    """A one-line progress bar on stderr, only on a terminal."""
+
+    def __init__(self, enabled: bool, label: str):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.label, self._last = label, -1.0
+        self._t0 = time.perf_counter()
+
+    def __call__(self, done: float, total: float) -> None:
+        if not self.enabled or done - self._last < 0.05 * total / 20 and done < total:
+            return
+        self._last = done
+        frac = min(1.0, done / total) if total > 0 else 1.0
+        bar = "#" * int(30 * frac)
+        wall = time.perf_counter() - self._t0
+        sys.stderr.write(f"\r{self.label} [{bar:<30s}] {done:5.2f}/{total:.2f} s sim, {wall:5.1f} s wall")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+def cmd_walk(args) -> int:
+    from .plots import write_walk_plots
+    from .run import WalkConfig, walk
+
+    config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
+                        controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
+                        push=args.push)
+    out = args.out or _fresh_dir("walk")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out: {out} exists and is not a folder")
+    bar = Progress(not args.quiet, f"{config.robot} {config.gait}")
+    result = walk(config, out_dir=out, progress=bar)
+    bar.close()
+    write_walk_plots(out, result.log, result.summary)
+    if not args.no_replay:
+        from .render import write_snapshots
+        from .replay import write_replay
+
+        write_replay(out)
+        write_snapshots(out)
+    s = result.summary
+    print(f"{'FELL' if s['fell'] else 'walked'}: {s['steps_completed']}/{s['steps_planned']} steps, "
+          f"{s['sim_time_s']:.2f} s simulated, QP failures {s['qp_failures']}, "
+          f"iteration {s['iter_ms']['median']:.1f} ms median, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
+    print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
+    return EXIT_FAILED if (s["fell"] or s["qp_failures"] > 0) else EXIT_OK
+
+
+def cmd_replay(args) -> int:
+    from .render import write_snapshots
+    from .replay import write_replay
+
+    html, png = write_replay(args.run_dir), write_snapshots(args.run_dir)
+    print(f"wrote {html} and {png}")
+    return EXIT_OK
+
+
+def cmd_push_campaign(args) -> int:
+    from .campaign import CampaignConfig, run_campaign
+
+    controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
+    config = CampaignConfig(robot=args.robot, controllers=controllers, directions=args.directions,
+                            forces=tuple(args.forces), time_s=args.time, duration_s=args.duration,
+                            speed=args.speed, mode=args.mode)
+    out = args.out or _fresh_dir("campaign")
+    result = run_campaign(config, out, workers=args.workers, quiet=args.quiet)
+    print(json.dumps(result["max_force_n"]))
+    print(f"results in {out}/ (campaign.json, radial.png)")
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        command = {"walk": cmd_walk, "replay": cmd_replay, "push-campaign": cmd_push_campaign}[args.command]
+        return command(args)
+    except ConfigError as exc:
+        print(f"jismpc: error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except JisMpcError as exc:
+        print(f"jismpc: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("jismpc: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

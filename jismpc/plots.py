@@ -1,0 +1,93 @@
+"""PNG figures of a walk: top view (CoM, ZMP, footsteps, box), CoM height, feasibility margin."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def write_walk_plots(out_dir: Path, log: dict, summary: dict) -> list[Path]:
+    """Write ``topview.png``, ``com_height.png`` and ``feasibility.png`` into ``out_dir``."""
+    col = {k: np.asarray(v, dtype=float) for k, v in log.items() if k != "qp_status"}
+    return [_topview(out_dir, col, summary), _com_height(out_dir, col, summary), _margin(out_dir, col, summary)]
+
+
+def _title(summary: dict) -> str:
+    g = summary["gait"]
+    outcome = "FELL" if summary["fell"] else "walked"
+    return (f"{summary['robot']} / {summary['controller']}-MPC, {g['speed']} m/s, {g['step_duration']} s steps: "
+            f"{outcome} ({summary['steps_completed']}/{summary['steps_planned']} steps)")
+
+
+def _topview(out_dir: Path, c: dict, summary: dict) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(10, 4.2), dpi=110)
+    bx, by = summary["zmp_box_size"]
+    for x, y, yaw, foot in summary["footsteps_planned"]:
+        color = "tab:blue" if foot == "left" else "tab:red"
+        ax.add_patch(plt.Rectangle((x - bx / 2, y - by / 2), bx, by, fill=False, ec=color, lw=1.0, alpha=0.8))
+        ax.plot(x, y, "+", color=color, ms=6)
+    ax.plot(c["zmp_min_x"], c["zmp_min_y"], color="0.75", lw=0.8, label="ZMP box corners")
+    ax.plot(c["zmp_max_x"], c["zmp_max_y"], color="0.75", lw=0.8)
+    ax.plot(c["zmp_x"], c["zmp_y"], color="tab:green", lw=0.9, label="ZMP (measured)")
+    ax.plot(c["com_x"], c["com_y"], color="k", lw=1.6, label="CoM")
+    if np.any(np.abs(c["push_fx"]) + np.abs(c["push_fy"]) > 0):
+        k = int(np.argmax(np.abs(c["push_fx"]) + np.abs(c["push_fy"])))
+        f = np.array([c["push_fx"][k], c["push_fy"][k]])
+        s = 0.15 / max(np.linalg.norm(f), 1e-9)
+        ax.annotate("", xy=(c["com_x"][k], c["com_y"][k]), xytext=(c["com_x"][k] - s * f[0], c["com_y"][k] - s * f[1]),
+                    arrowprops=dict(arrowstyle="->", color="tab:purple", lw=2))
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(_title(summary), fontsize=10)
+    ax.legend(loc="upper left", fontsize=8, ncol=3)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / "topview.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _com_height(out_dir: Path, c: dict, summary: dict) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 3), dpi=110)
+    ax.plot(c["t"], c["com_z"], color="k", label="CoM height (measured)")
+    ax.axhline(summary["gait"]["com_height"], color="tab:orange", ls="--", label="reference $z_{c,d}$")
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("z (m)")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    ax.set_title(_title(summary), fontsize=9)
+    fig.tight_layout()
+    path = out_dir / "com_height.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def _margin(out_dir: Path, c: dict, summary: dict) -> Path:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(8, 3), dpi=110)
+    ax.plot(c["t"], 100 * c["feasibility_margin"], color="tab:blue")
+    ax.axhline(0.0, color="tab:red", lw=0.8)
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("margin (cm)")
+    ax.set_title("distance of $f^k$ to the border of the feasibility region $F^k$ (CoM-position units)", fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / "feasibility.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path
