@@ -103,6 +103,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bisect: binary search per direction (survival is nearly monotone in force)")
     c.add_argument("--out", type=Path)
     c.add_argument("--quiet", action="store_true")
+    e = sub.add_parser("experiment", help="reproduce an experiment of the paper's Sect. VII")
+    e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
+    e.add_argument("--workers", type=_number(int, 1), default=None)
+    e.add_argument("--out", type=Path)
+    e.add_argument("--quiet", action="store_true")
     return p
 
 
@@ -194,10 +199,20 @@ def cmd_push_campaign(args) -> int:
     return EXIT_OK
 
 
+def cmd_experiment(args) -> int:
+    from .experiments import run_experiment
+
+    out = args.out or _fresh_dir(f"experiment-{args.name}")
+    run_experiment(args.name, out, workers=args.workers, quiet=args.quiet)
+    print(f"results in {out}/ ({args.name}.json, {args.name}.png)")
+    return EXIT_OK
+
+
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        command = {"walk": cmd_walk, "replay": cmd_replay, "push-campaign": cmd_push_campaign}[args.command]
+        command = {"walk": cmd_walk, "replay": cmd_replay, "push-campaign": cmd_push_campaign,
+                   "experiment": cmd_experiment}[args.command]
         return command(args)
     except ConfigError as exc:
         print(f"jismpc: error: {exc}", file=sys.stderr)
