@@ -1,0 +1,197 @@
+"""The iteration-time benchmark and the dense QP backends.
+
+A smoke run of ``bench/iter_time.py`` must write the DESIGN.md section 2 contract with finite,
+positive, self-consistent numbers. Each installed dense backend must solve recorded JIS-MPC
+QPs (as recorded, and pushed against the ZMP bounds so that inequalities are active) within
+their constraints, with OSQP's multiplier convention, to OSQP's solution.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from jismpc.errors import ConfigError
+from jismpc.plan import GAITS
+from jismpc.qp import QP, OSQPSolver, solve_active_set
+from jismpc.qp_dense import DENSE_BACKENDS, available_dense_backends, make_dense_solver
+from jismpc.robot import Robot
+from jismpc.run import WalkConfig, make_controller, make_plan
+
+ROOT = Path(__file__).resolve().parents[1]
+BENCH = ROOT / "bench" / "iter_time.py"
+X_TOL = 1e-4  # |x_backend[:nv] - x_osqp[:nv]|_inf / (1 + |x_osqp[:nv]|_inf)
+OBJ_TOL = 1e-8  # |f_backend - f_osqp| / (1 + |f_osqp|)
+VIOLATION_TOL = 1e-7  # constraint violation, same units as the rows (m, rad, m/s)
+
+
+def load_bench():
+    """``bench/iter_time.py`` as a module (``bench/`` is not a package)."""
+    if "iter_time" not in sys.modules:
+        spec = importlib.util.spec_from_file_location("iter_time", BENCH)
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["iter_time"] = module  # dataclasses look their module up while being defined
+        spec.loader.exec_module(module)
+    return sys.modules["iter_time"]
+
+
+def run_bench(*args: str, tmp_path: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    return subprocess.run([sys.executable, str(BENCH), *args], capture_output=True, text=True, env=env,
+                          cwd=tmp_path, timeout=120)
+
+
+# ---------------------------------------------------------------------------- the benchmark
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory) -> dict:
+    tmp = tmp_path_factory.mktemp("bench")
+    out = tmp / "bench.json"
+    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--json", str(out),
+                     "--quiet", tmp_path=tmp)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""  # --quiet
+    assert "assemble speedup" in proc.stdout
+    return json.loads(out.read_text())
+
+
+def _positive(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) and x > 0
+
+
+def test_contract_keys_are_finite_positive_numbers(smoke):
+    for key in ("median", "p95", "max"):
+        assert _positive(smoke["iter_ms"][key]), key
+    for part in ("linearize", "assemble", "solve", "other"):
+        assert _positive(smoke["breakdown_ms"][part]), part
+    assert _positive(smoke["assemble_speedup_vs_numpy"])
+    for key in ("variables", "eq", "ineq"):
+        assert isinstance(smoke["qp"][key], int) and smoke["qp"][key] > 0, key
+    assert _positive(smoke["real_time_factor"])
+    m = smoke["machine"]
+    assert _positive(m["cores"]) and all(isinstance(m[k], str) and m[k] for k in ("cpu", "python", "numpy", "osqp"))
+
+
+def test_numbers_are_consistent(smoke):
+    """Order statistics are ordered, the parts fit in the total, the QP has the controller's size."""
+    for s in (smoke["iter_ms"], *smoke["parts_ms"].values()):
+        assert s["median"] <= s["p95"] <= s["max"]
+    b = smoke["breakdown_ms"]
+    assert b["linearize"] + b["assemble"] + b["solve"] <= smoke["iter_ms"]["max"]
+    robot = Robot("g1")
+    C = make_controller(WalkConfig(), robot, make_plan(robot, GAITS["standard"])).params.C
+    q = smoke["qp"]
+    assert q["variables"] == C * robot.nv
+    assert q["eq"] + q["ineq"] <= q["rows"]
+    assert smoke["timed_iterations"] == 4  # iteration 0 (OSQP setup) is not timed
+    cl = smoke["closed_loop"]
+    assert smoke["real_time_factor"] == pytest.approx(cl["sim_time_s"] / cl["wall_time_s"], rel=1e-9)
+    assert cl["sim_time_s"] == pytest.approx(0.2, abs=0.011) or cl["fell"]
+    for name in ("osqp (in loop)", "osqp (cold)", *(f"{b} (cold)" for b in available_dense_backends())):
+        assert _positive(smoke["qp_solvers"][name]["solve_ms"]["median"]), name
+
+
+def test_bad_input_is_one_line_and_exit_2(tmp_path):
+    proc = run_bench("--qp-solver", "cplex", tmp_path=tmp_path)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--qp-solver" in lines[0] and "daqp" in lines[0]
+    assert proc.stdout == ""
+
+
+def test_kkt_certificate_accepts_the_optimum_and_rejects_a_perturbation(recorded):
+    bench = load_bench()
+    qp = recorded["pushed"]
+    x = solve_active_set(qp, OSQPSolver(qp.n, qp.A != 0).solve(qp).x)
+    assert max(bench.kkt_residuals(qp, x).values()) < 1e-9
+    rng = np.random.default_rng(0)
+    Ax = qp.A @ x
+    active = (qp.lo == qp.hi) | (np.abs(Ax - qp.lo) < 1e-7) | (np.abs(Ax - qp.hi) < 1e-7)
+    assert np.sum(active & (qp.lo < qp.hi)) >= 1
+    dx = rng.standard_normal(qp.n)
+    dx -= np.linalg.pinv(qp.A[active]) @ (qp.A[active] @ dx)  # a feasible move along the active set
+    r = bench.kkt_residuals(qp, x + 1e-4 * dx)
+    assert r["primal"] < 1e-9 and r["stationarity"] > 1e-6
+
+
+# ---------------------------------------------------------------------------- dense backends
+@pytest.fixture(scope="module")
+def recorded() -> dict[str, QP]:
+    """A QP recorded from the controller on its kinematic rollout, and the same QP with a
+    gradient pushing the ZMP against its upper bounds (same feasible set, inequalities active)."""
+    robot = Robot("g1")
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    ctrl = make_controller(WalkConfig(gait_overrides={"steps": 1}), robot, plan)
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    for k in range(3):
+        out = ctrl.step(0.01 * k, q, v, keep_qp=True)
+        q, v = robot.integrate(q, v, out.nu_dot, 0.01)
+    qp = out.qp
+    a, b = qp.blocks[qp.row_names.index("zmp")]
+    pushed = QP(qp.H, qp.g - qp.A[a:b].sum(axis=0), qp.A, qp.lo, qp.hi, qp.row_names, qp.blocks)
+    return {"recorded": qp, "pushed": pushed, "nv": robot.nv}
+
+
+@pytest.fixture(scope="module")
+def osqp_solutions(recorded) -> dict:
+    out = {}
+    for name in ("recorded", "pushed"):
+        qp = recorded[name]
+        sol = OSQPSolver(qp.n, qp.A != 0).solve(qp)
+        assert sol.ok
+        out[name] = sol
+    ineq = recorded["pushed"].lo < recorded["pushed"].hi
+    assert np.sum(np.abs(out["pushed"].y[ineq]) > 1e-6) >= 1, "the pushed QP should have active inequalities"
+    return out
+
+
+@pytest.mark.parametrize("case", ["recorded", "pushed"])
+@pytest.mark.parametrize("backend", sorted(DENSE_BACKENDS))
+def test_dense_backend_matches_osqp(backend, case, recorded, osqp_solutions):
+    pytest.importorskip(DENSE_BACKENDS[backend][1])
+    qp, nv, ref = recorded[case], recorded["nv"], osqp_solutions[case]
+    sol = make_dense_solver(backend, qp.n, qp.A.shape[0]).solve(qp)
+    assert sol.ok, sol.status
+    assert qp.violation(sol.x).max() < VIOLATION_TOL
+    scale = 1.0 + np.max(np.abs(ref.x[:nv]))
+    assert np.max(np.abs(sol.x[:nv] - ref.x[:nv])) / scale < X_TOL
+    assert abs(qp.objective(sol.x) - qp.objective(ref.x)) / (1 + abs(qp.objective(ref.x))) < OBJ_TOL
+    # OSQP's multiplier convention: H x + g + A^T y = 0, y >= 0 at an upper bound, <= 0 at a lower one
+    grad = qp.H @ sol.x + qp.g
+    assert np.max(np.abs(grad + qp.A.T @ sol.y)) < 1e-5 * (1 + np.max(np.abs(grad)))
+    Ax = qp.A @ sol.x
+    free = (qp.lo < qp.hi) & (Ax > qp.lo + 1e-6) & (Ax < qp.hi - 1e-6)
+    assert np.all(np.abs(sol.y[free]) < 1e-6)
+    ineq = qp.lo < qp.hi
+    assert np.all(sol.y[ineq & (Ax >= qp.hi - 1e-6)] > -1e-8) and np.all(sol.y[ineq & (Ax <= qp.lo + 1e-6)] < 1e-8)
+
+
+@pytest.mark.parametrize("backend", sorted(DENSE_BACKENDS))
+def test_dense_backend_warm_start_from_its_solution(backend, recorded):
+    pytest.importorskip(DENSE_BACKENDS[backend][1])
+    qp = recorded["pushed"]
+    solver = make_dense_solver(backend, qp.n, qp.A.shape[0])
+    cold = solver.solve(qp)
+    warm = solver.solve(qp, cold.x, cold.y)
+    assert warm.ok and warm.iterations <= cold.iterations
+    assert np.max(np.abs(warm.x - cold.x)) < 1e-6 * (1 + np.max(np.abs(cold.x)))
+
+
+@pytest.mark.parametrize("backend", sorted(DENSE_BACKENDS))
+def test_missing_package_is_a_config_error_naming_it(backend, monkeypatch):
+    package = DENSE_BACKENDS[backend][1]
+    monkeypatch.setitem(sys.modules, package, None)  # makes `import package` raise ImportError
+    with pytest.raises(ConfigError, match=package):
+        make_dense_solver(backend, 4, 2)
+
+
+def test_unknown_backend_lists_the_valid_ones():
+    with pytest.raises(ConfigError, match="daqp"):
+        make_dense_solver("gurobi", 4, 2)
