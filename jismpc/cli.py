@@ -84,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--controller", choices=("jis", "is"), default="jis")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
     w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
+    w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"), default="osqp",
+                   help="QP solver of JIS-MPC (daqp/proxqp: pip install jismpc[dense])")
     w.add_argument("--push", type=_push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
     w.add_argument("--out", type=Path, help="output folder (default: a new runs/walk-<time> folder)")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -154,7 +156,7 @@ def cmd_walk(args) -> int:
 
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
-                        push=args.push)
+                        push=args.push, mpc_overrides={"qp_solver": args.qp_solver} if args.qp_solver != "osqp" else {})
     out = args.out or _fresh_dir("walk")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")

@@ -23,6 +23,7 @@ from .qp import QP, OSQPSettings, OSQPSolver, QPSolution
 from .reference import GRAVITY, angular_momentum_zmp_gains
 
 FEET = ("left", "right")
+QP_SOLVERS = ("osqp", "daqp", "proxqp")
 
 
 @dataclass(frozen=True)
@@ -45,6 +46,7 @@ class MPCParams:
     joint_limits: bool = True
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
+    qp_solver: str = "osqp"  # or a dense backend of jismpc.qp_dense: "daqp", "proxqp" (optional packages)
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
     def __post_init__(self):
@@ -64,6 +66,8 @@ class MPCParams:
             raise ConfigError(f"track: expected 'feasibility' or 'zmp', got {self.track!r}")
         if self.backend not in ("core", "numpy"):
             raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
+        if self.qp_solver not in QP_SOLVERS:
+            raise ConfigError(f"qp_solver: expected one of {list(QP_SOLVERS)}, got {self.qp_solver!r}")
 
 
 @dataclass
@@ -81,7 +85,7 @@ class MPCOutput:
     f_max: np.ndarray
     zmp_pred: np.ndarray  # (2,) predicted ZMP at k
     zmp_box: tuple[np.ndarray, np.ndarray]  # (lo, hi) at k
-    timings_ms: dict[str, float]
+    timings_ms: dict[str, float]  # linearize (Pinocchio), assemble (condensing kernels), solve, other (glue)
     task_errors: dict[str, float]
     active: dict[str, int]
     qp: QP | None = None
@@ -103,6 +107,25 @@ class MPCOutput:
         return "\n".join(lines)
 
 
+class _TimedKernels:
+    """The condensing kernels (C++ core or NumPy twin), with the time spent in them accumulated."""
+
+    def __init__(self, module):
+        self._module, self.seconds = module, 0.0
+
+    def __getattr__(self, name):
+        fn = getattr(self._module, name)
+
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.seconds += time.perf_counter() - t0
+
+        return timed
+
+
 def _pose_error(lin, tag: str, target: np.ndarray) -> np.ndarray:
     """6-D sole error to a flat footprint at ``target = (x, y, yaw)`` on the ground z = 0."""
     pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
@@ -119,13 +142,14 @@ class JISMPC:
         if not (np.isfinite(self.z_c) and 0.1 < self.z_c < 3.0):
             raise ConfigError(f"com_height: expected a height in (0.1, 3) m, got {com_height!r}")
         p = params
-        self.k = kernels(p.backend)
+        self.k = _TimedKernels(kernels(p.backend))
         self.nv, self.nj = robot.nv, robot.nj
         self.n = p.C * self.nv
         self.feas = CentroidalFeasibility(p.C, p.H, p.delta, self.z_c, backend=p.backend)
         self.eta = self.feas.eta
         self.Psi, self.Psi_v = self.k.prediction_matrices(p.C, p.delta)
-        self.K_f = self.feas.a * self.Psi + self.feas.b * self.Psi_v
+        self.K_f = np.asfortranarray(self.feas.a * self.Psi + self.feas.b * self.Psi_v)
+        self._K_contact = np.asfortranarray(self.Psi_v + params.contact_gain * self.Psi)
         self.g_lx, self.g_ly = angular_momentum_zmp_gains(robot.mass)
         self.q_ref = robot.q0[7:].copy()
         self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
@@ -143,7 +167,12 @@ class JISMPC:
             "f": np.full((p.C, 2), float(p.w_f)),
         }
         self._layout()
-        self._solver = OSQPSolver(self.n, self._A_mask, p.osqp)
+        if p.qp_solver == "osqp":
+            self._solver = OSQPSolver(self.n, self._A_mask, p.osqp)
+        else:
+            from .qp_dense import make_dense_solver
+
+            self._solver = make_dense_solver(p.qp_solver, self.n, self.m)
         self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
         self._y: np.ndarray | None = None
         self.failures = 0
@@ -191,18 +220,18 @@ class JISMPC:
 
     # ------------------------------------------------------------------ assembly
     def _targets(self, t: float) -> dict:
-        """Plan samples over the horizon: feet references at k+1..k+C, ZMP boxes at k..k+C+H."""
+        """Plan samples over the horizon: feet references and contacts at k+1..k+C, boxes at k..k+C+H."""
         p = self.params
         t_next = t + p.delta * np.arange(1, p.C + 1)
-        feet = {}
+        feet, contact = {}, {}
         for foot in FEET:
-            pos = np.array([self.plan.foot_reference(foot, ti)[0] for ti in t_next])
-            yaw = self.plan.foot_reference(foot, t)[3]
-            feet[foot] = (pos, yaw)
-        contact = {foot: np.array([self.plan.in_contact(foot, ti) for ti in t_next]) for foot in FEET}
+            pos, _, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]))
+            feet[foot] = (pos[1:], yaw)
+            contact[foot] = self.plan.contacts(foot, np.concatenate([[t], t_next]))
         times = t + p.delta * np.arange(p.C + p.H + 1)
-        lo, hi = self.plan.zmp_box(times)
-        return dict(feet=feet, contact=contact, lo=lo, hi=hi, z_ref=self.plan.zmp_reference(times))
+        z_ref = self.plan.zmp_reference(times)
+        half = 0.5 * self.plan.box_size
+        return dict(feet=feet, contact=contact, lo=z_ref - half, hi=z_ref + half, z_ref=z_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
         self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
@@ -221,7 +250,7 @@ class JISMPC:
         for foot, tag in zip(FEET, ("lf", "rf")):
             ref_pos, yaw = tg["feet"][foot]
             R = getattr(lin, f"{tag}_rot")[0]
-            r0 = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, yaw).T)])
+            r0 = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, yaw[0]).T)])
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
             pos, _ = k.free_evolution(r0, J[0] @ v, C, p.delta)
             pos[:, :3] -= ref_pos
@@ -273,9 +302,9 @@ class JISMPC:
         hi[a:b] = tg["hi"][:C].T.reshape(-1) - p_z
         for foot, tag in zip(FEET, ("lf", "rf")):
             a, b = self._blocks[f"contact_{foot}"]
-            targets = self._footprints(t, foot, lin, tag, t + p.delta * np.arange(1, C + 1))
+            targets = self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
             A[a:b], rhs = self._contact_rows(lin, v, tag, targets)
-            on = np.repeat(tg["contact"][foot], 6)
+            on = np.repeat(tg["contact"][foot][1:], 6)
             lo[a:b] = np.where(on, rhs, -np.inf)
             hi[a:b] = np.where(on, rhs, np.inf)
         if p.joint_limits:
@@ -293,29 +322,27 @@ class JISMPC:
         """(17) for one foot at k+1..k+C as ``A w = rhs``: zero sole velocity, with the pose error
         to its footprint fed back, ``v + lambda e = 0`` (``e``: height, roll, pitch to the ground
         plane; x, y, yaw to ``targets[a]``). A foot landing late settles onto the ground instead of
-        freezing above it, and a landing velocity does not leave a drift."""
+        freezing above it, and a landing velocity does not leave a drift. Condensed in one call:
+        the kernel of ``v + lambda e`` is ``Psi_v + lambda Psi``."""
         p, C = self.params, self.params.C
-        J, d = np.ascontiguousarray(getattr(lin, f"{tag}_J")), np.ascontiguousarray(getattr(lin, f"{tag}_d"))
-        P_v, p_v = self.k.condense(self.Psi_v, J, d)
-        P_p, p_p = self.k.condense(self.Psi, J, d)
+        J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
+        P, pp = self.k.condense(self._K_contact, J, d)
         pos, vel = self.k.free_evolution(np.zeros(6), J[0] @ v, C, p.delta)
         pos += np.array([_pose_error(lin, tag, target) for target in targets])
-        gain = p.contact_gain
-        return P_v + gain * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
+        return P, -(pp + vel.reshape(-1) + p.contact_gain * pos.reshape(-1))
 
-    def _footprints(self, t: float, foot: str, lin, tag: str, t_next: np.ndarray) -> np.ndarray:
-        """(x, y, yaw) that ``foot`` is held at, per node: where it touched down for its current
-        contact, the planned footprint for a later one."""
-        if not self.plan.in_contact(foot, t):
+    def _footprints(self, foot: str, lin, tag: str, ref: tuple, contact: np.ndarray) -> np.ndarray:
+        """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: where it touched down for its
+        current contact, the planned footprint for a later one (``contact[0]``: in contact now)."""
+        if not contact[0]:
             self._anchors[foot] = None
         elif self._anchors[foot] is None:
             pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
-        pos, _, _, yaw = self.plan.foot_references(foot, t_next)
-        targets = np.column_stack([pos[:, :2], yaw])
+        pos, yaw = ref
+        targets = np.column_stack([pos[:, :2], yaw[1:]])
         if self._anchors[foot] is not None:
-            same = np.cumprod([self.plan.in_contact(foot, ti) for ti in t_next]).astype(bool)
-            targets[same] = self._anchors[foot]
+            targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
         return targets
 
     def _zmp_rows(self, lin, com_xy, com_vel_xy) -> tuple[np.ndarray, np.ndarray]:
@@ -370,6 +397,7 @@ class JISMPC:
         if com_vel_xy is None:
             com_vel_xy = lin.com_vel[0, :2].copy()
         t1 = time.perf_counter()
+        self.k.seconds = 0.0
         tg = self._targets(t)
         qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
         t2 = time.perf_counter()
@@ -385,7 +413,8 @@ class JISMPC:
             feasibility_margin=extra["margin"], f=extra["f"], f_min=extra["f_min"], f_max=extra["f_max"],
             zmp_pred=np.array([zmp[0], zmp[self.params.C]]),
             zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()),
-            timings_ms={"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * (t2 - t1), "solve": 1e3 * (t3 - t2)},
+            timings_ms={"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * self.k.seconds, "solve": 1e3 * (t3 - t2),
+                        "other": 1e3 * (t2 - t1 - self.k.seconds)},
             task_errors=extra["errors"], active=n_act, qp=qp if (keep_qp or not sol.ok) else None,
             l=lin.l[0].copy(), w=w.copy(), polished=sol.polished,
         )

@@ -305,9 +305,14 @@ class FootstepPlan:
 
     def in_contact(self, foot: str, t: float) -> bool:
         """False only while ``foot`` swings, t in [t_lift, t_land)."""
+        return bool(self.contacts(foot, np.array([t], dtype=np.float64))[0])
+
+    def contacts(self, foot: str, times: np.ndarray) -> np.ndarray:
+        """:meth:`in_contact` at N times (bool array)."""
+        t = self._times(times)
         _, _, lifts, lands = self._track(foot)
         j = np.searchsorted(lifts, t, side="right") - 1
-        return bool(j < 0 or t >= lands[j])
+        return (j < 0) | (t >= lands[np.clip(j, 0, None)]) if lands.size else np.ones(t.size, dtype=bool)
 
     def steps_completed(self, t: float) -> int:
         """Number of planned steps whose touchdown time is <= t."""

@@ -74,6 +74,7 @@ class OSQPSettings:
     eps_abs: float = 1e-6
     eps_rel: float = 1e-6
     max_iter: int = 4000
+    adaptive_rho: bool = True
     adaptive_rho_interval: int = 25
     polish: bool = True
     scaling: int = 0  # Ruiz equilibration slows OSQP 3x on this QP and hurts accuracy (measured)
@@ -84,7 +85,7 @@ class OSQPSettings:
     def as_kwargs(self) -> dict:
         return dict(
             eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
-            adaptive_rho_interval=self.adaptive_rho_interval, polishing=self.polish,
+            adaptive_rho=self.adaptive_rho, adaptive_rho_interval=self.adaptive_rho_interval, polishing=self.polish,
             scaling=self.scaling, rho=self.rho, sigma=self.sigma,
             check_termination=self.check_termination, warm_starting=True, verbose=False,
         )
