@@ -9,9 +9,14 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
+
+# One BLAS thread: the QPs are small, and on a 2-core machine shared with the simulator two
+# OpenBLAS threads made a 260x260 factorization 2x slower at the median and 300x at p95.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .errors import ConfigError, JisMpcError
 

@@ -33,6 +33,7 @@ class RobotPreset:
     zmp_box: tuple[float, float]
     balance_joints: tuple[str, ...]  # solved at construction: soles flat, CoM x over the soles' midpoint
     zmp_margin: float = 0.005  # minimum clearance (m) between the ZMP box and each sole edge
+    elbows: tuple[str, str] = ()  # (left, right) elbow joints: where the arm swing is measured
 
     def __post_init__(self):
         if not self.name or not self.urdf:
@@ -106,6 +107,7 @@ ROBOTS: dict[str, RobotPreset] = {
         zmp_box=(0.1, 0.04),
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
+        elbows=("left_elbow_joint", "right_elbow_joint"),
     ),
     "talos": RobotPreset(
         name="talos",
@@ -134,6 +136,7 @@ ROBOTS: dict[str, RobotPreset] = {
             ("leg_left_1_joint", "leg_right_1_joint")),
         zmp_box=(0.1, 0.1),
         balance_joints=("leg_left_3_joint", "leg_right_3_joint", "leg_left_5_joint", "leg_right_5_joint"),
+        elbows=("arm_left_4_joint", "arm_right_4_joint"),
     ),
 }
 

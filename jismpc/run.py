@@ -135,7 +135,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         m = sim.measure()
         margins.append(out.feasibility_margin)
         zmp_violation.append(_box_violation(m.zmp, m, sim, robot))
-        _log_row(log, m, out, robot, sim, q, iter_ms[-1])
+        _log_row(log, m, out, robot, sim, sim.state()[0], iter_ms[-1])
         if progress is not None:
             progress(sim.time, plan.duration)
         if sim.fallen():
@@ -234,7 +234,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     qj = np.array([log[f"q_{n}"] for n in robot.joint_names])
     viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
     ms = np.array(iter_ms)
-    completed = _steps_taken(plan, log, fell)
+    completed = _steps_taken(robot, plan, log)
     return dict(
         robot=robot.name, controller=config.controller,
         gait=dict(speed=gait.speed, step_duration=gait.step_duration, single_support=gait.single_support,
@@ -249,14 +249,63 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         joint_limit_violation_rad=float(viol.max(initial=0.0)),
         feasibility_margin_min_m=float(min(margins, default=math.nan)),
         final_base_position=[float(x) for x in q[:3]],
+        arm_swing_opposition=arm_swing_opposition(robot, log),
         footsteps_planned=[[float(f.position[0]), float(f.position[1]), float(f.yaw), f.foot] for f in plan.footsteps],
         push=None if config.push is None else asdict(config.push),
         zmp_box_size=[float(x) for x in robot.zmp_box],
     )
 
 
-def _steps_taken(plan: FootstepPlan, log: dict, fell: bool) -> int:
-    """Planned steps whose touchdown happened while the robot was still up (upright at the end)."""
-    t_end = log["t"][-1] if log["t"] else 0.0
-    done = plan.steps_completed(t_end)
-    return int(done - 1 if fell and done > 0 else done)
+def _steps_taken(robot: Robot, plan: FootstepPlan, log: dict, tol: float = 0.05) -> int:
+    """Planned steps actually taken in the simulation: 0.2 s after each planned touchdown the
+    foot is measured in contact, its sole within ``tol`` (xy) and 1 cm (z) of the footprint;
+    counted in order until the first miss."""
+    t = np.asarray(log["t"])
+    qs = _log_configurations(robot, log)
+    taken = 0
+    for step in plan.footsteps[2:]:
+        k = int(np.searchsorted(t, step.t_land + 0.2))
+        if k >= len(t):
+            break
+        lin = robot.linearize(qs[k][None], np.zeros((1, robot.nv)))
+        pos = (lin.lf_pos if step.foot == "left" else lin.rf_pos)[0]
+        contact = log[f"{step.foot}_contact"][k]
+        if not (contact and np.linalg.norm(pos[:2] - step.position[:2]) < tol and abs(pos[2]) < 0.01):
+            break
+        taken += 1
+    return taken
+
+
+def _log_configurations(robot: Robot, log: dict) -> np.ndarray:
+    """The logged configurations ``q`` (one per row) in the robot model's convention."""
+    import pinocchio as pin
+
+    n = len(log["t"])
+    qs = np.empty((n, robot.nq))
+    qs[:, 0], qs[:, 1], qs[:, 2] = log["base_x"], log["base_y"], log["base_z"]
+    for k in range(n):
+        R = pin.rpy.rpyToMatrix(log["base_roll"][k], log["base_pitch"][k], log["base_yaw"][k])
+        qs[k, 3:7] = pin.Quaternion(R).coeffs()
+    qs[:, 7:] = np.column_stack([log[f"q_{name}"] for name in robot.joint_names])
+    return qs
+
+
+def arm_swing_opposition(robot: Robot, log: dict) -> float:
+    """Correlation of the elbows' fore-aft offset (left - right) with the feet's (right - left)
+    over the run: +1 means the arms swing in perfect opposition to the legs (paper Sect. VII-A)."""
+    if not robot.preset.elbows or len(log["t"]) < 10:
+        return float("nan")
+    qs = _log_configurations(robot, log)
+    lin = robot.linearize(qs, np.zeros((len(qs), robot.nv)))
+    model, data = robot.model, robot.data
+    import pinocchio as pin
+
+    ids = [model.getJointId(name) for name in robot.preset.elbows]
+    arms = np.empty(len(qs))
+    for k, q in enumerate(qs):
+        pin.forwardKinematics(model, data, q)
+        arms[k] = data.oMi[ids[0]].translation[0] - data.oMi[ids[1]].translation[0]
+    feet = lin.rf_pos[:, 0] - lin.lf_pos[:, 0]
+    if np.std(arms) < 1e-9 or np.std(feet) < 1e-9:
+        return float("nan")
+    return float(np.corrcoef(arms, feet)[0, 1])
