@@ -42,7 +42,8 @@ class MPCParams:
     w_com_height: float = 1.0  # W_zc
     w_joints: float = 1.0  # scale on the robot preset's W_qj
     w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
-    contact_gain: float = 10.0  # 1/s, feedback of the sole pose error to its contact anchor in (17)
+    contact_gain: float = 10.0  # 1/s, feedback of the sole's height, roll, pitch error in (17)
+    anchor_gain: float = 10.0  # 1/s, feedback of the sole's x, y, yaw error to its touchdown pose in (17)
     joint_limits: bool = True
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
@@ -149,7 +150,9 @@ class JISMPC:
         self.eta = self.feas.eta
         self.Psi, self.Psi_v = self.k.prediction_matrices(p.C, p.delta)
         self.K_f = np.asfortranarray(self.feas.a * self.Psi + self.feas.b * self.Psi_v)
-        self._K_contact = np.asfortranarray(self.Psi_v + params.contact_gain * self.Psi)
+        gains = np.array([params.anchor_gain, params.anchor_gain, params.contact_gain,
+                          params.contact_gain, params.contact_gain, params.anchor_gain])
+        self._contact_gains = np.tile(gains, params.C)
         self.g_lx, self.g_ly = angular_momentum_zmp_gains(robot.mass)
         self.q_ref = robot.q0[7:].copy()
         self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
@@ -322,14 +325,15 @@ class JISMPC:
         """(17) for one foot at k+1..k+C as ``A w = rhs``: zero sole velocity, with the pose error
         to its footprint fed back, ``v + lambda e = 0`` (``e``: height, roll, pitch to the ground
         plane; x, y, yaw to ``targets[a]``). A foot landing late settles onto the ground instead of
-        freezing above it, and a landing velocity does not leave a drift. Condensed in one call:
-        the kernel of ``v + lambda e`` is ``Psi_v + lambda Psi``."""
+        freezing above it, and a landing velocity does not leave a drift."""
         p, C = self.params, self.params.C
         J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
-        P, pp = self.k.condense(self._K_contact, J, d)
+        P_v, p_v = self.k.condense(self.Psi_v, J, d)
+        P_p, p_p = self.k.condense(self.Psi, J, d)
         pos, vel = self.k.free_evolution(np.zeros(6), J[0] @ v, C, p.delta)
         pos += np.array([_pose_error(lin, tag, target) for target in targets])
-        return P, -(pp + vel.reshape(-1) + p.contact_gain * pos.reshape(-1))
+        gain = self._contact_gains
+        return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
 
     def _footprints(self, foot: str, lin, tag: str, ref: tuple, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: where it touched down for its
