@@ -112,9 +112,14 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--quiet", action="store_true")
     e = sub.add_parser("experiment", help="reproduce an experiment of the paper's Sect. VII")
     e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
+    e.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
     e.add_argument("--workers", type=_number(int, 1), default=None)
     e.add_argument("--out", type=Path)
     e.add_argument("--quiet", action="store_true")
+    for sp in (c, e):
+        sp.add_argument("--executor", choices=("process", "dask"), default="process",
+                        help="dask: run the jobs on a Dask cluster (pip install 'dask[distributed]')")
+        sp.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")
     return p
 
 
@@ -200,7 +205,8 @@ def cmd_push_campaign(args) -> int:
                             forces=tuple(args.forces), time_s=args.time, duration_s=args.duration,
                             speed=args.speed, mode=args.mode)
     out = args.out or _fresh_dir("campaign")
-    result = run_campaign(config, out, workers=args.workers, quiet=args.quiet)
+    result = run_campaign(config, out, workers=args.workers, quiet=args.quiet, executor=args.executor,
+                          scheduler=args.scheduler)
     print(json.dumps(result["max_force_n"]))
     print(f"results in {out}/ (campaign.json, radial.png)")
     return EXIT_OK
@@ -210,7 +216,8 @@ def cmd_experiment(args) -> int:
     from .experiments import run_experiment
 
     out = args.out or _fresh_dir(f"experiment-{args.name}")
-    run_experiment(args.name, out, workers=args.workers, quiet=args.quiet)
+    run_experiment(args.name, out, workers=args.workers, quiet=args.quiet, robot=args.robot,
+                   executor=args.executor, scheduler=args.scheduler)
     print(f"results in {out}/ ({args.name}.json, {args.name}.png)")
     return EXIT_OK
 

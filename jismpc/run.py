@@ -176,12 +176,15 @@ def _distance_outside_hull(p: np.ndarray, pts: np.ndarray) -> float:
     inside, best = True, np.inf
     for a, b in zip(hull, np.roll(hull, -1, axis=0)):
         edge = b - a
-        cross = edge[0] * (p - a)[1] - edge[1] * (p - a)[0]
-        if cross < 0:
+        if _cross(edge, p - a) < 0:
             inside = False
         s = np.clip((p - a) @ edge / (edge @ edge), 0.0, 1.0)
         best = min(best, float(np.linalg.norm(p - (a + s * edge))))
     return 0.0 if inside else best
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
 
 
 def _convex_hull(pts: np.ndarray) -> np.ndarray:
@@ -193,7 +196,7 @@ def _convex_hull(pts: np.ndarray) -> np.ndarray:
     def half(points):
         out = []
         for p in points:
-            while len(out) >= 2 and np.cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and _cross(out[-1] - out[-2], p - out[-2]) <= 0:
                 out.pop()
             out.append(p)
         return out
