@@ -9,16 +9,35 @@ Contact model: every collision shape of the URDF is dropped and each foot gets o
 sole size (robot.sole_length x sole_width), its bottom face on the robot's sole frame; the
 ground is a large thin box with its top at z = 0. Only the feet collide: a fall is detected
 (`fallen()`) before another link reaches the floor.
-Defaults chosen on G1 shifting its weight onto one foot, lifting and re-landing the other
-(8 s, PD-tracked joint references): with Bullet and no split impulse the stance foot stayed
-within 0.23 mm, the normal force within 20 N of m g and the ZMP moved smoothly (0.003 mm
-step to step). DART's and ODE's detectors dropped every contact of the loaded foot for one
-step (a 1 mm free fall and a 2 m g spike); split impulse made the single-support ZMP jump
-by ~20 mm from step to step (the 4 corner forces trade places); FCL behaved like Bullet.
+
+Why the contact is soft and sub-stepped. With kinematic joints the only dynamic degrees of
+freedom are the base's six, so in double support the split of the contact wrench between the
+feet is undetermined: any relative foot motion the joints command must be absorbed by the
+contact. DART's contacts are rigid velocity constraints regularized only by a constraint-force
+mixing (CFM) of 1e-5 of the LCP diagonal, so a relative-velocity inconsistency of 1e-7 m/s
+between the feet (discretization, rounding) already means ~25 N of internal force. Measured on
+G1 with a kinematically consistent double-support CoM shift (acceleration-level IK holding both
+soles, `test_rigid_dart_contact_unloads_a_foot_in_double_support`): the tangential forces reach
+the friction cone within 0.1 s, the feet roll onto their edges and one foot unloads completely
+at 0.25 s, the contact ZMP 12 cm from the ZMP of the commanded motion (2 cm with 5 sub-steps).
+ODE, FCL and Bullet give the same four corner contacts per sole at equal depths, hence the same
+numbers; DART's own detector and DART's PGS solver fail the same way. DART's ContactConstraint
+CFM, ERP and maximum error-reduction velocity (process-wide static parameters that dartpy does
+not bind; set before every step through the symbols of the dartpy extension module) turn the
+contact into a stiff spring-damper: CFM 0.1 and ERP 0.5 keep both feet loaded (>= 33 N) and the
+contact ZMP within 0.5 mm of the commanded one. A soft contact lags at a 10 ms DART step: in
+single support under JIS-MPC the contact ZMP is 15 mm (median) from the commanded one, against
+2 mm for the rigid contact; 5 DART sub-steps per control period bring it to 3 mm. The joint
+command is held over the sub-steps, so a control period integrates
+q+ = q + dt v + dt^2 (N + 1) / (2 N) a (semi-implicit Euler per sub-step; the controller's model
+is dt^2 / 2). Costs: the loaded soles sink 1.2 um and creep tangentially by about 5 um per
+second per newton of sustained horizontal force (0.04 mm in 1 s under 8 N).
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from dataclasses import dataclass
 from typing import Callable
 
@@ -39,9 +58,8 @@ COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] =
 _SIDES = ("left", "right")
 _MIN_NORMAL_FORCE = 1e-6  # N; below this a foot is not considered loaded
 _TIME_EPS = 1e-9
-# DART reports no contact at exactly zero distance: soles resting at z = 0 would free-fall
-# g dt^2 = 1 mm in the first step, then creep back up at the solver's 1 %/step error reduction
-# for seconds. Raising the ground top by 10 um makes them touch from the first step.
+# DART reports no contact at exactly zero distance: soles resting at z = 0 would free-fall in the
+# first step. Raising the ground top by 10 um makes them touch from the first step.
 _GROUND_OVERLAP = 1e-5
 
 
@@ -49,7 +67,8 @@ _GROUND_OVERLAP = 1e-5
 class SimConfig:
     """World, contact and fall-detection settings."""
 
-    dt: float = 0.01
+    dt: float = 0.01  # control period: one step() call
+    substeps: int = 5  # DART steps per control period, the joint command held
     friction: float = 0.8
     gravity: float = 9.81
     collision_detector: str = "bullet"
@@ -59,9 +78,12 @@ class SimConfig:
     enforce_joint_limits: bool = True
     fall_height_ratio: float = 0.6
     fall_tilt_deg: float = 45.0
+    contact_cfm: float = 0.1  # DART ContactConstraint constraint-force mixing (DART's default: 1e-5)
+    contact_erp: float = 0.5  # penetration error reduced per DART step (DART's default: 0.01)
+    contact_max_erv: float = 0.01  # m/s, cap of the penetration-correcting velocity
 
     def __post_init__(self):
-        for name in ("dt", "friction", "gravity", "sole_thickness", "ground_size"):
+        for name in ("dt", "friction", "gravity", "sole_thickness", "ground_size", "contact_max_erv"):
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"SimConfig.{name} must be a finite positive number, got {value!r}")
@@ -72,6 +94,17 @@ class SimConfig:
             raise ConfigError(f"SimConfig.fall_height_ratio must be in (0, 1), got {self.fall_height_ratio!r}")
         if not 0 < self.fall_tilt_deg < 180:
             raise ConfigError(f"SimConfig.fall_tilt_deg must be in (0, 180), got {self.fall_tilt_deg!r}")
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
+            raise ConfigError(f"SimConfig.substeps must be an integer >= 1, got {self.substeps!r}")
+        if not (np.isfinite(self.contact_cfm) and 1e-9 <= self.contact_cfm <= 10.0):
+            raise ConfigError(f"SimConfig.contact_cfm must be in [1e-9, 10], got {self.contact_cfm!r}")
+        if not (np.isfinite(self.contact_erp) and 0 < self.contact_erp <= 1):
+            raise ConfigError(f"SimConfig.contact_erp must be in (0, 1], got {self.contact_erp!r}")
+
+    @property
+    def dart_dt(self) -> float:
+        """The DART time step, dt / substeps."""
+        return self.dt / self.substeps
 
 
 @dataclass(frozen=True)
@@ -113,8 +146,8 @@ class Measurement:
     """What the simulator measures after a step (world frame, SI units).
 
     zmp comes from the ground contact forces (NaN without contact); foot_forces holds the total
-    ground force on each sole ("left", "right"); push_active tells whether the push acted
-    during the step that just ended.
+    ground force on each sole ("left", "right"); both are averages over the DART sub-steps of
+    the control period that just ended. push_active tells whether the push acted during it.
     """
 
     t: float
@@ -126,6 +159,39 @@ class Measurement:
     com: np.ndarray
     push_active: bool
     foot_forces: dict[str, np.ndarray]
+
+
+_DART_CONTACT_PARAMETERS = ("ConstraintForceMixing", "ErrorReductionParameter", "MaxErrorReductionVelocity")
+
+
+@functools.cache
+def _dart_contact_functions() -> dict[str, tuple[Callable[[float], None], Callable[[], float]]]:
+    """Setter and getter of DART's static ContactConstraint parameters (dartpy binds neither),
+    called through the C++ symbols the dartpy extension module exports."""
+    library = ctypes.CDLL(dart.__file__)
+    functions = {}
+    for name in _DART_CONTACT_PARAMETERS:
+        try:
+            setter = getattr(library, f"_ZN4dart10constraint17ContactConstraint{len(name) + 3}set{name}Ed")
+            getter = getattr(library, f"_ZN4dart10constraint17ContactConstraint{len(name) + 3}get{name}Ev")
+        except AttributeError as exc:
+            raise ConfigError(f"this dartpy build does not export ContactConstraint::set{name}; "
+                              "the soft contact needs dartpy 6.20") from exc
+        setter.argtypes, setter.restype = [ctypes.c_double], None
+        getter.argtypes, getter.restype = [], ctypes.c_double
+        functions[name] = (setter, getter)
+    return functions
+
+
+def dart_contact_parameters() -> dict[str, float]:
+    """DART's contact parameters in effect now (process-wide): CFM, ERP, max error-reduction velocity."""
+    return {name: getter() for name, (_, getter) in _dart_contact_functions().items()}
+
+
+def _set_dart_contact_parameters(config: SimConfig) -> None:
+    values = (config.contact_cfm, config.contact_erp, config.contact_max_erv)
+    for (setter, _), value in zip(_dart_contact_functions().values(), values):
+        setter(value)
 
 
 def _negligible_inertia() -> dart.dynamics.Inertia:
@@ -208,14 +274,13 @@ def _dof_index(skeleton: dart.dynamics.Skeleton, joint: str) -> int:
     return node.getIndexInSkeleton(0)
 
 
-def _zmp(points: np.ndarray, forces: np.ndarray) -> tuple[np.ndarray, float]:
-    """ZMP on the ground plane z = 0 from point contact forces: the point of zero horizontal moment."""
-    fz = float(forces[:, 2].sum()) if len(forces) else 0.0
-    if fz <= _MIN_NORMAL_FORCE:
-        return np.full(2, np.nan), fz
-    x = (points[:, 0] * forces[:, 2] - points[:, 2] * forces[:, 0]).sum() / fz
-    y = (points[:, 1] * forces[:, 2] - points[:, 2] * forces[:, 1]).sum() / fz
-    return np.array([x, y]), fz
+def _zmp(wrench: np.ndarray) -> np.ndarray:
+    """ZMP on the ground plane z = 0 from the ground wrench (f, tau) about the world origin: the
+    point where the horizontal moment vanishes; NaN without a normal force."""
+    f, tau = wrench[:3], wrench[3:]
+    if f[2] <= _MIN_NORMAL_FORCE:
+        return np.full(2, np.nan)
+    return np.array([-tau[1] / f[2], tau[0] / f[2]])
 
 
 class Simulation:
@@ -236,8 +301,12 @@ class Simulation:
             raise ConfigError(f"the DART root joint of {robot.urdf_path.name} is a {self._base.getType()}, "
                               "not a FreeJoint")
         self._setup_joints()
+        _dart_contact_functions()  # fail here, not in step(), on a dartpy without the symbols
         self.world = dart.simulation.World()
-        self.world.setTimeStep(config.dt)
+        self.world.setTimeStep(config.dart_dt)
+        asleep = self.world.getDeactivationOptions()  # DART 6.20 puts bodies still for 0.5 s to sleep,
+        asleep.mEnabled = False  # after which a standing robot ignores its commands and loses its contacts
+        self.world.setDeactivationOptions(asleep)
         self.world.setGravity(np.array([0.0, 0.0, -config.gravity]))
         self.world.addSkeleton(self.skeleton)
         self.world.addSkeleton(_ground(config))
@@ -246,6 +315,7 @@ class Simulation:
         solver.setSplitImpulseEnabled(config.split_impulse)
         self._steps = 0
         self._push_applied = False
+        self._wrenches = np.zeros((len(_SIDES), 6))
         self._base_height0 = 0.0
         self.reset()
 
@@ -296,6 +366,7 @@ class Simulation:
         self.world.getConstraintSolver().clearLastCollisionResult()
         self._steps = 0
         self._push_applied = False
+        self._wrenches = np.zeros((len(_SIDES), 6))
         self._base_height0 = float(q[2])
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -316,21 +387,37 @@ class Simulation:
         return q, v
 
     def step(self, joint_acc: np.ndarray) -> None:
-        """Apply joint accelerations (robot.joint_names order) for one step of config.dt."""
+        """Apply joint accelerations (robot.joint_names order) for one control period config.dt,
+        held over config.substeps DART steps; the measured contact wrenches are their average."""
         ddq = self._vector("joint_acc", joint_acc, self.robot.nj)
-        if self.config.enforce_joint_limits:
-            ddq = self._limited(ddq)
-        self._command[self._idx] = ddq
-        self.skeleton.setCommands(self._command)
         self._push_applied = self.push is not None and self.push.active(self.time)
-        if self._push_applied:
-            self._torso.addExtForce(self.push.force, self._torso.getLocalCOM(), False, True)
-        self.world.step()
+        _set_dart_contact_parameters(self.config)  # process-wide in DART: this simulation's, now
+        wrenches = np.zeros((len(_SIDES), 6))
+        for _ in range(self.config.substeps):
+            self._command[self._idx] = self._limited(ddq) if self.config.enforce_joint_limits else ddq
+            self.skeleton.setCommands(self._command)
+            if self._push_applied:
+                self._torso.addExtForce(self.push.force, self._torso.getLocalCOM(), False, True)
+            self.world.step()
+            wrenches += self._contact_wrenches()
+        self._wrenches = wrenches / self.config.substeps
         self._steps += 1
 
+    def _contact_wrenches(self) -> np.ndarray:
+        """Ground wrench (force, moment about the world origin) on each sole at the last DART step."""
+        wrenches = np.zeros((len(_SIDES), 6))
+        for contact in self.world.getLastCollisionResult().getContacts():
+            side, sign = self._foot_of(contact)
+            if side is None:
+                continue
+            force = sign * np.asarray(contact.force, dtype=np.float64)
+            wrenches[_SIDES.index(side)] += np.concatenate([force, np.cross(contact.point, force)])
+        return wrenches
+
     def _limited(self, ddq: np.ndarray) -> np.ndarray:
-        """Clip ddq so that the next semi-implicit Euler position q + (dq + ddq dt) dt stays within limits."""
-        dt = self.config.dt
+        """Clip ddq so that the next semi-implicit Euler position q + (dq + ddq h) h, h the DART
+        step, stays within limits."""
+        dt = self.config.dart_dt
         q = self.skeleton.getPositions()[self._idx]
         dq = self.skeleton.getVelocities()[self._idx]
         low = ((self.robot.q_min - q) / dt - dq) / dt
@@ -338,23 +425,15 @@ class Simulation:
         return np.clip(ddq, low, high)
 
     def measure(self) -> Measurement:
-        """Contact-based ZMP, loaded feet, base pose and CoM after the last step."""
-        points, forces = [], []
-        per_foot = {side: np.zeros(3) for side in _SIDES}
-        for contact in self.world.getLastCollisionResult().getContacts():
-            side, sign = self._foot_of(contact)
-            if side is None:
-                continue
-            force = sign * np.asarray(contact.force, dtype=np.float64)
-            points.append(np.asarray(contact.point, dtype=np.float64))
-            forces.append(force)
-            per_foot[side] += force
-        zmp, fz = _zmp(np.reshape(points, (-1, 3)), np.reshape(forces, (-1, 3)))
+        """Contact-based ZMP, loaded feet (both averaged over the last control period), base pose
+        and CoM after the last step."""
+        total = self._wrenches.sum(axis=0)
+        per_foot = {side: self._wrenches[i, :3].copy() for i, side in enumerate(_SIDES)}
         base = self.skeleton.getRootBodyNode().getWorldTransform()
         return Measurement(
             t=self.time,
-            zmp=zmp,
-            contact_normal_force=fz,
+            zmp=_zmp(total),
+            contact_normal_force=float(total[2]),
             feet_in_contact=tuple(bool(per_foot[s][2] > _MIN_NORMAL_FORCE) for s in _SIDES),
             base_pos=np.asarray(base.translation(), dtype=np.float64).copy(),
             base_rpy=pin.rpy.matrixToRpy(base.rotation()),
