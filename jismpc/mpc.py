@@ -231,6 +231,9 @@ class JISMPC:
             pos, _, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]))
             feet[foot] = (pos[1:], yaw)
             contact[foot] = self.plan.contacts(foot, np.concatenate([[t], t_next]))
+            # a foot in contact now stays held down until node k+1: the nodes are delta apart, so a
+            # contact ending before k+1 would otherwise free the foot up to delta early
+            contact[foot][1] |= contact[foot][0]
         times = t + p.delta * np.arange(p.C + p.H + 1)
         z_ref = self.plan.zmp_reference(times)
         half = 0.5 * self.plan.box_size
