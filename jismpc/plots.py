@@ -60,34 +60,32 @@ def _topview(out_dir: Path, c: dict, summary: dict) -> Path:
     return path
 
 
-def _com_height(out_dir: Path, c: dict, summary: dict) -> Path:
+def _time_plot(out_dir: Path, name: str, c: dict, y: np.ndarray, ylabel: str, title: str,
+               reference: float | None = None, label: str | None = None, ref_label: str | None = None) -> Path:
+    """One quantity over time, with an optional horizontal reference line."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 3), dpi=110)
-    ax.plot(c["t"], c["com_z"], color="k", label="CoM height (measured)")
-    ax.axhline(summary["gait"]["com_height"], color="tab:orange", ls="--", label="reference $z_{c,d}$")
+    ax.plot(c["t"], y, color="k", label=label)
+    if reference is not None:
+        ax.axhline(reference, color="tab:orange", ls="--", lw=1.0, label=ref_label)
     ax.set_xlabel("t (s)")
-    ax.set_ylabel("z (m)")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(ylabel)
+    if label or ref_label:
+        ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    ax.set_title(_title(summary), fontsize=9)
+    ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    path = out_dir / "com_height.png"
+    path = out_dir / name
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _com_height(out_dir: Path, c: dict, summary: dict) -> Path:
+    return _time_plot(out_dir, "com_height.png", c, c["com_z"], "z (m)", _title(summary),
+                      summary["gait"]["com_height"], "CoM height (measured)", "reference $z_{c,d}$")
 
 
 def _margin(out_dir: Path, c: dict, summary: dict) -> Path:
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 3), dpi=110)
-    ax.plot(c["t"], 100 * c["feasibility_margin"], color="tab:blue")
-    ax.axhline(0.0, color="tab:red", lw=0.8)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("margin (cm)")
-    ax.set_title("distance of $f^k$ to the border of the feasibility region $F^k$ (CoM-position units)", fontsize=9)
-    ax.grid(alpha=0.3)
-    fig.tight_layout()
-    path = out_dir / "feasibility.png"
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _time_plot(out_dir, "feasibility.png", c, 100 * c["feasibility_margin"], "margin (cm)",
+                      "distance of $f^k$ to the border of the feasibility region $F^k$ (CoM-position units)", 0.0)

@@ -45,6 +45,7 @@ import dartpy as dart
 import numpy as np
 import pinocchio as pin
 
+from jismpc.checks import finite_vector
 from jismpc.errors import ConfigError
 from jismpc.robot import Robot
 
@@ -343,8 +344,8 @@ class Simulation:
     def reset(self, q: np.ndarray | None = None, v: np.ndarray | None = None) -> None:
         """Place the robot at Pinocchio configuration q (default robot.q0) with velocity v (default 0)."""
         robot = self.robot
-        q = robot.q0 if q is None else self._vector("q", q, robot.nq)
-        v = np.zeros(robot.nv) if v is None else self._vector("v", v, robot.nv)
+        q = robot.q0 if q is None else finite_vector("q", q, robot.nq)
+        v = np.zeros(robot.nv) if v is None else finite_vector("v", v, robot.nv)
         norm = np.linalg.norm(q[3:7])
         if abs(norm - 1.0) > 1e-6:
             raise ConfigError(f"q[3:7] must be a unit quaternion (x, y, z, w), its norm is {norm}")
@@ -389,7 +390,7 @@ class Simulation:
     def step(self, joint_acc: np.ndarray) -> None:
         """Apply joint accelerations (robot.joint_names order) for one control period config.dt,
         held over config.substeps DART steps; the measured contact wrenches are their average."""
-        ddq = self._vector("joint_acc", joint_acc, self.robot.nj)
+        ddq = finite_vector("joint_acc", joint_acc, self.robot.nj)
         self._push_applied = self.push is not None and self.push.active(self.time)
         _set_dart_contact_parameters(self.config)  # process-wide in DART: this simulation's, now
         wrenches = np.zeros((len(_SIDES), 6))
@@ -459,11 +460,3 @@ class Simulation:
         tilt = np.degrees(np.arccos(np.clip(up, -1.0, 1.0)))
         return bool(base_z < self.config.fall_height_ratio * self._base_height0 or tilt > self.config.fall_tilt_deg)
 
-    @staticmethod
-    def _vector(name: str, x, size: int) -> np.ndarray:
-        x = np.asarray(x, dtype=np.float64)
-        if x.shape != (size,):
-            raise ConfigError(f"{name} must have shape ({size},), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ConfigError(f"{name} contains non-finite values")
-        return x
