@@ -37,9 +37,8 @@ def _topview(out_dir: Path, c: dict, summary: dict) -> Path:
         color = "tab:blue" if foot == "left" else "tab:red"
         ax.add_patch(plt.Rectangle((x - bx / 2, y - by / 2), bx, by, fill=False, ec=color, lw=1.0, alpha=0.8))
         ax.plot(x, y, "+", color=color, ms=6)
-    ax.plot(c["zmp_min_x"], c["zmp_min_y"], color="0.75", lw=0.8, label="ZMP box corners")
-    ax.plot(c["zmp_max_x"], c["zmp_max_y"], color="0.75", lw=0.8)
-    ax.plot(c["zmp_x"], c["zmp_y"], color="tab:green", lw=0.9, label="ZMP (measured)")
+    ax.plot([], [], "s", mfc="none", mec="0.4", label="ZMP box on each footstep (blue left, red right)")
+    ax.plot(c["zmp_x"], c["zmp_y"], ".", color="tab:green", ms=2, label="ZMP (measured)")
     ax.plot(c["com_x"], c["com_y"], color="k", lw=1.6, label="CoM")
     if np.any(np.abs(c["push_fx"]) + np.abs(c["push_fy"]) > 0):
         k = int(np.argmax(np.abs(c["push_fx"]) + np.abs(c["push_fy"])))
