@@ -15,3 +15,13 @@ def finite_vector(name: str, x, size: int) -> np.ndarray:
     if not np.all(np.isfinite(x)):
         raise ConfigError(f"{name} contains non-finite values")
     return x
+
+
+def horizon(C, H, delta: float, control_dt: float) -> None:
+    """The MPC grid: ``C >= 2`` control steps, a preview ``H > C``, ``0 < control_dt <= delta``."""
+    if not (isinstance(C, int) and C >= 2):
+        raise ConfigError(f"C: expected an integer >= 2, got {C!r}")
+    if not (isinstance(H, int) and H > C):
+        raise ConfigError(f"H: expected an integer > C = {C}, got {H!r}")
+    if control_dt > delta:
+        raise ConfigError(f"control_dt: must not exceed delta = {delta}, got {control_dt}")

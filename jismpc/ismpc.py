@@ -30,6 +30,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
+from . import checks
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, FeasibilityRegion
 from .mpc import FEET, MPCOutput
@@ -91,12 +92,7 @@ class ISMPCParams:
         for name in ("delta", "control_dt", "w_zmp_vel", "w_zmp", "w_reg", "contact_time_constant",
                      "limit_horizon"):
             _check(name, getattr(self, name))
-        if not (isinstance(self.C, int) and self.C >= 2):
-            raise ConfigError(f"C: expected an integer >= 2, got {self.C!r}")
-        if not (isinstance(self.H, int) and self.H > self.C):
-            raise ConfigError(f"H: expected an integer > C = {self.C}, got {self.H!r}")
-        if self.control_dt > self.delta:
-            raise ConfigError(f"control_dt: must not exceed delta = {self.delta}, got {self.control_dt}")
+        checks.horizon(self.C, self.H, self.delta, self.control_dt)
         for name in ("com", "swing_foot", "torso", "posture"):
             if not isinstance(getattr(self, name), TaskGains):
                 raise ConfigError(f"{name}: expected a TaskGains, got {getattr(self, name)!r}")
