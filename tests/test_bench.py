@@ -11,7 +11,6 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -44,8 +43,8 @@ def load_bench():
 
 
 def run_bench(*args: str, tmp_path: Path) -> subprocess.CompletedProcess:
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    return subprocess.run([sys.executable, str(BENCH), *args], capture_output=True, text=True, env=env,
+    # the environment as it is: the installed package (or the caller's PYTHONPATH) is the one benchmarked
+    return subprocess.run([sys.executable, str(BENCH), *args], capture_output=True, text=True,
                           cwd=tmp_path, timeout=120)
 
 
