@@ -1,0 +1,85 @@
+"""Every cost term of the paper's QP (Sect. V) is in JIS-MPC's Hessian, with the paper's form.
+
+For each weight, doubling it changes the condensed Hessian by exactly (delta w) x P^T W P, where
+P is built here independently from the robot's linearization with the NumPy twin: the task's
+kernel (Psi for positions, Psi_v for velocities and the angular momentum of (9), a Psi + b Psi_v
+for f) applied to the task's Jacobian.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from jismpc import reference as ref
+from jismpc.mpc import JISMPC, MPCParams
+from jismpc.plan import GAITS
+from jismpc.robot import Robot
+from jismpc.run import make_plan
+
+
+@pytest.fixture(scope="module")
+def setup():
+    robot = Robot("g1")
+    plan = make_plan(robot, GAITS["standard"].replace(steps=2))
+    base = MPCParams()
+    C = base.C
+    # at rest from q0 with a zero previous solution, the auxiliary trajectory is q0 at every node
+    lin = robot.linearize(np.repeat(robot.q0[None], C, axis=0), np.zeros((C, robot.nv)))
+    Psi, Psi_v = ref.prediction_matrices(C, base.delta)
+
+    def qp(params):
+        mpc = JISMPC(robot, plan, params)
+        return mpc.step(0.0, robot.q0, np.zeros(robot.nv), keep_qp=True).qp, mpc
+
+    def hessian(params):
+        return qp(params)[0].H
+
+    qp0, mpc0 = qp(base)
+    H0 = qp0.H
+    return robot, plan, base, lin, Psi, Psi_v, H0, mpc0, hessian, qp
+
+
+def gauss_newton(K, J, W):
+    P, _ = ref.condense(K, J, np.zeros(J.shape[:2]))
+    return P.T @ (np.tile(W, K.shape[0])[:, None] * P)
+
+
+def test_each_weight_scales_its_own_term(setup):
+    robot, plan, base, lin, Psi, Psi_v, H0, mpc0, hessian, _ = setup
+    C, nj = base.C, robot.nj
+    S = np.zeros((nj, robot.nv))
+    S[:, 6:] = np.eye(nj)
+    wq = np.asarray(robot.joint_regulation_weights)
+    K_f = mpc0.feas.a * Psi + mpc0.feas.b * Psi_v
+    stack = lambda M: np.repeat(M[None], C, axis=0)  # noqa: E731
+    terms = {
+        "w_torso": gauss_newton(Psi, lin.J_torso, np.ones(3)),
+        "w_feet": gauss_newton(Psi, lin.lf_J, np.ones(6)) + gauss_newton(Psi, lin.rf_J, np.ones(6)),
+        "w_com_height": gauss_newton(Psi, lin.J_com[:, 2:3], np.ones(1)),
+        "w_f": gauss_newton(K_f, lin.J_com[:, :2], np.ones(2)),
+        "w_acc": np.eye(C * robot.nv),
+        "w_joints": gauss_newton(Psi, stack(S), wq) + base.w_qdot_ratio * gauss_newton(Psi_v, stack(S), wq),
+        "w_qdot_ratio": gauss_newton(Psi_v, stack(S), base.w_joints * wq),
+    }
+    for name, term in terms.items():
+        w = getattr(base, name)
+        H1 = hessian(dataclasses.replace(base, **{name: 2 * w}))
+        np.testing.assert_allclose(H1 - H0, w * term, atol=1e-9 * (1 + np.abs(term).max() * w), err_msg=name)
+    # the angular momentum of (9), per axis weights W_l
+    w_l = np.array(base.w_l)
+    H1 = hessian(dataclasses.replace(base, w_l=tuple(2 * w_l)))
+    np.testing.assert_allclose(H1 - H0, gauss_newton(Psi_v, lin.A_l, w_l), atol=1e-9)
+
+
+def test_zmp_tracking_replaces_feasibility_tracking(setup):
+    """--track zmp: the f term leaves the Hessian and W_f weighs the ZMP rows (11) instead."""
+    robot, plan, base, lin, Psi, Psi_v, H0, mpc0, hessian, qp = setup
+    qp_zmp, _ = qp(dataclasses.replace(base, track="zmp"))
+    K_f = mpc0.feas.a * Psi + mpc0.feas.b * Psi_v
+    without_f = H0 - base.w_f * gauss_newton(K_f, lin.J_com[:, :2], np.ones(2))
+    a, b = dict(zip(qp_zmp.row_names, qp_zmp.blocks))["zmp"]
+    P_z = qp_zmp.A[a:b]  # the ZMP rows of (12) are P_z w + p_z
+    np.testing.assert_allclose(qp_zmp.H - without_f, base.w_f * P_z.T @ P_z, atol=1e-8)
