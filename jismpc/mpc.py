@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
+from . import checks
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, kernels
 from .qp import QP, OSQPSettings, OSQPSolver, QPSolution
@@ -39,6 +40,7 @@ class MPCParams:
     w_l: tuple[float, float, float] = (1e-4, 1e-4, 1.0)  # W_l, angular momentum
     w_torso: float = 1e-2  # W_theta_t
     w_feet: float = 500.0  # W_lf = W_rf
+    w_feet_vel: float = 0.0  # on the sole's velocity error to the plan's at the nodes (0: the paper's task)
     w_com_height: float = 1.0  # W_zc
     w_joints: float = 1.0  # scale on the robot preset's W_qj
     w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
@@ -55,12 +57,9 @@ class MPCParams:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"{name}: expected a positive number, got {value!r}")
-        if not (isinstance(self.C, int) and self.C >= 2):
-            raise ConfigError(f"C: expected an integer >= 2, got {self.C!r}")
-        if not (isinstance(self.H, int) and self.H > self.C):
-            raise ConfigError(f"H: expected an integer > C = {self.C}, got {self.H!r}")
-        if self.control_dt > self.delta:
-            raise ConfigError(f"control_dt: must not exceed delta = {self.delta}, got {self.control_dt}")
+        checks.horizon(self.C, self.H, self.delta, self.control_dt)
+        if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
+            raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
         if len(self.w_l) != 3 or min(self.w_l) < 0:
             raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
         if self.track not in ("feasibility", "zmp"):
@@ -163,6 +162,7 @@ class JISMPC:
         self._W = {
             "torso": np.full((p.C, 3), float(p.w_torso)),
             "foot": np.full((p.C, 6), float(p.w_feet)),
+            "foot_vel": np.full((p.C, 6), float(p.w_feet_vel)),
             "com_z": np.full((p.C, 1), float(p.w_com_height)),
             "joints": np.tile(wq[self._reg], (p.C, 1)),
             "joint_vel": np.tile(p.w_qdot_ratio * wq[self._reg], (p.C, 1)),
@@ -228,8 +228,8 @@ class JISMPC:
         t_next = t + p.delta * np.arange(1, p.C + 1)
         feet, contact = {}, {}
         for foot in FEET:
-            pos, _, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]))
-            feet[foot] = (pos[1:], yaw)
+            pos, vel, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]))
+            feet[foot] = (pos[1:], yaw, vel[1:])
             contact[foot] = self.plan.contacts(foot, np.concatenate([[t], t_next]))
             # a foot in contact now stays held down until node k+1: the nodes are delta apart, so a
             # contact ending before k+1 would otherwise free the foot up to delta early
@@ -254,13 +254,16 @@ class JISMPC:
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
         errors["torso_rad"] = float(np.linalg.norm(e_t))
         for foot, tag in zip(FEET, ("lf", "rf")):
-            ref_pos, yaw = tg["feet"][foot]
+            ref_pos, yaw, ref_vel = tg["feet"][foot]
             R = getattr(lin, f"{tag}_rot")[0]
             r0 = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, yaw[0]).T)])
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
-            pos, _ = k.free_evolution(r0, J[0] @ v, C, p.delta)
+            pos, vel = k.free_evolution(r0, J[0] @ v, C, p.delta)
             pos[:, :3] -= ref_pos
             self._lsq(H, g, self.Psi, J, d, pos, self._W["foot"])
+            if p.w_feet_vel > 0:
+                vel[:, :3] -= ref_vel
+                self._lsq(H, g, self.Psi_v, J, d, vel, self._W["foot_vel"])
             errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[:3] - self.plan.foot_reference(foot, t)[0]))
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
         pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
@@ -346,7 +349,7 @@ class JISMPC:
         elif self._anchors[foot] is None:
             pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
-        pos, yaw = ref
+        pos, yaw, _ = ref
         targets = np.column_stack([pos[:, :2], yaw[1:]])
         if self._anchors[foot] is not None:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]

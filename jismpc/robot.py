@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import importlib.metadata
 import pathlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 import pinocchio as pin
 
+from jismpc.checks import finite_vector
 from jismpc.errors import ConfigError
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -34,6 +35,7 @@ class RobotPreset:
     balance_joints: tuple[str, ...]  # solved at construction: soles flat, CoM x over the soles' midpoint
     zmp_margin: float = 0.005  # minimum clearance (m) between the ZMP box and each sole edge
     elbows: tuple[str, str] = ()  # (left, right) elbow joints: where the arm swing is measured
+    mpc: dict = field(default_factory=dict)  # MPCParams overrides for this robot (e.g. weights); {}: the paper's
 
     def __post_init__(self):
         if not self.name or not self.urdf:
@@ -58,6 +60,13 @@ class RobotPreset:
                                   f"valid: {list(self.actuated_joints)}")
         if any(w < 0 for w in self.joint_regulation.values()):
             raise ConfigError(f"RobotPreset {self.name}: joint_regulation weights must be >= 0")
+        from jismpc.mpc import MPCParams  # lazy: the controller layer sits above this one
+
+        valid = [f.name for f in fields(MPCParams)]
+        if not isinstance(self.mpc, dict) or set(self.mpc) - set(valid):
+            raise ConfigError(f"RobotPreset {self.name}: mpc must map MPCParams fields to values; "
+                              f"unknown {sorted(set(self.mpc) - set(valid)) if isinstance(self.mpc, dict) else self.mpc!r}; "
+                              f"valid: {valid}")
 
 
 def _paper_regulation(chest_pitch: str, chest_yaw: str, shoulder_pitch: tuple[str, str],
@@ -108,6 +117,9 @@ ROBOTS: dict[str, RobotPreset] = {
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
+        # measured in DART (standard gait): 2 steps instead of 1 before falling, 1-4 QP failures instead of
+        # 42-49; smoother accelerations and the swing velocity tracked (its swing then peaks ~3 cm, not 6)
+        mpc={"w_acc": 2e-2, "w_feet_vel": 50.0, "w_torso": 1.0},
     ),
     "talos": RobotPreset(
         name="talos",
@@ -325,7 +337,7 @@ class Robot:
 
     def linearize_one(self, q: np.ndarray, v: np.ndarray) -> Linearization:
         """linearize() at a single sample (arrays keep their leading axis of length 1)."""
-        return self.linearize(self._configuration(q)[None], self._vector("v", v, self.nv)[None])
+        return self.linearize(self._configuration(q)[None], finite_vector("v", v, self.nv)[None])
 
     def _sample(self, q: np.ndarray, v: np.ndarray, out: dict[str, np.ndarray]) -> None:
         """Fill one sample: centroidal map and its variation, then frames at ν̇ = 0.
@@ -354,7 +366,7 @@ class Robot:
 
     def integrate(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Double integrator of paper (7) on the Lie group: q ⊕ (ν δ + ν̇ δ²/2), ν + ν̇ δ."""
-        q, v, a = self._configuration(q), self._vector("v", v, self.nv), self._vector("a", a, self.nv)
+        q, v, a = self._configuration(q), finite_vector("v", v, self.nv), finite_vector("a", a, self.nv)
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigError(f"dt must be a finite positive time step, got {dt}")
         return pin.integrate(self.model, q, v * dt + a * (dt**2 / 2)), v + a * dt
@@ -381,15 +393,8 @@ class Robot:
         if np.any(np.abs(np.linalg.norm(quat, axis=-1) - 1.0) > 1e-6):
             raise ConfigError(f"{name}: the base quaternion q[3:7] must have unit norm")
 
-    def _vector(self, name: str, x, size: int) -> np.ndarray:
-        x = np.asarray(x, dtype=np.float64)
-        if x.shape != (size,):
-            raise ConfigError(f"{name} must have shape ({size},), got {x.shape}")
-        if not np.all(np.isfinite(x)):
-            raise ConfigError(f"{name} contains non-finite values")
-        return x
 
     def _configuration(self, q) -> np.ndarray:
-        q = self._vector("q", q, self.nq)
+        q = finite_vector("q", q, self.nq)
         self._check_quaternion("q", q[3:7])
         return q

@@ -71,8 +71,9 @@ def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
     if config.controller == "jis":
         from .mpc import JISMPC, MPCParams
 
-        params = MPCParams(joint_limits=config.joint_limits, track=config.track, **_preset_mpc(robot),
-                           **config.mpc_overrides)
+        # the robot preset's weights (data), then the caller's explicit overrides
+        params = MPCParams(joint_limits=config.joint_limits, track=config.track,
+                           **{**_preset_mpc(robot), **config.mpc_overrides})
         return JISMPC(robot, plan, params, com_height=z_c)
     from .ismpc import ISMPC, ISMPCParams
 
@@ -81,7 +82,7 @@ def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
 
 
 def _preset_mpc(robot: Robot) -> dict:
-    return dict(getattr(robot.preset, "mpc", {}) or {})
+    return dict(robot.preset.mpc)
 
 
 @dataclass

@@ -153,3 +153,36 @@ def test_failed_qp_falls_back_to_the_shifted_plan(robot):
     assert mpc.failures == 1
     assert out.qp is not None  # kept for inspection
     assert np.all(np.isfinite(out.joint_acc))
+
+
+def _swing_velocity_error(robot, plan, t, q, v, w, delta, t_land) -> float:
+    """RMS error of the right sole's linear velocity to the plan's at the nodes before touchdown,
+    the state integrated exactly (piecewise-constant accelerations ``w``) from ``(q, v)``."""
+    errs = []
+    for i, acc in enumerate(w):
+        q, v = robot.integrate(q, v, acc, delta)
+        if t + (i + 1) * delta >= t_land:
+            break
+        lin = robot.linearize(q[None], v[None])
+        ref_vel = plan.foot_references("right", np.array([t + (i + 1) * delta]))[1][0]
+        errs.append(lin.rf_J[0, :3] @ v - ref_vel)
+    return float(np.sqrt(np.mean(np.square(errs))))
+
+
+def test_swing_velocity_task_tracks_the_plan_velocity(robot, rollout):
+    """W_fv > 0 pulls the predicted swing velocity at the nodes toward the plan's (w_feet_vel = 0
+    is the paper's position-only task); both controllers start from the same state and guess."""
+    plan, times = rollout["plan"], np.array(rollout["t"])
+    swing = next(s for s in plan.footsteps if s.foot == "right" and np.isfinite(s.t_lift))
+    k = int(np.searchsorted(times, swing.t_lift + 0.2))  # mid-swing, rising
+    t, q, v, guess = times[k], rollout["q"][k], rollout["v"][k], rollout["out"][k - 1].w
+    errors = {}
+    for w_fv in (0.0, 50.0):
+        mpc = JISMPC(robot, plan, MPCParams(w_feet_vel=w_fv))
+        mpc._w = guess.copy()  # the same auxiliary trajectory for both
+        out = mpc.step(t, q, v)
+        assert out.ok
+        errors[w_fv] = _swing_velocity_error(robot, plan, t, q, v, out.w, mpc.params.delta, swing.t_land)
+    assert errors[50.0] < 0.9 * errors[0.0], errors
+    with pytest.raises(ValueError, match="w_feet_vel"):
+        MPCParams(w_feet_vel=-1.0)

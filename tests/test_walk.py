@@ -1,0 +1,41 @@
+"""Closed loop in DART: the controller, through its public API only, walks a short plan."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from jismpc.plots import write_walk_plots
+from jismpc.run import WalkConfig, walk
+
+
+@pytest.mark.parametrize("robot", ["talos"])
+def test_short_walk_in_dart(tmp_path, robot):
+    result = walk(WalkConfig(robot=robot, gait_overrides={"steps": 2}), out_dir=tmp_path)
+    s = result.summary
+    assert not s["fell"]
+    assert s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 2  # measured: each foot in contact at its footprint
+    assert s["max_zmp_violation_m"] <= 0.01  # the ZMP from DART's contact forces stays in the soles
+    assert s["joint_limit_violation_rad"] <= 1e-9
+    # standing at the end; with the paper's weights the pelvis of Talos tilts up to ~0.4 rad
+    # (README, known limitations), a fall tilts it past 0.8 rad (45 deg) or drops it
+    tilt = max(abs(result.log["base_roll"][-1]), abs(result.log["base_pitch"][-1]))
+    assert tilt < 0.5
+    assert result.log["base_z"][-1] > 0.85 * result.log["base_z"][0]
+    last = np.array(s["footsteps_planned"][-2:], dtype=object)
+    mid = np.mean([[float(x), float(y)] for x, y, _, _ in last], axis=0)
+    com = np.array([result.log["com_x"][-1], result.log["com_y"][-1]])
+    assert np.linalg.norm(com - mid) < 0.05  # standing over its final footsteps
+    # the files a user loads
+    assert json.loads((tmp_path / "summary.json").read_text())["steps_completed"] == 2
+    header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
+    for column in ("t", "base_x", "zmp_x", "zmp_min_x", "feasibility_margin", "qp_status", "iter_ms"):
+        assert column in header
+    from jismpc.robot import Robot
+
+    assert [c for c in header if c.startswith("q_")] == [f"q_{name}" for name in Robot(robot).joint_names]
+    for path in write_walk_plots(tmp_path, result.log, s):
+        assert path.stat().st_size > 10_000
