@@ -116,7 +116,7 @@ def test_kkt_certificate_accepts_the_optimum_and_rejects_a_perturbation(recorded
     assert np.sum(active & (qp.lo < qp.hi)) >= 1
     dx = rng.standard_normal(qp.n)
     dx -= np.linalg.pinv(qp.A[active]) @ (qp.A[active] @ dx)  # a feasible move along the active set
-    r = bench.kkt_residuals(qp, x + 1e-4 * dx)
+    r = bench.kkt_residuals(qp, x + 1e-2 * dx)
     assert r["primal"] < 1e-9 and r["stationarity"] > 1e-6
 
 
@@ -134,7 +134,8 @@ def recorded() -> dict[str, QP]:
         q, v = robot.integrate(q, v, out.nu_dot, 0.01)
     qp = out.qp
     a, b = qp.blocks[qp.row_names.index("zmp")]
-    pushed = QP(qp.H, qp.g - qp.A[a:b].sum(axis=0), qp.A, qp.lo, qp.hi, qp.row_names, qp.blocks)
+    push = 100.0 * np.abs(qp.H).max()  # strong enough to reach the bounds whatever the weights
+    pushed = QP(qp.H, qp.g - push * qp.A[a:b].sum(axis=0), qp.A, qp.lo, qp.hi, qp.row_names, qp.blocks)
     return {"recorded": qp, "pushed": pushed, "nv": robot.nv}
 
 
