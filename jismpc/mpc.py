@@ -229,7 +229,7 @@ class JISMPC:
         feet, contact = {}, {}
         for foot in FEET:
             pos, vel, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]))
-            feet[foot] = (pos[1:], yaw, vel[1:])
+            feet[foot] = dict(now=pos[0], pos=pos[1:], vel=vel[1:], yaw=yaw)  # yaw: at k..k+C
             contact[foot] = self.plan.contacts(foot, np.concatenate([[t], t_next]))
             # a foot in contact now stays held down until node k+1: the nodes are delta apart, so a
             # contact ending before k+1 would otherwise free the foot up to delta early
@@ -254,7 +254,8 @@ class JISMPC:
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
         errors["torso_rad"] = float(np.linalg.norm(e_t))
         for foot, tag in zip(FEET, ("lf", "rf")):
-            ref_pos, yaw, ref_vel = tg["feet"][foot]
+            ref = tg["feet"][foot]
+            ref_pos, yaw, ref_vel = ref["pos"], ref["yaw"], ref["vel"]
             R = getattr(lin, f"{tag}_rot")[0]
             r0 = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, yaw[0]).T)])
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
@@ -264,7 +265,7 @@ class JISMPC:
             if p.w_feet_vel > 0:
                 vel[:, :3] -= ref_vel
                 self._lsq(H, g, self.Psi_v, J, d, vel, self._W["foot_vel"])
-            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[:3] - self.plan.foot_reference(foot, t)[0]))
+            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[:3] - ref["now"]))
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
         pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
         self._lsq(H, g, self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], pos, self._W["com_z"])
@@ -341,7 +342,7 @@ class JISMPC:
         gain = self._contact_gains
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
 
-    def _footprints(self, foot: str, lin, tag: str, ref: tuple, contact: np.ndarray) -> np.ndarray:
+    def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: where it touched down for its
         current contact, the planned footprint for a later one (``contact[0]``: in contact now)."""
         if not contact[0]:
@@ -349,8 +350,7 @@ class JISMPC:
         elif self._anchors[foot] is None:
             pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
-        pos, yaw, _ = ref
-        targets = np.column_stack([pos[:, :2], yaw[1:]])
+        targets = np.column_stack([ref["pos"][:, :2], ref["yaw"][1:]])
         if self._anchors[foot] is not None:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
         return targets

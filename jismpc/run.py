@@ -135,15 +135,15 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         sim.step(out.joint_acc)
         m = sim.measure()
         margins.append(out.feasibility_margin)
-        zmp_violation.append(_box_violation(m.zmp, m, sim, robot))
-        _log_row(log, m, out, robot, sim, sim.state()[0], iter_ms[-1])
+        q_next = sim.state()[0]
+        zmp_violation.append(_box_violation(m, q_next, robot))
+        _log_row(log, m, out, robot, sim, q_next, iter_ms[-1])
         if progress is not None:
             progress(sim.time, plan.duration)
         if sim.fallen():
             fell = True
             break
     wall = time.perf_counter() - wall0
-    q, v = sim.state()
     summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -153,12 +153,12 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     return WalkResult(summary, log, out_dir)
 
 
-def _box_violation(zmp: np.ndarray, m, sim, robot: Robot) -> float:
-    """Distance (m) of the measured ZMP outside the soles actually in contact (0 inside)."""
+def _box_violation(m, q: np.ndarray, robot: Robot) -> float:
+    """Distance (m) of the measured ZMP outside the soles actually in contact at ``q`` (0 inside)."""
+    zmp = m.zmp
     if not np.all(np.isfinite(zmp)):
         return 0.0
     corners = []
-    q, _ = sim.state()
     lin = robot.linearize(q[None], np.zeros((1, robot.nv)))
     half = np.array([robot.sole_length, robot.sole_width]) / 2
     for inside, tag in zip(m.feet_in_contact, ("lf", "rf")):
