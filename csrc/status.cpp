@@ -12,13 +12,13 @@ const char *jismpc_status_message(int status) {
     case JISMPC_ERR_NULL:
       return "a required buffer pointer is NULL";
     case JISMPC_ERR_SIZE:
-      return "bad size: C, m, nv must be > 0, N >= 0 and H >= C";
+      return "bad size: C, m, nv must be > 0, N >= 0, H >= C and nnz must match the mask";
     case JISMPC_ERR_ARGUMENT:
-      return "bad scalar argument: delta and eta must be > 0";
+      return "bad argument: delta and eta must be > 0, mask entries 0 or 1";
     case JISMPC_ERR_NONFINITE:
       return "non-finite input (NaN or infinity)";
     case JISMPC_ERR_STRUCTURE:
-      return "matrix not lower triangular (K and M must have a zero strict upper part)";
+      return "bad structure: K and M must be lower triangular, J zero outside its mask";
     case JISMPC_ERR_SINGULAR:
       return "singular system: M has a zero diagonal entry or the solve overflowed";
     case JISMPC_ERR_INTERNAL:

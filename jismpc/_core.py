@@ -58,6 +58,9 @@ int jismpc_condense(int C, int m, int nv, const double *K, const double *J, cons
                     double *P, double *p);
 int jismpc_accumulate_lsq(int C, int m, int nv, const double *K, const double *J, const double *d,
                           const double *e0, const double *W, double *H, double *g);
+int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J, const double *d,
+                           const double *rd0, const unsigned char *mask, int nnz, double *values,
+                           double *b);
 """
 
 LIBRARY = Path(__file__).with_name("libjismpc_core.dylib" if sys.platform == "darwin" else "libjismpc_core.so")
@@ -236,6 +239,40 @@ def accumulate_lsq(
         _fail("accumulate_lsq", status, K=K, J=J, d=d, e0=e0, W=W)
 
 
+def lifted_dynamics(
+    J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndarray, delta: float,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(7) lifted: CSC values of ``blkdiag(-delta J_i)`` on ``mask`` (m, nv) and the velocity rows' right-hand sides.
+
+    ``out=(values, b)`` writes into contiguous buffers of sizes (C * mask.sum(),) and (C m,).
+    """
+    _float64("J", J)
+    if J.ndim != 3:
+        raise ConfigError(f"J: expected a 3-D array (C, m, nv), got shape {J.shape}")
+    C, m, nv = J.shape
+    J = _input("J", J, J.shape, "C")
+    d = _input("d", d, (C, m), "C")
+    rd0 = _input("rd0", rd0, (m,), "C")
+    if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (m, nv):
+        got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
+        raise ConfigError(f"mask: expected a bool array of shape {(m, nv)}, got {got}")
+    mask = np.ascontiguousarray(mask)
+    nnz = C * int(np.count_nonzero(mask))
+    if out is None:
+        values, b = np.empty(nnz), np.empty(C * m)
+    else:
+        values = _buffer("out[0] (values)", out[0], (nnz,), "C")
+        b = _buffer("out[1] (b)", out[1], (C * m,), "C")
+    status = lib.jismpc_lifted_dynamics(C, m, nv, delta, _ptr(J), _ptr(d), _ptr(rd0),
+                                        ffi.from_buffer("unsigned char[]", mask), nnz, _ptr(values), _ptr(b))
+    if status == lib.JISMPC_ERR_STRUCTURE:
+        _fail("lifted_dynamics", status, J=J)  # J nonzero outside its mask
+    if status:
+        _fail("lifted_dynamics", status, delta=delta, J=J, d=d, rd0=rd0)
+    return values, b
+
+
 def _task_inputs(K: np.ndarray, J: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``K`` (C, C), ``J`` (C, m, nv), ``d`` (C, m) in their ABI layouts."""
     _float64("J", J)
@@ -312,9 +349,12 @@ def _ptr_f(a: np.ndarray):
 
 
 def _fail(function: str, status: int, **arguments: object) -> None:
-    """Raise :class:`CoreError` for a non-zero status, naming the offending argument where it can tell."""
+    """Raise :class:`CoreError` for a non-zero status, naming the offending argument where it can tell
+    (a structure error with a single argument names that one)."""
     message = ffi.string(lib.jismpc_status_message(status)).decode()
     culprits = [name for name, value in arguments.items() if _is_culprit(status, name, value)]
+    if status == lib.JISMPC_ERR_STRUCTURE and len(arguments) == 1:
+        culprits = list(arguments)
     if culprits:
         message += f" (argument {', '.join(culprits)})"
     raise CoreError(function, status, message)

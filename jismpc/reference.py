@@ -139,3 +139,31 @@ def _solve_upper(U: np.ndarray, b: np.ndarray) -> np.ndarray:
     for r in range(n - 1, -1, -1):
         x[r] = (b[r] - U[r, r + 1 :] @ x[r + 1 :]) / U[r, r]
     return x
+
+
+def lifted_dynamics(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndarray, delta: float,
+                    out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """(7) lifted: velocity rows ``v^{i+1} - v^i - delta J_i nu_dot^i = delta d_i`` (+ ``v^k`` at i = 0).
+
+    Returns the CSC values of ``blkdiag(-delta J_0, ..., -delta J_{C-1})`` on the structural
+    ``mask`` (m, nv) (columns of nu_dot^0..nu_dot^{C-1} in order, rows ascending within a
+    column) and the right-hand sides (C*m,). ``J`` must vanish outside ``mask``.
+    ``out=(values, b)`` writes into given buffers and returns them.
+    """
+    C, m, nv = J.shape
+    if mask.shape != (m, nv) or mask.dtype != bool:
+        raise ValueError(f"mask: expected a bool array of shape {(m, nv)}, got {mask.dtype} {mask.shape}")
+    if d.shape != (C, m) or rd0.shape != (m,):
+        raise ValueError(f"d, rd0: expected shapes {(C, m)} and {(m,)}, got {d.shape} and {rd0.shape}")
+    if not (np.isfinite(delta) and delta > 0):
+        raise ValueError(f"delta: expected a positive step, got {delta!r}")
+    if np.any(J[:, ~mask] != 0.0):
+        raise ValueError("J: nonzero entries outside mask")
+    values = (-delta * J.transpose(0, 2, 1)[:, mask.T]).reshape(-1)
+    b = delta * d
+    b[0] += rd0
+    if out is None:
+        return values, b.reshape(-1)
+    out[0][:] = values
+    out[1][:] = b.reshape(-1)
+    return out

@@ -301,3 +301,73 @@ def test_empty_batch_of_feasibility_bounds():
     C = 3
     out = core.feasibility_bounds(core.dcm_row(C, DELTA, ETA), core.zmp_matrix(C, DELTA, ETA), np.zeros(0), np.zeros((0, C)), np.zeros((0, C)))
     assert all(a.shape == (0,) for a in out)
+
+
+# --- lifted dynamics (the sparse QP's per-iteration values) -----------------------------------
+
+
+def random_lifted(C: int, m: int, nv: int, seed: int = 0):
+    r = rng(C, m, nv, seed, 7)
+    mask = r.random((m, nv)) < 0.6
+    J = r.normal(size=(C, m, nv)) * mask
+    J[r.random(J.shape) < 0.1] = 0.0  # a structural nonzero may be zero at a sample
+    return J, r.normal(size=(C, m)), r.normal(size=m), mask
+
+
+@pytest.mark.parametrize("C,m,nv", TASKS)
+def test_lifted_dynamics_matches_reference(C, m, nv):
+    J, d, rd0, mask = random_lifted(C, m, nv)
+    for got, want in zip(core.lifted_dynamics(J, d, rd0, mask, DELTA), ref.lifted_dynamics(J, d, rd0, mask, DELTA)):
+        assert close(got, want)
+
+
+def test_lifted_dynamics_are_the_csc_values_of_the_block_diagonal():
+    """The values are -delta blkdiag(J_i) on the mask in scipy's CSC order; b = delta d (+ rd0 first)."""
+    import scipy.sparse as sp
+
+    C, m, nv = 4, 5, 7
+    J, d, rd0, mask = random_lifted(C, m, nv)
+    values, b = core.lifted_dynamics(J, d, rd0, mask, DELTA)
+    pattern = sp.block_diag([sp.csc_matrix(mask.astype(float))] * C, format="csc")
+    pattern.sort_indices()
+    rows = pattern.indices
+    cols = np.repeat(np.arange(C * nv), np.diff(pattern.indptr))
+    dense = sp.block_diag(list(-DELTA * J)).toarray()
+    np.testing.assert_array_equal(values, dense[rows, cols])
+    want = DELTA * d
+    want[0] += rd0
+    np.testing.assert_allclose(b, want.reshape(-1), rtol=0, atol=1e-15)
+
+
+def test_lifted_dynamics_bad_inputs_name_the_argument():
+    C, m, nv = 3, 4, 6
+    J, d, rd0, mask = random_lifted(C, m, nv)
+    outside = J.copy()
+    outside[1][~mask] = 1.0
+    bad_J = J.copy()
+    bad_J[0, 0, 0] = np.nan
+    for call, argument in (
+        (lambda: core.lifted_dynamics(J, d, rd0, mask.astype(float), DELTA), "mask"),
+        (lambda: core.lifted_dynamics(J, d[:, :-1], rd0, mask, DELTA), "d"),
+        (lambda: core.lifted_dynamics(J, d, rd0[:-1], mask, DELTA), "rd0"),
+        (lambda: core.lifted_dynamics(J[0], d, rd0, mask, DELTA), "J"),
+        (lambda: core.lifted_dynamics(J, d, rd0, mask, DELTA, out=(np.zeros(3), np.zeros(C * m))), "out[0] (values)"),
+    ):
+        with pytest.raises(ConfigError, match="^" + re.escape(argument)):
+            call()
+    for call, status, argument in (
+        (lambda: core.lifted_dynamics(outside, d, rd0, mask, DELTA), core.lib.JISMPC_ERR_STRUCTURE, "J"),
+        (lambda: core.lifted_dynamics(bad_J, d, rd0, mask, DELTA), core.lib.JISMPC_ERR_NONFINITE, "J"),
+        (lambda: core.lifted_dynamics(J, d, rd0, mask, -DELTA), core.lib.JISMPC_ERR_ARGUMENT, "delta"),
+    ):
+        with pytest.raises(CoreError) as info:
+            call()
+        assert info.value.status == status and f"(argument {argument})" in str(info.value)
+    with pytest.raises(ValueError, match="outside mask"):
+        ref.lifted_dynamics(outside, d, rd0, mask, DELTA)
+    lib, ffi = core.lib, core.ffi
+    buf, flags = ffi.new("double[64]"), ffi.new("unsigned char[4]", [1, 0, 1, 2])
+    assert lib.jismpc_lifted_dynamics(1, 2, 2, DELTA, buf, buf, buf, ffi.NULL, 2, buf, buf) == lib.JISMPC_ERR_NULL
+    assert lib.jismpc_lifted_dynamics(1, 2, 2, DELTA, buf, buf, buf, flags, 3, buf, buf) == lib.JISMPC_ERR_ARGUMENT
+    flags[3] = 0
+    assert lib.jismpc_lifted_dynamics(1, 2, 2, DELTA, buf, buf, buf, flags, 3, buf, buf) == lib.JISMPC_ERR_SIZE

@@ -84,6 +84,16 @@ JISMPC_API int jismpc_accumulate_lsq(int C, int m, int nv, const double *K, cons
                                      const double *d, const double *e0, const double *W, double *H,
                                      double *g);
 
+/* (7), (9) lifted: the velocity rows v^{i+1} - v^i - delta J_i nu'^i = delta d_i (+ rd0 at i = 0) of
+ * the non-condensed QP. J is a Jacobian stack (C steps of m x nv), d a per-step stack, rd0 (m) the
+ * task velocities at k, mask (m x nv, row-major: entry (r, c) at [c + nv r], values 0 or 1) the
+ * structural nonzeros of every J_i. Writes values (nnz = C x the ones in mask): the CSC values of
+ * blkdiag(-delta J_0, ..., -delta J_{C-1}) on the mask, columns (i, c) in turn and rows ascending
+ * within a column; and b (C m, a per-step stack). A nonzero of J outside the mask: status 5. */
+JISMPC_API int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J,
+                                      const double *d, const double *rd0, const unsigned char *mask,
+                                      int nnz, double *values, double *b);
+
 #ifdef __cplusplus
 }
 #endif
