@@ -20,11 +20,13 @@ import pinocchio as pin
 from . import checks
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, kernels
-from .qp import QP, OSQPSettings, OSQPSolver, QPSolution
+from .lifted import LiftedQP, LiftedSpec, support_mask
+from .qp import QP, OSQPSettings, OSQPSolver, QPSolution, SparseOSQPSolver, SparseQP
 from .reference import GRAVITY, angular_momentum_zmp_gains
 
 FEET = ("left", "right")
 QP_SOLVERS = ("osqp", "daqp", "proxqp")
+FORMULATIONS = ("condensed", "sparse")
 
 
 @dataclass(frozen=True)
@@ -50,6 +52,7 @@ class MPCParams:
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
     qp_solver: str = "osqp"  # or a dense backend of jismpc.qp_dense: "daqp", "proxqp" (optional packages)
+    formulation: str = "condensed"  # the paper's condensed QP, or "sparse": its lifted twin (OSQP only)
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
     def __post_init__(self):
@@ -68,6 +71,11 @@ class MPCParams:
             raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ConfigError(f"qp_solver: expected one of {list(QP_SOLVERS)}, got {self.qp_solver!r}")
+        if self.formulation not in FORMULATIONS:
+            raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
+        if self.formulation == "sparse" and self.qp_solver != "osqp":
+            raise ConfigError(f"formulation: 'sparse' is solved by OSQP only; qp_solver {self.qp_solver!r} "
+                              "needs formulation='condensed'")
 
 
 @dataclass
@@ -92,6 +100,7 @@ class MPCOutput:
     l: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # centroidal angular momentum now
     w: np.ndarray | None = None  # (C, nv) the whole optimal sequence (or the fallback plan)
     polished: bool = False  # OSQP's polishing step returned the exact active-set solution
+    sparse_qp: SparseQP | None = None  # with formulation="sparse" and keep_qp: the lifted QP OSQP solved
 
     def summary(self) -> str:
         """A status dump a person can read."""
@@ -170,7 +179,11 @@ class JISMPC:
             "f": np.full((p.C, 2), float(p.w_f)),
         }
         self._layout()
-        if p.qp_solver == "osqp":
+        self._lifted: LiftedQP | None = None
+        if p.formulation == "sparse":
+            self._setup_lifted()
+            self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp)
+        elif p.qp_solver == "osqp":
             self._solver = OSQPSolver(self.n, self._A_mask, p.osqp)
         else:
             from .qp_dense import make_dense_solver
@@ -178,6 +191,8 @@ class JISMPC:
             self._solver = make_dense_solver(p.qp_solver, self.n, self.m)
         self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
         self._y: np.ndarray | None = None
+        self._last: tuple | None = None  # (t, q, v, lin, com_xy, com_vel_xy, targets) of the last step
+        self._last_qp: QP | None = None  # its condensed QP, once built
         self.failures = 0
         self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
         self.iterations = 0
@@ -370,6 +385,88 @@ class JISMPC:
             ps.append(pc + gain * lin.d_l[:, l_row] + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta))
         return np.vstack(Ps), np.concatenate(ps)
 
+    # ------------------------------------------------------------------ lifted (sparse) form
+    def _setup_lifted(self) -> None:
+        """Pattern and constant values of the lifted QP (jismpc.lifted) for this robot and options."""
+        p, C, nv, nj, W = self.params, self.params.C, self.nv, self.nj, self._W
+        model, robot = self.robot.model, self.robot
+        joints = np.zeros((nj, nv), dtype=bool)
+        joints[:, 6:] = np.eye(nj, dtype=bool)
+        masks = dict(torso=support_mask(model, robot._torso_id, 3), lf=support_mask(model, robot._lf_id, 6),
+                     rf=support_mask(model, robot._rf_id, 6), com=np.ones((3, nv), dtype=bool), joints=joints,
+                     l=np.ones((3, nv), dtype=bool))
+        m_pos = 18 + nj
+        W_pos, W_vel = np.zeros((C, m_pos)), np.zeros((C, m_pos + 3))
+        W_pos[:, 0:3] = W["torso"]
+        W_pos[:, 3:9] = W_pos[:, 9:15] = W["foot"]
+        W_pos[:, 17:18] = W["com_z"]
+        W_pos[:, 18 + self._reg] = W["joints"]
+        W_vel[:, 3:9] = W_vel[:, 9:15] = W["foot_vel"]
+        W_vel[:, 18 + self._reg] = W["joint_vel"]
+        W_vel[:, m_pos:] = W["l"]
+        spec = LiftedSpec(
+            C=C, nv=nv, nj=nj, delta=p.delta, eta=self.eta, masks=masks, W_pos=W_pos, W_vel=W_vel,
+            w_acc=p.w_acc, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
+            contact_gains=self._contact_gains[:6].copy(), track=p.track,
+            q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None)
+        self._lifted = L = LiftedQP(spec)
+        self._J_all = np.zeros((C, L.m_all, nv))
+        self._J_all[:, L.task["joints"]] = self._S
+        self._d_all = np.zeros((C, L.m_all))
+
+    def _assemble_lifted(self, q, v, lin, com_xy, com_vel_xy, tg) -> dict:
+        """This iteration's values of the lifted QP (same tasks and constraints as :meth:`_assemble`)."""
+        p, C, L = self.params, self.params.C, self._lifted
+        task, J, d = L.task, self._J_all, self._d_all
+        for name, Jt, dt in (("torso", lin.J_torso, lin.d_torso), ("lf", lin.lf_J, lin.lf_d),
+                             ("rf", lin.rf_J, lin.rf_d), ("com", lin.J_com, lin.d_com), ("l", lin.A_l, lin.d_l)):
+            J[:, task[name]] = Jt
+            d[:, task[name]] = dt
+        e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
+        z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
+        r0, contacts, errors = {}, {}, {"torso_rad": float(np.linalg.norm(e_t))}
+        targets_pos, targets_vel = np.zeros((C, L.m_pos)), np.zeros((C, L.m_all))
+        for foot, tag in zip(FEET, ("lf", "rf")):
+            ref = tg["feet"][foot]
+            R = getattr(lin, f"{tag}_rot")[0]
+            r0[tag] = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, ref["yaw"][0]).T)])
+            targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
+            targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
+            footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
+            pose = np.array([_pose_error(lin, tag, target) for target in footprints])
+            contacts[foot] = (tg["contact"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
+            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[tag][:3] - ref["now"]))
+        targets_pos[:, task["com"].start + 2] = self.z_c
+        targets_pos[:, task["joints"]] = self.q_ref
+        errors["com_height_m"] = float(z0 - self.z_c)
+        errors["joints_rad"] = float(np.linalg.norm(q[7:][self._reg] - self.q_ref[self._reg]))
+        l0 = lin.l[0]
+        errors["angular_momentum"] = float(np.linalg.norm(l0))
+        rd0 = np.concatenate([lin.J_torso[0] @ v, lin.lf_J[0] @ v, lin.rf_J[0] @ v, com_vel_xy, [zd0], v[6:], l0])
+        p0 = np.concatenate([e_t, r0["lf"], r0["rf"], com_xy, [z0], q[7:]])
+        k_acc = 1.0 / (p.delta * self.eta**2)
+        zmp0 = com_xy + k_acc * com_vel_xy - np.array([self.g_ly * l0[1], self.g_lx * l0[0]]) / p.delta
+        f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], C + 1)
+        f_now = self.feas.f(com_xy, com_vel_xy)
+        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
+        centers = dict(f_center=0.5 * (f_min[1:] + f_max[1:])) if p.track == "feasibility" else \
+            dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))
+        L.fill(self.k, J, d, rd0, p0, zmp0=zmp0, tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
+               box=(tg["lo"][:C], tg["hi"][:C]), contacts=contacts, targets_pos=targets_pos,
+               targets_vel=targets_vel, **centers)
+        x0 = L.states(self._w_shift, J, d, rd0, p0, zmp0)
+        return dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, errors=errors, x0=x0)
+
+    def condensed_qp(self) -> QP:
+        """The paper's condensed QP of the last iteration (built on demand under formulation="sparse")."""
+        if self._last is None:
+            raise ConfigError("condensed_qp: no iteration has run yet")
+        if self._last_qp is None:
+            seconds = self.k.seconds
+            self._last_qp, _ = self._assemble(*self._last)
+            self.k.seconds = seconds
+        return self._last_qp
+
     # ------------------------------------------------------------------ the iteration
     def _check_state(self, q, v, com_xy, com_vel_xy):
         q = np.asarray(q, dtype=float)
@@ -409,30 +506,45 @@ class JISMPC:
         t1 = time.perf_counter()
         self.k.seconds = 0.0
         tg = self._targets(t)
-        qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
-        t2 = time.perf_counter()
-        sol = self._solver.solve(qp, w_shift.reshape(-1), self._y)
+        self._last, self._last_qp = (t, q, v, lin, com_xy, com_vel_xy, tg), None
+        self._w_shift = w_shift
+        if self._lifted is None:
+            self._last_qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
+            t2 = time.perf_counter()
+            sol = self._solver.solve(self._last_qp, w_shift.reshape(-1), self._y)
+        else:
+            extra = self._assemble_lifted(q, v, lin, com_xy, com_vel_xy, tg)
+            L = self._lifted
+            t2 = time.perf_counter()
+            sol = self._solver.solve(L.q, L.Ax, L.lo, L.hi, extra["x0"], self._y)
         t3 = time.perf_counter()
         self.iterations += 1
         w = self._accept(sol, w_shift)
-        zmp = extra["P_z"] @ w.reshape(-1) + extra["p_z"]
-        n_act = self._active(qp, w.reshape(-1))
+        timings = {"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * self.k.seconds, "solve": 1e3 * (t3 - t2),
+                   "other": 1e3 * (t2 - t1 - self.k.seconds)}
+        if self._lifted is None:
+            zmp = extra["P_z"][[0, self.params.C]] @ w.reshape(-1) + extra["p_z"][[0, self.params.C]]
+            n_act = self._active(self._last_qp.A, self._last_qp.lo, self._last_qp.hi, self._blocks, w.reshape(-1))
+            sparse_qp = None
+        else:
+            x = sol.x if sol.ok else extra["x0"]
+            zmp = x[L.Z(0, np.arange(2))]
+            n_act = self._active(L.A, L.lo, L.hi, L.blocks, x)
+            sparse_qp = SparseQP(L.P_matrix, L.q.copy(), L.A.copy(), L.lo.copy(), L.hi.copy()) if keep_qp else None
+        qp = self.condensed_qp() if (keep_qp or not sol.ok) else None
         return MPCOutput(
             joint_acc=w[0, 6:].copy(), nu_dot=w[0].copy(),
             status=sol.status if sol.ok else f"fallback:{sol.status}", ok=sol.ok, iterations=sol.iterations,
             feasibility_margin=extra["margin"], f=extra["f"], f_min=extra["f_min"], f_max=extra["f_max"],
-            zmp_pred=np.array([zmp[0], zmp[self.params.C]]),
-            zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()),
-            timings_ms={"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * self.k.seconds, "solve": 1e3 * (t3 - t2),
-                        "other": 1e3 * (t2 - t1 - self.k.seconds)},
-            task_errors=extra["errors"], active=n_act, qp=qp if (keep_qp or not sol.ok) else None,
-            l=lin.l[0].copy(), w=w.copy(), polished=sol.polished,
+            zmp_pred=zmp, zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()), timings_ms=timings,
+            task_errors=extra["errors"], active=n_act, qp=qp, l=lin.l[0].copy(), w=w.copy(), polished=sol.polished,
+            sparse_qp=sparse_qp,
         )
 
     def _accept(self, sol: QPSolution, w_shift: np.ndarray) -> np.ndarray:
         """Keep the QP solution, or fall back to the shifted previous plan when the solve failed."""
         if sol.ok:
-            self._w = sol.x.reshape(self.params.C, self.nv)
+            self._w = sol.x[: self.n].reshape(self.params.C, self.nv)
             self._y = sol.y
         else:
             self.failures += 1
@@ -440,8 +552,10 @@ class JISMPC:
             self._y = None
         return self._w
 
-    def _active(self, qp: QP, x: np.ndarray, tol: float = 1e-6) -> dict[str, int]:
-        Ax = qp.A @ x
-        ineq = qp.lo < qp.hi
-        act = ineq & ((Ax - qp.lo < tol) | (qp.hi - Ax < tol))
-        return {name: int(act[a:b].sum()) for name, (a, b) in self._blocks.items() if name != "stability"}
+    @staticmethod
+    def _active(A, lo, hi, blocks, x: np.ndarray, tol: float = 1e-6) -> dict[str, int]:
+        """Inequality rows at a bound, per block (the ZMP box, contacts off, joint limits)."""
+        Ax = A @ x
+        act = (lo < hi) & ((Ax - lo < tol) | (hi - Ax < tol))
+        return {name: int(act[a:b].sum()) for name, (a, b) in blocks.items()
+                if name in ("zmp", "contact_left", "contact_right", "joint_limits")}

@@ -189,3 +189,64 @@ def solve_active_set(qp: QP, x_guess: np.ndarray, tol: float = 1e-7, max_changes
             return x
         side[rows[np.argmin(np.where(wrong, side[rows] * lam, np.inf))]] = 0
     raise RuntimeError("solve_active_set: no KKT point within the allowed working-set changes")
+
+
+@dataclass
+class SparseQP:
+    """A QP in OSQP's own sparse form: ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi``, ``P`` upper triangular."""
+
+    P: sp.csc_matrix
+    q: np.ndarray
+    A: sp.csc_matrix
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def violation(self, x: np.ndarray) -> np.ndarray:
+        Ax = self.A @ x
+        return np.maximum(0.0, np.maximum(self.lo - Ax, Ax - self.hi))
+
+    def objective(self, x: np.ndarray) -> float:
+        Px = self.P @ x + self.P.T @ x - self.P.diagonal() * x
+        return float(0.5 * x @ Px + self.q @ x)
+
+
+class SparseOSQPSolver:
+    """OSQP on a fixed sparse pattern: set up on the first solve, then values updated in place."""
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, settings: OSQPSettings = OSQPSettings()):
+        if P.shape != (A.shape[1], A.shape[1]):
+            raise ConfigError(f"P: expected shape {(A.shape[1], A.shape[1])}, got {P.shape}")
+        self.n, self.m = A.shape[1], A.shape[0]
+        self.P, self.A_pattern, self.settings = P, A, settings
+        self._solver: osqp.OSQP | None = None
+        self._infty = osqp.constant("OSQP_INFTY")
+
+    def solve(self, q: np.ndarray, Ax: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+              x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
+        """Solve with new ``q``, A values ``Ax`` (CSC order of the pattern) and bounds; warm-started from ``(x0, y0)``."""
+        if Ax.shape != (self.A_pattern.nnz,):
+            raise ConfigError(f"Ax: expected {self.A_pattern.nnz} values, got shape {Ax.shape}")
+        t0 = time.perf_counter()
+        lo, hi = np.maximum(lo, -self._infty), np.minimum(hi, self._infty)
+        if self._solver is None:
+            self._solver = osqp.OSQP()
+            A = self.A_pattern.copy()
+            A.data = Ax.copy()
+            self._solver.setup(self.P, q, A, lo, hi, **self.settings.as_kwargs())
+        else:
+            self._solver.update(Ax=Ax, q=q, l=lo, u=hi)
+        if x0 is not None:
+            self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
+        res = self._solver.solve(raise_error=False)
+        status = str(res.info.status)
+        x = np.asarray(res.x, dtype=float)
+        ok = status in _OK and bool(np.all(np.isfinite(x)))
+        return QPSolution(
+            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=int(res.info.iter),
+            prim_res=float(res.info.prim_res), dual_res=float(res.info.dual_res),
+            solve_ms=1e3 * (time.perf_counter() - t0), polished=int(res.info.status_polish) == 1,
+        )
+
+    def solve_qp(self, qp: SparseQP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
+        """:meth:`solve` on a recorded :class:`SparseQP` of this pattern."""
+        return self.solve(qp.q, qp.A.data, qp.lo, qp.hi, x0, y0)

@@ -1,0 +1,280 @@
+"""The lifted (sparse, non-condensed) form of the JIS-MPC QP, for OSQP.
+
+The same problem as the condensed QP of :mod:`jismpc.mpc` (the paper's), with the predicted
+task states kept as variables and tied to the accelerations by the double integrator (7)-(9),
+one banded row per state, so that the Hessian is (block-)diagonal and every row is local in time:
+
+    x = (nu_dot^k .. nu_dot^{k+C-1} | V^{k+1} .. V^{k+C} | P^{k+1} .. P^{k+C} | Z^k .. Z^{k+C-1})
+
+``V``: velocities of the tasks (torso, soles, CoM, joints) and the angular momentum l;
+``P``: positions of the same tasks but l; ``Z``: the ZMP (x, y). Rows:
+
+- dynamics (7), (9): ``V^{i+1} - V^i - delta J_i nu_dot^i = delta d_i`` and
+  ``P^{i+1} - P^i - delta/2 (V^i + V^{i+1}) = 0`` (= delta V^i + delta^2/2 (J_i nu_dot^i + d_i));
+- ZMP definition (11): ``Z^i = x_c^i - Xddot_c^i / eta^2 + M_l Ldot^i`` with
+  ``Xddot_c^i = (Xdot_c^{i+1} - Xdot_c^i) / delta`` and ``Ldot^i = (l^{i+1} - l^i) / delta``;
+- stability (15): ``x_c^{k+C} + xdot_c^{k+C} / eta = x~_u^{k+C}``;
+- ZMP box (12) on Z; contact (17) on the soles' V and P (bounds +-inf off contact, so the
+  pattern never changes); joint limits on the joints' P.
+
+Only the ``-delta J_i`` entries of A change from one iteration to the next (filled by the core's
+``lifted_dynamics``), with q, l and u; P is constant for a controller.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .errors import ConfigError
+
+# Rows of the stacked task (m_all of them): positions and velocities for all but l (velocity only).
+TASK_ROWS = ("torso", "lf", "rf", "com", "joints", "l")
+
+
+@dataclass(frozen=True)
+class LiftedSpec:
+    """What fixes the pattern and the constant values of the lifted QP for one controller."""
+
+    C: int
+    nv: int
+    nj: int
+    delta: float
+    eta: float
+    masks: dict[str, np.ndarray]  # structural nonzeros (rows, nv) of each task's Jacobian, TASK_ROWS order
+    W_pos: np.ndarray  # (C, m_pos) weights on P^{k+1..k+C}
+    W_vel: np.ndarray  # (C, m_all) weights on V^{k+1..k+C}
+    w_acc: float  # W_nu_dot
+    w_f: float
+    f_map: tuple[float, float]  # f = a x_c + b xdot_c (Sect. VI-A)
+    zmp_gains: tuple[float, float]  # M_ly, M_lx of (11) (DESIGN.md section 4)
+    contact_gains: np.ndarray  # (6,) the feedback gains of (17)
+    track: str  # "feasibility" or "zmp"
+    q_limits: tuple[np.ndarray, np.ndarray] | None  # (q_min, q_max), None: no joint-limit rows
+
+
+class LiftedQP:
+    """Pattern, constant values and per-iteration values of the lifted QP."""
+
+    def __init__(self, spec: LiftedSpec):
+        self.spec = s = spec
+        self.rows = {name: s.masks[name].shape[0] for name in TASK_ROWS}
+        starts = np.cumsum([0] + [self.rows[name] for name in TASK_ROWS])
+        self.task = {name: slice(int(starts[i]), int(starts[i + 1])) for i, name in enumerate(TASK_ROWS)}
+        self.m_all = int(starts[-1])
+        self.m_pos = self.task["l"].start
+        self.mask = np.vstack([s.masks[name] for name in TASK_ROWS]).astype(bool)
+        if self.mask.shape != (self.m_all, s.nv):
+            raise ConfigError(f"masks: expected {s.nv} columns each, got {self.mask.shape}")
+        C = s.C
+        self.n_nu = C * s.nv
+        self.off_V = self.n_nu
+        self.off_P = self.off_V + C * self.m_all
+        self.off_Z = self.off_P + C * self.m_pos
+        self.n = self.off_Z + 2 * C
+        self._row_blocks()
+        self._build_A()
+        self._build_P()
+        self.q = np.zeros(self.n)
+        self.lo, self.hi = np.full(self.m, -np.inf), np.full(self.m, np.inf)
+        if s.q_limits is not None:
+            a, b = self.blocks["joint_limits"]
+            self.lo[a:b], self.hi[a:b] = np.tile(s.q_limits[0], C), np.tile(s.q_limits[1], C)
+
+    # ------------------------------------------------------------------ indices
+    def V(self, i, r):
+        """Variable index of the velocity state r at node k+1+i."""
+        return self.off_V + np.asarray(i) * self.m_all + r
+
+    def P(self, i, r):
+        """Variable index of the position state r at node k+1+i."""
+        return self.off_P + np.asarray(i) * self.m_pos + r
+
+    def Z(self, i, axis):
+        """Variable index of the ZMP (axis 0: x, 1: y) at node k+i."""
+        return self.off_Z + 2 * np.asarray(i) + axis
+
+    def _row_blocks(self) -> None:
+        s, C = self.spec, self.spec.C
+        sizes = [("velocity", C * self.m_all), ("position", C * self.m_pos), ("zmp_definition", 2 * C),
+                 ("stability", 2), ("zmp", 2 * C), ("contact_left", 6 * C), ("contact_right", 6 * C)]
+        if s.q_limits is not None:
+            sizes.append(("joint_limits", C * s.nj))
+        starts = np.cumsum([0] + [n for _, n in sizes])
+        self.blocks = {name: (int(starts[i]), int(starts[i + 1])) for i, (name, _) in enumerate(sizes)}
+        self.m = int(starts[-1])
+
+    # ------------------------------------------------------------------ constant pattern
+    def _build_A(self) -> None:
+        """The pattern of A in CSC order: the nu_dot columns first (the only values that change)."""
+        s, C, m_all, m_pos = self.spec, self.spec.C, self.m_all, self.m_pos
+        rows, cols, vals = [], [], []
+
+        def add(r, c, v):
+            r, c = np.broadcast_arrays(np.asarray(r), np.asarray(c))
+            rows.append(r.ravel())
+            cols.append(c.ravel())
+            vals.append(np.broadcast_to(np.asarray(v, dtype=float), r.shape).ravel())
+
+        # -delta J_i at rows (i, r), columns (i, c): in the order lifted_dynamics writes them
+        c_idx, r_idx = np.nonzero(self.mask.T)
+        i = np.arange(C)[:, None]
+        add(i * m_all + r_idx, i * s.nv + c_idx, np.nan)
+        self.nnz_nu = C * r_idx.size
+        nodes = np.arange(C)[:, None]
+        later = np.arange(C - 1)[:, None]
+        every = np.arange(m_all)[None, :]
+        pos = np.arange(m_pos)[None, :]
+        v0, p0 = self.blocks["velocity"][0], self.blocks["position"][0]
+        # dynamics, velocity rows: +V^{i+1} - V^i
+        add(v0 + nodes * m_all + every, self.V(nodes, every), 1.0)
+        add(v0 + (later + 1) * m_all + every, self.V(later, every), -1.0)
+        # dynamics, position rows: +P^{i+1} - P^i - delta/2 (V^i + V^{i+1})
+        add(p0 + nodes * m_pos + pos, self.P(nodes, pos), 1.0)
+        add(p0 + (later + 1) * m_pos + pos, self.P(later, pos), -1.0)
+        add(p0 + nodes * m_pos + pos, self.V(nodes, pos), -s.delta / 2)
+        add(p0 + (later + 1) * m_pos + pos, self.V(later, pos), -s.delta / 2)
+        # ZMP definition (11): Z^i - x^i + (xdot^{i+1} - xdot^i)/(delta eta^2) - M_l (l^{i+1} - l^i)/delta = 0
+        z0, com, l = self.blocks["zmp_definition"][0], self.task["com"].start, self.task["l"].start
+        k_acc = 1.0 / (s.delta * s.eta**2)
+        for axis, (l_row, gain) in enumerate(((1, s.zmp_gains[0]), (0, s.zmp_gains[1]))):
+            row = z0 + 2 * nodes + axis
+            add(row, self.Z(nodes, axis), 1.0)
+            add(row, self.V(nodes, com + axis), k_acc)
+            add(row, self.V(nodes, l + l_row), -gain / s.delta)
+            row = z0 + 2 * (later + 1) + axis
+            add(row, self.P(later, com + axis), -1.0)
+            add(row, self.V(later, com + axis), -k_acc)
+            add(row, self.V(later, l + l_row), gain / s.delta)
+        # stability (15): x^{k+C} + xdot^{k+C} / eta
+        st = self.blocks["stability"][0]
+        for axis in range(2):
+            add(st + axis, self.P(C - 1, com + axis), 1.0)
+            add(st + axis, self.V(C - 1, com + axis), 1.0 / s.eta)
+        # ZMP box on Z
+        add(self.blocks["zmp"][0] + 2 * nodes + np.arange(2)[None, :], self.Z(nodes, np.arange(2)[None, :]), 1.0)
+        # contact (17): V + gain P per sole row
+        six = np.arange(6)[None, :]
+        for foot, tag in (("left", "lf"), ("right", "rf")):
+            row = self.blocks[f"contact_{foot}"][0] + 6 * nodes + six
+            add(row, self.V(nodes, self.task[tag].start + six), 1.0)
+            add(row, self.P(nodes, self.task[tag].start + six), s.contact_gains[None, :])
+        if s.q_limits is not None:
+            joints = np.arange(s.nj)[None, :]
+            add(self.blocks["joint_limits"][0] + nodes * s.nj + joints, self.P(nodes, self.task["joints"].start + joints), 1.0)
+        rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
+        tags = np.arange(1, rows.size + 1, dtype=float)  # where each entry lands in CSC order
+        A = sp.csc_matrix((tags, (rows, cols)), shape=(self.m, self.n))
+        A.sort_indices()
+        if A.nnz != rows.size:
+            raise AssertionError("lifted A: duplicate entries")
+        order = A.data.astype(np.int64) - 1
+        if not np.array_equal(order[: self.nnz_nu], np.arange(self.nnz_nu)):
+            raise AssertionError("lifted A: the nu_dot columns are not first in CSC order")
+        A.data = vals[order]
+        self.A = A
+        self.Ax = A.data  # values in CSC order; [:nnz_nu] rewritten every iteration
+
+    def _build_P(self) -> None:
+        """The constant Hessian (upper triangle): weights on nu_dot, V, P, Z; the f term couples (x, xdot)."""
+        s, C = self.spec, self.spec.C
+        diag = np.zeros(self.n)
+        diag[: self.n_nu] = s.w_acc
+        diag[self.off_V : self.off_P] = s.W_vel.reshape(-1)
+        diag[self.off_P : self.off_Z] = s.W_pos.reshape(-1)
+        rows, cols, vals = [np.arange(self.n)], [np.arange(self.n)], [diag]
+        com, nodes = self.task["com"].start, np.arange(C)
+        a, b = s.f_map
+        if s.track == "feasibility":
+            for axis in range(2):
+                Pi, Vi = self.P(nodes, com + axis), self.V(nodes, com + axis)
+                diag[Pi] += s.w_f * a * a
+                diag[Vi] += s.w_f * b * b
+                rows.append(Vi)  # V comes before P: (V, P) is in the upper triangle
+                cols.append(Pi)
+                vals.append(np.full(C, s.w_f * a * b))
+        else:
+            diag[self.off_Z :] += s.w_f
+        self.P_matrix = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                                      shape=(self.n, self.n))
+        self.P_matrix.sort_indices()
+
+    # ------------------------------------------------------------------ per-iteration values
+    def fill(self, kernels, J, d, rd0, p0, *, zmp0, tail, box, contacts, targets_pos, targets_vel, f_center=None,
+             zmp_center=None) -> None:
+        """Write this iteration's values of A (the -delta J_i), q, l and u in place.
+
+        ``J`` (C, m_all, nv), ``d`` (C, m_all): the stacked task Jacobians and drifts; ``rd0``
+        (m_all,), ``p0`` (m_pos,): the tasks' velocities and positions at k; ``zmp0`` (2,): the
+        constant part of Z^k (x_c + xdot_c/(delta eta^2) - M_l l / delta at k); ``tail`` (2,);
+        ``box`` = (lo, hi), each (C, 2); ``contacts`` = {foot: (on (C,), rhs (C, 6))};
+        ``targets_pos`` (C, m_pos), ``targets_vel`` (C, m_all); ``f_center`` (C, 2) at k+1..k+C
+        (feasibility tracking) or ``zmp_center`` (C, 2) at k..k+C-1 (ZMP tracking).
+        """
+        s, lo, hi, q = self.spec, self.lo, self.hi, self.q
+        a, b = self.blocks["velocity"]
+        kernels.lifted_dynamics(J, d, rd0, self.mask, s.delta, out=(self.Ax[: self.nnz_nu], lo[a:b]))
+        hi[a:b] = lo[a:b]
+        a, b = self.blocks["position"]
+        lo[a:b] = 0.0
+        lo[a : a + self.m_pos] = p0 + 0.5 * s.delta * rd0[: self.m_pos]
+        hi[a:b] = lo[a:b]
+        a, b = self.blocks["zmp_definition"]
+        lo[a:b] = 0.0
+        lo[a : a + 2] = zmp0
+        hi[a:b] = lo[a:b]
+        a, b = self.blocks["stability"]
+        lo[a:b] = hi[a:b] = tail
+        a, b = self.blocks["zmp"]
+        lo[a:b], hi[a:b] = box[0].reshape(-1), box[1].reshape(-1)
+        for foot, (on, rhs) in contacts.items():
+            a, b = self.blocks[f"contact_{foot}"]
+            on6 = np.repeat(on, 6)
+            lo[a:b] = np.where(on6, rhs.reshape(-1), -np.inf)
+            hi[a:b] = np.where(on6, rhs.reshape(-1), np.inf)
+        q[: self.n_nu] = 0.0
+        q[self.off_V : self.off_P] = -(s.W_vel * targets_vel).reshape(-1)
+        q[self.off_P : self.off_Z] = -(s.W_pos * targets_pos).reshape(-1)
+        q[self.off_Z :] = 0.0
+        nodes, com = np.arange(s.C), self.task["com"].start
+        if f_center is not None:
+            fa, fb = s.f_map
+            for axis in range(2):
+                q[self.P(nodes, com + axis)] -= s.w_f * fa * f_center[:, axis]
+                q[self.V(nodes, com + axis)] -= s.w_f * fb * f_center[:, axis]
+        if zmp_center is not None:
+            q[self.off_Z :] = -s.w_f * zmp_center.reshape(-1)
+
+    def states(self, w, J, d, rd0, p0, zmp0) -> np.ndarray:
+        """The full lifted vector consistent with accelerations ``w`` (C, nv): the dynamics rows
+        integrated forward (a warm start that satisfies every equality but the constraints on states)."""
+        s = self.spec
+        x = np.empty(self.n)
+        x[: self.n_nu] = w.reshape(-1)
+        acc = np.einsum("imc,ic->im", J, w) + d  # task accelerations at k..k+C-1
+        V = rd0 + s.delta * np.cumsum(acc, axis=0)
+        V_prev = np.vstack([rd0, V[:-1]])
+        P = p0 + np.cumsum(0.5 * s.delta * (V_prev[:, : self.m_pos] + V[:, : self.m_pos]), axis=0)
+        x[self.off_V : self.off_P] = V.reshape(-1)
+        x[self.off_P : self.off_Z] = P.reshape(-1)
+        com, l = self.task["com"].start, self.task["l"].start
+        Z = np.empty((s.C, 2))
+        for axis, (l_row, gain) in enumerate(((1, s.zmp_gains[0]), (0, s.zmp_gains[1]))):
+            x_prev = np.concatenate([[np.nan], P[:-1, com + axis]])
+            Z[:, axis] = (x_prev - (V[:, com + axis] - V_prev[:, com + axis]) / (s.delta * s.eta**2)
+                          + gain * (V[:, l + l_row] - V_prev[:, l + l_row]) / s.delta)
+            Z[0, axis] = zmp0[axis] - V[0, com + axis] / (s.delta * s.eta**2) + gain * V[0, l + l_row] / s.delta
+        x[self.off_Z :] = Z.reshape(-1)
+        return x
+
+
+def support_mask(model, frame_id: int, rows: int) -> np.ndarray:
+    """Structural nonzeros (rows, nv) of a frame Jacobian: the columns of the joints that move the frame."""
+    mask = np.zeros((rows, model.nv), dtype=bool)
+    for joint in model.supports[model.frames[frame_id].parentJoint]:
+        j = model.joints[joint]
+        if j.idx_v >= 0:
+            mask[:, j.idx_v : j.idx_v + j.nv] = True
+    return mask
