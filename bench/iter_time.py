@@ -1,15 +1,18 @@
 """Milliseconds per JIS-MPC iteration, with a breakdown and ratios (DESIGN.md section 2).
 
 Replays N control steps of the standard gait through the controller (C++ core) and, on the
-very same states, through its NumPy twin; times every step and its parts (linearize =
-Pinocchio along the auxiliary trajectory, assemble = condensing + QP data, solve = OSQP,
-other = the rest of ``step()``); solves a sample of the recorded QPs with OSQP and the dense
-backends against an exact, KKT-certified solution; and runs a short closed loop in DART for
-the real-time factor.
+very same states, through its NumPy twin (same formulation, NumPy kernels); times every step
+and its parts (linearize = Pinocchio along the auxiliary trajectory, assemble = the core
+kernels: ``lifted_dynamics`` for the sparse QP, the condensing kernels for the condensed one,
+solve = OSQP, other = the rest of ``step()``); on a sample of the states records the QP OSQP
+solved and the paper's condensed QP of the same iteration (built outside the timing) and solves
+them with OSQP (both forms) and the dense backends (condensed form) against an exact,
+KKT-certified solution; and runs a short closed loop in DART for the real-time factor.
 
     python bench/iter_time.py [--robot g1|talos] [--iterations N] [--json FILE]
                               [--qp-solver osqp|proxqp|daqp|all] [--source kinematic|dart]
-                              [--samples K] [--walk-seconds S] [--quiet]
+                              [--samples K] [--walk-seconds S] [--formulation sparse|condensed]
+                              [--quiet]
 
 States come from a kinematic rollout (the controller's accelerations integrated every 10 ms,
 no simulator) or, with ``--source dart``, from ``walk``'s closed loop in DART (as far as it gets).
@@ -44,7 +47,7 @@ import numpy as np
 import jismpc.run as run
 from jismpc.errors import ConfigError
 from jismpc.plan import GAITS
-from jismpc.qp import QP, OSQPSolver, solve_active_set
+from jismpc.qp import QP, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
 from jismpc.qp_dense import DENSE_BACKENDS, available_dense_backends, make_dense_solver
 from jismpc.robot import ROBOTS, Robot
 
@@ -64,6 +67,7 @@ class BenchConfig:
     samples: int = 20
     walk_seconds: float = 2.7  # simulated time of the closed loop timed for the real-time factor
     progress: bool = True
+    formulation: str = "sparse"  # the QP OSQP solves in the loop: "sparse" (lifted) or "condensed"
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -78,6 +82,8 @@ class BenchConfig:
             raise ConfigError(f"--samples: expected an integer >= 1, got {self.samples!r}")
         if not (math.isfinite(self.walk_seconds) and self.walk_seconds >= 0.1):
             raise ConfigError(f"--walk-seconds: expected at least 0.1 s, got {self.walk_seconds!r}")
+        if self.formulation not in ("sparse", "condensed"):
+            raise ConfigError(f"--formulation: unknown {self.formulation!r}; valid: ['sparse', 'condensed']")
 
     def solvers(self) -> tuple[str, ...]:
         """The QP solvers of the side-by-side; a named dense backend must be installed."""
@@ -118,10 +124,11 @@ class State:
 class Sample:
     """A recorded QP with what the controller did with it in the loop."""
 
-    qp: QP
+    qp: QP  # the paper's condensed QP
     nu_dot: np.ndarray
     solve_ms: float
     ok: bool
+    sparse_qp: SparseQP | None = None  # the lifted QP OSQP solved in the loop (formulation "sparse")
 
 
 @dataclass
@@ -156,13 +163,13 @@ def walk_overrides(robot: Robot, seconds: float) -> dict:
     return {"steps": 0, "initial_double_support": rest, "final_double_support": rest}
 
 
-def controllers(robot: Robot, steps: int):
-    """The controller ``walk`` would build for the standard gait, and its NumPy twin."""
+def controllers(robot: Robot, steps: int, formulation: str = "sparse"):
+    """The controller ``walk`` would build for the standard gait (with ``formulation``), and its NumPy twin."""
     plan = run.make_plan(robot, GAITS["standard"].replace(steps=steps))
 
     def make(**mpc):
-        return run.make_controller(
-            run.WalkConfig(robot=robot.name, gait_overrides={"steps": steps}, mpc_overrides=mpc), robot, plan)
+        return run.make_controller(run.WalkConfig(robot=robot.name, gait_overrides={"steps": steps},
+                                                  mpc_overrides=dict(formulation=formulation, **mpc)), robot, plan)
 
     return make(), make(backend="numpy")
 
@@ -216,10 +223,16 @@ def closed_loop(robot_name: str, gait_overrides: dict, progress: Progress) -> tu
 
 # ---------------------------------------------------------------------------- the timed replay
 def timed_step(ctrl, state: State, keep_qp: bool):
-    """One controller call; its output and its wall time (ms)."""
+    """One controller call; its output and its wall time (ms). With ``keep_qp`` the iteration's
+    QPs are attached to the output afterwards, outside the timing (building the condensed QP is
+    not part of a sparse iteration)."""
     t0 = time.perf_counter()
-    out = ctrl.step(state.t, state.q, state.v, com_xy=state.com_xy, com_vel_xy=state.com_vel_xy, keep_qp=keep_qp)
-    return out, 1e3 * (time.perf_counter() - t0)
+    out = ctrl.step(state.t, state.q, state.v, com_xy=state.com_xy, com_vel_xy=state.com_vel_xy)
+    ms = 1e3 * (time.perf_counter() - t0)
+    if keep_qp:
+        out.qp = ctrl.condensed_qp()
+        out.sparse_qp = ctrl.sparse_qp() if ctrl.params.formulation == "sparse" else None
+    return out, ms
 
 
 def replay(core, twin, robot: Robot, n: int, states: list[State] | None, n_samples: int,
@@ -240,7 +253,7 @@ def replay(core, twin, robot: Robot, n: int, states: list[State] | None, n_sampl
         if i > 0:
             _record(rec, out, total, twin_out)
         if i in sampled:
-            rec.samples.append(Sample(out.qp, out.nu_dot.copy(), out.timings_ms["solve"], out.ok))
+            rec.samples.append(Sample(out.qp, out.nu_dot.copy(), out.timings_ms["solve"], out.ok, out.sparse_qp))
         if states is None:
             q, v = robot.integrate(state.q, state.v, out.nu_dot, DT)
             state = State((i + 1) * DT, q, v)
@@ -294,8 +307,25 @@ def osqp_solver(samples: list[Sample], settings) -> OSQPSolver:
     return solver
 
 
+class SparseSide:
+    """OSQP on the recorded lifted QPs, with ``OSQPSolver.solve``'s interface: ``solve(sample)``."""
+
+    def __init__(self, samples: list[Sample], settings):
+        first = samples[0].sparse_qp
+        self.solver = SparseOSQPSolver(first.P, first.A, settings)
+        self.solver.solve_qp(first)
+
+    def solve(self, s: Sample, x0=None, y0=None):
+        return self.solver.solve_qp(s.sparse_qp, x0, y0)
+
+    def cold(self, s: Sample):
+        return self.solve(s, np.zeros(self.solver.n), np.zeros(self.solver.m))
+
+
 def solver_for(name: str, samples: list[Sample], settings):
     """A solver with ``OSQPSolver.solve``'s interface, set up and warmed on the first sample."""
+    if name == "osqp sparse":
+        return SparseSide(samples, settings)
     if name == "osqp":
         return osqp_solver(samples, settings)
     qp = samples[0].qp
@@ -304,8 +334,10 @@ def solver_for(name: str, samples: list[Sample], settings):
     return solver
 
 
-def cold_solve(solver, qp: QP):
+def cold_solve(solver, qp: QP, sample: Sample | None = None):
     """A solve without warm start (OSQP, which otherwise starts from its last solution, from zeros)."""
+    if isinstance(solver, SparseSide):
+        return solver.cold(sample)
     if isinstance(solver, OSQPSolver):
         return solver.solve(qp, np.zeros(qp.n), np.zeros(qp.A.shape[0]))
     return solver.solve(qp)
@@ -328,20 +360,23 @@ class Trial:
 
 def compare_solvers(samples: list[Sample], names: tuple[str, ...], settings, nv: int,
                     progress: Progress) -> tuple[dict, int]:
-    """Time and accuracy of the first-step accelerations ``x[:nv]`` of each solver against the exact optimum."""
+    """Time and accuracy of the first-step accelerations ``x[:nv]`` of each solver against the exact
+    optimum; OSQP on the lifted form too when the samples have it (same problem, same settings)."""
+    if samples[0].sparse_qp is not None:
+        names = ("osqp sparse", *names)
     solvers = {name: solver_for(name, samples, settings) for name in names}
     guess_from = next((n for n in ("daqp", "proxqp") if n in solvers), "osqp")
     trials: dict[str, list[Trial]] = {"osqp (in loop)": [], **{f"{n} (cold)": [] for n in names}}
     certified = 0
     for k, s in enumerate(samples):
-        runs = {name: cold_solve(solver, s.qp) for name, solver in solvers.items()}
+        runs = {name: cold_solve(solver, s.qp, s) for name, solver in solvers.items()}
         x_ref, ok = exact_solution(s.qp, runs[guess_from].x)
         certified += ok
         ref = x_ref[:nv]
         trials["osqp (in loop)"].append(Trial(s.solve_ms, s.nu_dot, s.ok, None, ref))
         for name, sol in runs.items():
-            trials[f"{name} (cold)"].append(
-                Trial(sol.solve_ms, sol.x[:nv], sol.ok, float(s.qp.violation(sol.x).max()), ref))
+            x = sol.x[: s.qp.n]  # the lifted form's accelerations come first
+            trials[f"{name} (cold)"].append(Trial(sol.solve_ms, x[:nv], sol.ok, float(s.qp.violation(x).max()), ref))
         progress.tick("QP side-by-side", k, len(samples))
     return {label: _solver_stats(t) for label, t in trials.items()}, certified
 
@@ -357,14 +392,16 @@ def _solver_stats(trials: list[Trial]) -> dict:
 
 
 def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repeats: int = 3) -> dict[str, float]:
-    """Median cost (ms) of one OSQP solve's pieces on the recorded QPs: data update with the
-    numeric refactorization of the KKT matrix, one ADMM iteration, and solution polishing."""
+    """Median cost (ms) of one OSQP solve's pieces on the recorded QPs (the form solved in the
+    loop): data update with the numeric refactorization of the KKT matrix, one ADMM iteration,
+    and solution polishing."""
     fixed = dataclasses.replace(settings, adaptive_rho_interval=10**9)  # the same ADMM path in every solver
-    one = osqp_solver(samples, dataclasses.replace(fixed, max_iter=1, check_termination=0, polish=False))
-    many = osqp_solver(samples, dataclasses.replace(fixed, max_iter=iterations + 1, check_termination=0, polish=False))
-    plain = osqp_solver(samples, dataclasses.replace(fixed, polish=False))
-    polished = osqp_solver(samples, dataclasses.replace(fixed, polish=True))
-    converged = [cold_solve(polished, s.qp) for s in samples]  # from there both polish variants stop at once
+    make = SparseSide if samples[0].sparse_qp is not None else osqp_solver
+    one = make(samples, dataclasses.replace(fixed, max_iter=1, check_termination=0, polish=False))
+    many = make(samples, dataclasses.replace(fixed, max_iter=iterations + 1, check_termination=0, polish=False))
+    plain = make(samples, dataclasses.replace(fixed, polish=False))
+    polished = make(samples, dataclasses.replace(fixed, polish=True))
+    converged = [cold_solve(polished, s.qp, s) for s in samples]  # from there both polish variants stop at once
     t_one = _sweep(one, samples, repeats)
     t_iter = (_sweep(many, samples, repeats) - t_one) / iterations
     t_polish = _paired(polished, plain, samples, converged, repeats)
@@ -375,14 +412,15 @@ def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repe
 def _sweep(solver, samples: list[Sample], repeats: int) -> np.ndarray:
     """Best-of-``repeats`` cold solve time (ms) of each sample; each repeat sweeps all samples, so
     that every solve sees new data (OSQP is ~4 ms faster when the data did not change)."""
-    return np.min([[cold_solve(solver, s.qp).solve_ms for s in samples] for _ in range(repeats)], axis=0)
+    return np.min([[cold_solve(solver, s.qp, s).solve_ms for s in samples] for _ in range(repeats)], axis=0)
 
 
 def _paired(a, b, samples: list[Sample], warm: list, repeats: int) -> np.ndarray:
     """Per sample, the best-of-``repeats`` time (ms) of solver ``a`` minus that of ``b``, both
     warm-started alike and run back to back so that a change of load hits both."""
     def best_difference(s: Sample, w) -> float:
-        t = np.array([[x.solve(s.qp, w.x, w.y).solve_ms for x in (a, b)] for _ in range(repeats)])
+        t = np.array([[x.solve(s if isinstance(x, SparseSide) else s.qp, w.x, w.y).solve_ms for x in (a, b)]
+                      for _ in range(repeats)])
         return float(t[:, 0].min() - t[:, 1].min())
 
     return np.array([best_difference(s, w) for s, w in zip(samples, warm)])
@@ -422,6 +460,17 @@ def qp_size(samples: list[Sample]) -> dict[str, int]:
                 eq_min=min(eq), eq_max=max(eq), rows=int(samples[0].qp.A.shape[0]))
 
 
+def sparse_qp_size(samples: list[Sample]) -> dict[str, int] | None:
+    """Variables, equality and (bounded) inequality rows and nonzeros of the recorded lifted QPs."""
+    if samples[0].sparse_qp is None:
+        return None
+    qps = [s.sparse_qp for s in samples]
+    eq = [int(np.sum(q.lo == q.hi)) for q in qps]
+    bounded = [int(np.sum((np.isfinite(q.lo) | np.isfinite(q.hi)) & (q.lo < q.hi))) for q in qps]
+    return dict(variables=int(qps[0].A.shape[1]), eq=int(np.median(eq)), ineq=int(np.median(bounded)),
+                rows=int(qps[0].A.shape[0]), nnz_A=int(qps[0].A.nnz), nnz_P=int(qps[0].P.nnz))
+
+
 def bench(config: BenchConfig) -> dict:
     """Run the whole benchmark and return the JSON document of DESIGN.md section 2."""
     progress = Progress(config.progress)
@@ -436,7 +485,7 @@ def bench(config: BenchConfig) -> dict:
             raise ConfigError(f"--source dart: the closed loop ran only {len(states)} steps; need at least 3")
     n = config.iterations if states is None else min(config.iterations, len(states))
     progress.say(f"replaying {n} iterations ({config.source} states), core and NumPy twin")
-    core, twin = controllers(robot, steps)
+    core, twin = controllers(robot, steps, config.formulation)
     rec = replay(core, twin, robot, n, states, config.samples, progress)
     progress.say(f"QP side-by-side on {len(rec.samples)} recorded QPs: {', '.join(names)}")
     settings = core.params.osqp
@@ -453,14 +502,15 @@ def report(config: BenchConfig, n: int, rec: Record, solvers: dict, certified: i
            walk_summary: dict) -> dict:
     core = np.median(rec.parts["assemble"])
     return dict(
-        robot=config.robot, source=config.source, iterations=n, timed_iterations=len(rec.total),
+        robot=config.robot, source=config.source, formulation=config.formulation, iterations=n,
+        timed_iterations=len(rec.total),
         iter_ms=stats(rec.total),
         breakdown_ms={p: float(np.median(v)) for p, v in rec.parts.items()},
         parts_ms={p: stats(v) for p, v in rec.parts.items()},
         numpy_assemble_ms=stats(rec.numpy_assemble),
         assemble_speedup_vs_numpy=float(np.median(rec.numpy_assemble) / core),
         osqp_iterations=stats(rec.osqp_iterations), qp_failures=rec.failures,
-        qp=qp_size(rec.samples),
+        qp=qp_size(rec.samples), qp_sparse=sparse_qp_size(rec.samples),
         qp_solvers=solvers, qp_samples=len(rec.samples), reference_certified=certified,
         osqp_cost_ms=cost,
         machine=machine(),
@@ -475,20 +525,24 @@ def table(doc: dict) -> str:
     """The human-readable summary printed on stdout."""
     q = doc["qp"]
     lines = [f"JIS-MPC iteration time: {doc['robot']}, {doc['timed_iterations']} timed iterations "
-             f"({doc['source']} states), QP {q['variables']} variables, {q['eq']} eq ({q['eq_min']}-{q['eq_max']})"
-             f" + {q['ineq']} ineq rows",
-             f"{'part [ms]':<22s}{'median':>9s}{'p95':>9s}{'max':>9s}"]
+             f"({doc['source']} states), {doc['formulation']} QP solved by OSQP; condensed QP {q['variables']} "
+             f"variables, {q['eq']} eq ({q['eq_min']}-{q['eq_max']}) + {q['ineq']} ineq rows"]
+    if (z := doc.get("qp_sparse")) is not None:
+        lines.append(f"lifted QP {z['variables']} variables, {z['eq']} eq + {z['ineq']} ineq rows, "
+                     f"nnz(A) {z['nnz_A']}, nnz(P) {z['nnz_P']}")
+    lines.append(f"{'part [ms]':<22s}{'median':>9s}{'p95':>9s}{'max':>9s}")
     rows = [*doc["parts_ms"].items(), ("total", doc["iter_ms"]), ("assemble (NumPy twin)", doc["numpy_assemble_ms"])]
     lines += [f"{name:<22s}{s['median']:9.2f}{s['p95']:9.2f}{s['max']:9.2f}" for name, s in rows]
     it = doc["osqp_iterations"]
-    lines.append(f"assemble speedup vs NumPy: {doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP iterations median "
+    lines.append(f"assemble speedup vs NumPy (core kernels vs their twin, same work): "
+                 f"{doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP iterations median "
                  f"{it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  QP failures {doc['qp_failures']}")
     lines.append(f"\nQP solvers on {doc['qp_samples']} recorded QPs, error of the applied x[:nv] against the exact "
                  f"optimum (KKT-certified on {doc['reference_certified']}/{doc['qp_samples']}):")
-    lines.append(f"{'solver':<18s}{'median ms':>10s}{'p95 ms':>9s}{'err median':>12s}{'err max':>10s}"
+    lines.append(f"{'solver':<20s}{'median ms':>10s}{'p95 ms':>9s}{'err median':>12s}{'err max':>10s}"
                  f"{'max viol':>10s}{'failed':>7s}")
     for name, s in doc["qp_solvers"].items():
-        lines.append(f"{name:<18s}{s['solve_ms']['median']:10.2f}{s['solve_ms']['p95']:9.2f}"
+        lines.append(f"{name:<20s}{s['solve_ms']['median']:10.2f}{s['solve_ms']['p95']:9.2f}"
                      f"{s['nu_dot_err']['median']:12.2e}{s['nu_dot_err']['max']:10.2e}{_fmt(s['max_violation']):>10s}"
                      f"{s['failures']:7d}")
     c = doc["osqp_cost_ms"]
@@ -518,9 +572,11 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
     ap.add_argument("--samples", type=int, default=BenchConfig.samples, help="recorded QPs for the side-by-side")
     ap.add_argument("--walk-seconds", type=float, default=BenchConfig.walk_seconds,
                     help="simulated seconds of the DART walk for the real-time factor (kinematic source)")
+    ap.add_argument("--formulation", default="sparse", help="QP OSQP solves in the loop: sparse (lifted) or condensed")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
-    config = BenchConfig(a.robot, a.iterations, a.qp_solver, a.source, a.samples, a.walk_seconds, not a.quiet)
+    config = BenchConfig(a.robot, a.iterations, a.qp_solver, a.source, a.samples, a.walk_seconds, not a.quiet,
+                         a.formulation)
     return config, a.json
 
 

@@ -52,7 +52,9 @@ class MPCParams:
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
     qp_solver: str = "osqp"  # or a dense backend of jismpc.qp_dense: "daqp", "proxqp" (optional packages)
-    formulation: str = "condensed"  # the paper's condensed QP, or "sparse": its lifted twin (OSQP only)
+    # "sparse": the lifted twin of the paper's condensed QP (jismpc.lifted; OSQP only, 2-3x faster),
+    # "condensed": the paper's QP itself; "auto": sparse for OSQP, condensed for the dense backends
+    formulation: str = "auto"
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
     def __post_init__(self):
@@ -71,6 +73,8 @@ class MPCParams:
             raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ConfigError(f"qp_solver: expected one of {list(QP_SOLVERS)}, got {self.qp_solver!r}")
+        if self.formulation == "auto":
+            object.__setattr__(self, "formulation", "sparse" if self.qp_solver == "osqp" else "condensed")
         if self.formulation not in FORMULATIONS:
             raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
         if self.formulation == "sparse" and self.qp_solver != "osqp":
@@ -140,6 +144,16 @@ def _pose_error(lin, tag: str, target: np.ndarray) -> np.ndarray:
     pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
     xyz = np.array([target[0], target[1], 0.0])
     return np.concatenate([pos - xyz, pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, target[2]).T)])
+
+
+def _pose_errors(lin, tag: str, targets: np.ndarray) -> np.ndarray:
+    """:func:`_pose_error` for each row of ``targets`` (C, 3), computed once per run of equal targets."""
+    out, last = np.empty((len(targets), 6)), None
+    for i, target in enumerate(targets.tolist()):
+        if target != last:
+            error, last = _pose_error(lin, tag, np.array(target)), target
+        out[i] = error
+    return out
 
 
 class JISMPC:
@@ -232,8 +246,10 @@ class JISMPC:
         qs = np.empty((p.C, self.robot.nq))
         vs = np.empty((p.C, self.nv))
         qs[0], vs[0] = q, v
-        for i in range(p.C - 1):
-            qs[i + 1], vs[i + 1] = self.robot.integrate(qs[i], vs[i], w_shift[i], p.delta)
+        model, dt2 = self.robot.model, p.delta**2 / 2
+        for i in range(p.C - 1):  # Robot.integrate without its input checks (q, v were checked in step)
+            qs[i + 1] = pin.integrate(model, qs[i], vs[i] * p.delta + w_shift[i] * dt2)
+            vs[i + 1] = vs[i] + w_shift[i] * p.delta
         return qs, vs, w_shift
 
     # ------------------------------------------------------------------ assembly
@@ -433,7 +449,7 @@ class JISMPC:
             targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
             targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
-            pose = np.array([_pose_error(lin, tag, target) for target in footprints])
+            pose = _pose_errors(lin, tag, footprints)
             contacts[foot] = (tg["contact"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
             errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[tag][:3] - ref["now"]))
         targets_pos[:, task["com"].start + 2] = self.z_c
@@ -456,6 +472,13 @@ class JISMPC:
                targets_vel=targets_vel, **centers)
         x0 = L.states(self._w_shift, J, d, rd0, p0, zmp0)
         return dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, errors=errors, x0=x0)
+
+    def sparse_qp(self) -> SparseQP:
+        """A copy of the lifted QP of the last iteration (formulation="sparse")."""
+        L = self._lifted
+        if L is None or self._last is None:
+            raise ConfigError("sparse_qp: needs formulation='sparse' and one iteration run")
+        return SparseQP(L.P_matrix, L.q.copy(), L.A.copy(), L.lo.copy(), L.hi.copy())
 
     def condensed_qp(self) -> QP:
         """The paper's condensed QP of the last iteration (built on demand under formulation="sparse")."""
@@ -530,7 +553,7 @@ class JISMPC:
             x = sol.x if sol.ok else extra["x0"]
             zmp = x[L.Z(0, np.arange(2))]
             n_act = self._active(L.A, L.lo, L.hi, L.blocks, x)
-            sparse_qp = SparseQP(L.P_matrix, L.q.copy(), L.A.copy(), L.lo.copy(), L.hi.copy()) if keep_qp else None
+            sparse_qp = self.sparse_qp() if keep_qp else None
         qp = self.condensed_qp() if (keep_qp or not sol.ok) else None
         return MPCOutput(
             joint_acc=w[0, 6:].copy(), nu_dot=w[0].copy(),
