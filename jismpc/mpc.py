@@ -48,6 +48,15 @@ class MPCParams:
     w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
     contact_gain: float = 10.0  # 1/s, feedback of the sole's height, roll, pitch error in (17)
     anchor_gain: float = 10.0  # 1/s, feedback of the sole's x, y, yaw error to its touchdown pose in (17)
+    # m, the height (17) feeds back is measured to this depth below the ground: a sole planned in contact
+    # reaches the ground in finite time (at contact_gain * contact_press) instead of approaching it
+    # exponentially and hovering, unloaded, a fraction of a millimetre above it
+    contact_press: float = 1e-4
+    # s, the swing reference ends this long before its contact starts (FootstepPlan.foot_references'
+    # lead): tracked at delta-spaced nodes, the final descent lags, and without the lead the sole is
+    # still ~7 mm up 50 ms before its contact and then hovers, unloaded, while the moving box puts the
+    # ZMP on it (measured in DART on G1 and Talos; Talos falls after 2-3 steps without it)
+    touchdown_lead: float = 0.1
     joint_limits: bool = True
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
@@ -63,6 +72,10 @@ class MPCParams:
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"{name}: expected a positive number, got {value!r}")
         checks.horizon(self.C, self.H, self.delta, self.control_dt)
+        if not (np.isfinite(self.touchdown_lead) and 0.0 <= self.touchdown_lead < 1.0):
+            raise ConfigError(f"touchdown_lead: expected a time in [0, 1) s, got {self.touchdown_lead!r}")
+        if not (np.isfinite(self.contact_press) and 0.0 <= self.contact_press <= 0.005):
+            raise ConfigError(f"contact_press: expected a depth in [0, 0.005] m, got {self.contact_press!r}")
         if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
             raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
         if len(self.w_l) != 3 or min(self.w_l) < 0:
@@ -139,19 +152,19 @@ class _TimedKernels:
         return timed
 
 
-def _pose_error(lin, tag: str, target: np.ndarray) -> np.ndarray:
-    """6-D sole error to a flat footprint at ``target = (x, y, yaw)`` on the ground z = 0."""
+def _pose_error(lin, tag: str, target: np.ndarray, depth: float = 0.0) -> np.ndarray:
+    """6-D sole error to a flat footprint at ``target = (x, y, yaw)``, ``depth`` below the ground z = 0."""
     pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
-    xyz = np.array([target[0], target[1], 0.0])
+    xyz = np.array([target[0], target[1], -depth])
     return np.concatenate([pos - xyz, pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, target[2]).T)])
 
 
-def _pose_errors(lin, tag: str, targets: np.ndarray) -> np.ndarray:
+def _pose_errors(lin, tag: str, targets: np.ndarray, depth: float = 0.0) -> np.ndarray:
     """:func:`_pose_error` for each row of ``targets`` (C, 3), computed once per run of equal targets."""
     out, last = np.empty((len(targets), 6)), None
     for i, target in enumerate(targets.tolist()):
         if target != last:
-            error, last = _pose_error(lin, tag, np.array(target)), target
+            error, last = _pose_error(lin, tag, np.array(target), depth), target
         out[i] = error
     return out
 
@@ -259,7 +272,7 @@ class JISMPC:
         t_next = t + p.delta * np.arange(1, p.C + 1)
         feet, contact = {}, {}
         for foot in FEET:
-            pos, vel, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]))
+            pos, vel, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]), p.touchdown_lead)
             feet[foot] = dict(now=pos[0], pos=pos[1:], vel=vel[1:], yaw=yaw)  # yaw: at k..k+C
             contact[foot] = self.plan.contacts(foot, np.concatenate([[t], t_next]))
             # a foot in contact now stays held down until node k+1: the nodes are delta apart, so a
@@ -369,7 +382,7 @@ class JISMPC:
         P_v, p_v = self.k.condense(self.Psi_v, J, d)
         P_p, p_p = self.k.condense(self.Psi, J, d)
         pos, vel = self.k.free_evolution(np.zeros(6), J[0] @ v, C, p.delta)
-        pos += np.array([_pose_error(lin, tag, target) for target in targets])
+        pos += _pose_errors(lin, tag, targets, p.contact_press)
         gain = self._contact_gains
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
 
@@ -449,7 +462,7 @@ class JISMPC:
             targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
             targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
-            pose = _pose_errors(lin, tag, footprints)
+            pose = _pose_errors(lin, tag, footprints, p.contact_press)
             contacts[foot] = (tg["contact"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
             errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[tag][:3] - ref["now"]))
         targets_pos[:, task["com"].start + 2] = self.z_c

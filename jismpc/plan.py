@@ -323,7 +323,7 @@ class FootstepPlan:
         p, v, a, yaw = self.foot_references(foot, np.array([t], dtype=np.float64))
         return p[0], v[0], a[0], float(yaw[0])
 
-    def foot_references(self, foot: str, times: np.ndarray
+    def foot_references(self, foot: str, times: np.ndarray, lead: float = 0.0
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Swing profile of Sect. VII at N times: a straight x/y segment and a parabola in z,
         ``z = 4 h s (1 - s)``, both as functions of the path parameter ``s(tau)``, the quintic
@@ -331,19 +331,23 @@ class FootstepPlan:
         paper's; the time law starts and ends with zero velocity and acceleration, matching
         the contact constraint (17) that holds the foot still right before lift-off and after
         touchdown (a linear-in-time profile would land at 0.9 m/s on the standard gait). The
-        footprint (zero velocity) while in contact."""
+        footprint (zero velocity) while in contact. With ``lead`` > 0 the time law spans the
+        single support minus ``lead`` and the sole then rests on its next footprint until its
+        contact starts (JIS-MPC's ``touchdown_lead``)."""
+        if not (np.isfinite(lead) and 0.0 <= lead < self.gait.single_support):
+            raise ConfigError(f"lead: expected a time in [0, single_support={self.gait.single_support}), got {lead!r}")
         t = self._times(times)
         prints, yaws, lifts, lands = self._track(foot)
         j = np.searchsorted(lifts, t, side="right") - 1
         jc = np.clip(j, 0, None)
-        T = self.gait.single_support
+        T = self.gait.single_support - lead
         swinging = (j >= 0) & (t < lands[jc]) if lands.size else np.zeros(t.size, dtype=bool)
         landed = np.where(swinging, jc, j + 1)
         pos, vel, acc = prints[landed].copy(), np.zeros((t.size, 3)), np.zeros((t.size, 3))
         yaw = yaws[landed]
         if np.any(swinging):
             k = jc[swinging]
-            s, ds, dds = _quintic((t[swinging] - lifts[k]) / T, T)
+            s, ds, dds = _quintic(np.minimum((t[swinging] - lifts[k]) / T, 1.0), T)
             p0, p1 = prints[k], prints[k + 1]
             h = self.gait.swing_height
             step = p1[:, :2] - p0[:, :2]

@@ -149,6 +149,9 @@ ROBOTS: dict[str, RobotPreset] = {
         zmp_box=(0.1, 0.1),
         balance_joints=("leg_left_3_joint", "leg_right_3_joint", "leg_left_5_joint", "leg_right_5_joint"),
         elbows=("arm_left_4_joint", "arm_right_4_joint"),
+        # measured in DART (standard gait, 10 steps): walks the plan with the swing-velocity term; falls
+        # at 7.0 s without it (and at 3.3 s without the plan's touchdown lead)
+        mpc={"w_feet_vel": 50.0},
     ),
 }
 

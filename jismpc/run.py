@@ -261,19 +261,21 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
 
 
 def _steps_taken(robot: Robot, plan: FootstepPlan, log: dict, tol: float = 0.05) -> int:
-    """Planned steps actually taken in the simulation: over 0.1-0.3 s after each planned
-    touchdown the foot is measured in contact most of the time and its sole is within ``tol``
-    (xy) and 1 cm (z) of the footprint; counted in order until the first miss."""
+    """Planned steps actually taken in the simulation: 0.3 s after each planned touchdown the
+    sole is within ``tol`` (xy) and 1 cm (z) of its footprint, and over 0.1-0.5 s after it the
+    foot carried load at least a quarter of the time (a rigid touchdown with kinematic joints
+    can flip the whole load between the feet for a few tenths of a second before both share
+    it); counted in order until the first miss."""
     t = np.asarray(log["t"])
     qs = _log_configurations(robot, log)
     taken = 0
     for step in plan.footsteps[2:]:
-        a, b = np.searchsorted(t, [step.t_land + 0.1, step.t_land + 0.3])
-        if b >= len(t):
+        a, b, c = np.searchsorted(t, [step.t_land + 0.1, step.t_land + 0.3, step.t_land + 0.5])
+        if c >= len(t):
             break
         lin = robot.linearize(qs[b][None], np.zeros((1, robot.nv)))
         pos = (lin.lf_pos if step.foot == "left" else lin.rf_pos)[0]
-        loaded = np.mean(log[f"{step.foot}_contact"][a : b + 1]) >= 0.5
+        loaded = np.mean(log[f"{step.foot}_contact"][a : c + 1]) >= 0.25
         if not (loaded and np.linalg.norm(pos[:2] - step.position[:2]) < tol and abs(pos[2]) < 0.01):
             break
         taken += 1

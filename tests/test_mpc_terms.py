@@ -83,3 +83,30 @@ def test_zmp_tracking_replaces_feasibility_tracking(setup):
     a, b = dict(zip(qp_zmp.row_names, qp_zmp.blocks))["zmp"]
     P_z = qp_zmp.A[a:b]  # the ZMP rows of (12) are P_z w + p_z
     np.testing.assert_allclose(qp_zmp.H - without_f, base.w_f * P_z.T @ P_z, atol=1e-8)
+
+
+@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
+def test_contact_press_lowers_the_height_target_of_17(setup, formulation):
+    """(17) holds ``v + lambda e = 0`` with the height error measured to ``contact_press`` below the
+    ground: only the height rows of the feet in contact move, by ``-contact_gain * contact_press``."""
+    robot, plan, base, _, _, _, _, _, _, qp = setup
+    press = 1e-3
+    q0, _ = qp(dataclasses.replace(base, contact_press=0.0, formulation=formulation))
+    q1, _ = qp(dataclasses.replace(base, contact_press=press, formulation=formulation))
+    for foot in ("left", "right"):
+        a, b = q0.blocks[q0.row_names.index(f"contact_{foot}")]
+        on = np.isfinite(q0.lo[a:b]).reshape(base.C, 6)
+        assert on[:, 0].sum() >= base.C - 1 and (on == on[:, :1]).all()  # in contact over the first second
+        np.testing.assert_array_equal(np.isfinite(q1.lo[a:b]), on.reshape(-1))
+        shift = np.where(on, q1.lo[a:b].reshape(base.C, 6) - np.where(on, q0.lo[a:b].reshape(base.C, 6), 0), 0)
+        expected = np.where(on, np.array([0, 0, -base.contact_gain * press, 0, 0, 0]), 0.0)
+        np.testing.assert_allclose(shift, expected, atol=1e-9)
+        np.testing.assert_array_equal(q1.hi[a:b][on.reshape(-1)], q1.lo[a:b][on.reshape(-1)])  # equalities
+    np.testing.assert_allclose(q1.H, q0.H, atol=1e-9)
+
+
+def test_contact_press_and_touchdown_lead_are_validated():
+    for name, bad in (("contact_press", -1e-4), ("contact_press", 0.01), ("touchdown_lead", -0.1),
+                      ("touchdown_lead", 1.0), ("touchdown_lead", float("nan"))):
+        with pytest.raises(ValueError, match=name):
+            MPCParams(**{name: bad})

@@ -318,3 +318,25 @@ def test_swing_starts_and_lands_at_rest(name):
             _, v, a, _ = plan.foot_reference(f.foot, t)
             np.testing.assert_allclose(v, 0.0, atol=1e-6)
             np.testing.assert_allclose(a, 0.0, atol=1e-3)
+
+
+@pytest.mark.parametrize("lead", [0.0, 0.1, 0.25])
+def test_swing_with_a_lead_lands_early_and_rests_on_its_footprint(lead):
+    """With ``lead`` the time law spans [t_lift, t_land - lead]; the sole then rests on its footprint."""
+    g = GAITS["standard"].replace(steps=3)
+    plan = make_plan(g, yaw=0.2)
+    for f in plan.footsteps[2:]:
+        ts = np.linspace(f.t_land - lead, f.t_land, 6)[:-1] if lead else np.array([f.t_land])
+        p, v, a, yaw = plan.foot_references(f.foot, ts, lead)
+        np.testing.assert_allclose(p, np.broadcast_to(f.position, p.shape), atol=1e-12)
+        np.testing.assert_allclose(np.concatenate([v, a]), 0.0, atol=1e-12)
+        np.testing.assert_allclose(yaw, f.yaw)
+        mid = f.t_lift + (g.single_support - lead) / 2
+        p, _, _, _ = plan.foot_references(f.foot, np.array([mid]), lead)
+        assert p[0, 2] == pytest.approx(g.swing_height, abs=1e-12)
+        p, v, _, _ = plan.foot_references(f.foot, np.array([f.t_land - lead - 0.05]), lead)
+        assert p[0, 2] > 1e-4 and v[0, 2] < 0.0  # still descending 50 ms before it
+        assert not plan.in_contact(f.foot, f.t_land - 1e-6) and plan.in_contact(f.foot, f.t_land)
+    for bad in (-0.01, g.single_support, math.nan):
+        with pytest.raises(ValueError, match="lead"):
+            plan.foot_references("left", np.array([1.0]), bad)
