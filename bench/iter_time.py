@@ -47,7 +47,8 @@ import numpy as np
 import jismpc.run as run
 from jismpc.errors import ConfigError
 from jismpc.plan import GAITS
-from jismpc.qp import QP, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
+from jismpc import _core as core_kernels
+from jismpc.qp import QP, ActiveSetRefinement, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
 from jismpc.qp_dense import DENSE_BACKENDS, available_dense_backends, make_dense_solver
 from jismpc.robot import ROBOTS, Robot
 
@@ -394,8 +395,9 @@ def _solver_stats(trials: list[Trial]) -> dict:
 def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repeats: int = 3) -> dict[str, float]:
     """Median cost (ms) of one OSQP solve's pieces on the recorded QPs (the form solved in the
     loop): data update with the numeric refactorization of the KKT matrix, one ADMM iteration,
-    and solution polishing."""
-    fixed = dataclasses.replace(settings, adaptive_rho_interval=10**9)  # the same ADMM path in every solver
+    OSQP's solution polishing and (lifted form) the core's exact refinement that replaces it."""
+    # the same ADMM path in every solver, OSQP's own pieces only
+    fixed = dataclasses.replace(settings, adaptive_rho_interval=10**9, refinement="osqp")
     make = SparseSide if samples[0].sparse_qp is not None else osqp_solver
     one = make(samples, dataclasses.replace(fixed, max_iter=1, check_termination=0, polish=False))
     many = make(samples, dataclasses.replace(fixed, max_iter=iterations + 1, check_termination=0, polish=False))
@@ -405,8 +407,27 @@ def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repe
     t_one = _sweep(one, samples, repeats)
     t_iter = (_sweep(many, samples, repeats) - t_one) / iterations
     t_polish = _paired(polished, plain, samples, converged, repeats)
-    return dict(update_refactor=float(np.median(t_one)), per_iteration=float(np.median(t_iter)),
+    cost = dict(update_refactor=float(np.median(t_one)), per_iteration=float(np.median(t_iter)),
                 polish=float(np.median(t_polish)))
+    if samples[0].sparse_qp is not None:
+        cost["core_refinement"] = float(np.median(_refinement_times(samples, converged, repeats)))
+    return cost
+
+
+def _refinement_times(samples: list[Sample], converged: list, repeats: int) -> np.ndarray:
+    """Best-of-``repeats`` time (ms) of the core's working-set KKT solve + certificate at OSQP's answer."""
+    first = samples[0].sparse_qp
+    refinement = ActiveSetRefinement(first.P, first.A, core_kernels)
+    out = []
+    for s, w in zip(samples, converged):
+        z = s.sparse_qp
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            refinement.solve(z.q, z.A.data, z.lo, z.hi, w.x, w.y)
+            times.append(1e3 * (time.perf_counter() - t0))
+        out.append(min(times))
+    return np.array(out)
 
 
 def _sweep(solver, samples: list[Sample], repeats: int) -> np.ndarray:
@@ -547,7 +568,8 @@ def table(doc: dict) -> str:
                      f"{s['failures']:7d}")
     c = doc["osqp_cost_ms"]
     lines.append(f"OSQP cost per solve: update + refactorization {c['update_refactor']:.2f} ms, "
-                 f"{c['per_iteration']:.3f} ms per iteration, polish {c['polish']:.2f} ms")
+                 f"{c['per_iteration']:.3f} ms per iteration, polish {c['polish']:.2f} ms"
+                 + (f", core refinement instead {c['core_refinement']:.2f} ms" if "core_refinement" in c else ""))
     cl = doc["closed_loop"]
     lines.append(f"\nreal-time factor (DART closed loop, {cl['sim_time_s']:.2f} s simulated in {cl['wall_time_s']:.1f} s, "
                  f"{cl['controller_s']:.1f} s of it in the controller{', fell' if cl['fell'] else ''}): "

@@ -24,6 +24,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import scipy.sparse as sp
 from cffi import FFI
 
 from jismpc.errors import ConfigError, CoreError
@@ -61,6 +62,13 @@ int jismpc_accumulate_lsq(int C, int m, int nv, const double *K, const double *J
 int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J, const double *d,
                            const double *rd0, const unsigned char *mask, int nnz, double *values,
                            double *b);
+typedef struct jismpc_kkt jismpc_kkt;
+int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz,
+                      const int *A_colptr, const int *A_rowind, int A_nnz, jismpc_kkt **out);
+void jismpc_kkt_destroy(jismpc_kkt *kkt);
+int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
+                     const double *b, const unsigned char *active, double reg, int refine,
+                     double *x, double *y);
 """
 
 LIBRARY = Path(__file__).with_name("libjismpc_core.dylib" if sys.platform == "darwin" else "libjismpc_core.so")
@@ -273,6 +281,49 @@ def lifted_dynamics(
     return values, b
 
 
+class KKTSolver:
+    """The working-set KKT system of ``min 1/2 x^T P x + q^T x  s.t.  A_i x = b_i`` (active i), exactly,
+    on the fixed patterns of ``P`` (upper triangle) and ``A`` (scipy CSC, indices sorted): the pattern
+    is analysed once here, each :meth:`solve` factorises the new values only."""
+
+    def __init__(self, P, A):
+        self.n, self.m = A.shape[1], A.shape[0]
+        if P.shape != (self.n, self.n):
+            raise ConfigError(f"P: expected shape {(self.n, self.n)}, got {P.shape}")
+        for name, M in (("P", P), ("A", A)):
+            if not (isinstance(M, sp.csc_matrix) or getattr(M, "format", None) == "csc") or not M.has_sorted_indices:
+                raise ConfigError(f"{name}: expected a scipy CSC matrix with sorted indices")
+        self.P_nnz, self.A_nnz = P.nnz, A.nnz
+        self._patterns = [np.ascontiguousarray(a, dtype=np.intc) for a in (P.indptr, P.indices, A.indptr, A.indices)]
+        ints = [ffi.from_buffer("int[]", a) for a in self._patterns]
+        handle = ffi.new("jismpc_kkt **")
+        status = lib.jismpc_kkt_create(self.n, self.m, ints[0], ints[1], P.nnz, ints[2], ints[3], A.nnz, handle)
+        if status == lib.JISMPC_ERR_STRUCTURE:
+            _fail("kkt_create", status, **{"P/A pattern": None})  # P not upper triangular, indices out of range
+        if status:
+            _fail("kkt_create", status)
+        self._handle = ffi.gc(handle[0], lib.jismpc_kkt_destroy)
+
+    def solve(self, P_values: np.ndarray, q: np.ndarray, A_values: np.ndarray, b: np.ndarray, active: np.ndarray,
+              reg: float = 1e-8, refine: int = 3) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, y)`` of the KKT system on the rows where ``active`` (bool, m) holds, with ``A_a x = b_a``
+        (``y`` zero elsewhere); ``reg`` regularises the factorisation, ``refine`` refinement steps undo it."""
+        P_values = _input("P_values", P_values, (self.P_nnz,), "C")
+        A_values = _input("A_values", A_values, (self.A_nnz,), "C")
+        q = _input("q", q, (self.n,), "C")
+        b = _input("b", b, (self.m,), "C")
+        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
+            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+        refine = _count("refine", refine, minimum=0)
+        x, y = np.empty(self.n), np.empty(self.m)
+        status = lib.jismpc_kkt_solve(self._handle, _ptr(P_values), _ptr(q), _ptr(A_values), _ptr(b),
+                                      ffi.from_buffer("unsigned char[]", np.ascontiguousarray(active)), reg, refine,
+                                      _ptr(x), _ptr(y))
+        if status:
+            _fail("kkt_solve", status, reg=reg, P_values=P_values, q=q, A_values=A_values, b=np.where(active, b, 0.0))
+        return x, y
+
+
 def _task_inputs(K: np.ndarray, J: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``K`` (C, C), ``J`` (C, m, nv), ``d`` (C, m) in their ABI layouts."""
     _float64("J", J)
@@ -364,7 +415,7 @@ def _is_culprit(status: int, name: str, value: object) -> bool:
     if status == lib.JISMPC_ERR_NONFINITE:
         return not bool(np.all(np.isfinite(value)))
     if status == lib.JISMPC_ERR_ARGUMENT:
-        return name in ("delta", "eta") and not value > 0
+        return name in ("delta", "eta", "reg") and not value > 0
     if status == lib.JISMPC_ERR_STRUCTURE:
         return name in ("K", "M") and bool(np.triu(value, 1).any())
     return False

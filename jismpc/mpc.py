@@ -103,7 +103,8 @@ class MPCOutput:
     qp: QP | None = None
     l: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # centroidal angular momentum now
     w: np.ndarray | None = None  # (C, nv) the whole optimal sequence (or the fallback plan)
-    polished: bool = False  # OSQP's polishing step returned the exact active-set solution
+    polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
+    refined_by: str = ""  # "core" (jismpc.qp.ActiveSetRefinement), "osqp" (its polishing) or ""
     sparse_qp: SparseQP | None = None  # with formulation="sparse" and keep_qp: the lifted QP OSQP solved
 
     def summary(self) -> str:
@@ -196,7 +197,7 @@ class JISMPC:
         self._lifted: LiftedQP | None = None
         if p.formulation == "sparse":
             self._setup_lifted()
-            self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp)
+            self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp, kernels(p.backend))
         elif p.qp_solver == "osqp":
             self._solver = OSQPSolver(self.n, self._A_mask, p.osqp)
         else:
@@ -561,7 +562,7 @@ class JISMPC:
             feasibility_margin=extra["margin"], f=extra["f"], f_min=extra["f_min"], f_max=extra["f_max"],
             zmp_pred=zmp, zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()), timings_ms=timings,
             task_errors=extra["errors"], active=n_act, qp=qp, l=lin.l[0].copy(), w=w.copy(), polished=sol.polished,
-            sparse_qp=sparse_qp,
+            refined_by=sol.refined_by, sparse_qp=sparse_qp,
         )
 
     def _accept(self, sol: QPSolution, w_shift: np.ndarray) -> np.ndarray:

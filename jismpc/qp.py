@@ -81,6 +81,21 @@ class OSQPSettings:
     rho: float = 0.1
     sigma: float = 1e-6
     check_termination: int = 10
+    # Lifted (sparse) form only: "core" stops OSQP at refine_eps without polishing and solves the
+    # working-set KKT system of its answer exactly in the core (ActiveSetRefinement), certified by
+    # the KKT conditions, with OSQP's own polishing at eps_abs/eps_rel as the fallback; "osqp"
+    # polishes in OSQP. Both deliver the exact optimum (polishing factors a new KKT from scratch).
+    refinement: str = "core"
+    refine_eps: float = 1e-3
+    refine_rounds: int = 3  # working-set corrections before the fallback
+
+    def __post_init__(self):
+        if self.refinement not in ("core", "osqp"):
+            raise ConfigError(f"refinement: expected 'core' or 'osqp', got {self.refinement!r}")
+        if not (np.isfinite(self.refine_eps) and self.refine_eps > 0):
+            raise ConfigError(f"refine_eps: expected a positive tolerance, got {self.refine_eps!r}")
+        if not (isinstance(self.refine_rounds, int) and self.refine_rounds >= 1):
+            raise ConfigError(f"refine_rounds: expected an integer >= 1, got {self.refine_rounds!r}")
 
     def as_kwargs(self) -> dict:
         return dict(
@@ -101,7 +116,8 @@ class QPSolution:
     prim_res: float
     dual_res: float
     solve_ms: float = field(default=0.0)
-    polished: bool = False  # OSQP's polishing found the exact active-set solution
+    polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
+    refined_by: str = ""  # "core" (ActiveSetRefinement), "osqp" (its polishing) or "" (neither succeeded)
 
 
 _OK = {"solved", "solved inaccurate"}
@@ -191,6 +207,45 @@ def solve_active_set(qp: QP, x_guess: np.ndarray, tol: float = 1e-7, max_changes
     raise RuntimeError("solve_active_set: no KKT point within the allowed working-set changes")
 
 
+class ActiveSetRefinement:
+    """The exact optimum of ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi`` near an approximate
+    primal-dual pair (OSQP's): the working-set KKT system solved by the core on a fixed pattern,
+    certified by the KKT conditions of the QP, the working set corrected up to ``rounds`` times."""
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7):
+        self.kkt = kernels.KKTSolver(P, A)
+        self.P, self.A = P, A.copy()
+        self.rounds, self.tol = rounds, tol
+        self._P_diag = P.diagonal()
+        self.last_rounds = 0  # KKT solves of the last call
+
+    def solve(self, q, Ax, lo, hi, x, y) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(x*, y*)`` certified optimal, or None when no working set within ``rounds`` is."""
+        self.A.data = Ax
+        z = self.A @ x
+        eq = lo == hi
+        upper = ~eq & np.isfinite(hi) & (hi - z < y)  # OSQP's own guess (as its polishing makes it)
+        lower = ~eq & ~upper & np.isfinite(lo) & (z - lo < -y)
+        for k in range(self.rounds):
+            self.last_rounds = k + 1
+            active = eq | upper | lower
+            x, y = self.kkt.solve(self.P.data, q, Ax, np.where(lower, lo, np.where(active, hi, 0.0)), active)
+            z = self.A @ x
+            above, below = z - hi > self.tol * (1 + np.abs(z)), lo - z > self.tol * (1 + np.abs(z))
+            y_tol = self.tol * (1.0 + np.abs(y).max())
+            wrong = (upper & (y < -y_tol)) | (lower & (y > y_tol))
+            if not (above.any() or below.any() or wrong.any()) and self._stationary(q, x, y):
+                return x, y
+            upper = (upper & ~wrong) | above
+            lower = (lower & ~wrong) | below
+        return None
+
+    def _stationary(self, q, x, y) -> bool:
+        """``P x + q + A^T y = 0`` to the tolerance (the KKT solve's residual, checked)."""
+        grad = self.P @ x + self.P.T @ x - self._P_diag * x + q
+        return bool(np.abs(grad + self.A.T @ y).max() <= self.tol * (1.0 + np.abs(q).max()))
+
+
 @dataclass
 class SparseQP:
     """A QP in OSQP's own sparse form: ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi``, ``P`` upper triangular."""
@@ -213,13 +268,26 @@ class SparseQP:
 class SparseOSQPSolver:
     """OSQP on a fixed sparse pattern: set up on the first solve, then values updated in place."""
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, settings: OSQPSettings = OSQPSettings()):
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, settings: OSQPSettings = OSQPSettings(),
+                 kernels=None):
         if P.shape != (A.shape[1], A.shape[1]):
             raise ConfigError(f"P: expected shape {(A.shape[1], A.shape[1])}, got {P.shape}")
         self.n, self.m = A.shape[1], A.shape[0]
         self.P, self.A_pattern, self.settings = P, A, settings
         self._solver: osqp.OSQP | None = None
         self._infty = osqp.constant("OSQP_INFTY")
+        self.refinement = None
+        if settings.refinement == "core":
+            if kernels is None:
+                from . import _core as kernels
+            self.refinement = ActiveSetRefinement(P, A, kernels, settings.refine_rounds)
+
+    def _kwargs(self) -> dict:
+        """OSQP's settings: with the core's refinement, stopped at refine_eps and not polished."""
+        kwargs = self.settings.as_kwargs()
+        if self.refinement is not None:
+            kwargs.update(eps_abs=self.settings.refine_eps, eps_rel=self.settings.refine_eps, polishing=False)
+        return kwargs
 
     def solve(self, q: np.ndarray, Ax: np.ndarray, lo: np.ndarray, hi: np.ndarray,
               x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
@@ -232,20 +300,39 @@ class SparseOSQPSolver:
             self._solver = osqp.OSQP()
             A = self.A_pattern.copy()
             A.data = Ax.copy()
-            self._solver.setup(self.P, q, A, lo, hi, **self.settings.as_kwargs())
+            self._solver.setup(self.P, q, A, lo, hi, **self._kwargs())
         else:
             self._solver.update(Ax=Ax, q=q, l=lo, u=hi)
         if x0 is not None:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
         res = self._solver.solve(raise_error=False)
+        iterations = int(res.info.iter)
+        if self.refinement is not None:
+            exact = self.refinement.solve(q, Ax, lo, hi, np.asarray(res.x, dtype=float), np.asarray(res.y, dtype=float))
+            if exact is not None:
+                return QPSolution(x=exact[0], y=exact[1], status="solved", ok=True, iterations=iterations,
+                                  prim_res=0.0, dual_res=0.0, solve_ms=1e3 * (time.perf_counter() - t0),
+                                  polished=True, refined_by="core")
+            res = self._polish_fallback()
+            iterations += int(res.info.iter)
         status = str(res.info.status)
         x = np.asarray(res.x, dtype=float)
         ok = status in _OK and bool(np.all(np.isfinite(x)))
+        polished = int(res.info.status_polish) == 1
         return QPSolution(
-            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=int(res.info.iter),
+            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=iterations,
             prim_res=float(res.info.prim_res), dual_res=float(res.info.dual_res),
-            solve_ms=1e3 * (time.perf_counter() - t0), polished=int(res.info.status_polish) == 1,
+            solve_ms=1e3 * (time.perf_counter() - t0), polished=polished, refined_by="osqp" if polished else "",
         )
+
+    def _polish_fallback(self):
+        """OSQP continued from its last iterate to eps_abs/eps_rel with its own polishing (the refinement failed)."""
+        s = self.settings
+        self._solver.update_settings(eps_abs=s.eps_abs, eps_rel=s.eps_rel, polishing=s.polish)
+        try:
+            return self._solver.solve(raise_error=False)
+        finally:
+            self._solver.update_settings(eps_abs=s.refine_eps, eps_rel=s.refine_eps, polishing=False)
 
     def solve_qp(self, qp: SparseQP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
         """:meth:`solve` on a recorded :class:`SparseQP` of this pattern."""

@@ -167,3 +167,40 @@ def lifted_dynamics(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndar
     out[0][:] = values
     out[1][:] = b.reshape(-1)
     return out
+
+
+class KKTSolver:
+    """The working-set KKT system of ``min 1/2 x^T P x + q^T x  s.t.  A_i x = b_i`` (active i), exactly:
+    the twin of the core's (SciPy's sparse LU on the same regularised system, same refinement steps)."""
+
+    def __init__(self, P, A):
+        import scipy.sparse as sp
+
+        self._sp = sp
+        self.n, self.m = A.shape[1], A.shape[0]
+        if P.shape != (self.n, self.n):
+            raise ValueError(f"P: expected shape {(self.n, self.n)}, got {P.shape}")
+        self.P, self.A = P.copy(), A.copy()
+
+    def solve(self, P_values: np.ndarray, q: np.ndarray, A_values: np.ndarray, b: np.ndarray, active: np.ndarray,
+              reg: float = 1e-8, refine: int = 3) -> tuple[np.ndarray, np.ndarray]:
+        """``(x, y)`` on the rows where ``active`` holds (``A_a x = b_a``, ``y`` zero elsewhere)."""
+        from scipy.sparse.linalg import splu
+
+        sp, n = self._sp, self.n
+        if not (np.isfinite(reg) and reg > 0):
+            raise ValueError(f"reg: expected a positive regularisation, got {reg!r}")
+        self.P.data, self.A.data = P_values, A_values
+        P = self.P + sp.triu(self.P, 1).T
+        A_a = sp.diags(active.astype(float)) @ self.A
+        d = np.where(active, 0.0, -1.0)
+        exact = sp.bmat([[P, A_a.T], [A_a, sp.diags(d)]], format="csc")
+        shift = sp.diags(np.concatenate([np.full(n, reg), np.where(active, -reg, 0.0)]))
+        lu = splu((exact + shift).tocsc())
+        rhs = np.concatenate([-q, np.where(active, b, 0.0)])
+        z = lu.solve(rhs)
+        for _ in range(refine):
+            z += lu.solve(rhs - exact @ z)
+        if not np.all(np.isfinite(z)):
+            raise ValueError("kkt_solve: singular system")
+        return z[:n], z[n:]

@@ -371,3 +371,80 @@ def test_lifted_dynamics_bad_inputs_name_the_argument():
     assert lib.jismpc_lifted_dynamics(1, 2, 2, DELTA, buf, buf, buf, flags, 3, buf, buf) == lib.JISMPC_ERR_ARGUMENT
     flags[3] = 0
     assert lib.jismpc_lifted_dynamics(1, 2, 2, DELTA, buf, buf, buf, flags, 3, buf, buf) == lib.JISMPC_ERR_SIZE
+
+
+# --- the working-set KKT solve (the refinement of the lifted QP) ------------------------------------
+
+
+def random_eqp(n: int, m: int, seed: int = 0):
+    """A convex QP's data: P (upper, PSD, some zero rows), A (sparse), q, b, an active set."""
+    import scipy.sparse as sp
+
+    r = rng(n, m, seed)
+    G = sp.random(n, n, density=0.1, random_state=seed) + sp.diags(r.uniform(0.0, 2.0, n) * (r.random(n) < 0.7))
+    P = sp.triu(G @ G.T + 1e-3 * sp.eye(n), format="csc")
+    A = sp.random(m, n, density=0.15, random_state=seed + 1, format="csc")
+    A = (A + sp.csc_matrix((np.ones(m), (np.arange(m), r.integers(0, n, m))), shape=(m, n))).tocsc()
+    A.sort_indices()
+    P.sort_indices()
+    active = r.random(m) < 0.5
+    return P, A, r.normal(size=n), r.normal(size=m), active
+
+
+@pytest.mark.parametrize("n, m, seed", [(8, 3, 0), (30, 12, 1), (60, 25, 2)])
+def test_kkt_solve_matches_reference_and_the_kkt_system(n, m, seed):
+    P, A, q, b, active = random_eqp(n, m, seed)
+    x, y = core.KKTSolver(P, A).solve(P.data, q, A.data, b, active)
+    x_ref, y_ref = ref.KKTSolver(P, A).solve(P.data, q, A.data, b, active)
+    assert close(x, x_ref) and close(y, y_ref)
+    H = P.toarray() + P.toarray().T - np.diag(P.diagonal())
+    Aa = A.toarray()[active]
+    K = np.block([[H, Aa.T], [Aa, np.zeros((active.sum(), active.sum()))]])
+    exact = np.linalg.solve(K, np.concatenate([-q, b[active]]))
+    assert close(x, exact[:n]) and close(y[active], exact[n:]) and not y[~active].any()
+
+
+def test_kkt_solve_reuses_its_pattern_for_new_values():
+    P, A, q, b, active = random_eqp(30, 12, 3)
+    solver = core.KKTSolver(P, A)
+    for seed in range(3):
+        r = rng(seed)
+        Pv, Av, act = P.data * r.uniform(0.5, 2.0, P.nnz), A.data * r.uniform(0.5, 2.0, A.nnz), r.random(12) < 0.5
+        got, want = solver.solve(Pv, q, Av, b, act), ref.KKTSolver(P, A).solve(Pv, q, Av, b, act)
+        assert close(got[0], want[0]) and close(got[1], want[1])
+
+
+def test_kkt_bad_inputs_name_the_argument():
+    import scipy.sparse as sp
+
+    P, A, q, b, active = random_eqp(8, 3)
+    solver = core.KKTSolver(P, A)
+    for call, argument in (
+        (lambda: core.KKTSolver(P.tocsr(), A), "P"),
+        (lambda: core.KKTSolver(P, sp.random(3, 7, format="csc")), "P"),
+        (lambda: solver.solve(P.data[:-1], q, A.data, b, active), "P_values"),
+        (lambda: solver.solve(P.data, q[:-1], A.data, b, active), "q"),
+        (lambda: solver.solve(P.data, q, A.data, b, active.astype(float)), "active"),
+        (lambda: solver.solve(P.data, q, A.data, b, active, refine=-1), "refine"),
+    ):
+        with pytest.raises(ConfigError, match="^" + re.escape(argument)):
+            call()
+    bad_q = q.copy()
+    bad_q[0] = np.inf
+    for call, status, argument in (
+        (lambda: core.KKTSolver(sp.csc_matrix(P.toarray() + P.toarray().T), A), core.lib.JISMPC_ERR_STRUCTURE, "P/A pattern"),
+        (lambda: solver.solve(P.data, bad_q, A.data, b, active), core.lib.JISMPC_ERR_NONFINITE, "q"),
+        (lambda: solver.solve(P.data, q, A.data, b, active, reg=0.0), core.lib.JISMPC_ERR_ARGUMENT, "reg"),
+    ):
+        with pytest.raises(CoreError) as info:
+            call()
+        assert info.value.status == status and f"(argument {argument})" in str(info.value)
+    lib, ffi = core.lib, core.ffi
+    handle = ffi.new("jismpc_kkt **")
+    ints = ffi.new("int[4]", [0, 1, 1, 1])
+    assert lib.jismpc_kkt_create(2, 1, ffi.NULL, ints, 1, ints, ints, 1, handle) == lib.JISMPC_ERR_NULL
+    assert lib.jismpc_kkt_create(0, 1, ints, ints, 1, ints, ints, 1, handle) == lib.JISMPC_ERR_SIZE
+    buf = ffi.new("double[8]")
+    assert lib.jismpc_kkt_solve(ffi.NULL, buf, buf, buf, buf, ffi.new("unsigned char[1]"), 1e-8, 1, buf, buf) \
+        == lib.JISMPC_ERR_NULL
+    lib.jismpc_kkt_destroy(ffi.NULL)

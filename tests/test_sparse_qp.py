@@ -124,3 +124,42 @@ def test_sparse_formulation_options_are_checked():
         MPCParams(formulation="banded")
     with pytest.raises(ConfigError, match="formulation"):
         MPCParams(formulation="sparse", qp_solver="daqp")
+
+
+def test_refinement_in_the_core_replaces_osqp_polishing(robot, recorded):
+    """OSQP stops at refine_eps unpolished; the core's KKT solve on its active set is certified (or OSQP polishes)."""
+    mpc, records = recorded
+    assert mpc._solver.refinement is not None
+    by = [out.refined_by for _, _, out in records]
+    assert all(b in ("core", "osqp") for b in by) and by.count("core") >= 0.8 * len(by)
+
+
+def test_core_and_numpy_refinements_agree_and_fallback_polishes(robot, recorded):
+    from jismpc import _core, reference
+    from jismpc.qp import ActiveSetRefinement, SparseOSQPSolver
+
+    mpc, records = recorded
+    sqp, qp, out = records[-1]
+    nv, n = robot.nv, mpc.n
+    solver = SparseOSQPSolver(sqp.P, sqp.A, mpc.params.osqp)
+    sol = solver.solve_qp(sqp)
+    assert sol.refined_by == "core" and sol.polished
+    exact = solve_active_set(qp, sol.x[:n])
+    assert np.abs(sol.x[:nv] - exact[:nv]).max() < 1e-6 * (1 + np.abs(exact[:nv]).max())
+    twin = ActiveSetRefinement(sqp.P, sqp.A, reference).solve(sqp.q, sqp.A.data, sqp.lo, sqp.hi, sol.x, sol.y)
+    core = ActiveSetRefinement(sqp.P, sqp.A, _core).solve(sqp.q, sqp.A.data, sqp.lo, sqp.hi, sol.x, sol.y)
+    np.testing.assert_allclose(core[0], twin[0], rtol=0, atol=1e-9 * (1 + np.abs(twin[0]).max()))
+    solver.refinement.solve = lambda *args: None  # a working set the KKT check rejects
+    fallback = solver.solve_qp(sqp, np.zeros(solver.n), np.zeros(solver.m))
+    assert fallback.ok and fallback.refined_by == "osqp"
+    assert np.abs(fallback.x[:nv] - exact[:nv]).max() < 1e-6 * (1 + np.abs(exact[:nv]).max())
+    assert solver._solver.settings.polishing == 0  # refine_eps and no polishing restored
+
+
+def test_refinement_settings_are_checked():
+    from jismpc.qp import OSQPSettings
+
+    for kwargs, name in ((dict(refinement="exact"), "refinement"), (dict(refine_eps=0.0), "refine_eps"),
+                         (dict(refine_rounds=0), "refine_rounds")):
+        with pytest.raises(ConfigError, match=name):
+            OSQPSettings(**kwargs)

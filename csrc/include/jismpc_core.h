@@ -94,6 +94,24 @@ JISMPC_API int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const 
                                       const double *d, const double *rd0, const unsigned char *mask,
                                       int nnz, double *values, double *b);
 
+/* The equality-constrained QP  min 1/2 x'Px + q'x  s.t.  A_i x = b_i  (rows i with active[i] = 1),
+ * exactly, on a fixed sparse pattern: the refinement that replaces OSQP's polishing (its working set
+ * comes from OSQP's answer). P (n x n, upper triangle) and A (m x n) are CSC patterns (colptr n + 1
+ * entries from 0 to nnz, row indices strictly increasing per column; 0-based int). create analyses
+ * the pattern of [P A'; A -I] once (AMD ordering) into a handle, destroy frees it (NULL is fine).
+ * solve takes the values of P and A in their CSC order, q (n), b (m, read on active rows only),
+ * active (m, 0 or 1); factorises the quasi-definite [P + reg I, A_a'; A_a, -reg I] (inactive rows
+ * decoupled), runs `refine` steps of iterative refinement against the unregularised system and
+ * writes x (n) and y (m, zero on inactive rows; y > 0 pushes A_i x down). A zero pivot or a
+ * non-finite answer: status 6. A bad pattern: status 5. */
+typedef struct jismpc_kkt jismpc_kkt;
+JISMPC_API int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz,
+                                 const int *A_colptr, const int *A_rowind, int A_nnz, jismpc_kkt **out);
+JISMPC_API void jismpc_kkt_destroy(jismpc_kkt *kkt);
+JISMPC_API int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
+                                const double *b, const unsigned char *active, double reg, int refine,
+                                double *x, double *y);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,0 +1,181 @@
+// The equality-constrained QP on a working set, solved exactly on a fixed sparse pattern: the
+// refinement step that replaces OSQP's polishing on the lifted QP.
+//
+//   min 1/2 x^T P x + q^T x  s.t.  A_i x = b_i for the active rows i,
+//
+// through its KKT system [P A_a^T; A_a 0] (x, y_a) = (-q, b_a). The pattern of the full system
+// [P A^T; A -I] is analysed once (AMD ordering, elimination tree); an inactive row keeps its
+// entries as explicit zeros with -1 on the diagonal (so y_i = 0) and the pattern never changes.
+// The factorised matrix is regularised quasi-definite ([P + reg I, A_a^T; A_a, -reg I]) and the
+// answer is polished by iterative refinement against the unregularised system.
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+
+#include <algorithm>
+#include <memory>
+#include <vector>
+
+#include "checks.hpp"
+
+using namespace jismpc;
+
+struct jismpc_kkt {
+  using Sparse = Eigen::SparseMatrix<double, Eigen::ColMajor, int>;
+  int n = 0, m = 0;
+  using Ints = Eigen::Matrix<int, Eigen::Dynamic, 1>;  // Eigen, not std::vector: nothing to export
+  using Slots = Eigen::Matrix<Index, Eigen::Dynamic, 1>;
+  Ints P_colptr, P_rowind, A_colptr, A_rowind;
+  Sparse K;          // upper triangle of the KKT matrix, fixed pattern
+  Slots P_slot;      // where P's k-th value lands in K's value array
+  Slots A_slot;      // where A's k-th value lands (column n + row of the entry)
+  Slots diag_slot;   // K(j, j) for j < n + m
+  Eigen::SimplicialLDLT<Sparse, Eigen::Upper, Eigen::AMDOrdering<int>> ldlt;
+};
+
+namespace {
+
+// Checks a CSC pattern: colptr (cols + 1) nondecreasing from 0 to nnz, row indices in [0, rows),
+// strictly increasing in each column; upper: no entry below the diagonal.
+int check_csc(int rows, int cols, const int *colptr, const int *rowind, int nnz, bool upper) {
+  if (colptr[0] != 0 || colptr[cols] != nnz) return JISMPC_ERR_STRUCTURE;
+  for (int j = 0; j < cols; ++j) {
+    if (colptr[j + 1] < colptr[j]) return JISMPC_ERR_STRUCTURE;
+    for (int k = colptr[j]; k < colptr[j + 1]; ++k) {
+      if (rowind[k] < 0 || rowind[k] >= rows || (upper && rowind[k] > j)) return JISMPC_ERR_STRUCTURE;
+      if (k > colptr[j] && rowind[k] <= rowind[k - 1]) return JISMPC_ERR_STRUCTURE;
+    }
+  }
+  return JISMPC_OK;
+}
+
+// The pattern of the upper triangle of [P A^T; A -I], with the slots of P's, A's and the diagonal's values.
+void build_pattern(jismpc_kkt &s) {
+  const int n = s.n, m = s.m, N = n + m;
+  std::vector<Eigen::Triplet<double, int>> entries;
+  entries.reserve(s.P_rowind.size() + s.A_rowind.size() + N);
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.P_colptr[j]; k < s.P_colptr[j + 1]; ++k) entries.emplace_back(s.P_rowind[k], j, 1.0);
+    entries.emplace_back(j, j, 0.0);  // the diagonal is always stored (regularisation)
+  }
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) entries.emplace_back(j, n + s.A_rowind[k], 1.0);
+  }
+  for (int i = 0; i < m; ++i) entries.emplace_back(n + i, n + i, 0.0);
+  s.K.resize(N, N);
+  s.K.setFromTriplets(entries.begin(), entries.end());  // duplicates (P's diagonal) are summed
+  s.K.makeCompressed();
+  auto slot = [&](int r, int c) -> Index {
+    const int *begin = s.K.innerIndexPtr() + s.K.outerIndexPtr()[c];
+    const int *end = s.K.innerIndexPtr() + s.K.outerIndexPtr()[c + 1];
+    return std::lower_bound(begin, end, r) - s.K.innerIndexPtr();
+  };
+  s.P_slot.resize(s.P_rowind.size());
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.P_colptr[j]; k < s.P_colptr[j + 1]; ++k) s.P_slot[k] = slot(s.P_rowind[k], j);
+  }
+  s.A_slot.resize(s.A_rowind.size());
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) s.A_slot[k] = slot(j, n + s.A_rowind[k]);
+  }
+  s.diag_slot.resize(N);
+  for (int j = 0; j < N; ++j) s.diag_slot[j] = slot(j, j);
+}
+
+// out = [P A_a^T; A_a 0] z (unregularised), the inactive rows giving -y_i.
+void multiply(const jismpc_kkt &s, const double *P, const double *A, const unsigned char *active,
+              const Vector &z, Vector &out) {
+  const int n = s.n;
+  out.setZero();
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.P_colptr[j]; k < s.P_colptr[j + 1]; ++k) {
+      const int i = s.P_rowind[k];
+      out[i] += P[k] * z[j];
+      if (i != j) out[j] += P[k] * z[i];
+    }
+    for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) {
+      const int r = s.A_rowind[k];
+      if (!active[r]) continue;
+      out[n + r] += A[k] * z[j];
+      out[j] += A[k] * z[n + r];
+    }
+  }
+  for (int r = 0; r < s.m; ++r) {
+    if (!active[r]) out[n + r] = -z[n + r];
+  }
+}
+
+}  // namespace
+
+extern "C" {
+
+int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz, const int *A_colptr,
+                      const int *A_rowind, int A_nnz, jismpc_kkt **out) {
+  return guarded([&] {
+    if (int s = require_pointers({P_colptr, A_colptr, out})) return s;
+    if (int s = require_sizes({n, m})) return s;
+    if (P_nnz < 0 || A_nnz < 0) return JISMPC_ERR_SIZE;
+    if ((P_nnz > 0 && !P_rowind) || (A_nnz > 0 && !A_rowind)) return JISMPC_ERR_NULL;
+    if (int s = check_csc(n, n, P_colptr, P_rowind, P_nnz, true)) return s;
+    if (int s = check_csc(m, n, A_colptr, A_rowind, A_nnz, false)) return s;
+    auto s = std::make_unique<jismpc_kkt>();
+    s->n = n;
+    s->m = m;
+    s->P_colptr = Eigen::Map<const jismpc_kkt::Ints>(P_colptr, n + 1);
+    s->P_rowind = Eigen::Map<const jismpc_kkt::Ints>(P_rowind, P_nnz);
+    s->A_colptr = Eigen::Map<const jismpc_kkt::Ints>(A_colptr, n + 1);
+    s->A_rowind = Eigen::Map<const jismpc_kkt::Ints>(A_rowind, A_nnz);
+    build_pattern(*s);
+    s->ldlt.analyzePattern(s->K);
+    if (s->ldlt.info() != Eigen::Success) return JISMPC_ERR_INTERNAL;
+    *out = s.release();
+    return JISMPC_OK;
+  });
+}
+
+void jismpc_kkt_destroy(jismpc_kkt *kkt) { delete kkt; }
+
+int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const double *A, const double *b,
+                     const unsigned char *active, double reg, int refine, double *x, double *y) {
+  return guarded([&] {
+    if (int s = require_pointers({kkt, q, b, active, x, y})) return s;
+    jismpc_kkt &s = *kkt;
+    const int n = s.n, m = s.m, N = n + m;
+    if ((s.P_rowind.size() > 0 && !P) || (s.A_rowind.size() > 0 && !A)) return JISMPC_ERR_NULL;
+    if (int st = require_positive({reg})) return st;
+    if (refine < 0) return JISMPC_ERR_ARGUMENT;
+    if (int st = require_finite(P, s.P_rowind.size())) return st;
+    if (int st = require_finite(A, s.A_rowind.size())) return st;
+    if (int st = require_finite(q, n)) return st;
+    for (int r = 0; r < m; ++r) {
+      if (active[r] > 1) return JISMPC_ERR_ARGUMENT;
+      if (active[r] && !std::isfinite(b[r])) return JISMPC_ERR_NONFINITE;
+    }
+    double *K = s.K.valuePtr();
+    std::fill(K, K + s.K.nonZeros(), 0.0);
+    for (Index k = 0; k < s.P_slot.size(); ++k) K[s.P_slot[k]] += P[k];
+    for (int j = 0; j < n; ++j) K[s.diag_slot[j]] += reg;
+    for (int j = 0; j < n; ++j) {
+      for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) {
+        if (active[s.A_rowind[k]]) K[s.A_slot[k]] = A[k];
+      }
+    }
+    for (int r = 0; r < m; ++r) K[s.diag_slot[n + r]] = active[r] ? -reg : -1.0;
+    s.ldlt.factorize(s.K);
+    if (s.ldlt.info() != Eigen::Success) return JISMPC_ERR_SINGULAR;
+    Vector rhs(N), z(N), residual(N);
+    for (int j = 0; j < n; ++j) rhs[j] = -q[j];
+    for (int r = 0; r < m; ++r) rhs[n + r] = active[r] ? b[r] : 0.0;
+    z = s.ldlt.solve(rhs);
+    for (int it = 0; it < refine; ++it) {  // iterative refinement against the unregularised system
+      multiply(s, P, A, active, z, residual);
+      residual = rhs - residual;
+      z += s.ldlt.solve(residual);
+    }
+    if (!z.allFinite()) return JISMPC_ERR_SINGULAR;
+    std::copy(z.data(), z.data() + n, x);
+    std::copy(z.data() + n, z.data() + N, y);
+    return JISMPC_OK;
+  });
+}
+
+}  // extern "C"
