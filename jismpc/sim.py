@@ -412,7 +412,7 @@ class Simulation:
             if side is None:
                 continue
             force = sign * np.asarray(contact.force, dtype=np.float64)
-            wrenches[_SIDES.index(side)] += np.concatenate([force, np.cross(contact.point, force)])
+            wrenches[_SIDES.index(side)] += _force_and_moment(np.asarray(contact.point, dtype=np.float64), force)
         return wrenches
 
     def _limited(self, ddq: np.ndarray) -> np.ndarray:
@@ -460,3 +460,8 @@ class Simulation:
         tilt = np.degrees(np.arccos(np.clip(up, -1.0, 1.0)))
         return bool(base_z < self.config.fall_height_ratio * self._base_height0 or tilt > self.config.fall_tilt_deg)
 
+
+def _force_and_moment(p: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(f, p x f): a point force as a wrench about the origin (np.cross's arithmetic, without its overhead)."""
+    (px, py, pz), (fx, fy, fz) = p.tolist(), f.tolist()
+    return np.array([fx, fy, fz, py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx])
