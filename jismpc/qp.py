@@ -83,10 +83,11 @@ class OSQPSettings:
     check_termination: int = 10
     # Lifted (sparse) form only: "core" stops OSQP at refine_eps without polishing and solves the
     # working-set KKT system of its answer exactly in the core (ActiveSetRefinement), certified by
-    # the KKT conditions, with OSQP's own polishing at eps_abs/eps_rel as the fallback; "osqp"
-    # polishes in OSQP. Both deliver the exact optimum (polishing factors a new KKT from scratch).
+    # the KKT conditions, with OSQP's own polishing at eps_abs/eps_rel as the fallback (an infeasible
+    # or unfinished OSQP answer is returned as it is); "osqp" polishes in OSQP. Both deliver the
+    # exact optimum (polishing factors a new KKT from scratch, the core refactors a fixed pattern).
     refinement: str = "core"
-    refine_eps: float = 1e-3
+    refine_eps: float = 1e-2  # 20 OSQP iterations (median) instead of 30 at 1e-3, same working sets (measured)
     refine_rounds: int = 3  # working-set corrections before the fallback
 
     def __post_init__(self):
@@ -215,13 +216,14 @@ class ActiveSetRefinement:
     def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7):
         self.kkt = kernels.KKTSolver(P, A)
         self.P, self.A = P, A.copy()
+        self._P_sym = (P + sp.triu(P, 1).T).tocsr()  # both triangles, for the stationarity check
+        self._A_T = self.A.T  # shares A's values: they are written in place
         self.rounds, self.tol = rounds, tol
-        self._P_diag = P.diagonal()
         self.last_rounds = 0  # KKT solves of the last call
 
     def solve(self, q, Ax, lo, hi, x, y) -> tuple[np.ndarray, np.ndarray] | None:
         """``(x*, y*)`` certified optimal, or None when no working set within ``rounds`` is."""
-        self.A.data = Ax
+        self.A.data[:] = Ax
         z = self.A @ x
         eq = lo == hi
         upper = ~eq & np.isfinite(hi) & (hi - z < y)  # OSQP's own guess (as its polishing makes it)
@@ -242,8 +244,8 @@ class ActiveSetRefinement:
 
     def _stationary(self, q, x, y) -> bool:
         """``P x + q + A^T y = 0`` to the tolerance (the KKT solve's residual, checked)."""
-        grad = self.P @ x + self.P.T @ x - self._P_diag * x + q
-        return bool(np.abs(grad + self.A.T @ y).max() <= self.tol * (1.0 + np.abs(q).max()))
+        residual = self._P_sym @ x + q + self._A_T @ y
+        return bool(np.abs(residual).max() <= self.tol * (1.0 + np.abs(q).max()))
 
 
 @dataclass
@@ -307,7 +309,7 @@ class SparseOSQPSolver:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
         res = self._solver.solve(raise_error=False)
         iterations = int(res.info.iter)
-        if self.refinement is not None:
+        if self.refinement is not None and str(res.info.status) in _OK:
             exact = self.refinement.solve(q, Ax, lo, hi, np.asarray(res.x, dtype=float), np.asarray(res.y, dtype=float))
             if exact is not None:
                 return QPSolution(x=exact[0], y=exact[1], status="solved", ok=True, iterations=iterations,
