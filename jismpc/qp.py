@@ -211,14 +211,19 @@ def solve_active_set(qp: QP, x_guess: np.ndarray, tol: float = 1e-7, max_changes
 class ActiveSetRefinement:
     """The exact optimum of ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi`` near an approximate
     primal-dual pair (OSQP's): the working-set KKT system solved by the core on a fixed pattern,
-    certified by the KKT conditions of the QP, the working set corrected up to ``rounds`` times."""
+    certified by the KKT conditions of the QP, the working set corrected up to ``rounds`` times.
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7):
+    Certificate: rows off the working set feasible and multipliers signed to ``tol`` (relative);
+    stationarity and the working-set rows to ``exact`` (relative; one refinement step of the KKT
+    solve gets them to ~1e-12, none leaves 1e-7 and a 1e-4 error on the accelerations)."""
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7,
+                 exact: float = 1e-10, refine: int = 1):
         self.kkt = kernels.KKTSolver(P, A)
         self.P, self.A = P, A.copy()
         self._P_sym = (P + sp.triu(P, 1).T).tocsr()  # both triangles, for the stationarity check
         self._A_T = self.A.T  # shares A's values: they are written in place
-        self.rounds, self.tol = rounds, tol
+        self.rounds, self.tol, self.exact, self.refine = rounds, tol, exact, refine
         self.last_rounds = 0  # KKT solves of the last call
 
     def solve(self, q, Ax, lo, hi, x, y) -> tuple[np.ndarray, np.ndarray] | None:
@@ -231,21 +236,24 @@ class ActiveSetRefinement:
         for k in range(self.rounds):
             self.last_rounds = k + 1
             active = eq | upper | lower
-            x, y = self.kkt.solve(self.P.data, q, Ax, np.where(lower, lo, np.where(active, hi, 0.0)), active)
+            b = np.where(lower, lo, np.where(active, hi, 0.0))
+            x, y = self.kkt.solve(self.P.data, q, Ax, b, active, refine=self.refine)
             z = self.A @ x
             above, below = z - hi > self.tol * (1 + np.abs(z)), lo - z > self.tol * (1 + np.abs(z))
             y_tol = self.tol * (1.0 + np.abs(y).max())
             wrong = (upper & (y < -y_tol)) | (lower & (y > y_tol))
-            if not (above.any() or below.any() or wrong.any()) and self._stationary(q, x, y):
-                return x, y
+            if not (above.any() or below.any() or wrong.any()):
+                return (x, y) if self._exact(q, x, y, z, b, active) else None
             upper = (upper & ~wrong) | above
             lower = (lower & ~wrong) | below
         return None
 
-    def _stationary(self, q, x, y) -> bool:
-        """``P x + q + A^T y = 0`` to the tolerance (the KKT solve's residual, checked)."""
+    def _exact(self, q, x, y, z, b, active) -> bool:
+        """``P x + q + A^T y = 0`` and ``A_a x = b_a`` to ``exact`` (the KKT solve's residuals, checked)."""
         residual = self._P_sym @ x + q + self._A_T @ y
-        return bool(np.abs(residual).max() <= self.tol * (1.0 + np.abs(q).max()))
+        stationary = np.abs(residual).max() <= self.exact * (1.0 + np.abs(q).max())
+        on_rows = np.abs(z - b)[active].max(initial=0.0) <= self.exact * (1.0 + np.abs(b[active]).max(initial=0.0))
+        return bool(stationary and on_rows)
 
 
 @dataclass
