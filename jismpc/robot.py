@@ -321,6 +321,15 @@ class Robot:
         q = self._configuration(q)
         return pin.centerOfMass(self.model, self.data, q).copy()
 
+    def sole_placements(self, q: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """(position, rotation) of each sole frame ("lf", "rf") at ``q``: linearize()'s lf/rf_pos and _rot
+        from forward kinematics alone."""
+        q = self._configuration(q)
+        pin.forwardKinematics(self.model, self.data, q)
+        return {tag: (placement.translation.copy(), placement.rotation.copy())
+                for tag, fid in (("lf", self._lf_id), ("rf", self._rf_id))
+                for placement in [pin.updateFramePlacement(self.model, self.data, fid)]}
+
     def linearize(self, qs: np.ndarray, vs: np.ndarray) -> Linearization:
         """Per sample: r, J_r and J̇_r ν̄ of CoM, soles and torso; l, A_l and Ȧ_l ν̄ (paper (4)-(9))."""
         qs, vs = self._samples(qs, vs)

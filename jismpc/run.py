@@ -159,12 +159,12 @@ def _box_violation(m, q: np.ndarray, robot: Robot) -> float:
     if not np.all(np.isfinite(zmp)):
         return 0.0
     corners = []
-    lin = robot.linearize(q[None], np.zeros((1, robot.nv)))
+    soles = robot.sole_placements(q)
     half = np.array([robot.sole_length, robot.sole_width]) / 2
     for inside, tag in zip(m.feet_in_contact, ("lf", "rf")):
         if inside:
-            R = getattr(lin, f"{tag}_rot")[0][:2, :2]
-            c = getattr(lin, f"{tag}_pos")[0][:2]
+            R = soles[tag][1][:2, :2]
+            c = soles[tag][0][:2]
             corners += [c + R @ (half * s) for s in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
     if not corners:
         return 0.0
@@ -172,38 +172,38 @@ def _box_violation(m, q: np.ndarray, robot: Robot) -> float:
 
 
 def _distance_outside_hull(p: np.ndarray, pts: np.ndarray) -> float:
-    """Distance from ``p`` to the convex hull of 2-D points ``pts`` (0 inside)."""
+    """Distance from ``p`` to the convex hull of 2-D points ``pts`` (0 inside), in plain float
+    arithmetic (a handful of points per control step: NumPy's per-call overhead dominated)."""
+    px, py = (float(c) for c in p)
     hull = _convex_hull(pts)
-    inside, best = True, np.inf
-    for a, b in zip(hull, np.roll(hull, -1, axis=0)):
-        edge = b - a
-        if _cross(edge, p - a) < 0:
+    inside, best = True, math.inf
+    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1]):
+        ex, ey = bx - ax, by - ay
+        if ex * (py - ay) - ey * (px - ax) < 0:
             inside = False
-        s = np.clip((p - a) @ edge / (edge @ edge), 0.0, 1.0)
-        best = min(best, float(np.linalg.norm(p - (a + s * edge))))
+        s = min(max(((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
+        dx, dy = px - (ax + s * ex), py - (ay + s * ey)
+        best = min(best, math.sqrt(dx * dx + dy * dy))
     return 0.0 if inside else best
 
 
-def _cross(a: np.ndarray, b: np.ndarray) -> float:
-    return float(a[0] * b[1] - a[1] * b[0])
-
-
-def _convex_hull(pts: np.ndarray) -> np.ndarray:
-    """Counter-clockwise convex hull (monotone chain)."""
-    pts = np.unique(pts.round(12), axis=0)
-    if len(pts) < 3:
-        return pts
+def _convex_hull(pts: np.ndarray) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull (monotone chain) of 2-D points, as (x, y) tuples."""
+    points = sorted(set(map(tuple, pts.round(12).tolist())))
+    if len(points) < 3:
+        return points
 
     def half(points):
         out = []
         for p in points:
-            while len(out) >= 2 and _cross(out[-1] - out[-2], p - out[-2]) <= 0:
+            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
+                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
                 out.pop()
             out.append(p)
         return out
 
-    lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1])
+    lower, upper = half(points), half(points[::-1])
+    return lower[:-1] + upper[:-1]
 
 
 def _log_row(log, m, out, robot, sim, q, ms) -> None:

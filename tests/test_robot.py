@@ -243,3 +243,15 @@ def test_invalid_presets_are_rejected():
         dataclasses.replace(g1, joint_regulation={"left_wrist_roll_joint": 1.0})
     with pytest.raises(ConfigError, match="valid"):
         Robot(dataclasses.replace(g1, posture={"no_such_joint": 0.1}))
+
+
+def test_sole_placements_are_the_linearization_poses():
+    robot = Robot("g1")
+    r = np.random.default_rng(3)
+    q = robot.q0.copy()
+    q[7:] += r.normal(scale=0.2, size=robot.nj)
+    lin = robot.linearize(q[None], r.normal(size=(1, robot.nv)))
+    soles = robot.sole_placements(q)
+    for tag in ("lf", "rf"):
+        np.testing.assert_array_equal(soles[tag][0], getattr(lin, f"{tag}_pos")[0])
+        np.testing.assert_array_equal(soles[tag][1], getattr(lin, f"{tag}_rot")[0])
