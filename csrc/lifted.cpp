@@ -3,46 +3,107 @@
 
 using namespace jismpc;
 
+namespace {
+
+// Checks shared by the lifted kernels: J (C steps of m x nv), d, rd0 finite; mask 0/1 with C x its ones = nnz;
+// J zero outside the mask.
+int check_dynamics(int C, int m, int nv, double delta, const double *J, const double *d, const double *rd0,
+                   const unsigned char *mask, int nnz) {
+  if (int s = require_pointers({J, d, rd0, mask})) return s;
+  if (int s = require_sizes({C, m, nv})) return s;
+  if (int s = require_positive({delta})) return s;
+  const Index steps = C, rows = m, cols = nv;
+  if (int s = require_finite(J, steps * rows * cols)) return s;
+  if (int s = require_finite(d, steps * rows)) return s;
+  if (int s = require_finite(rd0, rows)) return s;
+  Index count = 0;
+  for (Index k = 0; k < rows * cols; ++k) {
+    if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
+    count += mask[k];
+  }
+  if (static_cast<Index>(nnz) != steps * count) return JISMPC_ERR_SIZE;
+  // J_i(r, c) is at J[c + nv (r + m i)] (row-major per step); mask(r, c) at mask[c + nv r].
+  for (Index i = 0; i < steps; ++i) {
+    const double *Ji = J + i * rows * cols;
+    for (Index k = 0; k < rows * cols; ++k) {
+      if (!mask[k] && Ji[k] != 0.0) return JISMPC_ERR_STRUCTURE;
+    }
+  }
+  return JISMPC_OK;
+}
+
+// (7): CSC values of blkdiag(-delta J_i) on the mask and the velocity rows' right-hand sides.
+void write_dynamics(Index C, Index m, Index nv, double delta, const double *J, const double *d, const double *rd0,
+                    const unsigned char *mask, double *values, double *b) {
+  double *out = values;  // CSC order: columns (i, c) in turn, rows r ascending within a column
+  for (Index i = 0; i < C; ++i) {
+    const double *Ji = J + i * m * nv;
+    for (Index c = 0; c < nv; ++c) {
+      for (Index r = 0; r < m; ++r) {
+        if (mask[c + nv * r]) *out++ = -delta * Ji[c + nv * r];
+      }
+    }
+  }
+  for (Index i = 0; i < C; ++i) {
+    for (Index r = 0; r < m; ++r) b[r + m * i] = delta * d[r + m * i] + (i == 0 ? rd0[r] : 0.0);
+  }
+}
+
+}  // namespace
+
 extern "C" {
 
 int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J, const double *d,
                            const double *rd0, const unsigned char *mask, int nnz, double *values,
                            double *b) {
   return guarded([&] {
-    if (int s = require_pointers({J, d, rd0, mask, values, b})) return s;
-    if (int s = require_sizes({C, m, nv})) return s;
-    if (int s = require_positive({delta})) return s;
-    const Index steps = C, rows = m, cols = nv;
-    if (int s = require_finite(J, steps * rows * cols)) return s;
-    if (int s = require_finite(d, steps * rows)) return s;
-    if (int s = require_finite(rd0, rows)) return s;
-    Index count = 0;
-    for (Index k = 0; k < rows * cols; ++k) {
-      if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
-      count += mask[k];
+    if (int s = require_pointers({values, b})) return s;
+    if (int s = check_dynamics(C, m, nv, delta, J, d, rd0, mask, nnz)) return s;
+    write_dynamics(C, m, nv, delta, J, d, rd0, mask, values, b);
+    return JISMPC_OK;
+  });
+}
+
+int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const double *J, const double *d,
+                       const double *rd0, const double *p0, const unsigned char *mask, int nnz, const double *w,
+                       const double *W_pos, const double *W_vel, const double *target_pos,
+                       const double *target_vel, double *values, double *b_vel, double *b_pos, double *q_pos,
+                       double *q_vel, double *V, double *P) {
+  return guarded([&] {
+    if (int s = require_pointers({p0, w, W_pos, W_vel, target_pos, target_vel, values, b_vel, b_pos, q_pos, q_vel,
+                                  V, P}))
+      return s;
+    if (int s = check_dynamics(C, m, nv, delta, J, d, rd0, mask, nnz)) return s;
+    if (m_pos <= 0 || m_pos > m) return JISMPC_ERR_SIZE;
+    const Index steps = C, rows = m, pos = m_pos, cols = nv;
+    for (const double *x : {W_pos, target_pos}) {
+      if (int s = require_finite(x, steps * pos)) return s;
     }
-    if (static_cast<Index>(nnz) != steps * count) return JISMPC_ERR_SIZE;
-    // J_i(r, c) is at J[c + nv (r + m i)] (row-major per step); mask(r, c) at mask[c + nv r].
+    for (const double *x : {W_vel, target_vel}) {
+      if (int s = require_finite(x, steps * rows)) return s;
+    }
+    if (int s = require_finite(p0, pos)) return s;
+    if (int s = require_finite(w, steps * cols)) return s;
+    write_dynamics(steps, rows, cols, delta, J, d, rd0, mask, values, b_vel);
+    // (9) position rows: P^{k+1} - delta/2 V^{k+1} = p0 + delta/2 rd0 at the first node, 0 after.
+    for (Index k = 0; k < steps * pos; ++k) b_pos[k] = 0.0;
+    for (Index r = 0; r < pos; ++r) b_pos[r] = p0[r] + 0.5 * delta * rd0[r];
+    // tracking terms: q = -W * target on the states
+    for (Index k = 0; k < steps * pos; ++k) q_pos[k] = -W_pos[k] * target_pos[k];
+    for (Index k = 0; k < steps * rows; ++k) q_vel[k] = -W_vel[k] * target_vel[k];
+    // warm start (7)-(9): the states the accelerations w reach from (rd0, p0)
+    const double *V_prev = rd0, *P_prev = p0;
     for (Index i = 0; i < steps; ++i) {
-      const double *Ji = J + i * rows * cols;
+      const double *Ji = J + i * rows * cols, *wi = w + i * cols;
+      double *Vi = V + i * rows, *Pi = P + i * pos;
       for (Index r = 0; r < rows; ++r) {
-        for (Index c = 0; c < cols; ++c) {
-          if (!mask[c + cols * r] && Ji[c + cols * r] != 0.0) return JISMPC_ERR_STRUCTURE;
-        }
+        double acc = d[r + rows * i];
+        for (Index c = 0; c < cols; ++c) acc += Ji[c + cols * r] * wi[c];
+        Vi[r] = V_prev[r] + delta * acc;
       }
-    }
-    // CSC order: columns (i, c) in turn, rows r ascending within a column.
-    double *out = values;
-    for (Index i = 0; i < steps; ++i) {
-      const double *Ji = J + i * rows * cols;
-      for (Index c = 0; c < cols; ++c) {
-        for (Index r = 0; r < rows; ++r) {
-          if (mask[c + cols * r]) *out++ = -delta * Ji[c + cols * r];
-        }
-      }
-    }
-    for (Index i = 0; i < steps; ++i) {
-      for (Index r = 0; r < rows; ++r) b[r + rows * i] = delta * d[r + rows * i] + (i == 0 ? rd0[r] : 0.0);
+      for (Index r = 0; r < pos; ++r) Pi[r] = P_prev[r] + 0.5 * delta * (V_prev[r] + Vi[r]);
+      V_prev = Vi;
+      P_prev = Pi;
     }
     return JISMPC_OK;
   });

@@ -62,6 +62,12 @@ int jismpc_accumulate_lsq(int C, int m, int nv, const double *K, const double *J
 int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J, const double *d,
                            const double *rd0, const unsigned char *mask, int nnz, double *values,
                            double *b);
+int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const double *J,
+                       const double *d, const double *rd0, const double *p0,
+                       const unsigned char *mask, int nnz, const double *w,
+                       const double *W_pos, const double *W_vel, const double *target_pos,
+                       const double *target_vel, double *values, double *b_vel,
+                       double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
 typedef struct jismpc_kkt jismpc_kkt;
 int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz,
                       const int *A_colptr, const int *A_rowind, int A_nnz, jismpc_kkt **out);
@@ -279,6 +285,53 @@ def lifted_dynamics(
     if status:
         _fail("lifted_dynamics", status, delta=delta, J=J, d=d, rd0=rd0)
     return values, b
+
+
+LIFTED_FILL_OUT = ("values", "b_vel", "b_pos", "q_pos", "q_vel", "V", "P")
+
+
+def lifted_fill(
+    J: np.ndarray, d: np.ndarray, rd0: np.ndarray, p0: np.ndarray, mask: np.ndarray, delta: float, w: np.ndarray,
+    W_pos: np.ndarray, W_vel: np.ndarray, target_pos: np.ndarray, target_vel: np.ndarray,
+    out: tuple[np.ndarray, ...] | None = None,
+) -> tuple[np.ndarray, ...]:
+    """(7)-(9) lifted, one iteration's arithmetic: :func:`lifted_dynamics`' values and velocity right-hand
+    sides, the position rows' right-hand sides, the tracking terms ``-W * target`` and the warm-start
+    states V (C, m), P (C, m_pos) reached by the accelerations ``w`` (C, nv), returned flat in
+    ``LIFTED_FILL_OUT`` order (or written into ``out``, contiguous buffers of those sizes)."""
+    _float64("J", J)
+    if J.ndim != 3:
+        raise ConfigError(f"J: expected a 3-D array (C, m, nv), got shape {J.shape}")
+    C, m, nv = J.shape
+    m_pos = _length("p0", p0)
+    if not 0 < m_pos <= m:
+        raise ConfigError(f"p0: expected 1..{m} task positions, got {m_pos}")
+    J = _input("J", J, J.shape, "C")
+    d, rd0, w = _input("d", d, (C, m), "C"), _input("rd0", rd0, (m,), "C"), _input("w", w, (C, nv), "C")
+    p0 = _input("p0", p0, (m_pos,), "C")
+    W_pos, target_pos = _input("W_pos", W_pos, (C, m_pos), "C"), _input("target_pos", target_pos, (C, m_pos), "C")
+    W_vel, target_vel = _input("W_vel", W_vel, (C, m), "C"), _input("target_vel", target_vel, (C, m), "C")
+    if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (m, nv):
+        got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
+        raise ConfigError(f"mask: expected a bool array of shape {(m, nv)}, got {got}")
+    mask = np.ascontiguousarray(mask)
+    nnz = C * int(np.count_nonzero(mask))
+    sizes = (nnz, C * m, C * m_pos, C * m_pos, C * m, C * m, C * m_pos)
+    if out is None:
+        out = tuple(np.empty(n) for n in sizes)
+    elif len(out) != len(sizes):
+        raise ConfigError(f"out: expected {len(sizes)} buffers {LIFTED_FILL_OUT}, got {len(out)}")
+    out = tuple(_buffer(f"out[{k}] ({name})", x, (n,), "C")
+                for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))
+    status = lib.jismpc_lifted_fill(C, m, m_pos, nv, delta, _ptr(J), _ptr(d), _ptr(rd0), _ptr(p0),
+                                    ffi.from_buffer("unsigned char[]", mask), nnz, _ptr(w), _ptr(W_pos), _ptr(W_vel),
+                                    _ptr(target_pos), _ptr(target_vel), *(_ptr(x) for x in out))
+    if status == lib.JISMPC_ERR_STRUCTURE:
+        _fail("lifted_fill", status, J=J)  # J nonzero outside its mask
+    if status:
+        _fail("lifted_fill", status, delta=delta, J=J, d=d, rd0=rd0, p0=p0, w=w, W_pos=W_pos, W_vel=W_vel,
+              target_pos=target_pos, target_vel=target_vel)
+    return out
 
 
 class KKTSolver:

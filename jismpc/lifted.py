@@ -78,6 +78,7 @@ class LiftedQP:
         self._build_A()
         self._build_P()
         self.q = np.zeros(self.n)
+        self.x0 = np.zeros(self.n)  # the warm start written by fill()
         self.lo, self.hi = np.full(self.m, -np.inf), np.full(self.m, np.inf)
         if s.q_limits is not None:
             a, b = self.blocks["joint_limits"]
@@ -202,25 +203,28 @@ class LiftedQP:
         self.P_matrix.sort_indices()
 
     # ------------------------------------------------------------------ per-iteration values
-    def fill(self, kernels, J, d, rd0, p0, *, zmp0, tail, box, contacts, targets_pos, targets_vel, f_center=None,
-             zmp_center=None) -> None:
-        """Write this iteration's values of A (the -delta J_i), q, l and u in place.
+    def fill(self, kernels, J, d, rd0, p0, w, *, zmp0, tail, box, contacts, targets_pos, targets_vel,
+             f_center=None, zmp_center=None) -> None:
+        """Write this iteration's values of A (the -delta J_i), q, l and u in place, and the warm start ``x0``.
 
         ``J`` (C, m_all, nv), ``d`` (C, m_all): the stacked task Jacobians and drifts; ``rd0``
-        (m_all,), ``p0`` (m_pos,): the tasks' velocities and positions at k; ``zmp0`` (2,): the
-        constant part of Z^k (x_c + xdot_c/(delta eta^2) - M_l l / delta at k); ``tail`` (2,);
+        (m_all,), ``p0`` (m_pos,): the tasks' velocities and positions at k; ``w`` (C, nv): the
+        accelerations of the warm start (:meth:`states`); ``zmp0`` (2,): the constant part of Z^k
+        (x_c + xdot_c/(delta eta^2) - M_l l / delta at k); ``tail`` (2,);
         ``box`` = (lo, hi), each (C, 2); ``contacts`` = {foot: (on (C,), rhs (C, 6))};
         ``targets_pos`` (C, m_pos), ``targets_vel`` (C, m_all); ``f_center`` (C, 2) at k+1..k+C
-        (feasibility tracking) or ``zmp_center`` (C, 2) at k..k+C-1 (ZMP tracking).
+        (feasibility tracking) or ``zmp_center`` (C, 2) at k..k+C-1 (ZMP tracking). The arithmetic
+        over every state is the core's ``lifted_fill``; the few scalars left are set here.
         """
-        s, lo, hi, q = self.spec, self.lo, self.hi, self.q
-        a, b = self.blocks["velocity"]
-        kernels.lifted_dynamics(J, d, rd0, self.mask, s.delta, out=(self.Ax[: self.nnz_nu], lo[a:b]))
-        hi[a:b] = lo[a:b]
-        a, b = self.blocks["position"]
-        lo[a:b] = 0.0
-        lo[a : a + self.m_pos] = p0 + 0.5 * s.delta * rd0[: self.m_pos]
-        hi[a:b] = lo[a:b]
+        s, lo, hi, q, x0 = self.spec, self.lo, self.hi, self.q, self.x0
+        (va, vb), (pa, pb) = self.blocks["velocity"], self.blocks["position"]
+        V, P = x0[self.off_V : self.off_P], x0[self.off_P : self.off_Z]
+        kernels.lifted_fill(J, d, rd0, p0, self.mask, s.delta, w, s.W_pos, s.W_vel, targets_pos, targets_vel,
+                            out=(self.Ax[: self.nnz_nu], lo[va:vb], lo[pa:pb], q[self.off_P : self.off_Z],
+                                 q[self.off_V : self.off_P], V, P))
+        hi[va:vb], hi[pa:pb] = lo[va:vb], lo[pa:pb]
+        x0[: self.n_nu] = w.reshape(-1)
+        x0[self.off_Z :] = self._zmp_states(V.reshape(s.C, -1), P.reshape(s.C, -1), rd0, zmp0).reshape(-1)
         a, b = self.blocks["zmp_definition"]
         lo[a:b] = 0.0
         lo[a : a + 2] = zmp0
@@ -235,8 +239,6 @@ class LiftedQP:
             lo[a:b] = np.where(on6, rhs.reshape(-1), -np.inf)
             hi[a:b] = np.where(on6, rhs.reshape(-1), np.inf)
         q[: self.n_nu] = 0.0
-        q[self.off_V : self.off_P] = -(s.W_vel * targets_vel).reshape(-1)
-        q[self.off_P : self.off_Z] = -(s.W_pos * targets_pos).reshape(-1)
         q[self.off_Z :] = 0.0
         nodes, com = np.arange(s.C), self.task["com"].start
         if f_center is not None:
@@ -246,6 +248,17 @@ class LiftedQP:
                 q[self.V(nodes, com + axis)] -= s.w_f * fb * f_center[:, axis]
         if zmp_center is not None:
             q[self.off_Z :] = -s.w_f * zmp_center.reshape(-1)
+
+    def _zmp_states(self, V, P, rd0, zmp0) -> np.ndarray:
+        """Z^k..Z^{k+C-1} (C, 2) of the ZMP definition rows (11) at the task states V, P (C, m_all), (C, m_pos)."""
+        s, com, l = self.spec, self.task["com"].start, self.task["l"].start
+        V_prev = np.vstack([rd0, V[:-1]])
+        Z = np.empty((s.C, 2))
+        for axis, (l_row, gain) in enumerate(((1, s.zmp_gains[0]), (0, s.zmp_gains[1]))):
+            Z[1:, axis] = (P[:-1, com + axis] - (V[1:, com + axis] - V_prev[1:, com + axis]) / (s.delta * s.eta**2)
+                           + gain * (V[1:, l + l_row] - V_prev[1:, l + l_row]) / s.delta)
+            Z[0, axis] = zmp0[axis] - V[0, com + axis] / (s.delta * s.eta**2) + gain * V[0, l + l_row] / s.delta
+        return Z
 
     def states(self, w, J, d, rd0, p0, zmp0) -> np.ndarray:
         """The full lifted vector consistent with accelerations ``w`` (C, nv): the dynamics rows

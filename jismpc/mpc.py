@@ -468,10 +468,10 @@ class JISMPC:
         margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
         centers = dict(f_center=0.5 * (f_min[1:] + f_max[1:])) if p.track == "feasibility" else \
             dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))
-        L.fill(self.k, J, d, rd0, p0, zmp0=zmp0, tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
+        L.fill(self.k, J, d, rd0, p0, self._w_shift, zmp0=zmp0, tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
                box=(tg["lo"][:C], tg["hi"][:C]), contacts=contacts, targets_pos=targets_pos,
                targets_vel=targets_vel, **centers)
-        x0 = L.states(self._w_shift, J, d, rd0, p0, zmp0)
+        x0 = L.x0.copy()
         return dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, errors=errors, x0=x0)
 
     def sparse_qp(self) -> SparseQP:

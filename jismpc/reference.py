@@ -169,6 +169,30 @@ def lifted_dynamics(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndar
     return out
 
 
+def lifted_fill(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, p0: np.ndarray, mask: np.ndarray, delta: float,
+                w: np.ndarray, W_pos: np.ndarray, W_vel: np.ndarray, target_pos: np.ndarray, target_vel: np.ndarray,
+                out: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, ...]:
+    """(7)-(9) lifted, one iteration's arithmetic: values, b_vel (:func:`lifted_dynamics`), b_pos (the
+    position rows' right-hand sides), q_pos, q_vel (``-W * target``) and the warm-start V, P reached by ``w``."""
+    C, m = d.shape
+    m_pos = p0.shape[0]
+    if w.shape != (C, J.shape[2]):
+        raise ValueError(f"w: expected shape {(C, J.shape[2])}, got {w.shape}")
+    values, b_vel = lifted_dynamics(J, d, rd0, mask, delta)
+    b_pos = np.zeros((C, m_pos))
+    b_pos[0] = p0 + 0.5 * delta * rd0[:m_pos]
+    V = rd0 + delta * np.cumsum(np.einsum("imc,ic->im", J, w) + d, axis=0)
+    V_prev = np.vstack([rd0, V[:-1]])
+    P = p0 + np.cumsum(0.5 * delta * (V_prev[:, :m_pos] + V[:, :m_pos]), axis=0)
+    result = (values, b_vel, b_pos.reshape(-1), -(W_pos * target_pos).reshape(-1), -(W_vel * target_vel).reshape(-1),
+              V.reshape(-1), P.reshape(-1))
+    if out is None:
+        return result
+    for buffer, value in zip(out, result):
+        buffer[:] = value
+    return out
+
+
 class KKTSolver:
     """The working-set KKT system of ``min 1/2 x^T P x + q^T x  s.t.  A_i x = b_i`` (active i), exactly:
     the twin of the core's (SciPy's sparse LU on the same regularised system, same refinement steps)."""

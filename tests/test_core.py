@@ -448,3 +448,23 @@ def test_kkt_bad_inputs_name_the_argument():
     assert lib.jismpc_kkt_solve(ffi.NULL, buf, buf, buf, buf, ffi.new("unsigned char[1]"), 1e-8, 1, buf, buf) \
         == lib.JISMPC_ERR_NULL
     lib.jismpc_kkt_destroy(ffi.NULL)
+
+
+def test_lifted_fill_matches_reference_and_names_bad_arguments():
+    C, m, nv, m_pos = 4, 5, 6, 3
+    J, d, rd0, mask = random_lifted(C, m, nv)
+    r = rng(C, m, nv, 7)
+    args = dict(J=J, d=d, rd0=rd0, p0=r.normal(size=m_pos), mask=mask, delta=DELTA, w=r.normal(size=(C, nv)),
+                W_pos=r.uniform(size=(C, m_pos)), W_vel=r.uniform(size=(C, m)), target_pos=r.normal(size=(C, m_pos)),
+                target_vel=r.normal(size=(C, m)))
+    for got, want in zip(core.lifted_fill(**args), ref.lifted_fill(**args)):
+        assert close(got, want)
+    for name, value in (("p0", np.zeros(m + 1)), ("w", np.zeros((C, nv + 1))), ("W_vel", np.zeros((C, m_pos))),
+                        ("mask", mask.astype(float))):
+        with pytest.raises(ConfigError, match="^" + re.escape(name)):
+            core.lifted_fill(**{**args, name: value})
+    bad = args["target_vel"].copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(CoreError) as info:
+        core.lifted_fill(**{**args, "target_vel": bad})
+    assert info.value.status == core.lib.JISMPC_ERR_NONFINITE and "(argument target_vel)" in str(info.value)

@@ -163,3 +163,36 @@ def test_refinement_settings_are_checked():
                          (dict(refine_rounds=0), "refine_rounds")):
         with pytest.raises(ConfigError, match=name):
             OSQPSettings(**kwargs)
+
+
+def test_fill_in_the_core_matches_its_twin_and_the_warm_start(robot):
+    """lifted_fill (core) = its NumPy twin; the warm start it writes is LiftedQP.states()'s."""
+    from jismpc import _core, reference
+
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    mpcs = [JISMPC(robot, plan, MPCParams(backend=b)) for b in ("core", "numpy")]
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    for k in range(25):
+        outs = [m.step(k * DT, q, v) for m in mpcs]
+        q, v = robot.integrate(q, v, outs[0].nu_dot, DT)
+    L_core, L_np = mpcs[0]._lifted, mpcs[1]._lifted
+    for name in ("Ax", "q", "lo", "hi", "x0"):
+        a, b = getattr(L_core, name), getattr(L_np, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * (1 + np.abs(b[np.isfinite(b)]).max()), err_msg=name)
+    m = mpcs[0]
+    t, q_, v_, lin, com_xy, com_vel_xy, tg = m._last
+    J, d = m._J_all, m._d_all
+    r = np.random.default_rng(0)
+    w = r.normal(size=(m.params.C, m.nv))
+    rd0, p0 = r.normal(size=L_core.m_all), r.normal(size=L_core.m_pos)
+    spec = L_core.spec
+    args = (J, d, rd0, p0, L_core.mask, spec.delta, w, spec.W_pos, spec.W_vel,
+            r.normal(size=spec.W_pos.shape), r.normal(size=spec.W_vel.shape))
+    for got, want in zip(_core.lifted_fill(*args), reference.lifted_fill(*args)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * (1 + np.abs(want).max()))
+    x = L_core.states(w, J, d, rd0, p0, np.zeros(2))
+    V, P = _core.lifted_fill(*args)[5:]
+    np.testing.assert_allclose(V, x[L_core.off_V : L_core.off_P], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(P, x[L_core.off_P : L_core.off_Z], rtol=0, atol=1e-12)
+    Z = L_core._zmp_states(V.reshape(spec.C, -1), P.reshape(spec.C, -1), rd0, np.zeros(2))
+    np.testing.assert_allclose(Z.reshape(-1), x[L_core.off_Z :], rtol=0, atol=1e-12)

@@ -94,6 +94,20 @@ JISMPC_API int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const 
                                       const double *d, const double *rd0, const unsigned char *mask,
                                       int nnz, double *values, double *b);
 
+/* One iteration's arithmetic of the lifted QP, all but a few scalars: jismpc_lifted_dynamics' values
+ * and b_vel (same arguments); b_pos (C m_pos, a per-step stack), the position rows' right-hand
+ * sides p0 + delta/2 rd0[:m_pos] at the first node and 0 after (9); the tracking terms
+ * q_pos = -W_pos * target_pos (C m_pos) and q_vel = -W_vel * target_vel (C m); and the warm start
+ * V (C m), P (C m_pos): the task velocities and positions at k+1..k+C that the accelerations w
+ * (C x nv, a per-step stack) reach from rd0 and p0 (m_pos, the first m_pos tasks have positions):
+ * V^{i+1} = V^i + delta (J_i w_i + d_i), P^{i+1} = P^i + delta/2 (V^i + V^{i+1}). 0 < m_pos <= m. */
+JISMPC_API int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const double *J,
+                                  const double *d, const double *rd0, const double *p0,
+                                  const unsigned char *mask, int nnz, const double *w,
+                                  const double *W_pos, const double *W_vel, const double *target_pos,
+                                  const double *target_vel, double *values, double *b_vel,
+                                  double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
+
 /* The equality-constrained QP  min 1/2 x'Px + q'x  s.t.  A_i x = b_i  (rows i with active[i] = 1),
  * exactly, on a fixed sparse pattern: the refinement that replaces OSQP's polishing (its working set
  * comes from OSQP's answer). P (n x n, upper triangle) and A (m x n) are CSC patterns (colptr n + 1
