@@ -334,44 +334,45 @@ class Robot:
         """Per sample: r, J_r and J̇_r ν̄ of CoM, soles and torso; l, A_l and Ȧ_l ν̄ (paper (4)-(9))."""
         qs, vs = self._samples(qs, vs)
         N, nv = qs.shape[0], self.nv
-        out = {"com": (3,), "com_vel": (3,), "J_com": (3, nv), "d_com": (3,),
-               "torso_rot": (3, 3), "J_torso": (3, nv), "d_torso": (3,),
-               "l": (3,), "A_l": (3, nv), "d_l": (3,)}
-        out.update({f"{s}_{k}": shape for s in ("lf", "rf")
-                    for k, shape in (("pos", (3,)), ("rot", (3, 3)), ("J", (6, nv)), ("d", (6,)))})
-        arrays = {k: np.empty((N,) + shape) for k, shape in out.items()}
+        vec, rot, jac6, jac3 = (N, 3), (N, 3, 3), (N, 6, nv), (N, 3, nv)
+        arrays = dict(com=vec, com_vel=vec, J_com=jac3, d_com=vec, torso_rot=rot, J_torso=jac3, d_torso=vec,
+                      l=vec, A_l=jac3, d_l=vec, lf_pos=vec, lf_rot=rot, lf_J=jac6, lf_d=(N, 6),
+                      rf_pos=vec, rf_rot=rot, rf_J=jac6, rf_d=(N, 6))
+        lin = Linearization(qj=qs[:, 7:].copy(), **{k: np.empty(shape) for k, shape in arrays.items()})
         for i in range(N):
-            self._sample(qs[i], vs[i], {k: a[i] for k, a in arrays.items()})
-        return Linearization(qj=qs[:, 7:].copy(), **arrays)
+            self._sample(qs[i], vs[i], lin, i)
+        return lin
 
     def linearize_one(self, q: np.ndarray, v: np.ndarray) -> Linearization:
         """linearize() at a single sample (arrays keep their leading axis of length 1)."""
         return self.linearize(self._configuration(q)[None], finite_vector("v", v, self.nv)[None])
 
-    def _sample(self, q: np.ndarray, v: np.ndarray, out: dict[str, np.ndarray]) -> None:
-        """Fill one sample: centroidal map and its variation, then frames at ν̇ = 0.
+    def _sample(self, q: np.ndarray, v: np.ndarray, lin: Linearization, i: int) -> None:
+        """Fill sample ``i`` of ``lin``: centroidal map and its variation, then frames at ν̇ = 0.
 
         computeCentroidalMapTimeVariation fills data.Ag and data.com but leaves data.hg stale."""
         model, data = self.model, self.data
         dAg = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         Ag = data.Ag
-        out["com"][:] = data.com[0]
-        out["J_com"][:] = Ag[:3] / self.mass
-        out["com_vel"][:] = out["J_com"] @ v
-        out["d_com"][:] = dAg[:3] @ v / self.mass
-        out["A_l"][:] = Ag[3:]
-        out["l"][:] = Ag[3:] @ v
-        out["d_l"][:] = dAg[3:] @ v
+        lin.com[i] = data.com[0]
+        J_com = lin.J_com[i]
+        J_com[:] = Ag[:3] / self.mass
+        lin.com_vel[i] = J_com @ v
+        lin.d_com[i] = dAg[:3] @ v / self.mass
+        lin.A_l[i] = Ag[3:]
+        lin.l[i] = Ag[3:] @ v
+        lin.d_l[i] = dAg[3:] @ v
         pin.forwardKinematics(model, data, q, v, self._zero_v)
-        for prefix, fid in (("lf", self._lf_id), ("rf", self._rf_id)):
+        for pos, R, J, d, fid in ((lin.lf_pos, lin.lf_rot, lin.lf_J, lin.lf_d, self._lf_id),
+                                  (lin.rf_pos, lin.rf_rot, lin.rf_J, lin.rf_d, self._rf_id)):
             placement = pin.updateFramePlacement(model, data, fid)
-            out[f"{prefix}_pos"][:] = placement.translation
-            out[f"{prefix}_rot"][:] = placement.rotation
-            out[f"{prefix}_J"][:] = pin.getFrameJacobian(model, data, fid, LWA)
-            out[f"{prefix}_d"][:] = pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector
-        out["torso_rot"][:] = pin.updateFramePlacement(model, data, self._torso_id).rotation
-        out["J_torso"][:] = pin.getFrameJacobian(model, data, self._torso_id, LWA)[3:]
-        out["d_torso"][:] = pin.getFrameClassicalAcceleration(model, data, self._torso_id, LWA).angular
+            pos[i] = placement.translation
+            R[i] = placement.rotation
+            J[i] = pin.getFrameJacobian(model, data, fid, LWA)
+            d[i] = pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector
+        lin.torso_rot[i] = pin.updateFramePlacement(model, data, self._torso_id).rotation
+        lin.J_torso[i] = pin.getFrameJacobian(model, data, self._torso_id, LWA)[3:]
+        lin.d_torso[i] = pin.getFrameClassicalAcceleration(model, data, self._torso_id, LWA).angular
 
     def integrate(self, q: np.ndarray, v: np.ndarray, a: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
         """Double integrator of paper (7) on the Lie group: q ⊕ (ν δ + ν̇ δ²/2), ν + ν̇ δ."""
