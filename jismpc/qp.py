@@ -81,6 +81,22 @@ class OSQPSettings:
     rho: float = 0.1
     sigma: float = 1e-6
     check_termination: int = 10
+    # Lifted (sparse) form only: "core" stops OSQP at refine_eps without polishing and solves the
+    # working-set KKT system of its answer exactly in the core (ActiveSetRefinement), certified by
+    # the KKT conditions, with OSQP's own polishing at eps_abs/eps_rel as the fallback (an infeasible
+    # or unfinished OSQP answer is returned as it is); "osqp" polishes in OSQP. Both deliver the
+    # exact optimum (polishing factors a new KKT from scratch, the core refactors a fixed pattern).
+    refinement: str = "core"
+    refine_eps: float = 1e-2  # 20 OSQP iterations (median) instead of 30 at 1e-3, same working sets (measured)
+    refine_rounds: int = 3  # working-set corrections before the fallback
+
+    def __post_init__(self):
+        if self.refinement not in ("core", "osqp"):
+            raise ConfigError(f"refinement: expected 'core' or 'osqp', got {self.refinement!r}")
+        if not (np.isfinite(self.refine_eps) and self.refine_eps > 0):
+            raise ConfigError(f"refine_eps: expected a positive tolerance, got {self.refine_eps!r}")
+        if not (isinstance(self.refine_rounds, int) and self.refine_rounds >= 1):
+            raise ConfigError(f"refine_rounds: expected an integer >= 1, got {self.refine_rounds!r}")
 
     def as_kwargs(self) -> dict:
         return dict(
@@ -101,7 +117,8 @@ class QPSolution:
     prim_res: float
     dual_res: float
     solve_ms: float = field(default=0.0)
-    polished: bool = False  # OSQP's polishing found the exact active-set solution
+    polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
+    refined_by: str = ""  # "core" (ActiveSetRefinement), "osqp" (its polishing) or "" (neither succeeded)
 
 
 _OK = {"solved", "solved inaccurate"}
@@ -191,6 +208,54 @@ def solve_active_set(qp: QP, x_guess: np.ndarray, tol: float = 1e-7, max_changes
     raise RuntimeError("solve_active_set: no KKT point within the allowed working-set changes")
 
 
+class ActiveSetRefinement:
+    """The exact optimum of ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi`` near an approximate
+    primal-dual pair (OSQP's): the working-set KKT system solved by the core on a fixed pattern,
+    certified by the KKT conditions of the QP, the working set corrected up to ``rounds`` times.
+
+    Certificate: rows off the working set feasible and multipliers signed to ``tol`` (relative);
+    stationarity and the working-set rows to ``exact`` (relative; one refinement step of the KKT
+    solve gets them to ~1e-12, none leaves 1e-7 and a 1e-4 error on the accelerations)."""
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7,
+                 exact: float = 1e-10, refine: int = 1):
+        self.kkt = kernels.KKTSolver(P, A)
+        self.P, self.A = P, A.copy()
+        self._P_sym = (P + sp.triu(P, 1).T).tocsr()  # both triangles, for the stationarity check
+        self._A_T = self.A.T  # shares A's values: they are written in place
+        self.rounds, self.tol, self.exact, self.refine = rounds, tol, exact, refine
+        self.last_rounds = 0  # KKT solves of the last call
+
+    def solve(self, q, Ax, lo, hi, x, y) -> tuple[np.ndarray, np.ndarray] | None:
+        """``(x*, y*)`` certified optimal, or None when no working set within ``rounds`` is."""
+        self.A.data[:] = Ax
+        z = self.A @ x
+        eq = lo == hi
+        upper = ~eq & np.isfinite(hi) & (hi - z < y)  # OSQP's own guess (as its polishing makes it)
+        lower = ~eq & ~upper & np.isfinite(lo) & (z - lo < -y)
+        for k in range(self.rounds):
+            self.last_rounds = k + 1
+            active = eq | upper | lower
+            b = np.where(lower, lo, np.where(active, hi, 0.0))
+            x, y = self.kkt.solve(self.P.data, q, Ax, b, active, refine=self.refine)
+            z = self.A @ x
+            above, below = z - hi > self.tol * (1 + np.abs(z)), lo - z > self.tol * (1 + np.abs(z))
+            y_tol = self.tol * (1.0 + np.abs(y).max())
+            wrong = (upper & (y < -y_tol)) | (lower & (y > y_tol))
+            if not (above.any() or below.any() or wrong.any()):
+                return (x, y) if self._exact(q, x, y, z, b, active) else None
+            upper = (upper & ~wrong) | above
+            lower = (lower & ~wrong) | below
+        return None
+
+    def _exact(self, q, x, y, z, b, active) -> bool:
+        """``P x + q + A^T y = 0`` and ``A_a x = b_a`` to ``exact`` (the KKT solve's residuals, checked)."""
+        residual = self._P_sym @ x + q + self._A_T @ y
+        stationary = np.abs(residual).max() <= self.exact * (1.0 + np.abs(q).max())
+        on_rows = np.abs(z - b)[active].max(initial=0.0) <= self.exact * (1.0 + np.abs(b[active]).max(initial=0.0))
+        return bool(stationary and on_rows)
+
+
 @dataclass
 class SparseQP:
     """A QP in OSQP's own sparse form: ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi``, ``P`` upper triangular."""
@@ -213,13 +278,26 @@ class SparseQP:
 class SparseOSQPSolver:
     """OSQP on a fixed sparse pattern: set up on the first solve, then values updated in place."""
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, settings: OSQPSettings = OSQPSettings()):
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, settings: OSQPSettings = OSQPSettings(),
+                 kernels=None):
         if P.shape != (A.shape[1], A.shape[1]):
             raise ConfigError(f"P: expected shape {(A.shape[1], A.shape[1])}, got {P.shape}")
         self.n, self.m = A.shape[1], A.shape[0]
         self.P, self.A_pattern, self.settings = P, A, settings
         self._solver: osqp.OSQP | None = None
         self._infty = osqp.constant("OSQP_INFTY")
+        self.refinement = None
+        if settings.refinement == "core":
+            if kernels is None:
+                from . import _core as kernels
+            self.refinement = ActiveSetRefinement(P, A, kernels, settings.refine_rounds)
+
+    def _kwargs(self) -> dict:
+        """OSQP's settings: with the core's refinement, stopped at refine_eps and not polished."""
+        kwargs = self.settings.as_kwargs()
+        if self.refinement is not None:
+            kwargs.update(eps_abs=self.settings.refine_eps, eps_rel=self.settings.refine_eps, polishing=False)
+        return kwargs
 
     def solve(self, q: np.ndarray, Ax: np.ndarray, lo: np.ndarray, hi: np.ndarray,
               x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
@@ -232,20 +310,39 @@ class SparseOSQPSolver:
             self._solver = osqp.OSQP()
             A = self.A_pattern.copy()
             A.data = Ax.copy()
-            self._solver.setup(self.P, q, A, lo, hi, **self.settings.as_kwargs())
+            self._solver.setup(self.P, q, A, lo, hi, **self._kwargs())
         else:
             self._solver.update(Ax=Ax, q=q, l=lo, u=hi)
         if x0 is not None:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
         res = self._solver.solve(raise_error=False)
+        iterations = int(res.info.iter)
+        if self.refinement is not None and str(res.info.status) in _OK:
+            exact = self.refinement.solve(q, Ax, lo, hi, np.asarray(res.x, dtype=float), np.asarray(res.y, dtype=float))
+            if exact is not None:
+                return QPSolution(x=exact[0], y=exact[1], status="solved", ok=True, iterations=iterations,
+                                  prim_res=0.0, dual_res=0.0, solve_ms=1e3 * (time.perf_counter() - t0),
+                                  polished=True, refined_by="core")
+            res = self._polish_fallback()
+            iterations += int(res.info.iter)
         status = str(res.info.status)
         x = np.asarray(res.x, dtype=float)
         ok = status in _OK and bool(np.all(np.isfinite(x)))
+        polished = int(res.info.status_polish) == 1
         return QPSolution(
-            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=int(res.info.iter),
+            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=iterations,
             prim_res=float(res.info.prim_res), dual_res=float(res.info.dual_res),
-            solve_ms=1e3 * (time.perf_counter() - t0), polished=int(res.info.status_polish) == 1,
+            solve_ms=1e3 * (time.perf_counter() - t0), polished=polished, refined_by="osqp" if polished else "",
         )
+
+    def _polish_fallback(self):
+        """OSQP continued from its last iterate to eps_abs/eps_rel with its own polishing (the refinement failed)."""
+        s = self.settings
+        self._solver.update_settings(eps_abs=s.eps_abs, eps_rel=s.eps_rel, polishing=s.polish)
+        try:
+            return self._solver.solve(raise_error=False)
+        finally:
+            self._solver.update_settings(eps_abs=s.refine_eps, eps_rel=s.refine_eps, polishing=False)
 
     def solve_qp(self, qp: SparseQP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
         """:meth:`solve` on a recorded :class:`SparseQP` of this pattern."""

@@ -124,3 +124,75 @@ def test_sparse_formulation_options_are_checked():
         MPCParams(formulation="banded")
     with pytest.raises(ConfigError, match="formulation"):
         MPCParams(formulation="sparse", qp_solver="daqp")
+
+
+def test_refinement_in_the_core_replaces_osqp_polishing(robot, recorded):
+    """OSQP stops at refine_eps unpolished; the core's KKT solve on its active set is certified (or OSQP polishes)."""
+    mpc, records = recorded
+    assert mpc._solver.refinement is not None
+    by = [out.refined_by for _, _, out in records]
+    assert all(b in ("core", "osqp") for b in by) and by.count("core") >= 0.8 * len(by)
+
+
+def test_core_and_numpy_refinements_agree_and_fallback_polishes(robot, recorded):
+    from jismpc import _core, reference
+    from jismpc.qp import ActiveSetRefinement, SparseOSQPSolver
+
+    mpc, records = recorded
+    sqp, qp, out = records[-1]
+    nv, n = robot.nv, mpc.n
+    solver = SparseOSQPSolver(sqp.P, sqp.A, mpc.params.osqp)
+    sol = solver.solve_qp(sqp)
+    assert sol.refined_by == "core" and sol.polished
+    exact = solve_active_set(qp, sol.x[:n])
+    assert np.abs(sol.x[:nv] - exact[:nv]).max() < 1e-6 * (1 + np.abs(exact[:nv]).max())
+    twin = ActiveSetRefinement(sqp.P, sqp.A, reference).solve(sqp.q, sqp.A.data, sqp.lo, sqp.hi, sol.x, sol.y)
+    core = ActiveSetRefinement(sqp.P, sqp.A, _core).solve(sqp.q, sqp.A.data, sqp.lo, sqp.hi, sol.x, sol.y)
+    np.testing.assert_allclose(core[0], twin[0], rtol=0, atol=1e-9 * (1 + np.abs(twin[0]).max()))
+    solver.refinement.solve = lambda *args: None  # a working set the KKT check rejects
+    fallback = solver.solve_qp(sqp, np.zeros(solver.n), np.zeros(solver.m))
+    assert fallback.ok and fallback.refined_by == "osqp"
+    assert np.abs(fallback.x[:nv] - exact[:nv]).max() < 1e-6 * (1 + np.abs(exact[:nv]).max())
+    assert solver._solver.settings.polishing == 0  # refine_eps and no polishing restored
+
+
+def test_refinement_settings_are_checked():
+    from jismpc.qp import OSQPSettings
+
+    for kwargs, name in ((dict(refinement="exact"), "refinement"), (dict(refine_eps=0.0), "refine_eps"),
+                         (dict(refine_rounds=0), "refine_rounds")):
+        with pytest.raises(ConfigError, match=name):
+            OSQPSettings(**kwargs)
+
+
+def test_fill_in_the_core_matches_its_twin_and_the_warm_start(robot):
+    """lifted_fill (core) = its NumPy twin; the warm start it writes is LiftedQP.states()'s."""
+    from jismpc import _core, reference
+
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    mpcs = [JISMPC(robot, plan, MPCParams(backend=b)) for b in ("core", "numpy")]
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    for k in range(25):
+        outs = [m.step(k * DT, q, v) for m in mpcs]
+        q, v = robot.integrate(q, v, outs[0].nu_dot, DT)
+    L_core, L_np = mpcs[0]._lifted, mpcs[1]._lifted
+    for name in ("Ax", "q", "lo", "hi", "x0"):
+        a, b = getattr(L_core, name), getattr(L_np, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-10 * (1 + np.abs(b[np.isfinite(b)]).max()), err_msg=name)
+    m = mpcs[0]
+    t, q_, v_, lin, com_xy, com_vel_xy, tg = m._last
+    J, d = m._J_all, m._d_all
+    r = np.random.default_rng(0)
+    w = r.normal(size=(m.params.C, m.nv))
+    rd0, p0 = r.normal(size=L_core.m_all), r.normal(size=L_core.m_pos)
+    spec = L_core.spec
+    args = (J, d, rd0, p0, L_core.mask, spec.delta, w, spec.W_pos, spec.W_vel,
+            r.normal(size=spec.W_pos.shape), r.normal(size=spec.W_vel.shape))
+    for got, want in zip(_core.lifted_fill(*args), reference.lifted_fill(*args)):
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * (1 + np.abs(want).max()))
+    x = L_core.states(w, J, d, rd0, p0, np.zeros(2))
+    V, P = _core.lifted_fill(*args)[5:]
+    np.testing.assert_allclose(V, x[L_core.off_V : L_core.off_P], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(P, x[L_core.off_P : L_core.off_Z], rtol=0, atol=1e-12)
+    Z = L_core._zmp_states(V.reshape(spec.C, -1), P.reshape(spec.C, -1), rd0, np.zeros(2))
+    np.testing.assert_allclose(Z.reshape(-1), x[L_core.off_Z :], rtol=0, atol=1e-12)

@@ -94,6 +94,38 @@ JISMPC_API int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const 
                                       const double *d, const double *rd0, const unsigned char *mask,
                                       int nnz, double *values, double *b);
 
+/* One iteration's arithmetic of the lifted QP, all but a few scalars: jismpc_lifted_dynamics' values
+ * and b_vel (same arguments); b_pos (C m_pos, a per-step stack), the position rows' right-hand
+ * sides p0 + delta/2 rd0[:m_pos] at the first node and 0 after (9); the tracking terms
+ * q_pos = -W_pos * target_pos (C m_pos) and q_vel = -W_vel * target_vel (C m); and the warm start
+ * V (C m), P (C m_pos): the task velocities and positions at k+1..k+C that the accelerations w
+ * (C x nv, a per-step stack) reach from rd0 and p0 (m_pos, the first m_pos tasks have positions):
+ * V^{i+1} = V^i + delta (J_i w_i + d_i), P^{i+1} = P^i + delta/2 (V^i + V^{i+1}). 0 < m_pos <= m. */
+JISMPC_API int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const double *J,
+                                  const double *d, const double *rd0, const double *p0,
+                                  const unsigned char *mask, int nnz, const double *w,
+                                  const double *W_pos, const double *W_vel, const double *target_pos,
+                                  const double *target_vel, double *values, double *b_vel,
+                                  double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
+
+/* The equality-constrained QP  min 1/2 x'Px + q'x  s.t.  A_i x = b_i  (rows i with active[i] = 1),
+ * exactly, on a fixed sparse pattern: the refinement that replaces OSQP's polishing (its working set
+ * comes from OSQP's answer). P (n x n, upper triangle) and A (m x n) are CSC patterns (colptr n + 1
+ * entries from 0 to nnz, row indices strictly increasing per column; 0-based int). create analyses
+ * the pattern of [P A'; A -I] once (AMD ordering) into a handle, destroy frees it (NULL is fine).
+ * solve takes the values of P and A in their CSC order, q (n), b (m, read on active rows only),
+ * active (m, 0 or 1); factorises the quasi-definite [P + reg I, A_a'; A_a, -reg I] (inactive rows
+ * decoupled), runs `refine` steps of iterative refinement against the unregularised system and
+ * writes x (n) and y (m, zero on inactive rows; y > 0 pushes A_i x down). A zero pivot or a
+ * non-finite answer: status 6. A bad pattern: status 5. */
+typedef struct jismpc_kkt jismpc_kkt;
+JISMPC_API int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz,
+                                 const int *A_colptr, const int *A_rowind, int A_nnz, jismpc_kkt **out);
+JISMPC_API void jismpc_kkt_destroy(jismpc_kkt *kkt);
+JISMPC_API int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
+                                const double *b, const unsigned char *active, double reg, int refine,
+                                double *x, double *y);
+
 #ifdef __cplusplus
 }
 #endif
