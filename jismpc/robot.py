@@ -117,9 +117,11 @@ ROBOTS: dict[str, RobotPreset] = {
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
-        # measured in DART (standard gait): 2 steps instead of 1 before falling, 1-4 QP failures instead of
-        # 42-49; smoother accelerations and the swing velocity tracked (its swing then peaks ~3 cm, not 6)
-        mpc={"w_acc": 2e-2, "w_feet_vel": 50.0, "w_torso": 1.0},
+        # measured in DART, standard gait: the 2- and 4-step plans walked (0 QP failures), the 10-step plan
+        # falls at 6.3 s (5 steps); with the paper's weights the kinematic rollout itself fails at the first
+        # full stride (the CoM rises, the footprint ends out of the leg's reach), and a stronger acceleration
+        # weight (2e-2) walks kinematically but slows the swing so much that it lands late (falls at 3.4 s)
+        mpc={"w_acc": 1e-2, "w_feet": 2e3, "w_feet_vel": 50.0, "w_torso": 3.0},
     ),
     "talos": RobotPreset(
         name="talos",

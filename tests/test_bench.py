@@ -134,7 +134,7 @@ def recorded() -> dict[str, QP]:
         q, v = robot.integrate(q, v, out.nu_dot, 0.01)
     qp = out.qp
     a, b = qp.blocks[qp.row_names.index("zmp")]
-    push = 100.0 * np.abs(qp.H).max()  # strong enough to reach the bounds whatever the weights
+    push = 10.0 * np.abs(qp.H).max()  # reaches the bounds (asserted below), not so far as to be ill-posed
     pushed = QP(qp.H, qp.g - push * qp.A[a:b].sum(axis=0), qp.A, qp.lo, qp.hi, qp.row_names, qp.blocks)
     return {"recorded": qp, "pushed": pushed, "nv": robot.nv}
 

@@ -11,7 +11,7 @@ from jismpc.plots import write_walk_plots
 from jismpc.run import WalkConfig, walk
 
 
-@pytest.mark.parametrize("robot", ["talos"])
+@pytest.mark.parametrize("robot", ["talos", "g1"])
 def test_short_walk_in_dart(tmp_path, robot):
     result = walk(WalkConfig(robot=robot, gait_overrides={"steps": 2}), out_dir=tmp_path)
     s = result.summary
