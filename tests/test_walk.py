@@ -39,3 +39,18 @@ def test_short_walk_in_dart(tmp_path, robot):
     assert [c for c in header if c.startswith("q_")] == [f"q_{name}" for name in Robot(robot).joint_names]
     for path in write_walk_plots(tmp_path, result.log, s):
         assert path.stat().st_size > 10_000
+
+
+def test_g1_survives_a_40_n_push_from_225_deg_during_the_0_2_m_s_gait():
+    """Issue #5's push: 40 N from 225 deg (rear right) at t = 3 s for 0.1 s, at the torso."""
+    from jismpc.sim import Push
+
+    result = walk(WalkConfig(robot="g1", gait_overrides={"speed": 0.2, "steps": 6}, push=Push(225.0, 40.0, 3.0, 0.1)))
+    s, log = result.summary, result.log
+    t, fx, fy = (np.asarray(log[k]) for k in ("t", "push_fx", "push_fy"))
+    pushed = np.hypot(fx, fy) > 0
+    assert pushed.sum() == 10 and t[pushed].min() == pytest.approx(3.01)  # 10 steps of 10 ms, logged at their end
+    np.testing.assert_allclose([fx[pushed][0], fy[pushed][0]], 40.0 * np.array([0.5**0.5, 0.5**0.5]), rtol=1e-9)
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 6
+    assert s["max_zmp_violation_m"] <= 0.01
