@@ -117,11 +117,12 @@ ROBOTS: dict[str, RobotPreset] = {
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
-        # measured in DART, standard gait: the 2- and 4-step plans walked (0 QP failures), the 10-step plan
-        # falls at 6.3 s (5 steps); with the paper's weights the kinematic rollout itself fails at the first
-        # full stride (the CoM rises, the footprint ends out of the leg's reach), and a stronger acceleration
-        # weight (2e-2) walks kinematically but slows the swing so much that it lands late (falls at 3.4 s)
-        mpc={"w_acc": 1e-2, "w_feet": 2e3, "w_feet_vel": 50.0, "w_torso": 3.0},
+        # measured in DART, standard gait: the 10-step plan falls at 8.5 s after 7 steps (3.35 s after 2 with
+        # w_acc 2e-2, w_feet 500, w_torso 1, w_l paper), the 2-step plan and the 0.2 m/s gait walk; with the
+        # paper's weights the kinematic rollout itself fails at the first full stride (the CoM rises and the
+        # footprint ends out of the leg's reach); a stronger acceleration weight slows the swing until it
+        # lands late; neighbouring weights fall after 1-7 steps (README, known limitations)
+        mpc={"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_l": (1e-3, 1e-3, 1.0)},
     ),
     "talos": RobotPreset(
         name="talos",

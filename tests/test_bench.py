@@ -23,6 +23,7 @@ from jismpc.plan import GAITS
 from jismpc.qp import QP, OSQPSolver, solve_active_set
 from jismpc.qp_dense import DENSE_BACKENDS, available_dense_backends, make_dense_solver
 from jismpc.robot import Robot
+from jismpc.mpc import JISMPC, MPCParams
 from jismpc.run import WalkConfig, make_controller, make_plan
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -127,7 +128,9 @@ def recorded() -> dict[str, QP]:
     gradient pushing the ZMP against its upper bounds (same feasible set, inequalities active)."""
     robot = Robot("g1")
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
-    ctrl = make_controller(WalkConfig(gait_overrides={"steps": 1}), robot, plan)
+    # fixed weights (an earlier G1 preset): these tests compare solvers on one given QP whatever the
+    # presets become (the pushed QP is ill-posed for some weights: OSQP then stops at max_iter)
+    ctrl = JISMPC(robot, plan, MPCParams(w_acc=1e-2, w_feet=2e3, w_feet_vel=50.0, w_torso=3.0))
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     for k in range(3):
         out = ctrl.step(0.01 * k, q, v, keep_qp=True)
