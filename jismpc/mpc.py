@@ -153,11 +153,17 @@ class _TimedKernels:
         return timed
 
 
+def _sole_pose(lin, tag: str, yaw: float) -> np.ndarray:
+    """6-D sole task r of (8) now: its position, and its orientation error to a flat sole at ``yaw``."""
+    pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
+    return np.concatenate([pos, pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, yaw).T)])
+
+
 def _pose_error(lin, tag: str, target: np.ndarray, depth: float = 0.0) -> np.ndarray:
     """6-D sole error to a flat footprint at ``target = (x, y, yaw)``, ``depth`` below the ground z = 0."""
-    pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
-    xyz = np.array([target[0], target[1], -depth])
-    return np.concatenate([pos - xyz, pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, target[2]).T)])
+    error = _sole_pose(lin, tag, target[2])
+    error[:3] -= (target[0], target[1], -depth)
+    return error
 
 
 def _pose_errors(lin, tag: str, targets: np.ndarray, depth: float = 0.0) -> np.ndarray:
@@ -292,45 +298,35 @@ class JISMPC:
         k = self.k
         H = np.zeros((self.n, self.n))
         g = np.zeros(self.n)
-        errors = {}
         # -- kinematic tasks r (8): torso orientation, feet pose, CoM height, joints
         e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
         pos, vel = k.free_evolution(e_t, lin.J_torso[0] @ v, C, p.delta)
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
-        errors["torso_rad"] = float(np.linalg.norm(e_t))
+        r0 = {}
         for foot, tag in zip(FEET, ("lf", "rf")):
             ref = tg["feet"][foot]
-            ref_pos, yaw, ref_vel = ref["pos"], ref["yaw"], ref["vel"]
-            R = getattr(lin, f"{tag}_rot")[0]
-            r0 = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, yaw[0]).T)])
+            r0[tag] = _sole_pose(lin, tag, ref["yaw"][0])
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
-            pos, vel = k.free_evolution(r0, J[0] @ v, C, p.delta)
-            pos[:, :3] -= ref_pos
+            pos, vel = k.free_evolution(r0[tag], J[0] @ v, C, p.delta)
+            pos[:, :3] -= ref["pos"]
             self._lsq(H, g, self.Psi, J, d, pos, self._W["foot"])
             if p.w_feet_vel > 0:
-                vel[:, :3] -= ref_vel
+                vel[:, :3] -= ref["vel"]
                 self._lsq(H, g, self.Psi_v, J, d, vel, self._W["foot_vel"])
-            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[:3] - ref["now"]))
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
         pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
         self._lsq(H, g, self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], pos, self._W["com_z"])
-        errors["com_height_m"] = float(z0 - self.z_c)
         S = np.broadcast_to(self._S[self._reg], (C, self._reg.size, nv))
         zero = np.zeros((C, self._reg.size))
         pos, vel = k.free_evolution(q[7:][self._reg] - self.q_ref[self._reg], v[6:][self._reg], C, p.delta)
         self._lsq(H, g, self.Psi, S, zero, pos, self._W["joints"])
         self._lsq(H, g, self.Psi_v, S, zero, vel, self._W["joint_vel"])
-        errors["joints_rad"] = float(np.linalg.norm(q[7:][self._reg] - self.q_ref[self._reg]))
         # -- angular momentum (9): l^{i+1} = l^i + delta ldot^i
-        l0 = lin.l[0]
-        self._lsq(H, g, self.Psi_v, lin.A_l, lin.d_l, np.tile(l0, (C, 1)), self._W["l"])
-        errors["angular_momentum"] = float(np.linalg.norm(l0))
+        self._lsq(H, g, self.Psi_v, lin.A_l, lin.d_l, np.tile(lin.l[0], (C, 1)), self._W["l"])
+        errors = self._task_errors(q, lin, tg, e_t, r0)
         # -- centroidal quantities: CoM x/y state, ZMP rows (11), DCM row (15), feasibility (18)
         Jxy, dxy = lin.J_com[:, :2], lin.d_com[:, :2]
-        f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], C + 1)
-        f_now = self.feas.f(com_xy, com_vel_xy)
-        # in CoM-position units: how far the CoM (at rest) is from the border of F^k
-        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
+        f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
         P_z, p_z = self._zmp_rows(lin, com_xy, com_vel_xy)
         if p.track == "feasibility":
             pos, vel = k.free_evolution(com_xy, com_vel_xy, C, p.delta)
@@ -372,6 +368,24 @@ class JISMPC:
         qp = QP(H, g, A, lo, hi, names, tuple(self._blocks[nm] for nm in names))
         extra = dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, P_z=P_z, p_z=p_z, errors=errors)
         return qp, extra
+
+    def _task_errors(self, q, lin, tg, e_t, r0: dict) -> dict[str, float]:
+        """Each task's error now, for the status dump (rad, m, kg m^2/s)."""
+        errors = {"torso_rad": float(np.linalg.norm(e_t))}
+        for foot, tag in zip(FEET, ("lf", "rf")):
+            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[tag][:3] - tg["feet"][foot]["now"]))
+        errors["com_height_m"] = float(lin.com[0, 2] - self.z_c)
+        errors["joints_rad"] = float(np.linalg.norm(q[7:][self._reg] - self.q_ref[self._reg]))
+        errors["angular_momentum"] = float(np.linalg.norm(lin.l[0]))
+        return errors
+
+    def _feasibility_now(self, com_xy, com_vel_xy, tg):
+        """F^k's bounds (18) over the horizon, f^k now, and the margin: how far the CoM (at rest) is
+        from the border of F^k, in CoM-position units."""
+        f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], self.params.C + 1)
+        f_now = self.feas.f(com_xy, com_vel_xy)
+        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
+        return f_min, f_max, f_now, margin
 
     def _contact_rows(self, lin, v, tag: str, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(17) for one foot at k+1..k+C as ``A w = rhs``: zero sole velocity, with the pose error
@@ -454,31 +468,25 @@ class JISMPC:
             d[:, task[name]] = dt
         e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
-        r0, contacts, errors = {}, {}, {"torso_rad": float(np.linalg.norm(e_t))}
+        r0, contacts = {}, {}
         targets_pos, targets_vel = np.zeros((C, L.m_pos)), np.zeros((C, L.m_all))
         for foot, tag in zip(FEET, ("lf", "rf")):
             ref = tg["feet"][foot]
-            R = getattr(lin, f"{tag}_rot")[0]
-            r0[tag] = np.concatenate([getattr(lin, f"{tag}_pos")[0], pin.log3(R @ pin.rpy.rpyToMatrix(0, 0, ref["yaw"][0]).T)])
+            r0[tag] = _sole_pose(lin, tag, ref["yaw"][0])
             targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
             targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
             pose = _pose_errors(lin, tag, footprints, p.contact_press)
             contacts[foot] = (tg["contact"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
-            errors[f"{foot}_foot_m"] = float(np.linalg.norm(r0[tag][:3] - ref["now"]))
         targets_pos[:, task["com"].start + 2] = self.z_c
         targets_pos[:, task["joints"]] = self.q_ref
-        errors["com_height_m"] = float(z0 - self.z_c)
-        errors["joints_rad"] = float(np.linalg.norm(q[7:][self._reg] - self.q_ref[self._reg]))
+        errors = self._task_errors(q, lin, tg, e_t, r0)
         l0 = lin.l[0]
-        errors["angular_momentum"] = float(np.linalg.norm(l0))
         rd0 = np.concatenate([lin.J_torso[0] @ v, lin.lf_J[0] @ v, lin.rf_J[0] @ v, com_vel_xy, [zd0], v[6:], l0])
         p0 = np.concatenate([e_t, r0["lf"], r0["rf"], com_xy, [z0], q[7:]])
         k_acc = 1.0 / (p.delta * self.eta**2)
         zmp0 = com_xy + k_acc * com_vel_xy - np.array([self.g_ly * l0[1], self.g_lx * l0[0]]) / p.delta
-        f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], C + 1)
-        f_now = self.feas.f(com_xy, com_vel_xy)
-        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
+        f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
         centers = dict(f_center=0.5 * (f_min[1:] + f_max[1:])) if p.track == "feasibility" else \
             dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))
         L.fill(self.k, J, d, rd0, p0, self._w_shift, zmp0=zmp0, tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
