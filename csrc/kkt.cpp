@@ -8,6 +8,12 @@
 // entries as explicit zeros with -1 on the diagonal (so y_i = 0) and the pattern never changes.
 // The factorised matrix is regularised quasi-definite ([P + reg I, A_a^T; A_a, -reg I]) and the
 // answer is polished by iterative refinement against the unregularised system.
+//
+// A new working set on the same values (resolve) reuses the last factorisation: the KKT matrices of
+// two working sets differ only in the rows and columns n + i of the rows i that changed, a change of
+// rank 2 per row, so the new system is solved by the Sherman-Morrison-Woodbury formula with a small
+// dense capacitance matrix (2 s x 2 s for s changed rows) instead of a new factorisation.
+#include <Eigen/LU>
 #include <Eigen/SparseCholesky>
 #include <Eigen/SparseCore>
 
@@ -29,7 +35,14 @@ struct jismpc_kkt {
   Slots P_slot;      // where P's k-th value lands in K's value array
   Slots A_slot;      // where A's k-th value lands (column n + row of the entry)
   Slots diag_slot;   // K(j, j) for j < n + m
+  Ints A_rowptr, A_colind;  // A by rows (CSR): row r's columns A_colind[A_rowptr[r] ..]
+  Slots A_rowval;           // and where their values are in A's CSC value array
   Eigen::SimplicialLDLT<Sparse, Eigen::Upper, Eigen::AMDOrdering<int>> ldlt;
+  // The last factorisation: its values of P and A, regularisation and working set.
+  bool factored = false;
+  Vector P_val, A_val;
+  double reg = 0.0;
+  std::vector<unsigned char> base;
 };
 
 namespace {
@@ -81,6 +94,112 @@ void build_pattern(jismpc_kkt &s) {
   for (int j = 0; j < N; ++j) s.diag_slot[j] = slot(j, j);
 }
 
+// A's rows (CSR) from its CSC pattern.
+void build_rows(jismpc_kkt &s) {
+  const int n = s.n, m = s.m;
+  s.A_rowptr = jismpc_kkt::Ints::Zero(m + 1);
+  for (Index k = 0; k < s.A_rowind.size(); ++k) ++s.A_rowptr[s.A_rowind[k] + 1];
+  for (int r = 0; r < m; ++r) s.A_rowptr[r + 1] += s.A_rowptr[r];
+  s.A_colind.resize(s.A_rowind.size());
+  s.A_rowval.resize(s.A_rowind.size());
+  jismpc_kkt::Ints next = s.A_rowptr.head(m);
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) {
+      const int at = next[s.A_rowind[k]]++;
+      s.A_colind[at] = j;
+      s.A_rowval[at] = k;
+    }
+  }
+}
+
+// Writes the regularised KKT values of (P, A, active) into K and factorises it; keeps them as the base.
+int factorize(jismpc_kkt &s, const double *P, const double *A, const unsigned char *active, double reg) {
+  const int n = s.n, m = s.m;
+  s.factored = false;
+  double *K = s.K.valuePtr();
+  std::fill(K, K + s.K.nonZeros(), 0.0);
+  for (Index k = 0; k < s.P_slot.size(); ++k) K[s.P_slot[k]] += P[k];
+  for (int j = 0; j < n; ++j) K[s.diag_slot[j]] += reg;
+  for (int j = 0; j < n; ++j) {
+    for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) {
+      if (active[s.A_rowind[k]]) K[s.A_slot[k]] = A[k];
+    }
+  }
+  for (int r = 0; r < m; ++r) K[s.diag_slot[n + r]] = active[r] ? -reg : -1.0;
+  s.ldlt.factorize(s.K);
+  if (s.ldlt.info() != Eigen::Success) return JISMPC_ERR_SINGULAR;
+  if (P != s.P_val.data()) s.P_val = ConstVectorMap(P, s.P_rowind.size());
+  if (A != s.A_val.data()) s.A_val = ConstVectorMap(A, s.A_rowind.size());
+  s.reg = reg;
+  s.base.assign(active, active + m);
+  s.factored = true;
+  return JISMPC_OK;
+}
+
+// The regularised KKT matrix of a working set `active` applied through the base factorisation and a
+// low-rank correction: K_active = K_base + U M U^T with, per changed row r (sign +1 added, -1 dropped),
+// a column sign A_r^T (x part) and a column e_{n+r}, M = [0 I; I diag(sign (1 - reg))].
+// K_active^{-1} = K^{-1} - Y (M^{-1} + U^T Y)^{-1} U^T K^{-1}, Y = K^{-1} U (Woodbury).
+struct LowRank {
+  const jismpc_kkt &s;
+  std::vector<int> rows;
+  std::vector<double> sign;
+  Matrix Y;
+  Eigen::PartialPivLU<Matrix> cap;
+
+  LowRank(const jismpc_kkt &kkt, const unsigned char *active) : s(kkt) {
+    for (int r = 0; r < s.m; ++r) {
+      if (active[r] != s.base[r]) {
+        rows.push_back(r);
+        sign.push_back(active[r] ? 1.0 : -1.0);
+      }
+    }
+    const Index c = static_cast<Index>(rows.size()), N = s.n + s.m;
+    if (c == 0) return;
+    Matrix U = Matrix::Zero(N, 2 * c);
+    for (Index j = 0; j < c; ++j) {
+      const int r = rows[j];
+      for (int k = s.A_rowptr[r]; k < s.A_rowptr[r + 1]; ++k) U(s.A_colind[k], j) = sign[j] * s.A_val[s.A_rowval[k]];
+      U(s.n + r, c + j) = 1.0;
+    }
+    Y = s.ldlt.solve(U);
+    for (Index j = 0; j < c; ++j) {  // an added row is decoupled in the base: K^{-1} e = -e exactly
+      if (sign[j] > 0) {
+        Y.col(c + j).setZero();
+        Y(s.n + rows[j], c + j) = -1.0;
+      }
+    }
+    Matrix C = Matrix::Zero(2 * c, 2 * c);  // M^{-1} = [-diag(sign (1 - reg)) I; I 0]
+    for (Index j = 0; j < c; ++j) {
+      C(j, j) = -sign[j] * (1.0 - s.reg);
+      C(j, c + j) = C(c + j, j) = 1.0;
+    }
+    for (Index col = 0; col < 2 * c; ++col) C.col(col) += project(Y.col(col));
+    cap.compute(C);
+  }
+
+  // U^T z.
+  template <class V>
+  Vector project(const V &z) const {
+    const Index c = static_cast<Index>(rows.size());
+    Vector t(2 * c);
+    for (Index j = 0; j < c; ++j) {
+      const int r = rows[j];
+      double dot = 0.0;
+      for (int k = s.A_rowptr[r]; k < s.A_rowptr[r + 1]; ++k) dot += s.A_val[s.A_rowval[k]] * z[s.A_colind[k]];
+      t[j] = sign[j] * dot;
+      t[c + j] = z[s.n + r];
+    }
+    return t;
+  }
+
+  Vector solve(const Vector &rhs) const {
+    Vector z = s.ldlt.solve(rhs);
+    if (!rows.empty()) z.noalias() -= Y * cap.solve(project(z));
+    return z;
+  }
+};
+
 // out = [P A_a^T; A_a 0] z (unregularised), the inactive rows giving -y_i.
 void multiply(const jismpc_kkt &s, const double *P, const double *A, const unsigned char *active,
               const Vector &z, Vector &out) {
@@ -104,6 +223,36 @@ void multiply(const jismpc_kkt &s, const double *P, const double *A, const unsig
   }
 }
 
+// Solves the working-set system through `op` (the base factorisation, corrected), refines against the
+// unregularised system of the stored values and writes x, y (y exactly zero off the working set).
+int finish(const jismpc_kkt &s, const double *q, const double *b, const unsigned char *active, int refine,
+           const LowRank &op, double *x, double *y) {
+  const int n = s.n, m = s.m, N = n + m;
+  Vector rhs(N), residual(N);
+  for (int j = 0; j < n; ++j) rhs[j] = -q[j];
+  for (int r = 0; r < m; ++r) rhs[n + r] = active[r] ? b[r] : 0.0;
+  Vector z = op.solve(rhs);
+  for (int it = 0; it < refine; ++it) {  // iterative refinement against the unregularised system
+    multiply(s, s.P_val.data(), s.A_val.data(), active, z, residual);
+    residual = rhs - residual;
+    z += op.solve(residual);
+  }
+  if (!z.allFinite()) return JISMPC_ERR_SINGULAR;
+  std::copy(z.data(), z.data() + n, x);
+  for (int r = 0; r < m; ++r) y[r] = active[r] ? z[n + r] : 0.0;
+  return JISMPC_OK;
+}
+
+// Checks a working set and its right-hand sides.
+int check_active(const jismpc_kkt &s, const double *q, const double *b, const unsigned char *active) {
+  if (int st = require_finite(q, s.n)) return st;
+  for (int r = 0; r < s.m; ++r) {
+    if (active[r] > 1) return JISMPC_ERR_ARGUMENT;
+    if (active[r] && !std::isfinite(b[r])) return JISMPC_ERR_NONFINITE;
+  }
+  return JISMPC_OK;
+}
+
 }  // namespace
 
 extern "C" {
@@ -125,6 +274,7 @@ int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, in
     s->A_colptr = Eigen::Map<const jismpc_kkt::Ints>(A_colptr, n + 1);
     s->A_rowind = Eigen::Map<const jismpc_kkt::Ints>(A_rowind, A_nnz);
     build_pattern(*s);
+    build_rows(*s);
     s->ldlt.analyzePattern(s->K);
     if (s->ldlt.info() != Eigen::Success) return JISMPC_ERR_INTERNAL;
     *out = s.release();
@@ -139,42 +289,30 @@ int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const do
   return guarded([&] {
     if (int s = require_pointers({kkt, q, b, active, x, y})) return s;
     jismpc_kkt &s = *kkt;
-    const int n = s.n, m = s.m, N = n + m;
     if ((s.P_rowind.size() > 0 && !P) || (s.A_rowind.size() > 0 && !A)) return JISMPC_ERR_NULL;
     if (int st = require_positive({reg})) return st;
     if (refine < 0) return JISMPC_ERR_ARGUMENT;
     if (int st = require_finite(P, s.P_rowind.size())) return st;
     if (int st = require_finite(A, s.A_rowind.size())) return st;
-    if (int st = require_finite(q, n)) return st;
-    for (int r = 0; r < m; ++r) {
-      if (active[r] > 1) return JISMPC_ERR_ARGUMENT;
-      if (active[r] && !std::isfinite(b[r])) return JISMPC_ERR_NONFINITE;
+    if (int st = check_active(s, q, b, active)) return st;
+    if (int st = factorize(s, P, A, active, reg)) return st;
+    return finish(s, q, b, active, refine, LowRank(s, active), x, y);
+  });
+}
+
+int jismpc_kkt_resolve(jismpc_kkt *kkt, const double *q, const double *b, const unsigned char *active, int refine,
+                       int max_changes, double *x, double *y) {
+  return guarded([&] {
+    if (int st = require_pointers({kkt, q, b, active, x, y})) return st;
+    jismpc_kkt &s = *kkt;
+    if (!s.factored || refine < 0 || max_changes < 0) return JISMPC_ERR_ARGUMENT;
+    if (int st = check_active(s, q, b, active)) return st;
+    int changes = 0;
+    for (int r = 0; r < s.m; ++r) changes += active[r] != s.base[r];
+    if (changes > max_changes) {
+      if (int st = factorize(s, s.P_val.data(), s.A_val.data(), active, s.reg)) return st;
     }
-    double *K = s.K.valuePtr();
-    std::fill(K, K + s.K.nonZeros(), 0.0);
-    for (Index k = 0; k < s.P_slot.size(); ++k) K[s.P_slot[k]] += P[k];
-    for (int j = 0; j < n; ++j) K[s.diag_slot[j]] += reg;
-    for (int j = 0; j < n; ++j) {
-      for (int k = s.A_colptr[j]; k < s.A_colptr[j + 1]; ++k) {
-        if (active[s.A_rowind[k]]) K[s.A_slot[k]] = A[k];
-      }
-    }
-    for (int r = 0; r < m; ++r) K[s.diag_slot[n + r]] = active[r] ? -reg : -1.0;
-    s.ldlt.factorize(s.K);
-    if (s.ldlt.info() != Eigen::Success) return JISMPC_ERR_SINGULAR;
-    Vector rhs(N), z(N), residual(N);
-    for (int j = 0; j < n; ++j) rhs[j] = -q[j];
-    for (int r = 0; r < m; ++r) rhs[n + r] = active[r] ? b[r] : 0.0;
-    z = s.ldlt.solve(rhs);
-    for (int it = 0; it < refine; ++it) {  // iterative refinement against the unregularised system
-      multiply(s, P, A, active, z, residual);
-      residual = rhs - residual;
-      z += s.ldlt.solve(residual);
-    }
-    if (!z.allFinite()) return JISMPC_ERR_SINGULAR;
-    std::copy(z.data(), z.data() + n, x);
-    std::copy(z.data() + n, z.data() + N, y);
-    return JISMPC_OK;
+    return finish(s, q, b, active, refine, LowRank(s, active), x, y);
   });
 }
 

@@ -75,6 +75,9 @@ void jismpc_kkt_destroy(jismpc_kkt *kkt);
 int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
                      const double *b, const unsigned char *active, double reg, int refine,
                      double *x, double *y);
+int jismpc_kkt_resolve(jismpc_kkt *kkt, const double *q, const double *b,
+                       const unsigned char *active, int refine, int max_changes, double *x,
+                       double *y);
 """
 
 LIBRARY = Path(__file__).with_name("libjismpc_core.dylib" if sys.platform == "darwin" else "libjismpc_core.so")
@@ -374,6 +377,27 @@ class KKTSolver:
                                       _ptr(x), _ptr(y))
         if status:
             _fail("kkt_solve", status, reg=reg, P_values=P_values, q=q, A_values=A_values, b=np.where(active, b, 0.0))
+        return x, y
+
+    def resolve(self, q: np.ndarray, b: np.ndarray, active: np.ndarray, refine: int = 3,
+                max_changes: int = 24) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` on another working set with the values (and ``reg``) of the last solve: its
+        factorisation corrected by a low-rank update for the rows whose membership changed (a new
+        factorisation when more than ``max_changes`` did)."""
+        q = _input("q", q, (self.n,), "C")
+        b = _input("b", b, (self.m,), "C")
+        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
+            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+        refine = _count("refine", refine, minimum=0)
+        max_changes = _count("max_changes", max_changes, minimum=0)
+        x, y = np.empty(self.n), np.empty(self.m)
+        status = lib.jismpc_kkt_resolve(self._handle, _ptr(q), _ptr(b),
+                                        ffi.from_buffer("unsigned char[]", np.ascontiguousarray(active)), refine,
+                                        max_changes, _ptr(x), _ptr(y))
+        if status == lib.JISMPC_ERR_ARGUMENT:  # the arguments are checked above: no factorisation to reuse
+            raise ConfigError("resolve: no factorisation to reuse (call solve first)")
+        if status:
+            _fail("kkt_resolve", status, q=q, b=np.where(active, b, 0.0))
         return x, y
 
 

@@ -205,6 +205,7 @@ class KKTSolver:
         if P.shape != (self.n, self.n):
             raise ValueError(f"P: expected shape {(self.n, self.n)}, got {P.shape}")
         self.P, self.A = P.copy(), A.copy()
+        self._last = None  # (P values, A values, reg) of the last solve
 
     def solve(self, P_values: np.ndarray, q: np.ndarray, A_values: np.ndarray, b: np.ndarray, active: np.ndarray,
               reg: float = 1e-8, refine: int = 3) -> tuple[np.ndarray, np.ndarray]:
@@ -227,4 +228,13 @@ class KKTSolver:
             z += lu.solve(rhs - exact @ z)
         if not np.all(np.isfinite(z)):
             raise ValueError("kkt_solve: singular system")
+        self._last = (self.P.data.copy(), self.A.data.copy(), reg)
         return z[:n], z[n:]
+
+    def resolve(self, q: np.ndarray, b: np.ndarray, active: np.ndarray, refine: int = 3,
+                max_changes: int = 24) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` on another working set with the last solve's values (factorised anew here)."""
+        if self._last is None:
+            raise ValueError("resolve: no factorisation to reuse (call solve first)")
+        P_values, A_values, reg = self._last
+        return self.solve(P_values, q, A_values, b, active, reg=reg, refine=refine)

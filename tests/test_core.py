@@ -414,6 +414,40 @@ def test_kkt_solve_reuses_its_pattern_for_new_values():
         assert close(got[0], want[0]) and close(got[1], want[1])
 
 
+@pytest.mark.parametrize("changes", [0, 1, 3, 6, 12])
+def test_kkt_resolve_on_another_working_set_is_a_fresh_solve(changes):
+    """resolve (the last factorisation and a low-rank update; a new one past max_changes) = solve = its twin."""
+    P, A, q, b, active = random_eqp(60, 25, 4)
+    solver, twin = core.KKTSolver(P, A), ref.KKTSolver(P, A)
+    solver.solve(P.data, q, A.data, b, active)
+    twin.solve(P.data, q, A.data, b, active)
+    r = rng(changes)
+    for round_ in range(3):  # successive working sets, all against the first factorisation
+        act = active.copy()
+        flip = r.choice(25, changes, replace=False)
+        act[flip] = ~act[flip]
+        q2, b2 = r.normal(size=60), r.normal(size=25)
+        got = solver.resolve(q2, b2, act, max_changes=8)
+        fresh = core.KKTSolver(P, A).solve(P.data, q2, A.data, b2, act)
+        want = twin.resolve(q2, b2, act)
+        for g, f, w in zip(got, fresh, want):
+            assert close(g, f) and close(g, w)
+        assert not got[1][~act].any()
+
+
+def test_kkt_resolve_needs_a_factorisation():
+    P, A, q, b, active = random_eqp(8, 3)
+    with pytest.raises(ConfigError, match="^resolve"):
+        core.KKTSolver(P, A).resolve(q, b, active)
+    solver = core.KKTSolver(P, A)
+    solver.solve(P.data, q, A.data, b, active)
+    for call, argument in ((lambda: solver.resolve(q[:-1], b, active), "q"),
+                           (lambda: solver.resolve(q, b, active, max_changes=-1), "max_changes"),
+                           (lambda: solver.resolve(q, b, active.astype(int)), "active")):
+        with pytest.raises(ConfigError, match="^" + re.escape(argument)):
+            call()
+
+
 def test_kkt_bad_inputs_name_the_argument():
     import scipy.sparse as sp
 

@@ -117,7 +117,11 @@ JISMPC_API int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta,
  * active (m, 0 or 1); factorises the quasi-definite [P + reg I, A_a'; A_a, -reg I] (inactive rows
  * decoupled), runs `refine` steps of iterative refinement against the unregularised system and
  * writes x (n) and y (m, zero on inactive rows; y > 0 pushes A_i x down). A zero pivot or a
- * non-finite answer: status 6. A bad pattern: status 5. */
+ * non-finite answer: status 6. A bad pattern: status 5.
+ * resolve solves the system of another working set `active` on the values and regularisation of
+ * the last successful solve (status 3 if there was none): through that factorisation and a
+ * Sherman-Morrison-Woodbury correction of rank 2 per row that changed, or by refactorising when
+ * more than max_changes rows changed; then `refine` refinement steps, x and y as solve's. */
 typedef struct jismpc_kkt jismpc_kkt;
 JISMPC_API int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz,
                                  const int *A_colptr, const int *A_rowind, int A_nnz, jismpc_kkt **out);
@@ -125,6 +129,9 @@ JISMPC_API void jismpc_kkt_destroy(jismpc_kkt *kkt);
 JISMPC_API int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
                                 const double *b, const unsigned char *active, double reg, int refine,
                                 double *x, double *y);
+JISMPC_API int jismpc_kkt_resolve(jismpc_kkt *kkt, const double *q, const double *b,
+                                  const unsigned char *active, int refine, int max_changes, double *x,
+                                  double *y);
 
 #ifdef __cplusplus
 }
