@@ -88,7 +88,15 @@ class OSQPSettings:
     # exact optimum (polishing factors a new KKT from scratch, the core refactors a fixed pattern).
     refinement: str = "core"
     refine_eps: float = 1e-2  # 20 OSQP iterations (median) instead of 30 at 1e-3, same working sets (measured)
-    refine_rounds: int = 3  # working-set corrections before the fallback
+    refine_rounds: int = 5  # KKT solves (working-set corrections) before the fallback; all but the first are low-rank updates
+    # Lifted form with refinement="core" only: first try the working set of the warm start's multipliers
+    # (the previous iteration's certified optimum) in the core, up to warm_rounds KKT solves (one
+    # factorisation, then low-rank updates); OSQP runs only when that yields no certified optimum.
+    warm_working_set: bool = True
+    warm_rounds: int = 5
+    # Working-set corrections of up to this many rows update the last KKT factorisation (low rank);
+    # more, or 0, factorise anew.
+    lowrank_max_changes: int = 8
 
     def __post_init__(self):
         if self.refinement not in ("core", "osqp"):
@@ -97,6 +105,10 @@ class OSQPSettings:
             raise ConfigError(f"refine_eps: expected a positive tolerance, got {self.refine_eps!r}")
         if not (isinstance(self.refine_rounds, int) and self.refine_rounds >= 1):
             raise ConfigError(f"refine_rounds: expected an integer >= 1, got {self.refine_rounds!r}")
+        if not (isinstance(self.warm_rounds, int) and self.warm_rounds >= 1):
+            raise ConfigError(f"warm_rounds: expected an integer >= 1, got {self.warm_rounds!r}")
+        if not (isinstance(self.lowrank_max_changes, int) and self.lowrank_max_changes >= 0):
+            raise ConfigError(f"lowrank_max_changes: expected an integer >= 0, got {self.lowrank_max_changes!r}")
 
     def as_kwargs(self) -> dict:
         return dict(
@@ -119,6 +131,7 @@ class QPSolution:
     solve_ms: float = field(default=0.0)
     polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
     refined_by: str = ""  # "core" (ActiveSetRefinement), "osqp" (its polishing) or "" (neither succeeded)
+    working_set: str = ""  # where the core's working set came from: "warm" (the warm start's multipliers) or "osqp"
 
 
 _OK = {"solved", "solved inaccurate"}
@@ -218,34 +231,93 @@ class ActiveSetRefinement:
     solve gets them to ~1e-12, none leaves 1e-7 and a 1e-4 error on the accelerations)."""
 
     def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7,
-                 exact: float = 1e-10, refine: int = 1):
+                 exact: float = 1e-10, refine: int = 1, max_changes: int = 8):
         self.kkt = kernels.KKTSolver(P, A)
         self.P, self.A = P, A.copy()
         self._P_sym = (P + sp.triu(P, 1).T).tocsr()  # both triangles, for the stationarity check
         self._A_T = self.A.T  # shares A's values: they are written in place
         self.rounds, self.tol, self.exact, self.refine = rounds, tol, exact, refine
+        self.max_changes = max_changes  # working-set changes handled by a low-rank update, not a new factorisation
         self.last_rounds = 0  # KKT solves of the last call
+        self._factored: np.ndarray | None = None  # the A values the KKT solver holds a factorisation of
+
+    def forget(self) -> None:
+        """Drop the factorisation held: the next solve factorises (for timing a solve from scratch)."""
+        self._factored = None
 
     def solve(self, q, Ax, lo, hi, x, y) -> tuple[np.ndarray, np.ndarray] | None:
-        """``(x*, y*)`` certified optimal, or None when no working set within ``rounds`` is."""
+        """``(x*, y*)`` certified optimal from OSQP's primal-dual answer ``(x, y)``, or None when no
+        working set within ``rounds`` is."""
         self.A.data[:] = Ax
         z = self.A @ x
         eq = lo == hi
         upper = ~eq & np.isfinite(hi) & (hi - z < y)  # OSQP's own guess (as its polishing makes it)
         lower = ~eq & ~upper & np.isfinite(lo) & (z - lo < -y)
-        for k in range(self.rounds):
+        return self.solve_working_set(q, Ax, lo, hi, upper, lower, drop="all")
+
+    def solve_from_multipliers(self, q, Ax, lo, hi, y, rounds: int | None = None):
+        """:meth:`solve_working_set` on the rows where multipliers ``y`` are nonzero (e.g. the previous
+        iteration's certified optimum: a working set that moves little from one step to the next)."""
+        eq = lo == hi
+        upper = ~eq & np.isfinite(hi) & (y > 0)
+        lower = ~eq & ~upper & np.isfinite(lo) & (y < 0)
+        return self.solve_working_set(q, Ax, lo, hi, upper, lower, rounds=rounds, drop="one")
+
+    def solve_working_set(self, q, Ax, lo, hi, upper, lower, rounds: int | None = None,
+                          drop: str = "one") -> tuple[np.ndarray, np.ndarray] | None:
+        """The certified optimum from a guessed working set (``upper``/``lower``: the rows held at hi/lo,
+        besides the equalities), corrected up to ``rounds`` times: the violated rows are added and the
+        rows with a wrong-signed multiplier dropped, all of them (``drop="all"``: converges in fewer
+        rounds from OSQP's guess) or the most wrong-signed one (``"one"``: from the previous iteration's
+        working set, where dropping all cycles as the ZMP rests on alternate sides of its box); should a
+        working set come back, one row changes per round from there on. Only the first KKT solve on new values ``Ax`` factorises; the
+        others (corrections, a second guess on the same values) update that factorisation
+        (``KKTSolver.resolve``: a low-rank correction for the rows that changed)."""
+        self.A.data[:] = Ax
+        eq = lo == hi
+        upper, lower = upper.copy(), lower.copy()
+        self.last_rounds = 0
+        seen, single = set(), False
+        for k in range(self.rounds if rounds is None else rounds):
             self.last_rounds = k + 1
             active = eq | upper | lower
             b = np.where(lower, lo, np.where(active, hi, 0.0))
-            x, y = self.kkt.solve(self.P.data, q, Ax, b, active, refine=self.refine)
+            updated = self._factored is not None and np.array_equal(self._factored, Ax)
+            if updated:
+                x, y = self.kkt.resolve(q, b, active, refine=self.refine, max_changes=self.max_changes)
+            else:
+                self._factored = None
+                x, y = self.kkt.solve(self.P.data, q, Ax, b, active, refine=self.refine)
+                self._factored = self.A.data.copy()
             z = self.A @ x
-            above, below = z - hi > self.tol * (1 + np.abs(z)), lo - z > self.tol * (1 + np.abs(z))
+            scale = self.tol * (1 + np.abs(z))
+            above, below = z - hi > scale, lo - z > scale
             y_tol = self.tol * (1.0 + np.abs(y).max())
             wrong = (upper & (y < -y_tol)) | (lower & (y > y_tol))
             if not (above.any() or below.any() or wrong.any()):
-                return (x, y) if self._exact(q, x, y, z, b, active) else None
-            upper = (upper & ~wrong) | above
-            lower = (lower & ~wrong) | below
+                if self._exact(q, x, y, z, b, active):
+                    return x, y
+                if not updated:
+                    return None
+                self._factored = None  # the low-rank update was not accurate enough: factorise this working set
+                continue
+            key = upper.tobytes() + lower.tobytes()
+            single = single or key in seen
+            seen.add(key)
+            violated = above | below
+            if single and violated.any():  # the most violated row only
+                i = int(np.argmax(np.where(violated, np.maximum(z - hi, lo - z) / (1 + np.abs(z)), -np.inf)))
+                upper[i], lower[i] = bool(above[i]), bool(below[i])
+                continue
+            if wrong.any() and drop == "all" and not single:
+                upper &= ~wrong
+                lower &= ~wrong
+            elif wrong.any():  # the most wrong-signed multiplier only
+                i = int(np.argmax(np.where(wrong, np.abs(y), -np.inf)))
+                upper[i] = lower[i] = False
+            if not single:
+                upper |= above
+                lower |= below
         return None
 
     def _exact(self, q, x, y, z, b, active) -> bool:
@@ -290,7 +362,8 @@ class SparseOSQPSolver:
         if settings.refinement == "core":
             if kernels is None:
                 from . import _core as kernels
-            self.refinement = ActiveSetRefinement(P, A, kernels, settings.refine_rounds)
+            self.refinement = ActiveSetRefinement(P, A, kernels, settings.refine_rounds,
+                                                  max_changes=settings.lowrank_max_changes)
 
     def _kwargs(self) -> dict:
         """OSQP's settings: with the core's refinement, stopped at refine_eps and not polished."""
@@ -305,6 +378,13 @@ class SparseOSQPSolver:
         if Ax.shape != (self.A_pattern.nnz,):
             raise ConfigError(f"Ax: expected {self.A_pattern.nnz} values, got shape {Ax.shape}")
         t0 = time.perf_counter()
+        if self.refinement is not None and self.settings.warm_working_set and y0 is not None:
+            # before clipping the bounds to OSQP's infinity: a row off contact (+-inf) is never in the guess
+            exact = self.refinement.solve_from_multipliers(q, Ax, lo, hi, y0, rounds=self.settings.warm_rounds)
+            if exact is not None:
+                return QPSolution(x=exact[0], y=exact[1], status="solved", ok=True, iterations=0, prim_res=0.0,
+                                  dual_res=0.0, solve_ms=1e3 * (time.perf_counter() - t0), polished=True,
+                                  refined_by="core", working_set="warm")
         lo, hi = np.maximum(lo, -self._infty), np.minimum(hi, self._infty)
         if self._solver is None:
             self._solver = osqp.OSQP()
@@ -322,7 +402,7 @@ class SparseOSQPSolver:
             if exact is not None:
                 return QPSolution(x=exact[0], y=exact[1], status="solved", ok=True, iterations=iterations,
                                   prim_res=0.0, dual_res=0.0, solve_ms=1e3 * (time.perf_counter() - t0),
-                                  polished=True, refined_by="core")
+                                  polished=True, refined_by="core", working_set="osqp")
             res = self._polish_fallback()
             iterations += int(res.info.iter)
         status = str(res.info.status)

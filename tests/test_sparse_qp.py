@@ -149,18 +149,79 @@ def test_core_and_numpy_refinements_agree_and_fallback_polishes(robot, recorded)
     twin = ActiveSetRefinement(sqp.P, sqp.A, reference).solve(sqp.q, sqp.A.data, sqp.lo, sqp.hi, sol.x, sol.y)
     core = ActiveSetRefinement(sqp.P, sqp.A, _core).solve(sqp.q, sqp.A.data, sqp.lo, sqp.hi, sol.x, sol.y)
     np.testing.assert_allclose(core[0], twin[0], rtol=0, atol=1e-9 * (1 + np.abs(twin[0]).max()))
-    solver.refinement.solve = lambda *args: None  # a working set the KKT check rejects
+    solver.refinement.solve_working_set = lambda *args, **kwargs: None  # working sets the KKT check rejects
     fallback = solver.solve_qp(sqp, np.zeros(solver.n), np.zeros(solver.m))
     assert fallback.ok and fallback.refined_by == "osqp"
     assert np.abs(fallback.x[:nv] - exact[:nv]).max() < 1e-6 * (1 + np.abs(exact[:nv]).max())
     assert solver._solver.settings.polishing == 0  # refine_eps and no polishing restored
 
 
+@pytest.mark.parametrize("options", [dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False)],
+                         ids=["paper", "zmp-tracking"])
+def test_warm_working_set_gives_the_optimum_osqp_and_its_refinement_give(robot, options):
+    """The previous iteration's working set, corrected in the core, certifies the same optimum as OSQP
+    followed by the refinement (and as the condensed QP's exact solve) without running OSQP."""
+    import dataclasses
+
+    from jismpc.qp import SparseOSQPSolver
+
+    recorded = _recorded(robot, MPCParams(formulation="sparse", **options), steps=50, every=1)
+    mpc, records = recorded
+    records = records[30:]  # consecutive iterations, into the first step
+    nv, n = robot.nv, mpc.n
+    first = records[0][0]
+    warm = SparseOSQPSolver(first.P, first.A, mpc.params.osqp)
+    cold = SparseOSQPSolver(first.P, first.A, dataclasses.replace(mpc.params.osqp, warm_working_set=False))
+    y_prev, used = None, 0
+    for sqp, qp, _ in records:
+        a = warm.solve_qp(sqp, y0=y_prev)
+        b = cold.solve_qp(sqp)
+        assert a.ok and b.ok and a.refined_by in ("core", "osqp")
+        used += a.working_set == "warm" and a.iterations == 0
+        np.testing.assert_allclose(a.x, b.x, rtol=0, atol=1e-8 * (1 + np.abs(b.x).max()))
+        exact = solve_active_set(qp, a.x[:n])
+        assert np.abs(a.x[:nv] - exact[:nv]).max() < 1e-6 * (1 + np.abs(exact[:nv]).max())
+        y_prev = a.y
+    assert used >= len(records) - 2  # OSQP ran for the first QP (no multipliers yet), at most one more
+
+
+def test_the_controller_runs_osqp_only_when_the_warm_working_set_fails(robot):
+    """In the loop the warm working set is certified at almost every step; its accelerations are the
+    ones the OSQP path (warm_working_set=False) applies on the same states."""
+    import dataclasses
+
+    from jismpc.qp import OSQPSettings, SparseOSQPSolver
+
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    mpc = JISMPC(robot, plan, MPCParams())
+    other = JISMPC(robot, plan, MPCParams(osqp=OSQPSettings(warm_working_set=False)))
+    solve = SparseOSQPSolver.solve
+    sources = []
+
+    def spy(self, *args, **kwargs):
+        sol = solve(self, *args, **kwargs)
+        if self is mpc._solver:
+            sources.append(sol.working_set)
+        return sol
+
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    SparseOSQPSolver.solve = spy
+    try:
+        for k in range(60):
+            out, ref = mpc.step(k * DT, q, v), other.step(k * DT, q, v)
+            assert out.ok and ref.ok
+            np.testing.assert_allclose(out.nu_dot, ref.nu_dot, rtol=0, atol=1e-7 * (1 + np.abs(ref.nu_dot).max()))
+            q, v = robot.integrate(q, v, out.nu_dot, DT)
+    finally:
+        SparseOSQPSolver.solve = solve
+    assert sources[0] == "osqp" and sources.count("warm") >= 0.9 * len(sources)
+
+
 def test_refinement_settings_are_checked():
     from jismpc.qp import OSQPSettings
 
     for kwargs, name in ((dict(refinement="exact"), "refinement"), (dict(refine_eps=0.0), "refine_eps"),
-                         (dict(refine_rounds=0), "refine_rounds")):
+                         (dict(refine_rounds=0), "refine_rounds"), (dict(warm_rounds=0), "warm_rounds")):
         with pytest.raises(ConfigError, match=name):
             OSQPSettings(**kwargs)
 
