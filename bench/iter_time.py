@@ -12,7 +12,12 @@ KKT-certified solution; and runs a short closed loop in DART for the real-time f
     python bench/iter_time.py [--robot g1|talos] [--iterations N] [--json FILE]
                               [--qp-solver osqp|proxqp|daqp|all] [--source kinematic|dart]
                               [--samples K] [--walk-seconds S] [--formulation sparse|condensed]
-                              [--quiet]
+                              [--baseline KEY=VALUE ...] [--quiet]
+
+``--baseline KEY=VALUE`` (repeatable; OSQPSettings fields, e.g. ``warm_working_set=false``) steps a
+second controller with those settings on the very same states, interleaved with the first, and
+walks it in DART too: a before/after comparison within one run, as ratios that a shared machine's
+load changes hit alike.
 
 States come from a kinematic rollout (the controller's accelerations integrated every 10 ms,
 no simulator) or, with ``--source dart``, from ``walk``'s closed loop in DART (as far as it gets).
@@ -48,7 +53,7 @@ import jismpc.run as run
 from jismpc.errors import ConfigError
 from jismpc.plan import GAITS
 from jismpc import _core as core_kernels
-from jismpc.qp import QP, ActiveSetRefinement, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
+from jismpc.qp import QP, ActiveSetRefinement, OSQPSettings, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
 from jismpc.qp_dense import DENSE_BACKENDS, available_dense_backends, make_dense_solver
 from jismpc.robot import ROBOTS, Robot
 
@@ -69,6 +74,7 @@ class BenchConfig:
     walk_seconds: float = 2.7  # simulated time of the closed loop timed for the real-time factor
     progress: bool = True
     formulation: str = "sparse"  # the QP OSQP solves in the loop: "sparse" (lifted) or "condensed"
+    baseline: tuple[tuple[str, object], ...] = ()  # OSQPSettings overrides of an A/B controller; () = none
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -85,6 +91,21 @@ class BenchConfig:
             raise ConfigError(f"--walk-seconds: expected at least 0.1 s, got {self.walk_seconds!r}")
         if self.formulation not in ("sparse", "condensed"):
             raise ConfigError(f"--formulation: unknown {self.formulation!r}; valid: ['sparse', 'condensed']")
+        if self.baseline:
+            self.baseline_settings()  # ConfigError naming a bad field or value
+
+    def baseline_settings(self) -> OSQPSettings | None:
+        """The A/B controller's OSQP settings (the default ones with the overrides), None without."""
+        if not self.baseline:
+            return None
+        fields = {f.name for f in dataclasses.fields(OSQPSettings)}
+        for key, _ in self.baseline:
+            if key not in fields:
+                raise ConfigError(f"--baseline: unknown OSQPSettings field {key!r}; valid: {sorted(fields)}")
+        try:
+            return dataclasses.replace(OSQPSettings(), **dict(self.baseline))
+        except (TypeError, ValueError) as exc:
+            raise ConfigError(f"--baseline: {exc}") from None
 
     def solvers(self) -> tuple[str, ...]:
         """The QP solvers of the side-by-side; a named dense backend must be installed."""
@@ -142,6 +163,8 @@ class Record:
     osqp_iterations: list[int] = field(default_factory=list)
     failures: int = 0
     samples: list[Sample] = field(default_factory=list)
+    baseline: "Record | None" = None  # the A/B controller's timings on the same states (--baseline)
+    baseline_nu_dot_diff: float = 0.0  # the largest |nu_dot - nu_dot of the A/B controller|, relative
 
 
 # ---------------------------------------------------------------------------- controllers and states
@@ -164,15 +187,16 @@ def walk_overrides(robot: Robot, seconds: float) -> dict:
     return {"steps": 0, "initial_double_support": rest, "final_double_support": rest}
 
 
-def controllers(robot: Robot, steps: int, formulation: str = "sparse"):
-    """The controller ``walk`` would build for the standard gait (with ``formulation``), and its NumPy twin."""
+def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline: OSQPSettings | None = None):
+    """The controller ``walk`` would build for the standard gait (with ``formulation``), its NumPy twin,
+    and (with ``baseline`` settings) the A/B controller, else None."""
     plan = run.make_plan(robot, GAITS["standard"].replace(steps=steps))
 
     def make(**mpc):
         return run.make_controller(run.WalkConfig(robot=robot.name, gait_overrides={"steps": steps},
                                                   mpc_overrides=dict(formulation=formulation, **mpc)), robot, plan)
 
-    return make(), make(backend="numpy")
+    return make(), make(backend="numpy"), (None if baseline is None else make(osqp=baseline))
 
 
 def _copy(x) -> np.ndarray | None:
@@ -204,11 +228,13 @@ def recording(states: list[State]):
         run.make_controller = original
 
 
-def closed_loop(robot_name: str, gait_overrides: dict, progress: Progress) -> tuple[dict, list[State]]:
-    """Walk the standard gait with ``gait_overrides`` in DART; its summary (plus the wall time
-    spent in the controller) and the states it ran through."""
+def closed_loop(robot_name: str, gait_overrides: dict, progress: Progress,
+                osqp: OSQPSettings | None = None) -> tuple[dict, list[State]]:
+    """Walk the standard gait with ``gait_overrides`` in DART (the controller with ``osqp`` settings
+    when given); its summary (plus the wall time spent in the controller) and the states it ran through."""
     states: list[State] = []
-    config = run.WalkConfig(robot=robot_name, gait_overrides=gait_overrides)
+    config = run.WalkConfig(robot=robot_name, gait_overrides=gait_overrides,
+                            mpc_overrides={} if osqp is None else {"osqp": osqp})
     last = [0.0]
 
     def tick(t: float, duration: float) -> None:
@@ -237,22 +263,32 @@ def timed_step(ctrl, state: State, keep_qp: bool):
 
 
 def replay(core, twin, robot: Robot, n: int, states: list[State] | None, n_samples: int,
-           progress: Progress) -> Record:
-    """Step the core controller and its NumPy twin on the same ``n`` states, timing both.
+           progress: Progress, baseline=None) -> Record:
+    """Step the core controller and its NumPy twin (and the A/B controller ``baseline``) on the same
+    ``n`` states, timing them.
 
     Without recorded ``states`` the states come from the kinematic rollout of the core
-    controller's own accelerations. Iteration 0 (OSQP setup) is run but not timed.
+    controller's own accelerations. Iteration 0 (OSQP setup) is run but not timed. The A/B
+    controller steps before the core controller on odd iterations, after it on even ones.
     """
     sampled = set(np.linspace(1, n - 1, min(n_samples, n - 1)).round().astype(int).tolist())
-    rec = Record()
+    rec = Record(baseline=None if baseline is None else Record())
     state = State(0.0, robot.q0.copy(), np.zeros(robot.nv))
     for i in range(n):
         if states is not None:
             state = states[i]
+        if baseline is not None and i % 2:
+            b_out, b_total = timed_step(baseline, state, keep_qp=False)
         out, total = timed_step(core, state, keep_qp=i in sampled)
+        if baseline is not None and not i % 2:
+            b_out, b_total = timed_step(baseline, state, keep_qp=False)
         twin_out, _ = timed_step(twin, state, keep_qp=False)
         if i > 0:
             _record(rec, out, total, twin_out)
+            if baseline is not None:
+                _record(rec.baseline, b_out, b_total, twin_out)
+                diff = np.abs(out.nu_dot - b_out.nu_dot).max() / (1.0 + np.abs(b_out.nu_dot).max())
+                rec.baseline_nu_dot_diff = max(rec.baseline_nu_dot_diff, float(diff))
         if i in sampled:
             rec.samples.append(Sample(out.qp, out.nu_dot.copy(), out.timings_ms["solve"], out.ok, out.sparse_qp))
         if states is None:
@@ -269,7 +305,7 @@ def _record(rec: Record, out, total: float, twin_out) -> None:
     rec.parts["other"].append(total - sum(ms[p] for p in PARTS[:3]))
     rec.total.append(total)
     rec.numpy_assemble.append(twin_out.timings_ms["assemble"])
-    rec.osqp_iterations.append(out.iterations)
+    rec.osqp_iterations.append(out.iterations)  # 0: OSQP did not run (the warm working set was certified)
     rec.failures += not out.ok
 
 
@@ -423,6 +459,7 @@ def _refinement_times(samples: list[Sample], converged: list, repeats: int) -> n
         z = s.sparse_qp
         times = []
         for _ in range(repeats):
+            refinement.forget()  # the same values again: it would reuse its factorisation
             t0 = time.perf_counter()
             refinement.solve(z.q, z.A.data, z.lo, z.hi, w.x, w.y)
             times.append(1e3 * (time.perf_counter() - t0))
@@ -506,8 +543,8 @@ def bench(config: BenchConfig) -> dict:
             raise ConfigError(f"--source dart: the closed loop ran only {len(states)} steps; need at least 3")
     n = config.iterations if states is None else min(config.iterations, len(states))
     progress.say(f"replaying {n} iterations ({config.source} states), core and NumPy twin")
-    core, twin = controllers(robot, steps, config.formulation)
-    rec = replay(core, twin, robot, n, states, config.samples, progress)
+    core, twin, ab = controllers(robot, steps, config.formulation, config.baseline_settings())
+    rec = replay(core, twin, robot, n, states, config.samples, progress, ab)
     progress.say(f"QP side-by-side on {len(rec.samples)} recorded QPs: {', '.join(names)}")
     settings = core.params.osqp
     solvers, certified = compare_solvers(rec.samples, names, settings, robot.nv, progress)
@@ -516,13 +553,26 @@ def bench(config: BenchConfig) -> dict:
         overrides = walk_overrides(robot, config.walk_seconds)
         progress.say(f"closed loop in DART ({overrides}) for the real-time factor")
         walk_summary, _ = closed_loop(config.robot, overrides, progress)
-    return report(config, n, rec, solvers, certified, cost, walk_summary)
+    ab_walk = None
+    if config.baseline:
+        progress.say(f"closed loop in DART, A/B controller ({dict(config.baseline)})")
+        ab_walk, _ = closed_loop(config.robot, overrides if config.source != "dart" else {"steps": steps}, progress,
+                                 config.baseline_settings())
+    return report(config, n, rec, solvers, certified, cost, walk_summary, ab_walk)
 
 
 def report(config: BenchConfig, n: int, rec: Record, solvers: dict, certified: int, cost: dict,
-           walk_summary: dict) -> dict:
+           walk_summary: dict, ab_walk: dict | None = None) -> dict:
     core = np.median(rec.parts["assemble"])
-    return dict(
+    extra = {}
+    if rec.baseline is not None:
+        b = rec.baseline
+        extra["baseline"] = dict(
+            osqp_overrides=dict(config.baseline), iter_ms=stats(b.total), parts_ms={p: stats(v) for p, v in b.parts.items()},
+            osqp_iterations=stats(b.osqp_iterations), osqp_runs=int(np.count_nonzero(b.osqp_iterations)),
+            qp_failures=b.failures, nu_dot_max_diff=rec.baseline_nu_dot_diff,
+            real_time_factor=float(ab_walk["real_time_factor"]) if ab_walk else None)
+    return dict(**extra,
         robot=config.robot, source=config.source, formulation=config.formulation, iterations=n,
         timed_iterations=len(rec.total),
         iter_ms=stats(rec.total),
@@ -530,7 +580,8 @@ def report(config: BenchConfig, n: int, rec: Record, solvers: dict, certified: i
         parts_ms={p: stats(v) for p, v in rec.parts.items()},
         numpy_assemble_ms=stats(rec.numpy_assemble),
         assemble_speedup_vs_numpy=float(np.median(rec.numpy_assemble) / core),
-        osqp_iterations=stats(rec.osqp_iterations), qp_failures=rec.failures,
+        osqp_iterations=stats(rec.osqp_iterations), osqp_runs=int(np.count_nonzero(rec.osqp_iterations)),
+        qp_failures=rec.failures,
         qp=qp_size(rec.samples), qp_sparse=sparse_qp_size(rec.samples),
         qp_solvers=solvers, qp_samples=len(rec.samples), reference_certified=certified,
         osqp_cost_ms=cost,
@@ -556,8 +607,22 @@ def table(doc: dict) -> str:
     lines += [f"{name:<22s}{s['median']:9.2f}{s['p95']:9.2f}{s['max']:9.2f}" for name, s in rows]
     it = doc["osqp_iterations"]
     lines.append(f"assemble speedup vs NumPy (core kernels vs their twin, same work): "
-                 f"{doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP iterations median "
-                 f"{it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  QP failures {doc['qp_failures']}")
+                 f"{doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP ran on {doc['osqp_runs']}/{doc['timed_iterations']} "
+                 f"steps, iterations median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  "
+                 f"QP failures {doc['qp_failures']}")
+    if (b := doc.get("baseline")) is not None:
+        lines.append(f"\nA/B on the same states, interleaved: baseline = OSQPSettings({b['osqp_overrides']})")
+        lines.append(f"{'part [ms]':<22s}{'baseline median':>16s}{'p95':>9s}{'max':>9s}{'this/baseline':>15s}{'p95':>7s}")
+        rows = [*b["parts_ms"].items(), ("total", b["iter_ms"])]
+        mine = {**doc["parts_ms"], "total": doc["iter_ms"]}
+        for name, s in rows:
+            ratio = mine[name]["median"] / s["median"] if s["median"] > 0 else float("nan")
+            ratio95 = mine[name]["p95"] / s["p95"] if s["p95"] > 0 else float("nan")
+            lines.append(f"{name:<22s}{s['median']:16.2f}{s['p95']:9.2f}{s['max']:9.2f}{ratio:15.2f}{ratio95:7.2f}")
+        rtf = b["real_time_factor"]
+        lines.append(f"baseline: OSQP ran on {b['osqp_runs']}/{doc['timed_iterations']} steps, QP failures "
+                     f"{b['qp_failures']}; largest nu_dot difference {b['nu_dot_max_diff']:.1e} (relative)"
+                     + (f"; real-time factor {rtf:.3f}" if rtf is not None else ""))
     lines.append(f"\nQP solvers on {doc['qp_samples']} recorded QPs, error of the applied x[:nv] against the exact "
                  f"optimum (KKT-certified on {doc['reference_certified']}/{doc['qp_samples']}):")
     lines.append(f"{'solver':<20s}{'median ms':>10s}{'p95 ms':>9s}{'err median':>12s}{'err max':>10s}"
@@ -580,6 +645,21 @@ def table(doc: dict) -> str:
     return "\n".join(lines)
 
 
+def _override(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` with VALUE a bool (true/false), an int, a float or a string."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise ConfigError(f"--baseline: expected KEY=VALUE, got {text!r}")
+    if value.lower() in ("true", "false"):
+        return key, value.lower() == "true"
+    for kind in (int, float):
+        try:
+            return key, kind(value)
+        except ValueError:
+            pass
+    return key, value
+
+
 def _fmt(x: float | None) -> str:
     return "-" if x is None else f"{x:.1e}"
 
@@ -595,10 +675,12 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
     ap.add_argument("--walk-seconds", type=float, default=BenchConfig.walk_seconds,
                     help="simulated seconds of the DART walk for the real-time factor (kinematic source)")
     ap.add_argument("--formulation", default="sparse", help="QP OSQP solves in the loop: sparse (lifted) or condensed")
+    ap.add_argument("--baseline", action="append", default=[], metavar="KEY=VALUE",
+                    help="OSQPSettings override of an A/B controller timed on the same states (repeatable)")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
     config = BenchConfig(a.robot, a.iterations, a.qp_solver, a.source, a.samples, a.walk_seconds, not a.quiet,
-                         a.formulation)
+                         a.formulation, tuple(_override(text) for text in a.baseline))
     return config, a.json
 
 
