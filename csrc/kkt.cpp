@@ -42,7 +42,7 @@ struct jismpc_kkt {
   bool factored = false;
   Vector P_val, A_val;
   double reg = 0.0;
-  std::vector<unsigned char> base;
+  Eigen::Matrix<unsigned char, Eigen::Dynamic, 1> base;
 };
 
 namespace {
@@ -131,7 +131,7 @@ int factorize(jismpc_kkt &s, const double *P, const double *A, const unsigned ch
   if (P != s.P_val.data()) s.P_val = ConstVectorMap(P, s.P_rowind.size());
   if (A != s.A_val.data()) s.A_val = ConstVectorMap(A, s.A_rowind.size());
   s.reg = reg;
-  s.base.assign(active, active + m);
+  s.base = Eigen::Map<const Eigen::Matrix<unsigned char, Eigen::Dynamic, 1>>(active, m);
   s.factored = true;
   return JISMPC_OK;
 }
@@ -142,19 +142,23 @@ int factorize(jismpc_kkt &s, const double *P, const double *A, const unsigned ch
 // K_active^{-1} = K^{-1} - Y (M^{-1} + U^T Y)^{-1} U^T K^{-1}, Y = K^{-1} U (Woodbury).
 struct LowRank {
   const jismpc_kkt &s;
-  std::vector<int> rows;
-  std::vector<double> sign;
+  jismpc_kkt::Ints rows;  // the changed rows
+  Vector sign;            // +1 added, -1 dropped
   Matrix Y;
   Eigen::PartialPivLU<Matrix> cap;
 
   LowRank(const jismpc_kkt &kkt, const unsigned char *active) : s(kkt) {
-    for (int r = 0; r < s.m; ++r) {
+    Index c = 0;
+    for (int r = 0; r < s.m; ++r) c += active[r] != s.base[r];
+    rows.resize(c);
+    sign.resize(c);
+    for (int r = 0, j = 0; r < s.m; ++r) {
       if (active[r] != s.base[r]) {
-        rows.push_back(r);
-        sign.push_back(active[r] ? 1.0 : -1.0);
+        rows[j] = r;
+        sign[j++] = active[r] ? 1.0 : -1.0;
       }
     }
-    const Index c = static_cast<Index>(rows.size()), N = s.n + s.m;
+    const Index N = s.n + s.m;
     if (c == 0) return;
     Matrix U = Matrix::Zero(N, 2 * c);
     for (Index j = 0; j < c; ++j) {
@@ -195,7 +199,7 @@ struct LowRank {
 
   Vector solve(const Vector &rhs) const {
     Vector z = s.ldlt.solve(rhs);
-    if (!rows.empty()) z.noalias() -= Y * cap.solve(project(z));
+    if (rows.size() > 0) z.noalias() -= Y * cap.solve(project(z));
     return z;
   }
 };
