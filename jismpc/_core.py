@@ -78,6 +78,9 @@ int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *q, const do
 int jismpc_kkt_resolve(jismpc_kkt *kkt, const double *q, const double *b,
                        const unsigned char *active, int refine, int max_changes, double *x,
                        double *y);
+int jismpc_kkt_update(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
+                      const double *b, const unsigned char *active, double reg, double tol,
+                      int max_refine, int max_changes, double *x, double *y, int *info);
 """
 
 LIBRARY = Path(__file__).with_name("libjismpc_core.dylib" if sys.platform == "darwin" else "libjismpc_core.so")
@@ -400,6 +403,32 @@ class KKTSolver:
             _fail("kkt_resolve", status, q=q, b=np.where(active, b, 0.0))
         return x, y
 
+    def update(self, P_values: np.ndarray, q: np.ndarray, A_values: np.ndarray, b: np.ndarray, active: np.ndarray,
+               reg: float = 1e-8, tol: float = 1e-11, max_refine: int = 6,
+               max_changes: int = 8) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` on new values, through the last factorisation when it is close enough: its
+        working set corrected by a low-rank update (at most ``max_changes`` rows), it preconditions
+        iterative refinement against the new system until the residual is within ``tol`` (relative);
+        when that would take more than ``max_refine`` steps the new values are factorised.
+        ``last_update`` = (factorised, refinement steps; -1 if ``tol`` was not reached)."""
+        P_values = _input("P_values", P_values, (self.P_nnz,), "C")
+        A_values = _input("A_values", A_values, (self.A_nnz,), "C")
+        q = _input("q", q, (self.n,), "C")
+        b = _input("b", b, (self.m,), "C")
+        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
+            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+        max_refine = _count("max_refine", max_refine, minimum=1)
+        max_changes = _count("max_changes", max_changes, minimum=0)
+        x, y, info = np.empty(self.n), np.empty(self.m), ffi.new("int[2]")
+        status = lib.jismpc_kkt_update(self._handle, _ptr(P_values), _ptr(q), _ptr(A_values), _ptr(b),
+                                       ffi.from_buffer("unsigned char[]", np.ascontiguousarray(active)), reg, tol,
+                                       max_refine, max_changes, _ptr(x), _ptr(y), info)
+        if status:
+            _fail("kkt_update", status, reg=reg, tol=tol, P_values=P_values, q=q, A_values=A_values,
+                  b=np.where(active, b, 0.0))
+        self.last_update = (bool(info[0]), int(info[1]))
+        return x, y
+
 
 def _task_inputs(K: np.ndarray, J: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``K`` (C, C), ``J`` (C, m, nv), ``d`` (C, m) in their ABI layouts."""
@@ -492,7 +521,7 @@ def _is_culprit(status: int, name: str, value: object) -> bool:
     if status == lib.JISMPC_ERR_NONFINITE:
         return not bool(np.all(np.isfinite(value)))
     if status == lib.JISMPC_ERR_ARGUMENT:
-        return name in ("delta", "eta", "reg") and not value > 0
+        return name in ("delta", "eta", "reg", "tol") and not value > 0
     if status == lib.JISMPC_ERR_STRUCTURE:
         return name in ("K", "M") and bool(np.triu(value, 1).any())
     return False

@@ -97,6 +97,9 @@ class OSQPSettings:
     # Working-set corrections of up to this many rows update the last KKT factorisation (low rank);
     # more, or 0, factorise anew.
     lowrank_max_changes: int = 8
+    # Each iteration's first KKT solve preconditions iterative refinement with the last factorisation
+    # (the previous iteration's values) instead of factorising, while that converges within a few steps.
+    reuse_factorization: bool = True
 
     def __post_init__(self):
         if self.refinement not in ("core", "osqp"):
@@ -231,7 +234,7 @@ class ActiveSetRefinement:
     solve gets them to ~1e-12, none leaves 1e-7 and a 1e-4 error on the accelerations)."""
 
     def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, kernels, rounds: int = 3, tol: float = 1e-7,
-                 exact: float = 1e-10, refine: int = 1, max_changes: int = 8):
+                 exact: float = 1e-10, refine: int = 1, max_changes: int = 8, reuse: bool = False):
         self.kkt = kernels.KKTSolver(P, A)
         self.P, self.A = P, A.copy()
         self._P_sym = (P + sp.triu(P, 1).T).tocsr()  # both triangles, for the stationarity check
@@ -240,10 +243,15 @@ class ActiveSetRefinement:
         self.max_changes = max_changes  # working-set changes handled by a low-rank update, not a new factorisation
         self.last_rounds = 0  # KKT solves of the last call
         self._factored: np.ndarray | None = None  # the A values the KKT solver holds a factorisation of
+        # reuse: every KKT solve goes through KKTSolver.update (an older factorisation preconditions
+        # iterative refinement on new values; factorised anew when that would not converge quickly)
+        self.reuse = reuse
+        self._fresh = True  # the next solve factorises (reuse mode)
 
     def forget(self) -> None:
         """Drop the factorisation held: the next solve factorises (for timing a solve from scratch)."""
         self._factored = None
+        self._fresh = True
 
     def solve(self, q, Ax, lo, hi, x, y) -> tuple[np.ndarray, np.ndarray] | None:
         """``(x*, y*)`` certified optimal from OSQP's primal-dual answer ``(x, y)``, or None when no
@@ -282,13 +290,20 @@ class ActiveSetRefinement:
             self.last_rounds = k + 1
             active = eq | upper | lower
             b = np.where(lower, lo, np.where(active, hi, 0.0))
-            updated = self._factored is not None and np.array_equal(self._factored, Ax)
-            if updated:
-                x, y = self.kkt.resolve(q, b, active, refine=self.refine, max_changes=self.max_changes)
-            else:
-                self._factored = None
+            if self.reuse and not self._fresh:
+                x, y = self.kkt.update(self.P.data, q, Ax, b, active, max_changes=self.max_changes)
+                updated = not self.kkt.last_update[0]
+            elif self.reuse:
                 x, y = self.kkt.solve(self.P.data, q, Ax, b, active, refine=self.refine)
-                self._factored = self.A.data.copy()
+                self._fresh, updated = False, False
+            else:
+                updated = self._factored is not None and np.array_equal(self._factored, Ax)
+                if updated:
+                    x, y = self.kkt.resolve(q, b, active, refine=self.refine, max_changes=self.max_changes)
+                else:
+                    self._factored = None
+                    x, y = self.kkt.solve(self.P.data, q, Ax, b, active, refine=self.refine)
+                    self._factored = self.A.data.copy()
             z = self.A @ x
             scale = self.tol * (1 + np.abs(z))
             above, below = z - hi > scale, lo - z > scale
@@ -299,7 +314,7 @@ class ActiveSetRefinement:
                     return x, y
                 if not updated:
                     return None
-                self._factored = None  # the low-rank update was not accurate enough: factorise this working set
+                self.forget()  # the reused factorisation was not accurate enough: factorise this working set
                 continue
             key = upper.tobytes() + lower.tobytes()
             single = single or key in seen
@@ -363,7 +378,8 @@ class SparseOSQPSolver:
             if kernels is None:
                 from . import _core as kernels
             self.refinement = ActiveSetRefinement(P, A, kernels, settings.refine_rounds,
-                                                  max_changes=settings.lowrank_max_changes)
+                                                  max_changes=settings.lowrank_max_changes,
+                                                  reuse=settings.reuse_factorization)
 
     def _kwargs(self) -> dict:
         """OSQP's settings: with the core's refinement, stopped at refine_eps and not polished."""

@@ -238,3 +238,10 @@ class KKTSolver:
             raise ValueError("resolve: no factorisation to reuse (call solve first)")
         P_values, A_values, reg = self._last
         return self.solve(P_values, q, A_values, b, active, reg=reg, refine=refine)
+
+    def update(self, P_values, q, A_values, b, active, reg: float = 1e-8, tol: float = 1e-11, max_refine: int = 6,
+               max_changes: int = 8) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` on new values (the core reuses an older factorisation as a preconditioner; here
+        the new values are factorised and refined the same number of steps at most)."""
+        self.last_update = (True, max_refine)
+        return self.solve(P_values, q, A_values, b, active, reg=reg, refine=max_refine)

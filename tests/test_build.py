@@ -52,7 +52,7 @@ def test_header_declarations_match_the_cdef():
     header = HEADER.read_text()
     declared = c_declarations(header)
     assert declared == c_declarations(_core.CDEF)
-    assert len(declared) == 20
+    assert len(declared) == 21
     assert c_constants(header) == c_constants(_core.CDEF) and len(c_constants(header)) == 8
     for name in declared:
         getattr(_core.lib, name)  # resolves in the loaded library

@@ -435,6 +435,32 @@ def test_kkt_resolve_on_another_working_set_is_a_fresh_solve(changes):
         assert not got[1][~act].any()
 
 
+def test_kkt_update_reuses_a_close_factorisation_and_gives_a_fresh_solve():
+    """update on slightly changed values (and working set) = a fresh solve = the twin; far values refactorise."""
+    P, A, q, b, active = random_eqp(60, 25, 5)
+    solver = core.KKTSolver(P, A)
+    solver.update(P.data, q, A.data, b, active)
+    assert solver.last_update[0]  # nothing to reuse yet: factorised
+    r = rng(5)
+    for scale, changes in ((1e-6, 0), (1e-6, 2), (1e-6, 12), (1.0, 0)):
+        Pv, Av = P.data * (1 + scale * r.uniform(-1, 1, P.nnz)), A.data * (1 + scale * r.uniform(-1, 1, A.nnz))
+        act = active.copy()
+        flip = r.choice(25, changes, replace=False)
+        act[flip] = ~act[flip]
+        got = solver.update(Pv, q, Av, b, act)
+        fresh = core.KKTSolver(P, A).solve(Pv, q, Av, b, act)
+        want = ref.KKTSolver(P, A).update(Pv, q, Av, b, act)
+        assert close(got[0], fresh[0]) and close(got[1], fresh[1]) and close(got[0], want[0])
+        assert not got[1][~act].any()
+        factorised, steps = solver.last_update
+        assert steps >= 0
+        if scale < 1 and changes <= 8:
+            assert not factorised  # close values: the older factorisation preconditioned the refinement
+        if changes > 8:
+            assert factorised
+        active = act
+
+
 def test_kkt_resolve_needs_a_factorisation():
     P, A, q, b, active = random_eqp(8, 3)
     with pytest.raises(ConfigError, match="^resolve"):

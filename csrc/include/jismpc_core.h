@@ -132,6 +132,16 @@ JISMPC_API int jismpc_kkt_solve(jismpc_kkt *kkt, const double *P, const double *
 JISMPC_API int jismpc_kkt_resolve(jismpc_kkt *kkt, const double *q, const double *b,
                                   const unsigned char *active, int refine, int max_changes, double *x,
                                   double *y);
+/* update is solve on new values (P, A) and working set through the last factorisation when there is
+ * one with the same reg and at most max_changes rows of its working set differ (low-rank corrected
+ * as in resolve): iterative refinement against the new unregularised system until the residual's
+ * first n rows are within tol (1 + |q|_inf) and its last m within tol (1 + |b_active|_inf), tol > 0;
+ * when that would take more than max_refine >= 1 steps, these
+ * values are factorised (and refined the same way). info[0] = 1 if it factorised, info[1] = the
+ * refinement steps of the final solve (-1: the target was not reached; x and y are the last iterate). */
+JISMPC_API int jismpc_kkt_update(jismpc_kkt *kkt, const double *P, const double *q, const double *A,
+                                 const double *b, const unsigned char *active, double reg, double tol,
+                                 int max_refine, int max_changes, double *x, double *y, int *info);
 
 #ifdef __cplusplus
 }
