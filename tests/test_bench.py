@@ -198,3 +198,23 @@ def test_missing_package_is_a_config_error_naming_it(backend, monkeypatch):
 def test_unknown_backend_lists_the_valid_ones():
     with pytest.raises(ConfigError, match="daqp"):
         make_dense_solver("gurobi", 4, 2)
+
+
+def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
+    out = tmp_path / "ab.json"
+    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--qp-solver", "osqp",
+                     "--baseline", "warm_working_set=false", "--json", str(out), "--quiet", tmp_path=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert "A/B on the same states" in proc.stdout
+    doc = json.loads(out.read_text())
+    b = doc["baseline"]
+    assert b["osqp_overrides"] == {"warm_working_set": False}
+    assert _positive(b["iter_ms"]["median"]) and _positive(b["real_time_factor"])
+    assert b["osqp_runs"] == doc["timed_iterations"]  # OSQP at every step without the warm working set
+    assert b["nu_dot_max_diff"] < 1e-6  # the same exact optimum either way
+
+
+def test_bad_baseline_override_is_exit_2(tmp_path):
+    for bad in ("no_such_field=1", "warm_rounds=0", "missing-equals"):
+        proc = run_bench("--baseline", bad, "--quiet", tmp_path=tmp_path)
+        assert proc.returncode == 2 and proc.stderr.startswith("error: --baseline"), (bad, proc.stderr)
