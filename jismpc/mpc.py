@@ -38,6 +38,10 @@ class MPCParams:
     H: int = 20  # preview steps of the anticipative tail (T_H = 2 s)
     control_dt: float = 0.01  # s, how often step() is called (for shifting the solution)
     w_acc: float = 1e-4  # W_nu_dot
+    # on nu_dot minus the shifted previous plan the horizon is linearized about (0: the paper's cost): a
+    # trust region that keeps each QP near its linearization point (without it G1 diverges in a
+    # kinematic rollout at the first 0.6 m stride)
+    w_trust: float = 0.0
     w_f: float = 0.5  # W_f, feasibility-center (or ZMP-center) tracking
     w_l: tuple[float, float, float] = (1e-4, 1e-4, 1.0)  # W_l, angular momentum
     w_torso: float = 1e-2  # W_theta_t
@@ -76,6 +80,8 @@ class MPCParams:
             raise ConfigError(f"touchdown_lead: expected a time in [0, 1) s, got {self.touchdown_lead!r}")
         if not (np.isfinite(self.contact_press) and 0.0 <= self.contact_press <= 0.005):
             raise ConfigError(f"contact_press: expected a depth in [0, 0.005] m, got {self.contact_press!r}")
+        if not (np.isfinite(self.w_trust) and self.w_trust >= 0):
+            raise ConfigError(f"w_trust: expected a nonnegative number, got {self.w_trust!r}")
         if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
             raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
         if len(self.w_l) != 3 or min(self.w_l) < 0:
@@ -337,7 +343,8 @@ class JISMPC:
             r = p_z - center.T.reshape(-1)
             H += p.w_f * P_z.T @ P_z
             g += p.w_f * P_z.T @ r
-        H[np.diag_indices(self.n)] += p.w_acc
+        H[np.diag_indices(self.n)] += p.w_acc + p.w_trust
+        g -= p.w_trust * self._w_shift.reshape(-1)
         # -- constraints
         A = np.zeros((self.m, self.n))
         lo = np.full(self.m, -np.inf)
@@ -450,7 +457,7 @@ class JISMPC:
         W_vel[:, m_pos:] = W["l"]
         spec = LiftedSpec(
             C=C, nv=nv, nj=nj, delta=p.delta, eta=self.eta, masks=masks, W_pos=W_pos, W_vel=W_vel,
-            w_acc=p.w_acc, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
+            w_acc=p.w_acc, w_trust=p.w_trust, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
             contact_gains=self._contact_gains[:6].copy(), track=p.track,
             q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None)
         self._lifted = L = LiftedQP(spec)
