@@ -95,10 +95,13 @@ ROBOTS: dict[str, RobotPreset] = {
         actuated_joints=_G1_LEGS + ("waist_yaw_joint", "waist_pitch_joint") + _G1_ARMS,
         left_foot="left_ankle_roll_link",
         right_foot="right_ankle_roll_link",
-        # contact spheres (r = 5 mm) at x in [-0.05, 0.12], |y| = 0.025 (heel) / 0.03 (toe), z = -0.03
-        sole_length=0.17,
-        sole_width=0.05,
-        sole_offset=(0.035, 0.0, -0.035),
+        # the foot's mesh spans x in [-0.066, 0.142], |y| <= 0.038, its bottom at z = -0.035 (the URDF's four
+        # contact spheres, at x in [-0.05, 0.12], |y| <= 0.03, are MuJoCo's simplification); the sole is the
+        # mesh's footprint, a little inside its rounded toe and heel. With the spheres' 0.17 x 0.05 sole the
+        # ZMP box was 4 cm wide and the lateral balance leaned on angular momentum (measured in DART).
+        sole_length=0.2,
+        sole_width=0.075,
+        sole_offset=(0.038, 0.0, -0.035),
         torso="torso_link",
         posture={
             "left_hip_pitch_joint": -0.42, "right_hip_pitch_joint": -0.42,
@@ -107,22 +110,26 @@ ROBOTS: dict[str, RobotPreset] = {
             "left_shoulder_roll_joint": 0.2, "right_shoulder_roll_joint": -0.2,
             "left_elbow_joint": 0.3, "right_elbow_joint": 0.3,
         },
-        joint_regulation=_paper_regulation(
+        # the paper's W_qj, the waist pitch 50x stronger: with 1e-2 the pelvis pitches forward a little more
+        # at every step (0.5 rad after 7 steps, measured in DART), the waist pitch saturates and the torso
+        # follows it down
+        joint_regulation={**_paper_regulation(
             "waist_pitch_joint", "waist_yaw_joint",
             ("left_shoulder_pitch_joint", "right_shoulder_pitch_joint"),
             ("left_shoulder_roll_joint", "right_shoulder_roll_joint"),
             ("left_elbow_joint", "right_elbow_joint"),
-            ("left_hip_yaw_joint", "right_hip_yaw_joint")),
-        zmp_box=(0.1, 0.04),
+            ("left_hip_yaw_joint", "right_hip_yaw_joint")), "waist_pitch_joint": 0.5},
+        zmp_box=(0.1, 0.065),
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
-        # measured in DART, standard gait: the 10-step plan falls at 8.5 s after 7 steps (3.35 s after 2 with
-        # w_acc 2e-2, w_feet 500, w_torso 1, w_l paper), the 2-step plan and the 0.2 m/s gait walk; with the
-        # paper's weights the kinematic rollout itself fails at the first full stride (the CoM rises and the
-        # footprint ends out of the leg's reach); a stronger acceleration weight slows the swing until it
-        # lands late; neighbouring weights fall after 1-7 steps (README, known limitations)
-        mpc={"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_l": (1e-3, 1e-3, 1.0)},
+        # measured in DART, standard gait (README, known limitations): with the paper's weights the QP sequence
+        # diverges at the first full stride even in a kinematic rollout; the acceleration weight (1e-2) keeps
+        # it bounded, the CoM-height weight (100) keeps the height within 1-2 cm (the ZMP row assumes it
+        # constant), the angular-momentum weights (3e-3) stop the whole body pitching forward in the final
+        # double support
+        mpc={"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_com_height": 100.0,
+             "w_l": (3e-3, 3e-3, 1.0)},
     ),
     "talos": RobotPreset(
         name="talos",

@@ -8,6 +8,7 @@ their constraints, with OSQP's multiplier convention, to OSQP's solution.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import json
 import math
@@ -149,7 +150,8 @@ def osqp_solutions(recorded) -> dict:
         qp = recorded[name]
         sol = OSQPSolver(qp.n, qp.A != 0).solve(qp)
         assert sol.ok
-        out[name] = sol
+        # the reference is the exact optimum from OSQP's active set (OSQP alone may stop unpolished)
+        out[name] = dataclasses.replace(sol, x=solve_active_set(qp, sol.x))
     ineq = recorded["pushed"].lo < recorded["pushed"].hi
     assert np.sum(np.abs(out["pushed"].y[ineq]) > 1e-6) >= 1, "the pushed QP should have active inequalities"
     return out

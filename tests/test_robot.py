@@ -55,10 +55,15 @@ def test_reduced_to_paper_joints(robot: Robot):
     assert np.all(robot.v_max > 0) and np.all(robot.q_min < robot.q_max)
 
 
+# the paper's W_qj x 1e3 (chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5); G1 holds its
+# waist pitch 50x stronger (its preset says why)
+PAPER_W_QJ = {"talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50], "g1": [5, 5, 5, 5, 5, 10, 10, 50, 50, 500]}
+
+
 def test_joint_regulation_weights_match_paper(robot: Robot):
     w = robot.joint_regulation_weights
     assert np.count_nonzero(w) == 10
-    assert sorted(w[w > 0] * 1e3) == pytest.approx([5, 5, 5, 5, 5, 10, 10, 10, 50, 50])
+    assert sorted(w[w > 0] * 1e3) == pytest.approx(PAPER_W_QJ[robot.name])
     for name, weight in robot.preset.joint_regulation.items():
         assert w[robot.joint_index(name)] == weight
 
@@ -178,15 +183,48 @@ def foot_contact_points(robot: Robot, foot: str) -> np.ndarray:
     return np.array(points)
 
 
-def test_sole_rectangle_lies_on_the_collision_geometry(robot: Robot):
+def foot_mesh_points(robot: Robot, foot: str) -> np.ndarray:
+    """Vertices of the foot link's (binary STL) visual mesh, in the foot frame (URDF data)."""
+    link = next(e for e in ET.parse(robot.urdf_path).getroot().iter("link") if e.get("name") == foot)
+    visual = link.find("visual")
+    assert visual.find("origin").get("rpy").split() == ["0", "0", "0"]
+    origin = np.array([float(x) for x in visual.find("origin").get("xyz").split()])
+    path = robot.package_dir / visual.find("geometry/mesh").get("filename").removeprefix("package://")
+    data = path.read_bytes()
+    n = int(np.frombuffer(data[80:84], dtype="<u4")[0])
+    facets = np.frombuffer(data[84 : 84 + 50 * n], dtype=np.dtype([("n", "<3f4"), ("v", "<9f4"), ("a", "<u2")]))
+    return facets["v"].reshape(-1, 3).astype(float) + origin
+
+
+def _inside(points: np.ndarray, hull: ConvexHull, tol: float) -> bool:
+    return bool(np.all(points @ hull.equations[:, :2].T + hull.equations[:, 2] <= tol))
+
+
+def _rectangle(center, length: float, width: float) -> np.ndarray:
+    return np.array(center) + np.array([[sx * length / 2, sy * width / 2] for sx in (-1, 1) for sy in (-1, 1)])
+
+
+def test_sole_rectangle_is_the_foot_footprint(robot: Robot):
+    """Talos: the sole is its foot's collision box. G1: the bounding rectangle of its foot mesh's flat
+    bottom (the URDF's four contact spheres are MuJoCo's simplification); that footprint is rounded, so
+    the rectangle's corners overhang it, but the ZMP box lies inside it."""
     p = robot.preset
     for foot in (p.left_foot, p.right_foot):
+        if robot.name == "g1":
+            points = foot_mesh_points(robot, foot)
+            low = points[points[:, 2] < points[:, 2].min() + 1e-3]
+            assert p.sole_offset[2] == pytest.approx(low[:, 2].min(), abs=1e-3)
+            lo, hi = low[:, :2].min(axis=0), low[:, :2].max(axis=0)
+            np.testing.assert_allclose(p.sole_offset[:2], (lo + hi) / 2, atol=2e-3)
+            np.testing.assert_allclose([p.sole_length, p.sole_width], hi - lo, atol=1e-2)
+            assert p.sole_length <= hi[0] - lo[0] and p.sole_width <= hi[1] - lo[1]
+            hull = ConvexHull(low[:, :2])
+            assert _inside(_rectangle(p.sole_offset[:2], *p.zmp_box), hull, 5e-4)
+            continue
         points = foot_contact_points(robot, foot)
         assert p.sole_offset[2] == pytest.approx(points[:, 2].min(), abs=1e-9)
         hull = ConvexHull(points[np.isclose(points[:, 2], points[:, 2].min()), :2])
-        corners = np.array(p.sole_offset[:2]) + np.array(
-            [[sx * p.sole_length / 2, sy * p.sole_width / 2] for sx in (-1, 1) for sy in (-1, 1)])
-        assert np.all(corners @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-9)
+        assert _inside(_rectangle(p.sole_offset[:2], p.sole_length, p.sole_width), hull, 1e-9)
         assert p.sole_length * p.sole_width >= 0.85 * hull.volume
     assert np.all(robot.zmp_box <= 0.1)
     assert robot.zmp_box[0] < robot.sole_length and robot.zmp_box[1] < robot.sole_width
