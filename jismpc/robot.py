@@ -95,10 +95,11 @@ ROBOTS: dict[str, RobotPreset] = {
         actuated_joints=_G1_LEGS + ("waist_yaw_joint", "waist_pitch_joint") + _G1_ARMS,
         left_foot="left_ankle_roll_link",
         right_foot="right_ankle_roll_link",
-        # the foot's mesh spans x in [-0.066, 0.142], |y| <= 0.038, its bottom at z = -0.035 (the URDF's four
-        # contact spheres, at x in [-0.05, 0.12], |y| <= 0.03, are MuJoCo's simplification); the sole is the
-        # mesh's footprint, a little inside its rounded toe and heel. With the spheres' 0.17 x 0.05 sole the
-        # ZMP box was 4 cm wide and the lateral balance leaned on angular momentum (measured in DART).
+        # the foot mesh's flat bottom spans x in [-0.066, 0.142], |y| <= 0.038 at z = -0.035 (the URDF's four
+        # contact spheres, x in [-0.05, 0.12], |y| <= 0.03, are MuJoCo's simplification); the sole is its
+        # bounding rectangle, which overhangs the rounded heel and toe corners (the ZMP box lies inside the
+        # footprint). Measured in DART (README, known limitations): the standard gait walks on this sole,
+        # falls after 3 steps on a polygon following the footprint and after 2 on the spheres' rectangle.
         sole_length=0.2,
         sole_width=0.075,
         sole_offset=(0.038, 0.0, -0.035),
