@@ -54,3 +54,16 @@ def test_g1_survives_a_40_n_push_from_225_deg_during_the_0_2_m_s_gait():
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 6
     assert s["max_zmp_violation_m"] <= 0.01
+
+
+def test_g1_walks_the_default_10_step_standard_gait():
+    """`jismpc walk` with no flags: G1, the paper's standard gait, 10 steps (issue #5's main result)."""
+    result = walk(WalkConfig())
+    s, log = result.summary, result.log
+    assert (s["robot"], s["gait"]["steps"]) == ("g1", 10)
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 10
+    assert s["max_zmp_violation_m"] <= 0.01
+    assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.5  # upright throughout
+    assert s["final_base_position"][0] > 2.5  # 2.7 m of footsteps
+    assert s["arm_swing_opposition"] > 0.5  # the arms swing against the legs
