@@ -67,3 +67,15 @@ def test_g1_walks_the_default_10_step_standard_gait():
     assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.5  # upright throughout
     assert s["final_base_position"][0] > 2.5  # 2.7 m of footsteps
     assert s["arm_swing_opposition"] > 0.5  # the arms swing against the legs
+
+
+def test_is_mpc_baseline_walks_the_standard_gait_in_dart():
+    """Issue #6: the LIP-based IS-MPC + kinematic tracker, through the same controller API and DART loop
+    (Talos: on G1 the baseline falls after 1-2 steps, README "Experiments")."""
+    result = walk(WalkConfig(robot="talos", controller="is", gait_overrides={"steps": 4}))
+    s = result.summary
+    assert s["controller"] == "is"
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 4
+    assert s["max_zmp_violation_m"] <= 0.01
+    assert max(abs(result.log["base_roll"][-1]), abs(result.log["base_pitch"][-1])) < 0.3
