@@ -363,16 +363,20 @@ class KKTSolver:
             _fail("kkt_create", status)
         self._handle = ffi.gc(handle[0], lib.jismpc_kkt_destroy)
 
+    def _values(self, P_values, q, A_values, b) -> tuple[np.ndarray, ...]:
+        return (_input("P_values", P_values, (self.P_nnz,), "C"), _input("q", q, (self.n,), "C"),
+                _input("A_values", A_values, (self.A_nnz,), "C"), _input("b", b, (self.m,), "C"))
+
+    def _check_active(self, active) -> None:
+        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
+            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+
     def solve(self, P_values: np.ndarray, q: np.ndarray, A_values: np.ndarray, b: np.ndarray, active: np.ndarray,
               reg: float = 1e-8, refine: int = 3) -> tuple[np.ndarray, np.ndarray]:
         """``(x, y)`` of the KKT system on the rows where ``active`` (bool, m) holds, with ``A_a x = b_a``
         (``y`` zero elsewhere); ``reg`` regularises the factorisation, ``refine`` refinement steps undo it."""
-        P_values = _input("P_values", P_values, (self.P_nnz,), "C")
-        A_values = _input("A_values", A_values, (self.A_nnz,), "C")
-        q = _input("q", q, (self.n,), "C")
-        b = _input("b", b, (self.m,), "C")
-        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
-            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+        P_values, q, A_values, b = self._values(P_values, q, A_values, b)
+        self._check_active(active)
         refine = _count("refine", refine, minimum=0)
         x, y = np.empty(self.n), np.empty(self.m)
         status = lib.jismpc_kkt_solve(self._handle, _ptr(P_values), _ptr(q), _ptr(A_values), _ptr(b),
@@ -389,8 +393,7 @@ class KKTSolver:
         factorisation when more than ``max_changes`` did)."""
         q = _input("q", q, (self.n,), "C")
         b = _input("b", b, (self.m,), "C")
-        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
-            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+        self._check_active(active)
         refine = _count("refine", refine, minimum=0)
         max_changes = _count("max_changes", max_changes, minimum=0)
         x, y = np.empty(self.n), np.empty(self.m)
@@ -411,12 +414,8 @@ class KKTSolver:
         iterative refinement against the new system until the residual is within ``tol`` (relative);
         when that would take more than ``max_refine`` steps the new values are factorised.
         ``last_update`` = (factorised, refinement steps; -1 if ``tol`` was not reached)."""
-        P_values = _input("P_values", P_values, (self.P_nnz,), "C")
-        A_values = _input("A_values", A_values, (self.A_nnz,), "C")
-        q = _input("q", q, (self.n,), "C")
-        b = _input("b", b, (self.m,), "C")
-        if not isinstance(active, np.ndarray) or active.dtype != np.bool_ or active.shape != (self.m,):
-            raise ConfigError(f"active: expected a bool array of shape ({self.m},)")
+        P_values, q, A_values, b = self._values(P_values, q, A_values, b)
+        self._check_active(active)
         max_refine = _count("max_refine", max_refine, minimum=1)
         max_changes = _count("max_changes", max_changes, minimum=0)
         x, y, info = np.empty(self.n), np.empty(self.m), ffi.new("int[2]")
