@@ -73,9 +73,13 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     if (int s = require_pointers({p0, w, W_pos, W_vel, target_pos, target_vel, values, b_vel, b_pos, q_pos, q_vel,
                                   V, P}))
       return s;
-    if (int s = check_dynamics(C, m, nv, delta, J, d, rd0, mask, nnz)) return s;
+    if (int s = require_pointers({J, d, rd0, mask})) return s;
+    if (int s = require_sizes({C, m, nv})) return s;
+    if (int s = require_positive({delta})) return s;
     if (m_pos <= 0 || m_pos > m) return JISMPC_ERR_SIZE;
     const Index steps = C, rows = m, pos = m_pos, cols = nv;
+    if (int s = require_finite(d, steps * rows)) return s;
+    if (int s = require_finite(rd0, rows)) return s;
     for (const double *x : {W_pos, target_pos}) {
       if (int s = require_finite(x, steps * pos)) return s;
     }
@@ -84,27 +88,53 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     }
     if (int s = require_finite(p0, pos)) return s;
     if (int s = require_finite(w, steps * cols)) return s;
-    write_dynamics(steps, rows, cols, delta, J, d, rd0, mask, values, b_vel);
+    Index count = 0;
+    for (Index k = 0; k < rows * cols; ++k) {
+      if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
+      count += mask[k];
+    }
+    if (static_cast<Index>(nnz) != steps * count) return JISMPC_ERR_SIZE;
+    // per step, two passes over J_i (8.5 kB for G1: in L1): row-major, the warm start (7)-(9) (the states
+    // the accelerations w reach from (rd0, p0)) and its finiteness (x - x is 0 for finite x, NaN otherwise);
+    // column-major, (7)'s values -delta J_i in CSC order on the mask and zeros off it
+    const Index block = rows * cols;
+    const double *V_prev = rd0, *P_prev = p0;
+    for (Index i = 0; i < steps; ++i) {
+      const double *Ji = J + i * block, *wi = w + i * cols;
+      double *Vi = V + i * rows, *Pi = P + i * pos;
+      double probe = 0.0;
+      for (Index r = 0; r < rows; ++r) {
+        const double *Jr = Ji + cols * r;
+        double acc = 0.0;
+        for (Index c = 0; c < cols; ++c) {
+          acc += Jr[c] * wi[c];
+          probe += Jr[c] - Jr[c];
+        }
+        Vi[r] = V_prev[r] + delta * (d[r + rows * i] + acc);
+        b_vel[r + rows * i] = delta * d[r + rows * i] + (i == 0 ? rd0[r] : 0.0);
+      }
+      if (probe != 0.0) return JISMPC_ERR_NONFINITE;
+      double *out = values + i * count;
+      for (Index c = 0; c < cols; ++c) {
+        for (Index r = 0; r < rows; ++r) {
+          const double x = Ji[c + cols * r];
+          if (mask[c + cols * r]) {
+            *out++ = -delta * x;
+          } else if (x != 0.0) {
+            return JISMPC_ERR_STRUCTURE;
+          }
+        }
+      }
+      for (Index r = 0; r < pos; ++r) Pi[r] = P_prev[r] + 0.5 * delta * (V_prev[r] + Vi[r]);
+      V_prev = Vi;
+      P_prev = Pi;
+    }
     // (9) position rows: P^{k+1} - delta/2 V^{k+1} = p0 + delta/2 rd0 at the first node, 0 after.
     for (Index k = 0; k < steps * pos; ++k) b_pos[k] = 0.0;
     for (Index r = 0; r < pos; ++r) b_pos[r] = p0[r] + 0.5 * delta * rd0[r];
     // tracking terms: q = -W * target on the states
     for (Index k = 0; k < steps * pos; ++k) q_pos[k] = -W_pos[k] * target_pos[k];
     for (Index k = 0; k < steps * rows; ++k) q_vel[k] = -W_vel[k] * target_vel[k];
-    // warm start (7)-(9): the states the accelerations w reach from (rd0, p0)
-    const double *V_prev = rd0, *P_prev = p0;
-    for (Index i = 0; i < steps; ++i) {
-      const double *Ji = J + i * rows * cols, *wi = w + i * cols;
-      double *Vi = V + i * rows, *Pi = P + i * pos;
-      for (Index r = 0; r < rows; ++r) {
-        double acc = d[r + rows * i];
-        for (Index c = 0; c < cols; ++c) acc += Ji[c + cols * r] * wi[c];
-        Vi[r] = V_prev[r] + delta * acc;
-      }
-      for (Index r = 0; r < pos; ++r) Pi[r] = P_prev[r] + 0.5 * delta * (V_prev[r] + Vi[r]);
-      V_prev = Vi;
-      P_prev = Pi;
-    }
     return JISMPC_OK;
   });
 }

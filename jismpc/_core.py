@@ -340,6 +340,49 @@ def lifted_fill(
     return out
 
 
+class LiftedFill:
+    """:func:`lifted_fill` bound to fixed buffers, for the controller's loop: the arguments are checked once
+    here (every array used in place: C-contiguous float64 of the right shape, ``out`` writable), and each
+    call reads the buffers' current values. The core still checks every value (finite, J zero off the
+    mask) at every call."""
+
+    def __init__(self, J, d, rd0, p0, mask, delta, w, W_pos, W_vel, target_pos, target_vel, out):
+        _float64("J", J)
+        if J.ndim != 3:
+            raise ConfigError(f"J: expected a 3-D array (C, m, nv), got shape {J.shape}")
+        C, m, nv = J.shape
+        m_pos = _length("p0", p0)
+        if not 0 < m_pos <= m:
+            raise ConfigError(f"p0: expected 1..{m} task positions, got {m_pos}")
+        inputs = dict(J=(J, J.shape), d=(d, (C, m)), rd0=(rd0, (m,)), p0=(p0, (m_pos,)), w=(w, (C, nv)),
+                      W_pos=(W_pos, (C, m_pos)), W_vel=(W_vel, (C, m)), target_pos=(target_pos, (C, m_pos)),
+                      target_vel=(target_vel, (C, m)))
+        self.arrays = {name: _in_place(name, x, shape) for name, (x, shape) in inputs.items()}
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (m, nv):
+            got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
+            raise ConfigError(f"mask: expected a bool array of shape {(m, nv)}, got {got}")
+        self.mask = np.ascontiguousarray(mask).copy()
+        nnz = C * int(np.count_nonzero(self.mask))
+        sizes = (nnz, C * m, C * m_pos, C * m_pos, C * m, C * m, C * m_pos)
+        if len(out) != len(sizes):
+            raise ConfigError(f"out: expected {len(sizes)} buffers {LIFTED_FILL_OUT}, got {len(out)}")
+        self.out = tuple(_buffer(f"out[{k}] ({name})", x, (n,), "C")
+                         for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))
+        delta = float(delta)
+        a = self.arrays
+        self._args = (C, m, m_pos, nv, delta, _ptr(a["J"]), _ptr(a["d"]), _ptr(a["rd0"]), _ptr(a["p0"]),
+                      ffi.from_buffer("unsigned char[]", self.mask), nnz, _ptr(a["w"]), _ptr(a["W_pos"]),
+                      _ptr(a["W_vel"]), _ptr(a["target_pos"]), _ptr(a["target_vel"]), *(_ptr(x) for x in self.out))
+        self.delta = delta
+
+    def __call__(self) -> None:
+        status = lib.jismpc_lifted_fill(*self._args)
+        if status == lib.JISMPC_ERR_STRUCTURE:
+            _fail("lifted_fill", status, J=self.arrays["J"])
+        if status:
+            _fail("lifted_fill", status, delta=self.delta, **self.arrays)
+
+
 class KKTSolver:
     """The working-set KKT system of ``min 1/2 x^T P x + q^T x  s.t.  A_i x = b_i`` (active i), exactly,
     on the fixed patterns of ``P`` (upper triangle) and ``A`` (scipy CSC, indices sorted): the pattern
@@ -464,6 +507,16 @@ def _input(name: str, x: object, shape: tuple[int, ...], order: str) -> np.ndarr
     if x.shape != shape:
         raise ConfigError(f"{name}: expected shape {shape}, got {x.shape}")
     return np.asarray(x, order=order)
+
+
+def _in_place(name: str, x: object, shape: tuple[int, ...]) -> np.ndarray:
+    """An input read in place at every call (never copied): C-contiguous float64 of ``shape``."""
+    _float64(name, x)
+    if x.shape != shape:
+        raise ConfigError(f"{name}: expected shape {shape}, got {x.shape}")
+    if not x.flags.c_contiguous:
+        raise ConfigError(f"{name}: expected a C-contiguous array (it is read in place)")
+    return x
 
 
 def _buffer(name: str, x: object, shape: tuple[int, ...], orders: str) -> np.ndarray:

@@ -67,6 +67,8 @@ class LiftedQP:
         self.m_all = int(starts[-1])
         self.m_pos = self.task["l"].start
         self.mask = np.vstack([s.masks[name] for name in TASK_ROWS]).astype(bool)
+        self._bound = None  # (key, LiftedFill, J, d) of fill
+        self._inputs: dict[str, np.ndarray] = {}
         if self.mask.shape != (self.m_all, s.nv):
             raise ConfigError(f"masks: expected {s.nv} columns each, got {self.mask.shape}")
         C = s.C
@@ -220,9 +222,11 @@ class LiftedQP:
         s, lo, hi, q, x0 = self.spec, self.lo, self.hi, self.q, self.x0
         (va, vb), (pa, pb) = self.blocks["velocity"], self.blocks["position"]
         V, P = x0[self.off_V : self.off_P], x0[self.off_P : self.off_Z]
-        kernels.lifted_fill(J, d, rd0, p0, self.mask, s.delta, w, s.W_pos, s.W_vel, targets_pos, targets_vel,
-                            out=(self.Ax[: self.nnz_nu], lo[va:vb], lo[pa:pb], q[self.off_P : self.off_Z],
-                                 q[self.off_V : self.off_P], V, P))
+        fill = self._filler(kernels, J, d)
+        for name, value in (("rd0", rd0), ("p0", p0), ("w", w), ("target_pos", targets_pos),
+                            ("target_vel", targets_vel)):
+            np.copyto(self._inputs[name], value)
+        fill()
         hi[va:vb], hi[pa:pb] = lo[va:vb], lo[pa:pb]
         x0[: self.n_nu] = w.reshape(-1)
         x0[self.off_Z :] = self._zmp_states(V.reshape(s.C, -1), P.reshape(s.C, -1), rd0, zmp0).reshape(-1)
@@ -249,6 +253,25 @@ class LiftedQP:
                 q[self.V(nodes, com + axis)] -= s.w_f * fb * f_center[:, axis]
         if zmp_center is not None:
             q[self.off_Z :] = -s.w_f * zmp_center.reshape(-1)
+
+    def _filler(self, kernels, J, d):
+        """The kernels' ``LiftedFill`` bound to J, d (the caller's, read in place), this QP's input
+        buffers and its A, l, q, x0 slices; bound again when J, d or the kernels change."""
+        key = (id(kernels), id(J), id(d))
+        if self._bound is None or self._bound[0] != key:
+            s, C = self.spec, self.spec.C
+            (va, vb), (pa, pb) = self.blocks["velocity"], self.blocks["position"]
+            self._inputs = dict(rd0=np.zeros(self.m_all), p0=np.zeros(self.m_pos), w=np.zeros((C, s.nv)),
+                                target_pos=np.zeros((C, self.m_pos)), target_vel=np.zeros((C, self.m_all)))
+            i = self._inputs
+            args = (J, d, i["rd0"], i["p0"], self.mask, s.delta, i["w"], s.W_pos, s.W_vel, i["target_pos"],
+                    i["target_vel"])
+            out = (self.Ax[: self.nnz_nu], self.lo[va:vb], self.lo[pa:pb], self.q[self.off_P : self.off_Z],
+                   self.q[self.off_V : self.off_P], self.x0[self.off_V : self.off_P], self.x0[self.off_P : self.off_Z])
+            bind = getattr(kernels, "bind", None)  # mpc's timed kernels time each call
+            fill = bind("LiftedFill", *args, out=out) if bind else kernels.LiftedFill(*args, out=out)
+            self._bound = (key, fill, J, d)  # J, d kept alive: their ids stay theirs
+        return self._bound[1]
 
     def _zmp_states(self, V, P, rd0, zmp0) -> np.ndarray:
         """Z^k..Z^{k+C-1} (C, 2) of the ZMP definition rows (11) at the task states V, P (C, m_all), (C, m_pos)."""

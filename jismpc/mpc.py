@@ -147,8 +147,9 @@ class _TimedKernels:
         self._module, self.seconds = module, 0.0
 
     def __getattr__(self, name):
-        fn = getattr(self._module, name)
+        return self._timed(getattr(self._module, name))
 
+    def _timed(self, fn):
         def timed(*args, **kwargs):
             t0 = time.perf_counter()
             try:
@@ -157,6 +158,10 @@ class _TimedKernels:
                 self.seconds += time.perf_counter() - t0
 
         return timed
+
+    def bind(self, name: str, *args, **kwargs):
+        """A kernel bound once to fixed buffers (``module.<name>(...)``), each of its calls timed."""
+        return self._timed(getattr(self._module, name)(*args, **kwargs))
 
 
 def _sole_pose(lin, tag: str, yaw: float) -> np.ndarray:

@@ -193,6 +193,17 @@ def lifted_fill(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, p0: np.ndarray, m
     return out
 
 
+class LiftedFill:
+    """:func:`lifted_fill` bound to fixed buffers (the core's ``LiftedFill``): each call reads their values."""
+
+    def __init__(self, J, d, rd0, p0, mask, delta, w, W_pos, W_vel, target_pos, target_vel, out):
+        self._args = (J, d, rd0, p0, mask, delta, w, W_pos, W_vel, target_pos, target_vel)
+        self.out = tuple(out)
+
+    def __call__(self) -> None:
+        lifted_fill(*self._args, out=self.out)
+
+
 class KKTSolver:
     """The working-set KKT system of ``min 1/2 x^T P x + q^T x  s.t.  A_i x = b_i`` (active i), exactly:
     the twin of the core's (SciPy's sparse LU on the same regularised system, same refinement steps)."""

@@ -528,3 +528,33 @@ def test_lifted_fill_matches_reference_and_names_bad_arguments():
     with pytest.raises(CoreError) as info:
         core.lifted_fill(**{**args, "target_vel": bad})
     assert info.value.status == core.lib.JISMPC_ERR_NONFINITE and "(argument target_vel)" in str(info.value)
+
+
+def test_bound_lifted_fill_reads_its_buffers_and_matches_the_function():
+    """LiftedFill (core and twin): checked once, then each call = lifted_fill on the buffers' current values."""
+    C, m, nv, m_pos = 4, 5, 6, 3
+    J, d, rd0, mask = random_lifted(C, m, nv)
+    r = rng(C, m, nv, 8)
+    args = dict(J=J, d=d, rd0=rd0, p0=r.normal(size=m_pos), mask=mask, delta=DELTA, w=r.normal(size=(C, nv)),
+                W_pos=r.uniform(size=(C, m_pos)), W_vel=r.uniform(size=(C, m)), target_pos=r.normal(size=(C, m_pos)),
+                target_vel=r.normal(size=(C, m)))
+    sizes = [x.size for x in core.lifted_fill(**args)]
+    outs = {name: tuple(np.full(n, np.nan) for n in sizes) for name in ("core", "ref")}
+    bound = {"core": core.LiftedFill(**args, out=outs["core"]), "ref": ref.LiftedFill(**args, out=outs["ref"])}
+    for _ in range(2):
+        for f in bound.values():
+            f()
+        for got, twin, want in zip(outs["core"], outs["ref"], core.lifted_fill(**args)):
+            assert close(got, want) and close(twin, want)
+        args["w"] += 1.0  # in place: the next call reads the new values
+        args["target_vel"] *= 2.0
+    with pytest.raises(ConfigError, match="^w"):
+        core.LiftedFill(**{**args, "w": np.asfortranarray(np.zeros((C, nv)))[:, :nv]}, out=outs["core"])
+    with pytest.raises(ConfigError, match="^w"):
+        core.LiftedFill(**{**args, "w": np.zeros((nv, C)).T}, out=outs["core"])  # not C-contiguous
+    with pytest.raises(ConfigError, match=r"^out\[5\]"):
+        core.LiftedFill(**args, out=outs["core"][:5] + (np.zeros(sizes[5] + 1), outs["core"][6]))
+    args["J"][0, 0, 0] = np.nan
+    with pytest.raises(CoreError) as info:
+        bound["core"]()
+    assert info.value.status == core.lib.JISMPC_ERR_NONFINITE
