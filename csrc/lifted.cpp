@@ -88,42 +88,52 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     }
     if (int s = require_finite(p0, pos)) return s;
     if (int s = require_finite(w, steps * cols)) return s;
-    Index count = 0;
-    for (Index k = 0; k < rows * cols; ++k) {
-      if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
-      count += mask[k];
+    // the mask's entries in a step's CSC order (columns in turn, rows ascending), and those off it
+    using Indices = Eigen::Matrix<Index, Eigen::Dynamic, 1>;  // (no std::vector: its instances would be exported)
+    Indices on(rows * cols), on_row(rows * cols), on_col(rows * cols), off(rows * cols);
+    Index count = 0, n_off = 0;
+    for (Index c = 0; c < cols; ++c) {
+      for (Index r = 0; r < rows; ++r) {
+        const Index k = c + cols * r;
+        if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
+        if (mask[k]) {
+          on[count] = k;
+          on_row[count] = r;
+          on_col[count++] = c;
+        } else {
+          off[n_off++] = k;
+        }
+      }
     }
     if (static_cast<Index>(nnz) != steps * count) return JISMPC_ERR_SIZE;
-    // per step, two passes over J_i (8.5 kB for G1: in L1): row-major, the warm start (7)-(9) (the states
-    // the accelerations w reach from (rd0, p0)) and its finiteness (x - x is 0 for finite x, NaN otherwise);
-    // column-major, (7)'s values -delta J_i in CSC order on the mask and zeros off it
+    // per step: J_i zero off the mask; on it (7)'s values -delta J_i, J_i finite, and the warm start (7)-(9),
+    // the states the accelerations w reach from (rd0, p0)
     const Index block = rows * cols;
+    Vector acc(rows);
     const double *V_prev = rd0, *P_prev = p0;
     for (Index i = 0; i < steps; ++i) {
       const double *Ji = J + i * block, *wi = w + i * cols;
-      double *Vi = V + i * rows, *Pi = P + i * pos;
-      double probe = 0.0;
-      for (Index r = 0; r < rows; ++r) {
-        const double *Jr = Ji + cols * r;
-        double acc = 0.0;
-        for (Index c = 0; c < cols; ++c) {
-          acc += Jr[c] * wi[c];
-          probe += Jr[c] - Jr[c];
+      double *values_i = values + i * count, *Vi = V + i * rows, *Pi = P + i * pos;
+      bool nonzero = false;
+      for (Index n = 0; n < n_off; ++n) nonzero |= Ji[off[n]] != 0.0;
+      if (nonzero) {
+        for (Index n = 0; n < n_off; ++n) {
+          if (!std::isfinite(Ji[off[n]])) return JISMPC_ERR_NONFINITE;
         }
-        Vi[r] = V_prev[r] + delta * (d[r + rows * i] + acc);
-        b_vel[r + rows * i] = delta * d[r + rows * i] + (i == 0 ? rd0[r] : 0.0);
+        return JISMPC_ERR_STRUCTURE;
       }
-      if (probe != 0.0) return JISMPC_ERR_NONFINITE;
-      double *out = values + i * count;
-      for (Index c = 0; c < cols; ++c) {
-        for (Index r = 0; r < rows; ++r) {
-          const double x = Ji[c + cols * r];
-          if (mask[c + cols * r]) {
-            *out++ = -delta * x;
-          } else if (x != 0.0) {
-            return JISMPC_ERR_STRUCTURE;
-          }
-        }
+      for (Index r = 0; r < rows; ++r) acc[r] = d[r + rows * i];
+      bool bad = false;
+      for (Index n = 0; n < count; ++n) {
+        const double x = Ji[on[n]];
+        bad |= !std::isfinite(x);
+        values_i[n] = -delta * x;
+        acc[on_row[n]] += x * wi[on_col[n]];
+      }
+      if (bad) return JISMPC_ERR_NONFINITE;
+      for (Index r = 0; r < rows; ++r) {
+        Vi[r] = V_prev[r] + delta * acc[r];
+        b_vel[r + rows * i] = delta * d[r + rows * i] + (i == 0 ? rd0[r] : 0.0);
       }
       for (Index r = 0; r < pos; ++r) Pi[r] = P_prev[r] + 0.5 * delta * (V_prev[r] + Vi[r]);
       V_prev = Vi;
