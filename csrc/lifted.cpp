@@ -1,6 +1,8 @@
 // The lifted (non-condensed) QP: the per-iteration values of the dynamics rows (7), (9).
 #include "checks.hpp"
 
+#include <cstring>
+
 using namespace jismpc;
 
 namespace {
@@ -80,36 +82,49 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     const Index steps = C, rows = m, pos = m_pos, cols = nv;
     if (int s = require_finite(d, steps * rows)) return s;
     if (int s = require_finite(rd0, rows)) return s;
-    for (const double *x : {W_pos, target_pos}) {
-      if (int s = require_finite(x, steps * pos)) return s;
-    }
-    for (const double *x : {W_vel, target_vel}) {
-      if (int s = require_finite(x, steps * rows)) return s;
-    }
+    // tracking terms q = -W * target on the states; their finiteness is W's and the targets' (a product of
+    // finite values overflowing is reported as non-finite too)
+    bool bad_q = false;
+    for (Index k = 0; k < steps * pos; ++k) bad_q |= !std::isfinite(q_pos[k] = -W_pos[k] * target_pos[k]);
+    for (Index k = 0; k < steps * rows; ++k) bad_q |= !std::isfinite(q_vel[k] = -W_vel[k] * target_vel[k]);
+    if (bad_q) return JISMPC_ERR_NONFINITE;
     if (int s = require_finite(p0, pos)) return s;
     if (int s = require_finite(w, steps * cols)) return s;
-    // the mask's entries in a step's CSC order (columns in turn, rows ascending), and those off it
-    using Indices = Eigen::Matrix<Index, Eigen::Dynamic, 1>;  // (no std::vector: its instances would be exported)
-    Indices on(rows * cols), on_row(rows * cols), on_col(rows * cols), off(rows * cols);
-    Index count = 0, n_off = 0;
-    for (Index c = 0; c < cols; ++c) {
-      for (Index r = 0; r < rows; ++r) {
-        const Index k = c + cols * r;
-        if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
-        if (mask[k]) {
-          on[count] = k;
-          on_row[count] = r;
-          on_col[count++] = c;
-        } else {
-          off[n_off++] = k;
+    // the mask's entries in a step's CSC order (columns in turn, rows ascending), and those off it: int32
+    // lists kept between calls and rebuilt only when the mask changes (a controller passes the same one at
+    // every step); Eigen, not std::vector, whose instances the library would export
+    using Indices = Eigen::Matrix<int, Eigen::Dynamic, 1>;
+    using Bytes = Eigen::Matrix<unsigned char, Eigen::Dynamic, 1>;
+    static thread_local Indices on, on_row, on_col, off;
+    static thread_local Bytes seen;  // the mask the lists are of
+    static thread_local Index seen_cols = 0, count = 0, n_off = 0;
+    const Index size = rows * cols;
+    if (seen_cols != cols || seen.size() != size || std::memcmp(seen.data(), mask, static_cast<size_t>(size)) != 0) {
+      seen_cols = 0;  // invalid until rebuilt
+      for (Indices *list : {&on, &on_row, &on_col, &off}) list->resize(size);
+      count = n_off = 0;
+      for (Index c = 0; c < cols; ++c) {
+        for (Index r = 0; r < rows; ++r) {
+          const Index k = c + cols * r;
+          if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
+          if (mask[k]) {
+            on[count] = static_cast<int>(k);
+            on_row[count] = static_cast<int>(r);
+            on_col[count++] = static_cast<int>(c);
+          } else {
+            off[n_off++] = static_cast<int>(k);
+          }
         }
       }
+      seen = Eigen::Map<const Bytes>(mask, size);
+      seen_cols = cols;
     }
     if (static_cast<Index>(nnz) != steps * count) return JISMPC_ERR_SIZE;
     // per step: J_i zero off the mask; on it (7)'s values -delta J_i, J_i finite, and the warm start (7)-(9),
     // the states the accelerations w reach from (rd0, p0)
     const Index block = rows * cols;
-    Vector acc(rows);
+    static thread_local Vector acc;
+    if (acc.size() < rows) acc.resize(rows);
     const double *V_prev = rd0, *P_prev = p0;
     for (Index i = 0; i < steps; ++i) {
       const double *Ji = J + i * block, *wi = w + i * cols;
@@ -142,9 +157,6 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     // (9) position rows: P^{k+1} - delta/2 V^{k+1} = p0 + delta/2 rd0 at the first node, 0 after.
     for (Index k = 0; k < steps * pos; ++k) b_pos[k] = 0.0;
     for (Index r = 0; r < pos; ++r) b_pos[r] = p0[r] + 0.5 * delta * rd0[r];
-    // tracking terms: q = -W * target on the states
-    for (Index k = 0; k < steps * pos; ++k) q_pos[k] = -W_pos[k] * target_pos[k];
-    for (Index k = 0; k < steps * rows; ++k) q_vel[k] = -W_vel[k] * target_vel[k];
     return JISMPC_OK;
   });
 }

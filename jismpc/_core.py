@@ -19,6 +19,7 @@ a singular ``M``) raises :class:`~jismpc.errors.CoreError`. Both are ``ValueErro
 
 from __future__ import annotations
 
+import functools
 import operator
 import sys
 from pathlib import Path
@@ -370,13 +371,14 @@ class LiftedFill:
                          for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))
         delta = float(delta)
         a = self.arrays
-        self._args = (C, m, m_pos, nv, delta, _ptr(a["J"]), _ptr(a["d"]), _ptr(a["rd0"]), _ptr(a["p0"]),
-                      ffi.from_buffer("unsigned char[]", self.mask), nnz, _ptr(a["w"]), _ptr(a["W_pos"]),
-                      _ptr(a["W_vel"]), _ptr(a["target_pos"]), _ptr(a["target_vel"]), *(_ptr(x) for x in self.out))
+        self._call = functools.partial(
+            lib.jismpc_lifted_fill, C, m, m_pos, nv, delta, _ptr(a["J"]), _ptr(a["d"]), _ptr(a["rd0"]),
+            _ptr(a["p0"]), ffi.from_buffer("unsigned char[]", self.mask), nnz, _ptr(a["w"]), _ptr(a["W_pos"]),
+            _ptr(a["W_vel"]), _ptr(a["target_pos"]), _ptr(a["target_vel"]), *(_ptr(x) for x in self.out))
         self.delta = delta
 
     def __call__(self) -> None:
-        status = lib.jismpc_lifted_fill(*self._args)
+        status = self._call()
         if status == lib.JISMPC_ERR_STRUCTURE:
             _fail("lifted_fill", status, J=self.arrays["J"])
         if status:
