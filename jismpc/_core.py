@@ -306,39 +306,13 @@ def lifted_fill(
     sides, the position rows' right-hand sides, the tracking terms ``-W * target`` and the warm-start
     states V (C, m), P (C, m_pos) reached by the accelerations ``w`` (C, nv), returned flat in
     ``LIFTED_FILL_OUT`` order (or written into ``out``, contiguous buffers of those sizes)."""
-    _float64("J", J)
-    if J.ndim != 3:
-        raise ConfigError(f"J: expected a 3-D array (C, m, nv), got shape {J.shape}")
-    C, m, nv = J.shape
-    m_pos = _length("p0", p0)
-    if not 0 < m_pos <= m:
-        raise ConfigError(f"p0: expected 1..{m} task positions, got {m_pos}")
-    J = _input("J", J, J.shape, "C")
-    d, rd0, w = _input("d", d, (C, m), "C"), _input("rd0", rd0, (m,), "C"), _input("w", w, (C, nv), "C")
-    p0 = _input("p0", p0, (m_pos,), "C")
-    W_pos, target_pos = _input("W_pos", W_pos, (C, m_pos), "C"), _input("target_pos", target_pos, (C, m_pos), "C")
-    W_vel, target_vel = _input("W_vel", W_vel, (C, m), "C"), _input("target_vel", target_vel, (C, m), "C")
-    if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (m, nv):
-        got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
-        raise ConfigError(f"mask: expected a bool array of shape {(m, nv)}, got {got}")
-    mask = np.ascontiguousarray(mask)
-    nnz = C * int(np.count_nonzero(mask))
-    sizes = (nnz, C * m, C * m_pos, C * m_pos, C * m, C * m, C * m_pos)
-    if out is None:
-        out = tuple(np.empty(n) for n in sizes)
-    elif len(out) != len(sizes):
-        raise ConfigError(f"out: expected {len(sizes)} buffers {LIFTED_FILL_OUT}, got {len(out)}")
-    out = tuple(_buffer(f"out[{k}] ({name})", x, (n,), "C")
-                for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))
-    status = lib.jismpc_lifted_fill(C, m, m_pos, nv, delta, _ptr(J), _ptr(d), _ptr(rd0), _ptr(p0),
-                                    ffi.from_buffer("unsigned char[]", mask), nnz, _ptr(w), _ptr(W_pos), _ptr(W_vel),
-                                    _ptr(target_pos), _ptr(target_vel), *(_ptr(x) for x in out))
-    if status == lib.JISMPC_ERR_STRUCTURE:
-        _fail("lifted_fill", status, J=J)  # J nonzero outside its mask
-    if status:
-        _fail("lifted_fill", status, delta=delta, J=J, d=d, rd0=rd0, p0=p0, w=w, W_pos=W_pos, W_vel=W_vel,
-              target_pos=target_pos, target_vel=target_vel)
-    return out
+    inputs = dict(J=J, d=d, rd0=rd0, p0=p0, w=w, W_pos=W_pos, W_vel=W_vel, target_pos=target_pos,
+                  target_vel=target_vel)
+    for name, x in inputs.items():
+        _float64(name, x)
+    fill = LiftedFill(mask=mask, delta=delta, out=out, **{name: np.ascontiguousarray(x) for name, x in inputs.items()})
+    fill()
+    return fill.out
 
 
 class LiftedFill:
@@ -347,7 +321,7 @@ class LiftedFill:
     call reads the buffers' current values. The core still checks every value (finite, J zero off the
     mask) at every call."""
 
-    def __init__(self, J, d, rd0, p0, mask, delta, w, W_pos, W_vel, target_pos, target_vel, out):
+    def __init__(self, J, d, rd0, p0, mask, delta, w, W_pos, W_vel, target_pos, target_vel, out=None):
         _float64("J", J)
         if J.ndim != 3:
             raise ConfigError(f"J: expected a 3-D array (C, m, nv), got shape {J.shape}")
@@ -365,7 +339,9 @@ class LiftedFill:
         self.mask = np.ascontiguousarray(mask).copy()
         nnz = C * int(np.count_nonzero(self.mask))
         sizes = (nnz, C * m, C * m_pos, C * m_pos, C * m, C * m, C * m_pos)
-        if len(out) != len(sizes):
+        if out is None:
+            out = tuple(np.empty(n) for n in sizes)
+        elif len(out) != len(sizes):
             raise ConfigError(f"out: expected {len(sizes)} buffers {LIFTED_FILL_OUT}, got {len(out)}")
         self.out = tuple(_buffer(f"out[{k}] ({name})", x, (n,), "C")
                          for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))

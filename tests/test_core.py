@@ -510,13 +510,18 @@ def test_kkt_bad_inputs_name_the_argument():
     lib.jismpc_kkt_destroy(ffi.NULL)
 
 
-def test_lifted_fill_matches_reference_and_names_bad_arguments():
-    C, m, nv, m_pos = 4, 5, 6, 3
+def lifted_fill_args(C: int, m: int, nv: int, m_pos: int, seed: int) -> dict:
     J, d, rd0, mask = random_lifted(C, m, nv)
-    r = rng(C, m, nv, 7)
-    args = dict(J=J, d=d, rd0=rd0, p0=r.normal(size=m_pos), mask=mask, delta=DELTA, w=r.normal(size=(C, nv)),
+    r = rng(C, m, nv, seed)
+    return dict(J=J, d=d, rd0=rd0, p0=r.normal(size=m_pos), mask=mask, delta=DELTA, w=r.normal(size=(C, nv)),
                 W_pos=r.uniform(size=(C, m_pos)), W_vel=r.uniform(size=(C, m)), target_pos=r.normal(size=(C, m_pos)),
                 target_vel=r.normal(size=(C, m)))
+
+
+def test_lifted_fill_matches_reference_and_names_bad_arguments():
+    C, m, nv, m_pos = 4, 5, 6, 3
+    args = lifted_fill_args(C, m, nv, m_pos, 7)
+    mask = args["mask"]
     for got, want in zip(core.lifted_fill(**args), ref.lifted_fill(**args)):
         assert close(got, want)
     for name, value in (("p0", np.zeros(m + 1)), ("w", np.zeros((C, nv + 1))), ("W_vel", np.zeros((C, m_pos))),
@@ -533,11 +538,7 @@ def test_lifted_fill_matches_reference_and_names_bad_arguments():
 def test_bound_lifted_fill_reads_its_buffers_and_matches_the_function():
     """LiftedFill (core and twin): checked once, then each call = lifted_fill on the buffers' current values."""
     C, m, nv, m_pos = 4, 5, 6, 3
-    J, d, rd0, mask = random_lifted(C, m, nv)
-    r = rng(C, m, nv, 8)
-    args = dict(J=J, d=d, rd0=rd0, p0=r.normal(size=m_pos), mask=mask, delta=DELTA, w=r.normal(size=(C, nv)),
-                W_pos=r.uniform(size=(C, m_pos)), W_vel=r.uniform(size=(C, m)), target_pos=r.normal(size=(C, m_pos)),
-                target_vel=r.normal(size=(C, m)))
+    args = lifted_fill_args(C, m, nv, m_pos, 8)
     sizes = [x.size for x in core.lifted_fill(**args)]
     outs = {name: tuple(np.full(n, np.nan) for n in sizes) for name in ("core", "ref")}
     bound = {"core": core.LiftedFill(**args, out=outs["core"]), "ref": ref.LiftedFill(**args, out=outs["ref"])}
