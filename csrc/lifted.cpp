@@ -7,17 +7,23 @@ using namespace jismpc;
 
 namespace {
 
-// Checks shared by the lifted kernels: J (C steps of m x nv), d, rd0 finite; mask 0/1 with C x its ones = nnz;
-// J zero outside the mask.
-int check_dynamics(int C, int m, int nv, double delta, const double *J, const double *d, const double *rd0,
-                   const unsigned char *mask, int nnz) {
+// Checks shared by the lifted kernels: the step inputs present, C, m, nv, delta positive, d and rd0 finite.
+int check_steps(int C, int m, int nv, double delta, const double *J, const double *d, const double *rd0,
+                const unsigned char *mask) {
   if (int s = require_pointers({J, d, rd0, mask})) return s;
   if (int s = require_sizes({C, m, nv})) return s;
   if (int s = require_positive({delta})) return s;
+  if (int s = require_finite(d, static_cast<Index>(C) * m)) return s;
+  return require_finite(rd0, m);
+}
+
+// jismpc_lifted_dynamics' checks: check_steps, J (C steps of m x nv) finite; mask 0/1 with C x its ones = nnz;
+// J zero outside the mask.
+int check_dynamics(int C, int m, int nv, double delta, const double *J, const double *d, const double *rd0,
+                   const unsigned char *mask, int nnz) {
+  if (int s = check_steps(C, m, nv, delta, J, d, rd0, mask)) return s;
   const Index steps = C, rows = m, cols = nv;
   if (int s = require_finite(J, steps * rows * cols)) return s;
-  if (int s = require_finite(d, steps * rows)) return s;
-  if (int s = require_finite(rd0, rows)) return s;
   Index count = 0;
   for (Index k = 0; k < rows * cols; ++k) {
     if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
@@ -75,13 +81,9 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     if (int s = require_pointers({p0, w, W_pos, W_vel, target_pos, target_vel, values, b_vel, b_pos, q_pos, q_vel,
                                   V, P}))
       return s;
-    if (int s = require_pointers({J, d, rd0, mask})) return s;
-    if (int s = require_sizes({C, m, nv})) return s;
-    if (int s = require_positive({delta})) return s;
+    if (int s = check_steps(C, m, nv, delta, J, d, rd0, mask)) return s;
     if (m_pos <= 0 || m_pos > m) return JISMPC_ERR_SIZE;
     const Index steps = C, rows = m, pos = m_pos, cols = nv;
-    if (int s = require_finite(d, steps * rows)) return s;
-    if (int s = require_finite(rd0, rows)) return s;
     // tracking terms q = -W * target on the states; their finiteness is W's and the targets' (a product of
     // finite values overflowing is reported as non-finite too)
     bool bad_q = false;
