@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import re
 from dataclasses import dataclass
 from typing import Callable
 
@@ -199,6 +200,11 @@ def _negligible_inertia() -> dart.dynamics.Inertia:
     return dart.dynamics.Inertia(1e-9, np.zeros(3), 1e-12 * np.eye(3))
 
 
+# an <inertial> block whose mass is zero (Talos' camera frames): DART would warn about it and keep mass 0
+_ZERO_MASS_INERTIAL = re.compile(r"<inertial>(?:(?!</inertial>).)*?<mass\s+value=\"0(?:\.0*)?\"\s*/>.*?</inertial>",
+                                 re.DOTALL)
+
+
 def _load_skeleton(robot: Robot) -> dart.dynamics.Skeleton:
     """The robot's URDF in DART, collision shapes dropped; massless links (no inertial tag, or
     mass 0) get a negligible inertia instead of DART's default 1 kg or a singular one."""
@@ -207,7 +213,8 @@ def _load_skeleton(robot: Robot) -> dart.dynamics.Skeleton:
     options = dart.utils.DartLoader.Options()
     options.mDefaultInertia = _negligible_inertia()
     loader.setOptions(options)
-    skeleton = loader.parseSkeleton(dart.common.Uri(str(robot.urdf_path)))
+    urdf = _ZERO_MASS_INERTIAL.sub("", robot.urdf_path.read_text())
+    skeleton = loader.parseSkeletonString(urdf, dart.common.Uri(str(robot.urdf_path)))
     if skeleton is None:
         raise ConfigError(f"DART could not parse the URDF {robot.urdf_path}")
     for body in skeleton.getBodyNodes():

@@ -53,6 +53,16 @@ def test_mass_matches_pinocchio(sim, robot):
     assert min(b.getMass() for b in sim.skeleton.getBodyNodes()) < 1e-6  # massless links stay massless
 
 
+def test_zero_mass_links_load_without_dart_warnings(capfd):
+    """Talos' camera frames have <mass value="0"/>: they load massless, and DART prints nothing about them."""
+    talos = Robot("talos")
+    skeleton = Simulation(talos).skeleton
+    err = capfd.readouterr().err
+    assert "zero mass" not in err, err
+    assert skeleton.getBodyNode("rgbd_rgb_frame").getMass() < 1e-6
+    assert skeleton.getMass() == pytest.approx(talos.mass, rel=1e-6)
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_reset_state_round_trip(sim, robot, seed):
     q, v = random_state(robot, seed)
