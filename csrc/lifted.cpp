@@ -1,6 +1,7 @@
 // The lifted (non-condensed) QP: the per-iteration values of the dynamics rows (7), (9).
 #include "checks.hpp"
 
+#include <cstdint>
 #include <cstring>
 
 using namespace jismpc;
@@ -92,65 +93,73 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
     if (bad_q) return JISMPC_ERR_NONFINITE;
     if (int s = require_finite(p0, pos)) return s;
     if (int s = require_finite(w, steps * cols)) return s;
-    // the mask's entries in a step's CSC order (columns in turn, rows ascending), and those off it: int32
-    // lists kept between calls and rebuilt only when the mask changes (a controller passes the same one at
-    // every step); Eigen, not std::vector, whose instances the library would export
+    // the mask's entries in a step's CSC order (columns in turn, rows ascending) and a row-major bit mask of
+    // the entries off it: kept between calls and rebuilt only when the mask changes (a controller passes
+    // the same one at every step); Eigen, not std::vector, whose instances the library would export
     using Indices = Eigen::Matrix<int, Eigen::Dynamic, 1>;
     using Bytes = Eigen::Matrix<unsigned char, Eigen::Dynamic, 1>;
-    static thread_local Indices on, on_row, on_col, off;
+    using Bits = Eigen::Matrix<std::uint64_t, Eigen::Dynamic, 1>;
+    static thread_local Indices on;
+    static thread_local Bits off;  // |x|'s bits (all but the sign) off the mask, 0 on it
     static thread_local Bytes seen;  // the mask the lists are of
-    static thread_local Index seen_cols = 0, count = 0, n_off = 0;
+    static thread_local Index seen_cols = 0, count = 0;
     const Index size = rows * cols;
     if (seen_cols != cols || seen.size() != size || std::memcmp(seen.data(), mask, static_cast<size_t>(size)) != 0) {
       seen_cols = 0;  // invalid until rebuilt
-      for (Indices *list : {&on, &on_row, &on_col, &off}) list->resize(size);
-      count = n_off = 0;
+      on.resize(size);
+      off.resize(size);
+      count = 0;
+      for (Index k = 0; k < size; ++k) {
+        if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
+        off[k] = mask[k] ? 0 : ~(std::uint64_t{1} << 63);
+      }
       for (Index c = 0; c < cols; ++c) {
         for (Index r = 0; r < rows; ++r) {
-          const Index k = c + cols * r;
-          if (mask[k] > 1) return JISMPC_ERR_ARGUMENT;
-          if (mask[k]) {
-            on[count] = static_cast<int>(k);
-            on_row[count] = static_cast<int>(r);
-            on_col[count++] = static_cast<int>(c);
-          } else {
-            off[n_off++] = static_cast<int>(k);
-          }
+          if (mask[c + cols * r]) on[count++] = static_cast<int>(c + cols * r);
         }
       }
       seen = Eigen::Map<const Bytes>(mask, size);
       seen_cols = cols;
     }
     if (static_cast<Index>(nnz) != steps * count) return JISMPC_ERR_SIZE;
-    // per step: J_i zero off the mask; on it (7)'s values -delta J_i, J_i finite, and the warm start (7)-(9),
-    // the states the accelerations w reach from (rd0, p0)
+    // per step, J_i read row by row: zero off the mask (x != 0 or NaN is a nonzero bit of |x|), and the
+    // task accelerations J_i w_i + d_i (over every entry: J_i's others are zero); those finite (w and d
+    // are) prove J_i finite on the mask, else it is checked entry by entry (a product may have
+    // overflowed). Then (7)'s values -delta J_i in CSC order, and the warm start (7)-(9): the states the
+    // accelerations w reach from (rd0, p0).
     const Index block = rows * cols;
     static thread_local Vector acc;
     if (acc.size() < rows) acc.resize(rows);
+    const std::uint64_t *off_bits = off.data();
+    const int *on_k = on.data();
     const double *V_prev = rd0, *P_prev = p0;
     for (Index i = 0; i < steps; ++i) {
-      const double *Ji = J + i * block, *wi = w + i * cols;
+      const double *Ji = J + i * block, *wi = w + i * cols, *di = d + i * rows;
       double *values_i = values + i * count, *Vi = V + i * rows, *Pi = P + i * pos;
-      bool nonzero = false;
-      for (Index n = 0; n < n_off; ++n) nonzero |= Ji[off[n]] != 0.0;
+      std::uint64_t nonzero = 0;
+      for (Index k = 0; k < block; ++k) {
+        std::uint64_t bits;
+        std::memcpy(&bits, Ji + k, sizeof bits);
+        nonzero |= bits & off_bits[k];
+      }
       if (nonzero) {
-        for (Index n = 0; n < n_off; ++n) {
-          if (!std::isfinite(Ji[off[n]])) return JISMPC_ERR_NONFINITE;
+        for (Index k = 0; k < block; ++k) {
+          if (off_bits[k] && !std::isfinite(Ji[k])) return JISMPC_ERR_NONFINITE;
         }
         return JISMPC_ERR_STRUCTURE;
       }
-      for (Index r = 0; r < rows; ++r) acc[r] = d[r + rows * i];
-      bool bad = false;
-      for (Index n = 0; n < count; ++n) {
-        const double x = Ji[on[n]];
-        bad |= !std::isfinite(x);
-        values_i[n] = -delta * x;
-        acc[on_row[n]] += x * wi[on_col[n]];
+      acc.head(rows).noalias() = ConstRowMajorMap(Ji, rows, cols) * ConstVectorMap(wi, cols);
+      bool finite = true;
+      for (Index r = 0; r < rows; ++r) finite &= std::isfinite(acc[r] += di[r]);
+      if (!finite) {
+        for (Index n = 0; n < count; ++n) {
+          if (!std::isfinite(Ji[on_k[n]])) return JISMPC_ERR_NONFINITE;
+        }
       }
-      if (bad) return JISMPC_ERR_NONFINITE;
+      for (Index n = 0; n < count; ++n) values_i[n] = -delta * Ji[on_k[n]];
       for (Index r = 0; r < rows; ++r) {
         Vi[r] = V_prev[r] + delta * acc[r];
-        b_vel[r + rows * i] = delta * d[r + rows * i] + (i == 0 ? rd0[r] : 0.0);
+        b_vel[r + rows * i] = delta * di[r] + (i == 0 ? rd0[r] : 0.0);
       }
       for (Index r = 0; r < pos; ++r) Pi[r] = P_prev[r] + 0.5 * delta * (V_prev[r] + Vi[r]);
       V_prev = Vi;
