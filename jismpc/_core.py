@@ -69,6 +69,16 @@ int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const doub
                        const double *W_pos, const double *W_vel, const double *target_pos,
                        const double *target_vel, double *values, double *b_vel,
                        double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
+typedef struct jismpc_lifted_fill_args {
+  int C, m, m_pos, nv;
+  double delta;
+  const double *J, *d, *rd0, *p0;
+  const unsigned char *mask;
+  int nnz;
+  const double *w, *W_pos, *W_vel, *target_pos, *target_vel;
+  double *values, *b_vel, *b_pos, *q_pos, *q_vel, *V, *P;
+} jismpc_lifted_fill_args;
+int jismpc_lifted_fill_packed(const jismpc_lifted_fill_args *args);
 typedef struct jismpc_kkt jismpc_kkt;
 int jismpc_kkt_create(int n, int m, const int *P_colptr, const int *P_rowind, int P_nnz,
                       const int *A_colptr, const int *A_rowind, int A_nnz, jismpc_kkt **out);
@@ -347,18 +357,26 @@ class LiftedFill:
                          for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))
         delta = float(delta)
         a = self.arrays
-        self._call = functools.partial(
-            lib.jismpc_lifted_fill, C, m, m_pos, nv, delta, _ptr(a["J"]), _ptr(a["d"]), _ptr(a["rd0"]),
-            _ptr(a["p0"]), ffi.from_buffer("unsigned char[]", self.mask), nnz, _ptr(a["w"]), _ptr(a["W_pos"]),
-            _ptr(a["W_vel"]), _ptr(a["target_pos"]), _ptr(a["target_vel"]), *(_ptr(x) for x in self.out))
+        pointers = dict(J=_ptr(a["J"]), d=_ptr(a["d"]), rd0=_ptr(a["rd0"]), p0=_ptr(a["p0"]),
+                        mask=ffi.from_buffer("unsigned char[]", self.mask), w=_ptr(a["w"]), W_pos=_ptr(a["W_pos"]),
+                        W_vel=_ptr(a["W_vel"]), target_pos=_ptr(a["target_pos"]), target_vel=_ptr(a["target_vel"]),
+                        **{name: _ptr(x) for name, x in zip(LIFTED_FILL_OUT, self.out)})
+        # the arguments bound once in the core's struct (the pointers kept alive with it): a call passes one
+        self._struct = ffi.new("jismpc_lifted_fill_args *", dict(C=C, m=m, m_pos=m_pos, nv=nv, delta=delta, nnz=nnz,
+                                                                 **pointers))
+        self._pointers = pointers
+        self._call = functools.partial(lib.jismpc_lifted_fill_packed, self._struct)
         self.delta = delta
 
     def __call__(self) -> None:
         status = self._call()
+        if status:
+            self._fail(status)
+
+    def _fail(self, status: int) -> None:
         if status == lib.JISMPC_ERR_STRUCTURE:
             _fail("lifted_fill", status, J=self.arrays["J"])
-        if status:
-            _fail("lifted_fill", status, delta=self.delta, **self.arrays)
+        _fail("lifted_fill", status, delta=self.delta, **self.arrays)
 
 
 class KKTSolver:

@@ -31,6 +31,17 @@ def c_declarations(text: str) -> dict[str, str]:
     return {node.name: generator.visit(node) for node in ast.ext if isinstance(node, c_ast.Decl)}
 
 
+def c_typedefs(text: str) -> dict[str, str]:
+    """Typedefs of C source (as c_declarations reads it), rendered canonically: the structs passed by pointer."""
+    text = re.sub(r"/\*.*?\*/|//[^\n]*", "", text, flags=re.S)
+    lines = [line for line in text.splitlines() if not line.lstrip().startswith("#")]
+    text = "\n".join(lines).replace('extern "C" {', "").replace("JISMPC_API", "")
+    text = re.sub(r"^\}\s*$", "", text, flags=re.M)
+    generator = c_generator.CGenerator()
+    ast = c_parser.CParser().parse(text)
+    return {node.name: generator.visit(node) for node in ast.ext if isinstance(node, c_ast.Typedef)}
+
+
 def c_constants(text: str) -> dict[str, int]:
     return {name: int(value) for name, value in re.findall(r"#define\s+(JISMPC_\w+)\s+(-?\d+)\s*$", text, flags=re.M)}
 
@@ -52,7 +63,9 @@ def test_header_declarations_match_the_cdef():
     header = HEADER.read_text()
     declared = c_declarations(header)
     assert declared == c_declarations(_core.CDEF)
-    assert len(declared) == 21
+    assert len(declared) == 22
+    typedefs = c_typedefs(header)
+    assert typedefs == c_typedefs(_core.CDEF) and "jismpc_lifted_fill_args" in typedefs  # same struct layout
     assert c_constants(header) == c_constants(_core.CDEF) and len(c_constants(header)) == 8
     for name in declared:
         getattr(_core.lib, name)  # resolves in the loaded library

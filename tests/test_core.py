@@ -559,3 +559,63 @@ def test_bound_lifted_fill_reads_its_buffers_and_matches_the_function():
     with pytest.raises(CoreError) as info:
         bound["core"]()
     assert info.value.status == core.lib.JISMPC_ERR_NONFINITE
+
+
+def test_lifted_fill_follows_a_change_of_mask_and_checks_every_entry():
+    """The core keeps per-mask index lists between calls: a call with another mask (or shape) must not
+    reuse them, and the values it writes are the twin's whatever the previous call was."""
+    C, m, nv, m_pos = 3, 7, 5, 4
+    base = lifted_fill_args(C, m, nv, m_pos, 9)
+    r = rng(C, m, nv, 10)
+    masks = [base["mask"], r.random((m, nv)) < 0.4, np.ones((m, nv), dtype=bool), base["mask"]]
+    masks[1][0] = True  # differs from the first
+    cases = [{**base, "mask": mk, "J": r.normal(size=(C, m, nv)) * mk} for mk in masks]
+    # the first mask's very bytes as another shape (nv, m): the lists are per shape too
+    other = lifted_fill_args(C, nv, m, m_pos, 11)
+    other["mask"] = masks[0].reshape(nv, m)
+    other["J"] = r.normal(size=(C, nv, m)) * other["mask"]
+    cases += [other, cases[0], lifted_fill_args(C, m, nv + 2, m_pos, 12), cases[0]]
+    for args in cases:
+        got = core.lifted_fill(**args)
+        for out in got:
+            out[:] = np.nan
+        got = core.lifted_fill(**args)  # into fresh buffers: nothing of an earlier call survives
+        for g, want in zip(got, ref.lifted_fill(**args)):
+            assert close(g, want)
+    # a J that fits the all-ones mask but not the first: the first's lists must be the ones checked
+    full = cases[2]
+    with pytest.raises(CoreError) as info:
+        core.lifted_fill(**{**full, "mask": masks[0]})
+    assert info.value.status == core.lib.JISMPC_ERR_STRUCTURE and "(argument J)" in str(info.value)
+    with pytest.raises(ValueError):
+        ref.lifted_fill(**{**full, "mask": masks[0]})
+    # every step checked: a nonzero off the mask, a NaN off it, an inf on it at the last step
+    args = cases[0]
+    off, on = np.argwhere(~masks[0])[0], np.argwhere(masks[0])[0]
+    for where, value, status in ((off, 1e-300, core.lib.JISMPC_ERR_STRUCTURE), (off, np.nan, core.lib.JISMPC_ERR_NONFINITE),
+                                 (off, -np.inf, core.lib.JISMPC_ERR_NONFINITE), (on, np.inf, core.lib.JISMPC_ERR_NONFINITE),
+                                 (on, np.nan, core.lib.JISMPC_ERR_NONFINITE)):
+        for w in (args["w"], np.zeros_like(args["w"])):  # inf * 0 is NaN: the product check still sees it
+            J = args["J"].copy()
+            J[C - 1, where[0], where[1]] = value
+            with pytest.raises(CoreError) as info:
+                core.lifted_fill(**{**args, "J": J, "w": w})
+            assert info.value.status == status
+    J = args["J"].copy()
+    J[C - 1, off[0], off[1]] = -0.0  # a zero, whatever its sign
+    for g, want in zip(core.lifted_fill(**{**args, "J": J}), ref.lifted_fill(**{**args, "J": J})):
+        assert close(g, want)
+    # finite J and w whose product overflows: not an error (the twin's inf), the values still written
+    J = args["J"].copy()
+    J[0, on[0], on[1]] = 1e300
+    w = args["w"].copy()
+    w[0, on[1]] = 1e300
+    got, want = core.lifted_fill(**{**args, "J": J, "w": w}), ref.lifted_fill(**{**args, "J": J, "w": w})
+    assert close(got[0], want[0]) and not np.all(np.isfinite(got[5]))
+    # the mask's values are 0 or 1, checked when its lists are built
+    lib, ffi = core.lib, core.ffi
+    buf = ffi.new("double[16]")
+    flags = ffi.new("unsigned char[4]", [1, 2, 0, 1])
+    assert lib.jismpc_lifted_fill(1, 2, 1, 2, DELTA, buf, buf, buf, buf, flags, 3, buf, buf, buf, buf, buf, buf, buf,
+                                  buf, buf, buf, buf, buf) == lib.JISMPC_ERR_ARGUMENT
+    assert lib.jismpc_lifted_fill_packed(ffi.NULL) == lib.JISMPC_ERR_NULL

@@ -108,6 +108,19 @@ JISMPC_API int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta,
                                   const double *target_vel, double *values, double *b_vel,
                                   double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
 
+/* jismpc_lifted_fill with its arguments in a struct (same names, same meaning), for a caller that
+ * binds them once and calls at every step: one pointer to pass instead of 23 values. NULL: status 1. */
+typedef struct jismpc_lifted_fill_args {
+  int C, m, m_pos, nv;
+  double delta;
+  const double *J, *d, *rd0, *p0;
+  const unsigned char *mask;
+  int nnz;
+  const double *w, *W_pos, *W_vel, *target_pos, *target_vel;
+  double *values, *b_vel, *b_pos, *q_pos, *q_vel, *V, *P;
+} jismpc_lifted_fill_args;
+JISMPC_API int jismpc_lifted_fill_packed(const jismpc_lifted_fill_args *args);
+
 /* The equality-constrained QP  min 1/2 x'Px + q'x  s.t.  A_i x = b_i  (rows i with active[i] = 1),
  * exactly, on a fixed sparse pattern: the refinement that replaces OSQP's polishing (its working set
  * comes from OSQP's answer). P (n x n, upper triangle) and A (m x n) are CSC patterns (colptr n + 1
