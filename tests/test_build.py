@@ -20,26 +20,25 @@ HEADER = ROOT / "csrc" / "include" / "jismpc_core.h"
 EXTENSION_PATTERNS = ("*.cpython-*.so", "*.abi3.so", "*.pyd", "*.cpython-*.dylib")
 
 
-def c_declarations(text: str) -> dict[str, str]:
-    """Function declarations of C source (comments, preprocessor lines and extern "C" removed), rendered canonically."""
+def _c_nodes(text: str) -> list:
+    """Top-level nodes of C source, comments, preprocessor lines and extern "C" removed."""
     text = re.sub(r"/\*.*?\*/|//[^\n]*", "", text, flags=re.S)
     lines = [line for line in text.splitlines() if not line.lstrip().startswith("#")]
     text = "\n".join(lines).replace('extern "C" {', "").replace("JISMPC_API", "")
     text = re.sub(r"^\}\s*$", "", text, flags=re.M)
+    return c_parser.CParser().parse(text).ext
+
+
+def c_declarations(text: str) -> dict[str, str]:
+    """Function declarations of C source, rendered canonically."""
     generator = c_generator.CGenerator()
-    ast = c_parser.CParser().parse(text)
-    return {node.name: generator.visit(node) for node in ast.ext if isinstance(node, c_ast.Decl)}
+    return {node.name: generator.visit(node) for node in _c_nodes(text) if isinstance(node, c_ast.Decl)}
 
 
 def c_typedefs(text: str) -> dict[str, str]:
-    """Typedefs of C source (as c_declarations reads it), rendered canonically: the structs passed by pointer."""
-    text = re.sub(r"/\*.*?\*/|//[^\n]*", "", text, flags=re.S)
-    lines = [line for line in text.splitlines() if not line.lstrip().startswith("#")]
-    text = "\n".join(lines).replace('extern "C" {', "").replace("JISMPC_API", "")
-    text = re.sub(r"^\}\s*$", "", text, flags=re.M)
+    """Typedefs of C source, rendered canonically: the structs passed by pointer."""
     generator = c_generator.CGenerator()
-    ast = c_parser.CParser().parse(text)
-    return {node.name: generator.visit(node) for node in ast.ext if isinstance(node, c_ast.Typedef)}
+    return {node.name: generator.visit(node) for node in _c_nodes(text) if isinstance(node, c_ast.Typedef)}
 
 
 def c_constants(text: str) -> dict[str, int]:
