@@ -140,6 +140,37 @@ class QPSolution:
 _OK = {"solved", "solved inaccurate"}
 
 
+def _invalid_data(q: np.ndarray, lo: np.ndarray, hi: np.ndarray, **values: np.ndarray) -> str:
+    """Why OSQP would reject this QP data, or "" (its update keeps the previous problem on a rejection)."""
+    for name, x in (("q", q), *values.items()):
+        if not np.all(np.isfinite(x)):
+            return f"{name} has {int(np.count_nonzero(~np.isfinite(x)))} non-finite values"
+    bad = np.flatnonzero(~(lo <= hi))  # NaN bounds count as bad
+    if bad.size:
+        return f"lo > hi (or NaN) at {bad.size} rows, first row {int(bad[0])}"
+    return ""
+
+
+def _rejected(reason: str, n: int, m: int, x0: np.ndarray | None, t0: float) -> QPSolution:
+    x = np.array(x0, dtype=float) if x0 is not None else np.zeros(n)
+    return QPSolution(x=x, y=np.zeros(m), status=f"invalid data: {reason}", ok=False, iterations=0,
+                      prim_res=np.inf, dual_res=np.inf, solve_ms=1e3 * (time.perf_counter() - t0))
+
+
+def _update(solver: osqp.OSQP, q, lo, hi, Px=None, Ax=None) -> str:
+    """OSQP's in-place update with its exit codes checked, or why it failed: the Python wrapper drops them,
+    and a rejected update leaves the previous data in place, which the next solve would silently solve."""
+    low = getattr(solver, "_solver", None)
+    if low is None or not hasattr(low, "update_data_vec") or not hasattr(low, "update_data_mat"):
+        solver.update(**{k: v for k, v in dict(q=q, l=lo, u=hi, Px=Px, Ax=Ax).items() if v is not None})
+        return ""
+    if low.update_data_vec(q=q, l=lo, u=hi):
+        return "OSQP rejected q, l, u"
+    if low.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None):
+        return "OSQP rejected the matrix values (KKT not quasi-definite)"
+    return ""
+
+
 class OSQPSolver:
     """OSQP on a fixed pattern: the upper triangle of ``H`` (dense) and the nonzeros of ``A_mask``."""
 
@@ -169,6 +200,8 @@ class OSQPSolver:
         t0 = time.perf_counter()
         Px, Ax = self._values(qp)
         lo, hi = np.maximum(qp.lo, -osqp.constant("OSQP_INFTY")), np.minimum(qp.hi, osqp.constant("OSQP_INFTY"))
+        if reason := _invalid_data(qp.g, lo, hi, H=Px, A=Ax):
+            return _rejected(reason, self.n, self.m, x0, t0)
         if self._solver is None:
             self._solver = osqp.OSQP()
             P = self._P_pat.copy()
@@ -176,8 +209,9 @@ class OSQPSolver:
             A = self._A_pat.copy()
             A.data = Ax
             self._solver.setup(P, qp.g, A, lo, hi, **self.settings.as_kwargs())
-        else:
-            self._solver.update(Px=Px, Ax=Ax, q=qp.g, l=lo, u=hi)
+        elif reason := _update(self._solver, qp.g, lo, hi, Px=Px, Ax=Ax):
+            self._solver = None  # set up anew next time: no stale data
+            return _rejected(reason, self.n, self.m, x0, t0)
         if x0 is not None:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
         res = self._solver.solve(raise_error=False)
@@ -394,6 +428,8 @@ class SparseOSQPSolver:
         if Ax.shape != (self.A_pattern.nnz,):
             raise ConfigError(f"Ax: expected {self.A_pattern.nnz} values, got shape {Ax.shape}")
         t0 = time.perf_counter()
+        if reason := _invalid_data(q, lo, hi, A=Ax):
+            return _rejected(reason, self.n, self.m, x0, t0)
         if self.refinement is not None and self.settings.warm_working_set and y0 is not None:
             # before clipping the bounds to OSQP's infinity: a row off contact (+-inf) is never in the guess
             exact = self.refinement.solve_from_multipliers(q, Ax, lo, hi, y0, rounds=self.settings.warm_rounds)
@@ -407,8 +443,9 @@ class SparseOSQPSolver:
             A = self.A_pattern.copy()
             A.data = Ax.copy()
             self._solver.setup(self.P, q, A, lo, hi, **self._kwargs())
-        else:
-            self._solver.update(Ax=Ax, q=q, l=lo, u=hi)
+        elif reason := _update(self._solver, q, lo, hi, Ax=Ax):
+            self._solver = None  # set up anew next time: no stale data
+            return _rejected(reason, self.n, self.m, x0, t0)
         if x0 is not None:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
         res = self._solver.solve(raise_error=False)

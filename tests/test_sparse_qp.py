@@ -257,3 +257,59 @@ def test_fill_in_the_core_matches_its_twin_and_the_warm_start(robot):
     np.testing.assert_allclose(P, x[L_core.off_P : L_core.off_Z], rtol=0, atol=1e-12)
     Z = L_core._zmp_states(V.reshape(spec.C, -1), P.reshape(spec.C, -1), rd0, np.zeros(2))
     np.testing.assert_allclose(Z.reshape(-1), x[L_core.off_Z :], rtol=0, atol=1e-12)
+
+
+def _bad_bounds(lo, hi):
+    lo, hi = lo.copy(), hi.copy()
+    row = int(np.flatnonzero(np.isfinite(lo) & np.isfinite(hi))[0])
+    lo[row], hi[row] = hi[row] + 1.0, hi[row]  # lo > hi
+    return lo, hi, row
+
+
+@pytest.mark.parametrize("refinement", ["core", "osqp"])
+def test_invalid_data_is_a_reported_failure_never_the_previous_problem_solved(robot, recorded, refinement):
+    """OSQP's update rejects lo > hi or non-finite values, keeps the previous problem and would solve that; the
+    solver reports the rejection instead, and the next valid QP is solved as if set up anew."""
+    import dataclasses
+
+    from jismpc.qp import OSQPSolver, SparseOSQPSolver
+
+    mpc, records = recorded
+    (sqp0, qp0, _), (sqp1, qp1, _) = records[0], records[-1]
+    settings = dataclasses.replace(mpc.params.osqp, refinement=refinement)
+    solver = SparseOSQPSolver(sqp0.P, sqp0.A, settings)
+    assert solver.solve_qp(sqp0).ok
+    lo, hi, row = _bad_bounds(sqp1.lo, sqp1.hi)
+    for q, Ax, lo_, hi_, why in ((sqp1.q, sqp1.A.data, lo, hi, f"first row {row}"),
+                                 (np.where(np.arange(solver.n) == 3, np.nan, sqp1.q), sqp1.A.data, sqp1.lo, sqp1.hi, "q has 1"),
+                                 (sqp1.q, np.where(np.arange(sqp1.A.nnz) == 5, np.inf, sqp1.A.data), sqp1.lo, sqp1.hi, "A has 1")):
+        bad = solver.solve(q, Ax, lo_, hi_)
+        assert not bad.ok and bad.status.startswith("invalid data") and why in bad.status, bad.status
+    good, fresh = solver.solve_qp(sqp1), SparseOSQPSolver(sqp1.P, sqp1.A, settings).solve_qp(sqp1)
+    assert good.ok and np.abs(good.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
+
+    dense = OSQPSolver(mpc.n, qp0.A != 0, mpc.params.osqp)
+    assert dense.solve(qp0).ok
+    lo, hi, row = _bad_bounds(qp1.lo, qp1.hi)
+    bad = dense.solve(dataclasses.replace(qp1, lo=lo, hi=hi))
+    assert not bad.ok and bad.status == f"invalid data: lo > hi (or NaN) at 1 rows, first row {row}"
+    good, fresh = dense.solve(qp1), OSQPSolver(mpc.n, qp0.A != 0, mpc.params.osqp).solve(qp1)
+    assert good.ok and np.abs(good.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
+
+
+def test_a_rejected_osqp_update_is_reported_and_the_solver_set_up_anew(recorded, monkeypatch):
+    """OSQP's own rejection of an update (e.g. a KKT matrix that is not quasi-definite, which no check before it
+    can foresee) is read from its exit code, reported, and the next solve starts from a fresh setup."""
+    from jismpc.qp import SparseOSQPSolver
+
+    mpc, records = recorded
+    (sqp0, _, _), (sqp1, _, _) = records[0], records[-1]
+    solver = SparseOSQPSolver(sqp0.P, sqp0.A, mpc.params.osqp)
+    assert solver.solve_qp(sqp0).ok
+    low = solver._solver._solver
+    monkeypatch.setattr(type(low), "update_data_mat", lambda self, **kwargs: 1, raising=True)
+    bad = solver.solve(sqp1.q, sqp1.A.data, sqp1.lo, sqp1.hi)  # no y0: OSQP runs (no warm working set)
+    assert not bad.ok and "KKT not quasi-definite" in bad.status and solver._solver is None
+    monkeypatch.undo()
+    good, fresh = solver.solve_qp(sqp1), SparseOSQPSolver(sqp1.P, sqp1.A, mpc.params.osqp).solve_qp(sqp1)
+    assert good.ok and np.abs(good.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
