@@ -171,6 +171,17 @@ def _update(solver: osqp.OSQP, q, lo, hi, Px=None, Ax=None) -> str:
     return ""
 
 
+def _setup(P: sp.csc_matrix, q, A: sp.csc_matrix, lo, hi, **settings) -> tuple[osqp.OSQP | None, str]:
+    """A new OSQP workspace, or (None, why not): OSQP raises when its KKT matrix cannot be factored
+    (e.g. a non-convex P), and that is a failed QP like any other, not an error of the caller."""
+    solver = osqp.OSQP()
+    try:
+        solver.setup(P, q, A, lo, hi, **settings)
+    except (osqp.OSQPException, ValueError) as exc:
+        return None, f"OSQP setup failed ({type(exc).__name__} {exc}; KKT not factorizable, e.g. P not convex)"
+    return solver, ""
+
+
 class OSQPSolver:
     """OSQP on a fixed pattern: the upper triangle of ``H`` (dense) and the nonzeros of ``A_mask``."""
 
@@ -203,12 +214,13 @@ class OSQPSolver:
         if reason := _invalid_data(qp.g, lo, hi, H=Px, A=Ax):
             return _rejected(reason, self.n, self.m, x0, t0)
         if self._solver is None:
-            self._solver = osqp.OSQP()
             P = self._P_pat.copy()
             P.data = Px
             A = self._A_pat.copy()
             A.data = Ax
-            self._solver.setup(P, qp.g, A, lo, hi, **self.settings.as_kwargs())
+            self._solver, reason = _setup(P, qp.g, A, lo, hi, **self.settings.as_kwargs())
+            if reason:
+                return _rejected(reason, self.n, self.m, x0, t0)
         elif reason := _update(self._solver, qp.g, lo, hi, Px=Px, Ax=Ax):
             self._solver = None  # set up anew next time: no stale data
             return _rejected(reason, self.n, self.m, x0, t0)
@@ -439,10 +451,11 @@ class SparseOSQPSolver:
                                   refined_by="core", working_set="warm")
         lo, hi = np.maximum(lo, -self._infty), np.minimum(hi, self._infty)
         if self._solver is None:
-            self._solver = osqp.OSQP()
             A = self.A_pattern.copy()
             A.data = Ax.copy()
-            self._solver.setup(self.P, q, A, lo, hi, **self._kwargs())
+            self._solver, reason = _setup(self.P, q, A, lo, hi, **self._kwargs())
+            if reason:
+                return _rejected(reason, self.n, self.m, x0, t0)
         elif reason := _update(self._solver, q, lo, hi, Ax=Ax):
             self._solver = None  # set up anew next time: no stale data
             return _rejected(reason, self.n, self.m, x0, t0)

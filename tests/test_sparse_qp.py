@@ -313,3 +313,27 @@ def test_a_rejected_osqp_update_is_reported_and_the_solver_set_up_anew(recorded,
     monkeypatch.undo()
     good, fresh = solver.solve_qp(sqp1), SparseOSQPSolver(sqp1.P, sqp1.A, mpc.params.osqp).solve_qp(sqp1)
     assert good.ok and np.abs(good.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
+
+
+def test_a_first_setup_osqp_cannot_factor_is_a_reported_failure(recorded):
+    """OSQP raises from its setup when the KKT matrix cannot be factored (a non-convex P); both OSQP solvers
+    report that as a failed QP instead of raising, and the dense one sets up anew on the next valid QP."""
+    import dataclasses
+
+    from jismpc.qp import OSQPSolver, SparseOSQPSolver
+
+    mpc, records = recorded
+    sqp, qp, _ = records[0]
+    concave = dataclasses.replace(qp, H=qp.H - 2.0 * np.abs(qp.H).sum(axis=1).max() * np.eye(qp.n))
+    dense = OSQPSolver(mpc.n, qp.A != 0, mpc.params.osqp)
+    bad = dense.solve(concave)
+    assert not bad.ok and "OSQP setup failed" in bad.status and dense._solver is None, bad.status
+    assert not np.isfinite(bad.prim_res)
+    good, fresh = dense.solve(qp), OSQPSolver(mpc.n, qp.A != 0, mpc.params.osqp).solve(qp)
+    assert good.ok and np.abs(good.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
+
+    P = sqp.P.copy()
+    P.setdiag(P.diagonal() - 2.0 * abs(P).sum(axis=1).max())
+    sparse = SparseOSQPSolver(P, sqp.A, dataclasses.replace(mpc.params.osqp, refinement="osqp"))
+    bad = sparse.solve_qp(sqp)
+    assert not bad.ok and "OSQP setup failed" in bad.status and sparse._solver is None, bad.status
