@@ -1,4 +1,4 @@
-"""PNG figures of a walk: top view (CoM, ZMP, footsteps, box), CoM height, feasibility margin."""
+"""PNG figures of a walk: top view (CoM, ZMP, footsteps, box), CoM height, feasibility margin, swing feet."""
 
 from __future__ import annotations
 
@@ -17,9 +17,13 @@ def _plt():
 
 
 def write_walk_plots(out_dir: Path, log: dict, summary: dict) -> list[Path]:
-    """Write ``topview.png``, ``com_height.png`` and ``feasibility.png`` into ``out_dir``."""
+    """Write ``topview.png``, ``com_height.png``, ``feasibility.png`` and (when the log has the soles)
+    ``feet.png`` into ``out_dir``."""
     col = {k: np.asarray(v, dtype=float) for k, v in log.items() if k != "qp_status"}
-    return [_topview(out_dir, col, summary), _com_height(out_dir, col, summary), _margin(out_dir, col, summary)]
+    paths = [_topview(out_dir, col, summary), _com_height(out_dir, col, summary), _margin(out_dir, col, summary)]
+    if "left_sole_z" in col:
+        paths.append(_feet(out_dir, col, summary))
+    return paths
 
 
 def _title(summary: dict) -> str:
@@ -88,3 +92,29 @@ def _com_height(out_dir: Path, c: dict, summary: dict) -> Path:
 def _margin(out_dir: Path, c: dict, summary: dict) -> Path:
     return _time_plot(out_dir, "feasibility.png", c, 100 * c["feasibility_margin"], "margin (cm)",
                       "distance of $f^k$ to the border of the feasibility region $F^k$ (CoM-position units)", 0.0)
+
+
+def _feet(out_dir: Path, c: dict, summary: dict) -> Path:
+    """Each sole's height against the swing reference the controller tracks, its measured load shaded."""
+    plt = _plt()
+    fig, axes = plt.subplots(2, 1, figsize=(9, 4.6), dpi=110, sharex=True)
+    for ax, side in zip(axes, ("left", "right")):
+        loaded = c[f"{side}_contact"] > 0.5
+        ax.fill_between(c["t"], 0, 1, where=loaded, color="0.88", transform=ax.get_xaxis_transform(), lw=0,
+                        label="foot loaded (DART)")
+        ax.plot(c["t"], 100 * c[f"{side}_sole_z_ref"], "--", color="tab:orange", lw=1.0, label="swing reference")
+        ax.plot(c["t"], 100 * c[f"{side}_sole_z"], color="tab:blue" if side == "left" else "tab:red", lw=1.4,
+                label=f"{side} sole (measured)")
+        for s in summary.get("swings", []):
+            if s["foot"] == side and s["touchdown_s"] is not None:
+                ax.plot(s["touchdown_s"], 0, "kv", ms=5)
+        ax.set_ylabel(f"{side} z (cm)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper right", ncol=3)
+    axes[-1].set_xlabel("t (s)")
+    axes[0].set_title(_title(summary) + "; \u25bc touchdown", fontsize=9)
+    fig.tight_layout()
+    path = out_dir / "feet.png"
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -23,6 +23,7 @@ from .errors import ConfigError
 from .estimation import CoMKalmanFilter, KalmanConfig
 from .plan import GAITS, FootstepPlan, GaitParams
 from .robot import ROBOTS, Robot
+from .swings import swing_report
 
 CONTROLLERS = ("jis", "is")
 
@@ -95,7 +96,9 @@ class WalkResult:
 LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw", "com_x", "com_y", "com_z",
             "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin",
             "qp_status", "iter_ms", "push_fx", "push_fy", "push_fz", "zmp_pred_x", "zmp_pred_y",
-            "left_contact", "right_contact", "torso_err_rad", "l_x", "l_y", "l_z", "qp_iterations"]
+            "left_contact", "right_contact", "torso_err_rad", "l_x", "l_y", "l_z", "qp_iterations",
+            "left_sole_x", "left_sole_y", "left_sole_z", "right_sole_x", "right_sole_y", "right_sole_z",
+            "left_sole_z_ref", "right_sole_z_ref"]
 
 
 def walk(config: WalkConfig, out_dir: str | Path | None = None,
@@ -118,6 +121,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     n_steps = int(round(plan.duration / dt))
     iter_ms, zmp_violation, margins, fell = [], [], [], False
     com_acc = np.zeros(3)
+    lead = float(getattr(getattr(ctrl, "params", None), "touchdown_lead", 0.0))  # the swing the controller tracks
     wall0 = time.perf_counter()
     for k in range(n_steps):
         t = sim.time
@@ -136,8 +140,10 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         m = sim.measure()
         margins.append(out.feasibility_margin)
         q_next = sim.state()[0]
-        zmp_violation.append(_box_violation(m, q_next, robot))
+        soles = robot.sole_placements(q_next)
+        zmp_violation.append(_box_violation(m, soles, robot))
         _log_row(log, m, out, robot, sim, q_next, iter_ms[-1])
+        _log_soles(log, soles, plan, sim.time, lead)
         if progress is not None:
             progress(sim.time, plan.duration)
         if sim.fallen():
@@ -153,13 +159,12 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     return WalkResult(summary, log, out_dir)
 
 
-def _box_violation(m, q: np.ndarray, robot: Robot) -> float:
-    """Distance (m) of the measured ZMP outside the soles actually in contact at ``q`` (0 inside)."""
+def _box_violation(m, soles: dict, robot: Robot) -> float:
+    """Distance (m) of the measured ZMP outside the soles (placements ``soles``) actually in contact (0 inside)."""
     zmp = m.zmp
     if not np.all(np.isfinite(zmp)):
         return 0.0
     corners = []
-    soles = robot.sole_placements(q)
     half = np.array([robot.sole_length, robot.sole_width]) / 2
     for inside, tag in zip(m.feet_in_contact, ("lf", "rf")):
         if inside:
@@ -224,6 +229,14 @@ def _log_row(log, m, out, robot, sim, q, ms) -> None:
         log[key].append(float(value) if isinstance(value, (np.floating, np.integer)) else value)
 
 
+def _log_soles(log, soles: dict, plan: FootstepPlan, t: float, lead: float) -> None:
+    """The measured sole positions and the height of the swing reference the controller tracks, at ``t``."""
+    for side, tag in (("left", "lf"), ("right", "rf")):
+        for axis, value in zip("xyz", soles[tag][0]):
+            log[f"{side}_sole_{axis}"].append(float(value))
+        log[f"{side}_sole_z_ref"].append(float(plan.foot_references(side, np.array([t]), lead)[0][0, 2]))
+
+
 def write_log(path: Path, log: dict[str, list]) -> None:
     keys = list(log)
     with open(path, "w", newline="") as fh:
@@ -257,6 +270,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         footsteps_planned=[[float(f.position[0]), float(f.position[1]), float(f.yaw), f.foot] for f in plan.footsteps],
         push=None if config.push is None else asdict(config.push),
         zmp_box_size=[float(x) for x in robot.zmp_box],
+        swings=swing_report(plan, log),
     )
 
 

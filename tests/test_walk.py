@@ -32,12 +32,22 @@ def test_short_walk_in_dart(tmp_path, robot):
     # the files a user loads
     assert json.loads((tmp_path / "summary.json").read_text())["steps_completed"] == 2
     header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
-    for column in ("t", "base_x", "zmp_x", "zmp_min_x", "feasibility_margin", "qp_status", "iter_ms"):
+    for column in ("t", "base_x", "zmp_x", "zmp_min_x", "feasibility_margin", "qp_status", "iter_ms",
+                   "left_sole_z", "right_sole_z_ref"):
         assert column in header
+    # each swing lifted the foot, landed it softly (kinematic joints pass a landing speed on to the whole
+    # body) on its footprint, within the double support that follows
+    assert [r["foot"] for r in s["swings"]] == [f[3] for f in s["footsteps_planned"][2:]]
+    for r in s["swings"]:
+        assert 0.01 < r["apex_m"] <= r["apex_planned_m"] + 0.01, r
+        assert 0.0 <= r["touchdown_delay_s"] <= s["gait"]["step_duration"] - s["gait"]["single_support"], r
+        assert r["touchdown_speed_m_s"] < 0.1 and r["landing_error_m"] < 0.05, r
     from jismpc.robot import Robot
 
     assert [c for c in header if c.startswith("q_")] == [f"q_{name}" for name in Robot(robot).joint_names]
-    for path in write_walk_plots(tmp_path, result.log, s):
+    paths = write_walk_plots(tmp_path, result.log, s)
+    assert [p.name for p in paths] == ["topview.png", "com_height.png", "feasibility.png", "feet.png"]
+    for path in paths:
         assert path.stat().st_size > 10_000
 
 

@@ -1,0 +1,46 @@
+"""What each swing foot did against its plan: apex height, touchdown time and speed, landing error.
+
+Read from a walk's log (the measured sole positions and the feet's measured load), one record per
+planned step whose lift-off the run reached. A swing that the controller tracks with a lag shows a
+low apex and a late touchdown; a hard landing shows a high touchdown speed (with kinematic joints
+it is passed on to the whole body: README, "Known limitations").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .plan import FootstepPlan
+
+
+def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
+    """One record per planned step lifted off before the log ends (keys below, SI units).
+
+    ``touchdown_s`` is the first logged time after mid-swing at which the foot carries load
+    (``None``, as are the other touchdown fields, if it never did), ``touchdown_speed_m_s`` the sole's downward speed over the control
+    step before the one the load appears in (the approach, before the impact), ``landing_error_m`` the sole's horizontal distance to its footprint then.
+    """
+    t = np.asarray(log["t"], dtype=float)
+    if t.size < 2:
+        return []
+    dt = float(t[1] - t[0])
+    g = plan.gait
+    records = []
+    for step in plan.footsteps[2:]:
+        if step.t_lift >= t[-1]:
+            break
+        side = step.foot
+        sole = np.column_stack([np.asarray(log[f"{side}_sole_{a}"], dtype=float) for a in "xyz"])
+        loaded = np.asarray(log[f"{side}_contact"], dtype=float) > 0.5
+        window = (t >= step.t_lift) & (t <= step.t_land + g.double_support)
+        after = np.flatnonzero((t > step.t_lift + 0.5 * g.single_support) & loaded)
+        record = dict(foot=side, t_lift=float(step.t_lift), t_land=float(step.t_land),
+                      apex_planned_m=float(g.swing_height), apex_m=float(sole[window, 2].max(initial=-np.inf)),
+                      touchdown_s=None, touchdown_delay_s=None, touchdown_speed_m_s=None, landing_error_m=None)
+        if after.size and after[0] >= 2:
+            k = after[0]
+            record.update(touchdown_s=float(t[k]), touchdown_delay_s=float(t[k] - step.t_land),
+                          touchdown_speed_m_s=float((sole[k - 2, 2] - sole[k - 1, 2]) / dt),
+                          landing_error_m=float(np.linalg.norm(sole[k, :2] - step.position[:2])))
+        records.append(record)
+    return records
