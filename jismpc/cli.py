@@ -163,6 +163,7 @@ class Progress:
 def cmd_walk(args) -> int:
     from .plots import write_walk_plots
     from .run import WalkConfig, walk
+    from .swings import describe
 
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
@@ -184,6 +185,8 @@ def cmd_walk(args) -> int:
     print(f"{'FELL' if s['fell'] else 'walked'}: {s['steps_completed']}/{s['steps_planned']} steps, "
           f"{s['sim_time_s']:.2f} s simulated, QP failures {s['qp_failures']}, "
           f"iteration {s['iter_ms']['median']:.1f} ms median, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
+    if swings := describe(s["swings"]):
+        print(swings)
     print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
     return EXIT_FAILED if (s["fell"] or s["qp_failures"] > 0) else EXIT_OK
 

@@ -44,3 +44,18 @@ def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
                           landing_error_m=float(np.linalg.norm(sole[k, :2] - step.position[:2])))
         records.append(record)
     return records
+
+
+def describe(records: list[dict]) -> str:
+    """One line for people: the range of apexes reached, touchdown delays and speeds ("" without swings)."""
+    if not records:
+        return ""
+    apex = [100 * r["apex_m"] for r in records]
+    text = f"swing feet: apex {min(apex):.1f}-{max(apex):.1f} cm of {100 * records[0]['apex_planned_m']:.1f}"
+    landed = [r for r in records if r["touchdown_s"] is not None]
+    if landed:
+        delay = [r["touchdown_delay_s"] for r in landed]
+        speed = max(100 * r["touchdown_speed_m_s"] for r in landed)
+        text += f", touchdown {min(delay):+.2f} to {max(delay):+.2f} s from the plan at up to {speed:.1f} cm/s"
+    missed = len(records) - len(landed)
+    return text + (f", {missed} swing(s) without touchdown" if missed else "")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from jismpc.plan import GAITS, FootstepPlan
-from jismpc.swings import swing_report
+from jismpc.swings import describe, swing_report
 
 DT, DELAY, SCALE = 0.01, 0.05, 0.5
 
@@ -51,3 +51,13 @@ def test_a_swing_cut_short_by_the_log_has_no_touchdown_and_later_steps_none():
     assert report[0]["touchdown_s"] is None and report[0]["touchdown_speed_m_s"] is None
     assert 0.0 < report[0]["apex_m"] <= SCALE * 0.06 + 1e-12
     assert swing_report(plan, {"t": [0.01]}) == []
+
+
+def test_the_one_line_description_names_the_ranges():
+    plan = FootstepPlan(GAITS["standard"].replace(steps=3), (0.0, 0.1, 0.0), (0.0, -0.1, 0.0), 0.2, 0.08, (0.1, 0.05))
+    report = swing_report(plan, _made_up_log(plan, plan.duration))
+    text = describe(report)
+    assert text.startswith("swing feet: apex 3.0-3.0 cm of 6.0, touchdown +0.05 to +0.05 s") and "without" not in text
+    cut = describe(swing_report(plan, _made_up_log(plan, plan.footsteps[2].t_land - 0.1)))
+    assert cut.endswith("1 swing(s) without touchdown") and "touchdown +" not in cut
+    assert describe([]) == ""
