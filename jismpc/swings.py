@@ -16,9 +16,10 @@ from .plan import FootstepPlan
 def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
     """One record per planned step lifted off before the log ends (keys below, SI units).
 
-    ``touchdown_s`` is the first logged time after mid-swing at which the foot carries load
-    (``None``, as are the other touchdown fields, if it never did), ``touchdown_speed_m_s`` the sole's downward speed over the control
-    step before the one the load appears in (the approach, before the impact), ``landing_error_m`` the sole's horizontal distance to its footprint then.
+    ``touchdown_s`` is the first logged time after mid-swing at which the foot carries load (``None``,
+    as are the other touchdown fields, if it never did); ``touchdown_speed_m_s`` the sole's downward
+    speed over the control step before the one the load appears in (the approach, before the impact);
+    ``landing_error_m`` the sole's horizontal distance to its footprint at touchdown.
     """
     t = np.asarray(log["t"], dtype=float)
     if t.size < 2:
