@@ -19,7 +19,6 @@ cluster (``executor="dask"``, optional ``scheduler`` address; dask is imported o
 
 from __future__ import annotations
 
-import json
 import math
 import multiprocessing
 import numbers
@@ -39,7 +38,7 @@ import numpy as np
 from .errors import ConfigError, JisMpcError
 from .plan import GAITS, GaitParams
 from .robot import ROBOTS
-from .run import CONTROLLERS, WalkConfig, walk
+from .run import CONTROLLERS, WalkConfig, walk, write_json
 
 MODES = ("bisect", "grid")
 EXECUTORS = ("process", "dask")
@@ -319,7 +318,7 @@ def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = No
         config=asdict(config) | dict(steps=steps, gait=PUSH_GAIT),
     )
     out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "campaign.json").write_text(json.dumps(result, indent=2))
+    write_json(out_dir / "campaign.json", result)
     plot_radial(result, out_dir / "radial.png", title=f"{config.robot}: largest push survived ({config.duration_s:g} s"
                                                       f" at t = {config.time_s:g} s, {config.speed:g} m/s)")
     return result

@@ -11,7 +11,6 @@ settings instead (campaign.json, radial.png).
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,7 +22,7 @@ import pinocchio as pin
 from .campaign import CampaignConfig, Progress, run_campaign, run_jobs
 from .errors import ConfigError, JisMpcError
 from .robot import ROBOTS, Robot
-from .run import WalkConfig, walk
+from .run import WalkConfig, walk, write_json
 
 # metric(robot, log) -> (numbers for the table row, (t, y, y label) to plot)
 Trace = tuple[np.ndarray, np.ndarray, str]
@@ -191,7 +190,7 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
     rows = [results[label]["row"] for label in exp.runs]
     table = dict(experiment=name, description=exp.description, robot=robot, rows=rows,
                  difference=_difference(exp, {r["label"]: r for r in rows}), wall_time_s=time.perf_counter() - t0)
-    (out_dir / f"{name}.json").write_text(json.dumps(table, indent=2))
+    write_json(out_dir / f"{name}.json", table)
     plot_traces({label: results[label]["trace"] for label in exp.runs}, {r["label"]: r for r in rows},
                 out_dir / f"{name}.png", f"{robot}: {exp.description}")
     return table

@@ -155,7 +155,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_log(out_dir / "log.csv", log)
-        (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+        write_json(out_dir / "summary.json", summary)
     return WalkResult(summary, log, out_dir)
 
 
@@ -235,6 +235,25 @@ def _log_soles(log, soles: dict, plan: FootstepPlan, t: float, lead: float) -> N
         for axis, value in zip("xyz", soles[tag][0]):
             log[f"{side}_sole_{axis}"].append(float(value))
         log[f"{side}_sole_z_ref"].append(float(plan.foot_references(side, np.array([t]), lead)[0][0, 2]))
+
+
+def strict_json(obj):
+    """``obj`` with every non-finite number (NaN, inf: a metric a run could not measure) as None, so that
+    the files load in any JSON reader, not only Python's."""
+    if isinstance(obj, dict):
+        return {k: strict_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [strict_json(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if math.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def write_json(path: Path, obj) -> None:
+    """``obj`` as strict JSON (:func:`strict_json`), indented."""
+    Path(path).write_text(json.dumps(strict_json(obj), indent=2, allow_nan=False))
 
 
 def write_log(path: Path, log: dict[str, list]) -> None:

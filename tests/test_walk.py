@@ -89,3 +89,18 @@ def test_is_mpc_baseline_walks_the_standard_gait_in_dart():
     assert s["steps_completed"] == s["steps_planned"] == 4
     assert s["max_zmp_violation_m"] <= 0.01
     assert max(abs(result.log["base_roll"][-1]), abs(result.log["base_pitch"][-1])) < 0.3
+
+
+def test_result_files_are_strict_json(tmp_path):
+    """A metric a run could not measure (NaN, inf) is written as null: summary.json, campaign.json and the
+    experiment tables load in any JSON reader, not only Python's (which alone accepts NaN)."""
+    from jismpc.run import write_json
+
+    def refuse(constant):
+        raise AssertionError(f"non-standard JSON constant {constant}")
+
+    obj = dict(a=float("nan"), b=[np.float64(np.inf), 1.5, np.int64(3)], c=dict(d=-np.inf, e=(np.float32(0.5),)),
+               f="x", g=None, h=True)
+    write_json(tmp_path / "x.json", obj)
+    loaded = json.loads((tmp_path / "x.json").read_text(), parse_constant=refuse)
+    assert loaded == dict(a=None, b=[None, 1.5, 3], c=dict(d=None, e=[0.5]), f="x", g=None, h=True)
