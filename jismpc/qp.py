@@ -182,6 +182,22 @@ def _setup(P: sp.csc_matrix, q, A: sp.csc_matrix, lo, hi, **settings) -> tuple[o
     return solver, ""
 
 
+def _workspace(solver: osqp.OSQP | None, P: sp.csc_matrix, Px, A: sp.csc_matrix, Ax, q, lo, hi,
+               settings: dict) -> tuple[osqp.OSQP | None, str]:
+    """The OSQP workspace holding this QP: set up on first use (``P``'s pattern with the values ``Px`` when
+    given, ``A``'s with ``Ax``), updated in place after that; ``(None, why)`` when OSQP refuses either, so
+    that the next QP is set up anew rather than solved against stale data."""
+    if solver is None:
+        if Px is not None:
+            P = P.copy()
+            P.data = np.array(Px, dtype=float)
+        A = A.copy()
+        A.data = np.array(Ax, dtype=float)
+        return _setup(P, q, A, lo, hi, **settings)
+    reason = _update(solver, q, lo, hi, Px=Px, Ax=Ax)
+    return (None, reason) if reason else (solver, "")
+
+
 class OSQPSolver:
     """OSQP on a fixed pattern: the upper triangle of ``H`` (dense) and the nonzeros of ``A_mask``."""
 
@@ -213,16 +229,9 @@ class OSQPSolver:
         lo, hi = np.maximum(qp.lo, -osqp.constant("OSQP_INFTY")), np.minimum(qp.hi, osqp.constant("OSQP_INFTY"))
         if reason := _invalid_data(qp.g, lo, hi, H=Px, A=Ax):
             return _rejected(reason, self.n, self.m, x0, t0)
-        if self._solver is None:
-            P = self._P_pat.copy()
-            P.data = Px
-            A = self._A_pat.copy()
-            A.data = Ax
-            self._solver, reason = _setup(P, qp.g, A, lo, hi, **self.settings.as_kwargs())
-            if reason:
-                return _rejected(reason, self.n, self.m, x0, t0)
-        elif reason := _update(self._solver, qp.g, lo, hi, Px=Px, Ax=Ax):
-            self._solver = None  # set up anew next time: no stale data
+        self._solver, reason = _workspace(self._solver, self._P_pat, Px, self._A_pat, Ax, qp.g, lo, hi,
+                                          self.settings.as_kwargs())
+        if reason:
             return _rejected(reason, self.n, self.m, x0, t0)
         if x0 is not None:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
@@ -450,14 +459,8 @@ class SparseOSQPSolver:
                                   dual_res=0.0, solve_ms=1e3 * (time.perf_counter() - t0), polished=True,
                                   refined_by="core", working_set="warm")
         lo, hi = np.maximum(lo, -self._infty), np.minimum(hi, self._infty)
-        if self._solver is None:
-            A = self.A_pattern.copy()
-            A.data = Ax.copy()
-            self._solver, reason = _setup(self.P, q, A, lo, hi, **self._kwargs())
-            if reason:
-                return _rejected(reason, self.n, self.m, x0, t0)
-        elif reason := _update(self._solver, q, lo, hi, Ax=Ax):
-            self._solver = None  # set up anew next time: no stale data
+        self._solver, reason = _workspace(self._solver, self.P, None, self.A_pattern, Ax, q, lo, hi, self._kwargs())
+        if reason:
             return _rejected(reason, self.n, self.m, x0, t0)
         if x0 is not None:
             self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
