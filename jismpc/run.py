@@ -270,7 +270,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     qj = np.array([log[f"q_{n}"] for n in robot.joint_names])
     viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
     ms = np.array(iter_ms)
-    completed = _steps_taken(robot, plan, log)
+    completed = _steps_taken(plan, log)
     return dict(
         robot=robot.name, controller=config.controller,
         gait=dict(speed=gait.speed, step_duration=gait.step_duration, single_support=gait.single_support,
@@ -293,21 +293,19 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     )
 
 
-def _steps_taken(robot: Robot, plan: FootstepPlan, log: dict, tol: float = 0.05) -> int:
+def _steps_taken(plan: FootstepPlan, log: dict, tol: float = 0.05) -> int:
     """Planned steps actually taken in the simulation: 0.3 s after each planned touchdown the
     sole is within ``tol`` (xy) and 1 cm (z) of its footprint, and over 0.1-0.5 s after it the
     foot carried load at least a quarter of the time (a rigid touchdown with kinematic joints
     can flip the whole load between the feet for a few tenths of a second before both share
-    it); counted in order until the first miss."""
+    it); counted in order until the first miss. The sole positions are the logged ones."""
     t = np.asarray(log["t"])
-    qs = _log_configurations(robot, log)
     taken = 0
     for step in plan.footsteps[2:]:
         a, b, c = np.searchsorted(t, [step.t_land + 0.1, step.t_land + 0.3, step.t_land + 0.5])
         if c >= len(t):
             break
-        lin = robot.linearize(qs[b][None], np.zeros((1, robot.nv)))
-        pos = (lin.lf_pos if step.foot == "left" else lin.rf_pos)[0]
+        pos = np.array([log[f"{step.foot}_sole_{axis}"][b] for axis in "xyz"])
         loaded = np.mean(log[f"{step.foot}_contact"][a : c + 1]) >= 0.25
         if not (loaded and np.linalg.norm(pos[:2] - step.position[:2]) < tol and abs(pos[2]) < 0.01):
             break
@@ -335,7 +333,6 @@ def arm_swing_opposition(robot: Robot, log: dict) -> float:
     if not robot.preset.elbows or len(log["t"]) < 10:
         return float("nan")
     qs = _log_configurations(robot, log)
-    lin = robot.linearize(qs, np.zeros((len(qs), robot.nv)))
     model, data = robot.model, robot.data
     import pinocchio as pin
 
@@ -344,7 +341,7 @@ def arm_swing_opposition(robot: Robot, log: dict) -> float:
     for k, q in enumerate(qs):
         pin.forwardKinematics(model, data, q)
         arms[k] = data.oMi[ids[0]].translation[0] - data.oMi[ids[1]].translation[0]
-    feet = lin.rf_pos[:, 0] - lin.lf_pos[:, 0]
+    feet = np.asarray(log["right_sole_x"]) - np.asarray(log["left_sole_x"])
     if np.std(arms) < 1e-9 or np.std(feet) < 1e-9:
         return float("nan")
     return float(np.corrcoef(arms, feet)[0, 1])
