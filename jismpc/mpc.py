@@ -524,6 +524,20 @@ class JISMPC:
             self.k.seconds = seconds
         return self._last_qp
 
+    def row_groups(self) -> dict[str, np.ndarray]:
+        """Finer row groups of :meth:`condensed_qp`, for :func:`jismpc.diagnosis.diagnose`: each
+        foot's contact rows at each node, each joint's limits at every node, all limits at each node."""
+        C, nj = self.params.C, self.nj
+        groups = {}
+        for foot in FEET:
+            a, _ = self._blocks[f"contact_{foot}"]
+            groups.update({f"contact_{foot} at node {i + 1}": a + 6 * i + np.arange(6) for i in range(C)})
+        if self.params.joint_limits:
+            a, _ = self._blocks["joint_limits"]
+            groups.update({f"limits of {name}": a + j + nj * np.arange(C) for j, name in enumerate(self.robot.joint_names)})
+            groups.update({f"joint limits at node {i + 1}": a + nj * i + np.arange(nj) for i in range(C)})
+        return groups
+
     # ------------------------------------------------------------------ the iteration
     def _check_state(self, q, v, com_xy, com_vel_xy):
         q = np.asarray(q, dtype=float)
