@@ -123,7 +123,7 @@ class PushJob:
         from .sim import Push
 
         return WalkConfig(robot=self.robot, gait=PUSH_GAIT, gait_overrides=dict(speed=self.speed, steps=self.steps),
-                          controller=self.controller,
+                          controller=self.controller, diagnose_failure=False,  # survival only: no time on why
                           push=Push(self.angle_deg, self.force_n, time_s=self.time_s, duration_s=self.duration_s))
 
 

@@ -187,8 +187,19 @@ def cmd_walk(args) -> int:
           f"iteration {s['iter_ms']['median']:.1f} ms median, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
     if swings := describe(s["swings"]):
         print(swings)
+    if failure := s["first_qp_failure"]:
+        print(_describe_failure(failure))
     print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
     return EXIT_FAILED if (s["fell"] or s["qp_failures"] > 0) else EXIT_OK
+
+
+def _describe_failure(failure: dict) -> str:
+    line = f"first QP failure at {failure['t_s']:.2f} s ({failure['status']})"
+    if failure["conflict"]:
+        line += f": {failure['conflict']['text']}"
+    if failure["qp_file"]:
+        line += f"; the QP is in {failure['qp_file']}"
+    return line
 
 
 def cmd_replay(args) -> int:

@@ -41,6 +41,7 @@ class WalkConfig:
     push: object | None = None  # jismpc.sim.Push
     kalman: bool = True  # filter the measured CoM (paper Sect. VII)
     mpc_overrides: dict = field(default_factory=dict)  # MPCParams / ISMPCParams fields
+    diagnose_failure: bool = True  # name the conflicting constraints of the first failed QP (a few seconds)
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -120,6 +121,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     log = {k: [] for k in LOG_BASE + [f"q_{n}" for n in robot.joint_names]}
     n_steps = int(round(plan.duration / dt))
     iter_ms, zmp_violation, margins, fell = [], [], [], False
+    first_failure = None  # (t, controller output) of the first failed QP
     com_acc = np.zeros(3)
     lead = float(getattr(getattr(ctrl, "params", None), "touchdown_lead", 0.0))  # the swing the controller tracks
     wall0 = time.perf_counter()
@@ -135,6 +137,8 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         t0 = time.perf_counter()
         out = ctrl.step(t, q, v, com_xy=com_xy, com_vel_xy=com_vel_xy)
         iter_ms.append(1e3 * (time.perf_counter() - t0))
+        if not out.ok and first_failure is None:
+            first_failure = (t, out)
         com_acc = lin.J_com[0] @ out.nu_dot + lin.d_com[0]
         sim.step(out.joint_acc)
         m = sim.measure()
@@ -151,12 +155,35 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
             break
     wall = time.perf_counter() - wall0
     summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
+    summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_log(out_dir / "log.csv", log)
+        if first_failure is not None and first_failure[1].qp is not None:
+            first_failure[1].qp.save(out_dir / FAILED_QP_FILE)
+            summary["first_qp_failure"]["qp_file"] = FAILED_QP_FILE
         write_json(out_dir / "summary.json", summary)
     return WalkResult(summary, log, out_dir)
+
+
+FAILED_QP_FILE = "qp_failure.npz"
+
+
+def _failure_report(failure, ctrl, diagnose_it: bool) -> dict | None:
+    """The first failed QP: when, OSQP's status and, with ``diagnose_it``, which constraints conflict
+    (:func:`jismpc.diagnosis.diagnose`; None when the QP is not available or is not infeasible)."""
+    if failure is None:
+        return None
+    t, out = failure
+    report = dict(t_s=float(t), status=out.status, qp_file=None, conflict=None)
+    if diagnose_it and out.qp is not None and out.qp.row_names:
+        from .diagnosis import diagnose
+
+        groups = ctrl.row_groups() if hasattr(ctrl, "row_groups") else None
+        conflict = diagnose(out.qp, groups)
+        report["conflict"] = dict(conflict.as_dict(), text=conflict.describe())
+    return report
 
 
 def _box_violation(m, soles: dict, robot: Robot) -> float:

@@ -16,7 +16,8 @@ def test_short_walk_in_dart(tmp_path, robot):
     result = walk(WalkConfig(robot=robot, gait_overrides={"steps": 2}), out_dir=tmp_path)
     s = result.summary
     assert not s["fell"]
-    assert s["qp_failures"] == 0
+    assert s["qp_failures"] == 0 and s["first_qp_failure"] is None
+    assert not (tmp_path / "qp_failure.npz").exists()
     assert s["steps_completed"] == s["steps_planned"] == 2  # measured: each foot in contact at its footprint
     assert s["max_zmp_violation_m"] <= 0.01  # the ZMP from DART's contact forces stays in the soles
     assert s["joint_limit_violation_rad"] <= 1e-9
@@ -49,6 +50,31 @@ def test_short_walk_in_dart(tmp_path, robot):
     assert [p.name for p in paths] == ["topview.png", "com_height.png", "feasibility.png", "feet.png"]
     for path in paths:
         assert path.stat().st_size > 10_000
+
+
+def test_the_first_failed_qp_is_saved_and_diagnosed(tmp_path):
+    """A 300 N shove from behind: the QPs fail and the robot falls; the run keeps the first failed QP
+    (replayable .npz) and says whether its constraints conflict, which an exact solver confirms."""
+    from jismpc.diagnosis import FEASIBLE, INFEASIBLE
+    from jismpc.qp import QP
+    from jismpc.qp_dense import make_dense_solver
+    from jismpc.sim import Push
+
+    result = walk(WalkConfig(gait_overrides={"steps": 1}, push=Push(180.0, 300.0, 0.2, 0.1)), out_dir=tmp_path)
+    s = result.summary
+    assert s["fell"] and s["qp_failures"] > 0
+    f = s["first_qp_failure"]
+    assert 0.2 <= f["t_s"] < s["sim_time_s"] and f["status"].startswith("fallback:")
+    assert result.log["qp_status"][int(round(f["t_s"] / 0.01))] == f["status"]
+    qp = QP.load(tmp_path / f["qp_file"])
+    assert qp.row_names == ("stability", "zmp", "contact_left", "contact_right", "joint_limits")
+    assert json.loads((tmp_path / "summary.json").read_text())["first_qp_failure"] == f
+    verdict = f["conflict"]["verdict"]
+    assert verdict in (FEASIBLE, INFEASIBLE)
+    sol = make_dense_solver("daqp", qp.n, qp.A.shape[0]).solve(qp)  # an exact active-set solver
+    assert sol.ok == (verdict == FEASIBLE)
+    if sol.ok:  # OSQP stopped at its iteration limit short of a solution that exists
+        assert qp.violation(sol.x).max() < 1e-8 and "stopped short" in f["conflict"]["text"]
 
 
 def test_g1_survives_a_40_n_push_from_225_deg_during_the_0_2_m_s_gait():
