@@ -257,6 +257,7 @@ class Robot:
         self._lf_id, self._rf_id = self.frame_id(self.left_sole), self.frame_id(self.right_sole)
         self._torso_id = self.frame_id(self.torso)
         self._zero_v = np.zeros(self.nv)
+        self._zero3 = np.zeros(3)
         self.sole_length, self.sole_width = self.preset.sole_length, self.preset.sole_width
         self.zmp_box = np.asarray(self.preset.zmp_box, dtype=np.float64)
         self.q_min = self.model.lowerPositionLimit[7:].copy()
@@ -364,8 +365,12 @@ class Robot:
     def _sample(self, q: np.ndarray, v: np.ndarray, lin: Linearization, i: int) -> None:
         """Fill sample ``i`` of ``lin``: centroidal map and its variation, then frames at ν̇ = 0.
 
-        computeCentroidalMapTimeVariation fills data.Ag and data.com but leaves data.hg stale."""
+        computeCentroidalMapTimeVariation fills data.Ag and data.com but leaves data.hg stale; it reads
+        data.vcom[0], which it does not compute, and its Ȧ_g ν is right only with that at zero (Pinocchio
+        4.1, against finite differences): a centerOfMass(q, v) or computeCentroidalMomentum on this data
+        at another state left it set and moved Ȧ_l ν by tens of kg m^2/s^2 (tests/test_robot.py)."""
         model, data = self.model, self.data
+        data.vcom[0] = self._zero3
         dAg = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         Ag = data.Ag
         lin.com[i] = data.com[0]

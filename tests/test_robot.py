@@ -126,6 +126,21 @@ def test_centroidal_quantities_match_pinocchio_and_full_model(robot: Robot):
     np.testing.assert_allclose(robot.com(q), lin.com[0], atol=1e-12)
 
 
+def test_linearize_ignores_what_other_pinocchio_calls_left_in_the_robot_data(robot: Robot):
+    """Pinocchio's computeCentroidalMapTimeVariation reads data.vcom[0] without computing it: after a
+    centerOfMass(q, v) or computeCentroidalMomentum at another state on the same data, a user's call
+    for instance, its drift Ȧ_l ν was off by tens of kg m^2/s^2. linearize must not depend on such leftovers."""
+    rng = np.random.default_rng(6)
+    q, v = random_state(robot, rng)
+    q2, v2 = random_state(robot, rng)
+    fresh = Robot(robot.preset).linearize_one(q, v)
+    for leftover in (pin.centerOfMass, pin.computeCentroidalMomentum):
+        leftover(robot.model, robot.data, q2, v2)
+        lin = robot.linearize_one(q, v)
+        for name in ("com", "J_com", "d_com", "A_l", "d_l", "lf_d", "rf_d", "d_torso"):
+            np.testing.assert_allclose(getattr(lin, name), getattr(fresh, name), atol=1e-10, err_msg=name)
+
+
 def test_linearize_batch_equals_single_samples(robot: Robot):
     rng = np.random.default_rng(5)
     states = [random_state(robot, rng) for _ in range(3)]
