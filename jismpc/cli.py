@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"), default="osqp",
                    help="QP solver of JIS-MPC (daqp/proxqp: pip install jismpc[dense])")
     w.add_argument("--push", type=_push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
+    w.add_argument("--sim", choices=("dart", "ideal"), default="dart",
+                   help="ideal: no simulator, the robot moves exactly as commanded (tells the controller's "
+                        "limits from DART's)")
     w.add_argument("--out", type=Path, help="output folder (default: a new runs/walk-<time> folder)")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.add_argument("--no-replay", action="store_true", help="skip replay.html and snapshots.png")
@@ -167,7 +170,8 @@ def cmd_walk(args) -> int:
 
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
-                        push=args.push, mpc_overrides={"qp_solver": args.qp_solver} if args.qp_solver != "osqp" else {})
+                        push=args.push, mpc_overrides={"qp_solver": args.qp_solver} if args.qp_solver != "osqp" else {},
+                        simulator=args.sim)
     out = args.out or _fresh_dir("walk")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")

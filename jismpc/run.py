@@ -26,6 +26,7 @@ from .robot import ROBOTS, Robot
 from .swings import swing_report
 
 CONTROLLERS = ("jis", "is")
+SIMULATORS = ("dart", "ideal")  # jismpc.sim.Simulation, jismpc.ideal.IdealLoop
 
 
 @dataclass(frozen=True)
@@ -42,6 +43,7 @@ class WalkConfig:
     kalman: bool = True  # filter the measured CoM (paper Sect. VII)
     mpc_overrides: dict = field(default_factory=dict)  # MPCParams / ISMPCParams fields
     diagnose_failure: bool = True  # name the conflicting constraints of the first failed QP (a few seconds)
+    simulator: str = "dart"  # or "ideal": the robot moves exactly as commanded (jismpc.ideal)
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -50,6 +52,10 @@ class WalkConfig:
             raise ConfigError(f"gait: unknown {self.gait!r}; valid: {sorted(GAITS)}")
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
+        if self.simulator not in SIMULATORS:
+            raise ConfigError(f"simulator: unknown {self.simulator!r}; valid: {list(SIMULATORS)}")
+        if self.simulator == "ideal" and self.push is not None:
+            raise ConfigError("push: the ideal loop applies no forces; push with simulator 'dart'")
         self.gait_params()  # validates the overrides
 
     def gait_params(self) -> GaitParams:
@@ -104,14 +110,13 @@ LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_
 
 def walk(config: WalkConfig, out_dir: str | Path | None = None,
          progress: Callable[[float, float], None] | None = None, sim_config=None) -> WalkResult:
-    """Simulate ``config`` in DART until the plan ends or the robot falls; write results to ``out_dir``."""
-    from .sim import SimConfig, Simulation
-
+    """Simulate ``config`` (in DART, or the ideal loop) until the plan ends or the robot falls; write
+    results to ``out_dir``. ``sim_config``: a SimConfig (DART) or IdealConfig (ideal loop)."""
     robot = Robot(config.robot)
     gait = config.gait_params()
     plan = make_plan(robot, gait)
     ctrl = make_controller(config, robot, plan)
-    sim = Simulation(robot, sim_config or SimConfig(), push=config.push)
+    sim = _make_loop(config, robot, sim_config)
     sim.reset()
     dt = sim.config.dt
     kf = CoMKalmanFilter(KalmanConfig(dt=dt))
@@ -140,7 +145,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         if not out.ok and first_failure is None:
             first_failure = (t, out)
         com_acc = lin.J_com[0] @ out.nu_dot + lin.d_com[0]
-        sim.step(out.joint_acc)
+        sim.step(out.nu_dot if sim.commands == "nu_dot" else out.joint_acc)
         m = sim.measure()
         margins.append(out.feasibility_margin)
         q_next = sim.state()[0]
@@ -168,6 +173,16 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
 
 
 FAILED_QP_FILE = "qp_failure.npz"
+
+
+def _make_loop(config: WalkConfig, robot: Robot, sim_config):
+    if config.simulator == "ideal":
+        from .ideal import IdealConfig, IdealLoop
+
+        return IdealLoop(robot, sim_config or IdealConfig())
+    from .sim import SimConfig, Simulation
+
+    return Simulation(robot, sim_config or SimConfig(), push=config.push)
 
 
 def _failure_report(failure, ctrl, diagnose_it: bool) -> dict | None:
@@ -299,7 +314,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     ms = np.array(iter_ms)
     completed = _steps_taken(plan, log)
     return dict(
-        robot=robot.name, controller=config.controller,
+        robot=robot.name, controller=config.controller, simulator=config.simulator,
         gait=dict(speed=gait.speed, step_duration=gait.step_duration, single_support=gait.single_support,
                   steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
         joint_limits=config.joint_limits, track=config.track, fell=bool(fell),

@@ -48,7 +48,9 @@ import pinocchio as pin
 
 from jismpc.checks import finite_vector
 from jismpc.errors import ConfigError
+from jismpc.measurement import Measurement, fall_detected
 from jismpc.robot import Robot
+
 
 COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -141,26 +143,6 @@ class Push:
     def active(self, t: float) -> bool:
         """Whether the push acts during a step starting at time t."""
         return self.time_s - _TIME_EPS <= t < self.time_s + self.duration_s - _TIME_EPS
-
-
-@dataclass(frozen=True)
-class Measurement:
-    """What the simulator measures after a step (world frame, SI units).
-
-    zmp comes from the ground contact forces (NaN without contact); foot_forces holds the total
-    ground force on each sole ("left", "right"); both are averages over the DART sub-steps of
-    the control period that just ended. push_active tells whether the push acted during it.
-    """
-
-    t: float
-    zmp: np.ndarray
-    contact_normal_force: float
-    feet_in_contact: tuple[bool, bool]
-    base_pos: np.ndarray
-    base_rpy: np.ndarray
-    com: np.ndarray
-    push_active: bool
-    foot_forces: dict[str, np.ndarray]
 
 
 _DART_CONTACT_PARAMETERS = ("ConstraintForceMixing", "ErrorReductionParameter", "MaxErrorReductionVelocity")
@@ -293,6 +275,8 @@ def _zmp(wrench: np.ndarray) -> np.ndarray:
 
 class Simulation:
     """A DART world with `robot` on flat ground, driven by joint accelerations (paper Sect. VII)."""
+
+    commands = "joint_acc"  # what step() takes (jismpc.ideal.IdealLoop takes the whole nu_dot)
 
     def __init__(self, robot: Robot, config: SimConfig = SimConfig(), push: Push | None = None):
         if not isinstance(config, SimConfig):
@@ -464,8 +448,7 @@ class Simulation:
         """Base below fall_height_ratio of its reset height, or torso tilted beyond fall_tilt_deg."""
         base_z = self.skeleton.getRootBodyNode().getWorldTransform().translation()[2]
         up = self._torso.getWorldTransform().rotation()[2, 2]
-        tilt = np.degrees(np.arccos(np.clip(up, -1.0, 1.0)))
-        return bool(base_z < self.config.fall_height_ratio * self._base_height0 or tilt > self.config.fall_tilt_deg)
+        return fall_detected(base_z, self._base_height0, up, self.config.fall_height_ratio, self.config.fall_tilt_deg)
 
 
 def _force_and_moment(p: np.ndarray, f: np.ndarray) -> np.ndarray:

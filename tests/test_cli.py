@@ -17,6 +17,8 @@ BAD = [
     (["walk", "--speed", "nan"], "--speed"),
     (["walk", "--single-support", "1.5"], "single_support"),
     (["walk", "--gait", "moonwalk"], "--gait"),
+    (["walk", "--sim", "mujoco"], "--sim"),
+    (["walk", "--sim", "ideal", "--push", "0,40"], "push"),
     (["push-campaign", "--forces", "30:10:10"], "--forces"),
     (["experiment", "dance"], "name"),
     (["fly"], "command"),
