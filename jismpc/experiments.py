@@ -128,7 +128,8 @@ EXPERIMENTS: dict[str, Experiment] = {
 }
 NAMES = (*EXPERIMENTS, "push-campaign")
 ROW_KEYS = ("robot", "controller", "joint_limits", "track", "fell", "steps_completed", "steps_planned",
-            "sim_time_s", "qp_failures", "max_zmp_violation_m", "joint_limit_violation_rad", "iter_ms")
+            "sim_time_s", "qp_failures", "max_zmp_violation_m", "joint_limit_violation_rad", "iter_ms",
+            "first_qp_failure")  # when and why the first QP failed (time, status, conflicting constraints)
 _DESCRIPTIVE = ("label", "gait", "speed", "step_duration", "com_height", *ROW_KEYS, "error")
 
 

@@ -213,6 +213,21 @@ def test_bad_experiment_arguments(tmp_path):
         run_experiment("tracking", tmp_path / "file")
 
 
+def test_an_experiment_row_says_when_and_why_a_run_failed(tmp_path):
+    """An experiment's table row carries the run's first QP failure (time, status, conflict), or None."""
+    from jismpc.experiments import WalkJob, run_walk
+    from jismpc.run import WalkConfig, write_json
+    from jismpc.sim import Push
+
+    shove = WalkConfig(gait_overrides={"steps": 1}, push=Push(180.0, 300.0, 0.2, 0.1))
+    row = run_walk(WalkJob("shove", shove, "torso_tilt", str(tmp_path / "shove")))["row"]
+    assert row["fell"] and row["qp_failures"] > 0
+    f = row["first_qp_failure"]
+    assert f["t_s"] >= 0.2 and f["status"].startswith("fallback:") and f["conflict"]["text"]
+    assert (tmp_path / "shove" / f["qp_file"]).exists()
+    write_json(tmp_path / "row.json", row)  # strict JSON, as the experiment tables
+
+
 def test_run_push_reports_the_walk():
     """A 0.1 s push of 3000 N from the rear (~3 m/s) topples Talos after the push, never before."""
     job = PushJob("talos", "is", 180.0, 3000.0, time_s=1.5, duration_s=0.1, speed=0.2, steps=3)
