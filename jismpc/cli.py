@@ -191,10 +191,17 @@ def cmd_walk(args) -> int:
           f"iteration {s['iter_ms']['median']:.1f} ms median, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
     if swings := describe(s["swings"]):
         print(swings)
+    print(_describe_posture(s["posture"]))
     if failure := s["first_qp_failure"]:
         print(_describe_failure(failure))
     print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
     return EXIT_FAILED if (s["fell"] or s["qp_failures"] > 0) else EXIT_OK
+
+
+def _describe_posture(p: dict) -> str:
+    torso, z = p["torso_error_rad"], p["com_height_m"]
+    return (f"posture: torso error {torso['rms']:.2f} rad RMS (max {torso['max']:.2f}), pelvis tilt up to "
+            f"{p['pelvis_tilt_max_rad']:.2f} rad, CoM height {z['min']:.3f}-{z['max']:.3f} m (target {z['target']:.3f})")
 
 
 def _describe_failure(failure: dict) -> str:

@@ -332,6 +332,24 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         push=None if config.push is None else asdict(config.push),
         zmp_box_size=[float(x) for x in robot.zmp_box],
         swings=swing_report(plan, log),
+        posture=posture_report(log, gait.target_com_height(robot.com_height)),
+    )
+
+
+def posture_report(log: dict, com_height_target: float) -> dict:
+    """How upright the walk was: the torso task's orientation error (rad, RMS and max), the pelvis tilt
+    from vertical (rad, max) and the CoM height's range against its target (m)."""
+    torso = np.asarray(log["torso_err_rad"], dtype=float)
+    roll, pitch = (np.asarray(log[k], dtype=float) for k in ("base_roll", "base_pitch"))
+    tilt = np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))  # angle of the pelvis z axis to vertical
+    z = np.asarray(log["com_z"], dtype=float)
+    finite = np.isfinite(torso)
+    return dict(
+        torso_error_rad=dict(rms=float(np.sqrt(np.mean(torso[finite] ** 2))) if finite.any() else math.nan,
+                             max=float(torso[finite].max()) if finite.any() else math.nan),
+        pelvis_tilt_max_rad=float(tilt.max(initial=0.0)),
+        com_height_m=dict(min=float(z.min(initial=math.inf)), max=float(z.max(initial=-math.inf)),
+                          target=float(com_height_target)),
     )
 
 

@@ -39,6 +39,13 @@ def test_short_walk_in_dart(tmp_path, robot):
     # each swing lifted the foot, landed it softly (kinematic joints pass a landing speed on to the whole
     # body) on its footprint, within the double support that follows
     assert [r["foot"] for r in s["swings"]] == [f[3] for f in s["footsteps_planned"][2:]]
+    posture = s["posture"]  # as upright as the log says: the pelvis tilt is the angle of its z axis to vertical
+    tilt = np.arccos(np.cos(result.log["base_roll"]) * np.cos(result.log["base_pitch"]))
+    assert posture["pelvis_tilt_max_rad"] == pytest.approx(tilt.max()) and posture["pelvis_tilt_max_rad"] < 0.5
+    assert 0 < posture["torso_error_rad"]["rms"] <= posture["torso_error_rad"]["max"] == pytest.approx(
+        max(result.log["torso_err_rad"]))
+    z = posture["com_height_m"]
+    assert z["min"] == min(result.log["com_z"]) and abs(z["target"] - s["gait"]["com_height"]) < 1e-12
     for r in s["swings"]:
         assert 0.01 < r["apex_m"] <= r["apex_planned_m"] + 0.01, r
         assert 0.0 <= r["touchdown_delay_s"] <= s["gait"]["step_duration"] - s["gait"]["single_support"], r
