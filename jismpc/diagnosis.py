@@ -18,7 +18,7 @@ from scipy.optimize import linprog
 
 from .qp import QP
 
-FEASIBLE, INFEASIBLE, UNDECIDED = "feasible", "infeasible", "undecided"
+FEASIBLE, INFEASIBLE, UNDECIDED, INVALID = "feasible", "infeasible", "undecided", "invalid data"
 
 
 def feasibility(A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
@@ -37,7 +37,7 @@ def feasibility(A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
 class Conflict:
     """The verdicts: the QP's constraints as they are, and without each group of rows."""
 
-    verdict: str  # FEASIBLE, INFEASIBLE or UNDECIDED for all the constraints
+    verdict: str  # FEASIBLE, INFEASIBLE, UNDECIDED or INVALID (non-finite data, a lower bound above an upper one)
     without: dict[str, str]  # block name -> verdict with that block dropped
     groups: dict[str, str] = field(default_factory=dict)  # finer group (e.g. one joint's limits) -> verdict
 
@@ -55,6 +55,8 @@ class Conflict:
     def describe(self) -> str:
         if self.verdict == FEASIBLE:
             return "the constraints are feasible: the solver stopped short of the solution (no conflict)"
+        if self.verdict == INVALID:
+            return "the QP data are invalid (non-finite values or a lower bound above an upper one)"
         if self.verdict == UNDECIDED:
             return "feasibility undecided (the LP solver failed numerically)"
         if not self.culprits():
@@ -69,6 +71,9 @@ def diagnose(qp: QP, groups: dict[str, np.ndarray] | None = None) -> Conflict:
     """Drop each named block of ``qp`` in turn, then each of ``groups`` (name -> row indices, e.g. one
     joint's limits) inside a block the conflict needs."""
     rows = np.arange(qp.A.shape[0])
+    if not (np.isfinite(qp.A).all() and not np.isnan(qp.lo).any() and not np.isnan(qp.hi).any()
+            and np.all(qp.lo <= qp.hi) and np.all(qp.lo < np.inf) and np.all(qp.hi > -np.inf)):
+        return Conflict(INVALID, {})
 
     def without(drop: np.ndarray) -> str:
         keep = np.setdiff1d(rows, drop)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jismpc.diagnosis import FEASIBLE, INFEASIBLE, diagnose, feasibility
+from jismpc.diagnosis import FEASIBLE, INFEASIBLE, INVALID, diagnose, feasibility
 from jismpc.mpc import JISMPC
 from jismpc.plan import GAITS
 from jismpc.qp import QP
@@ -48,6 +48,15 @@ def test_a_feasible_qp_has_no_conflict():
     assert feasibility(qp.A, qp.lo, qp.hi) == FEASIBLE
     c = diagnose(qp)
     assert c.verdict == FEASIBLE and c.culprits() == [] and "feasible" in c.describe()
+
+
+@pytest.mark.parametrize("field,row,value", [("A", 0, np.nan), ("lo", 1, np.nan), ("lo", 0, 2.0), ("hi", 1, -np.inf)])
+def test_invalid_data_is_named_not_passed_to_the_lp_solver(field, row, value):
+    """What the controller reports as "invalid data" (e.g. a NaN from a diverged state) is named as such."""
+    qp = _qp([[1, 0], [0, 1]], [0, 0], [1, 1], ("a", "b"), ((0, 1), (1, 2)))
+    getattr(qp, field)[row] = value
+    c = diagnose(qp)
+    assert c.verdict == INVALID and c.culprits() == [] and "invalid" in c.describe()
 
 
 @pytest.fixture(scope="module")
