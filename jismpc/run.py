@@ -186,8 +186,9 @@ def _make_loop(config: WalkConfig, robot: Robot, sim_config):
 
 
 def _failure_report(failure, ctrl, diagnose_it: bool) -> dict | None:
-    """The first failed QP: when, OSQP's status and, with ``diagnose_it``, which constraints conflict
-    (:func:`jismpc.diagnosis.diagnose`; None when the QP is not available or is not infeasible)."""
+    """The first failed QP: when, the solver's status and, with ``diagnose_it``, the verdict of
+    :func:`jismpc.diagnosis.diagnose` on it (which constraints conflict, or that it was feasible after
+    all); ``conflict`` is None when the controller kept no QP (or ``diagnose_it`` is off)."""
     if failure is None:
         return None
     t, out = failure
