@@ -100,6 +100,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--no-replay", action="store_true", help="skip replay.html and snapshots.png")
     r = sub.add_parser("replay", help="re-create replay.html and snapshots.png from a run folder")
     r.add_argument("run_dir", type=Path)
+    d = sub.add_parser("diagnose", help="which constraints of a saved QP conflict (a run folder's qp_failure.npz)")
+    d.add_argument("path", type=Path, help="a .npz written by QP.save, or a run folder holding qp_failure.npz")
     c = sub.add_parser("push-campaign", help="largest push survived per direction (the paper's Fig. 4)")
     c.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
     c.add_argument("--controllers", default="jis,is")
@@ -213,6 +215,24 @@ def _describe_failure(failure: dict) -> str:
     return line
 
 
+def cmd_diagnose(args) -> int:
+    from .diagnosis import diagnose
+    from .qp import QP
+    from .run import FAILED_QP_FILE
+
+    path = args.path / FAILED_QP_FILE if args.path.is_dir() else args.path
+    if not path.is_file():
+        raise ConfigError(f"path: no QP file at {path}")
+    try:
+        qp = QP.load(path)
+    except (OSError, KeyError, ValueError) as exc:
+        raise ConfigError(f"path: {path} is not a QP saved by QP.save ({type(exc).__name__})") from None
+    sizes = ", ".join(f"{name} {b - a}" for name, (a, b) in zip(qp.row_names, qp.blocks))
+    print(f"{path}: {qp.n} variables, {qp.A.shape[0]} constraint rows ({sizes})")
+    print(diagnose(qp).describe())
+    return EXIT_OK
+
+
 def cmd_replay(args) -> int:
     from .render import write_snapshots
     from .replay import write_replay
@@ -250,8 +270,8 @@ def cmd_experiment(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        command = {"walk": cmd_walk, "replay": cmd_replay, "push-campaign": cmd_push_campaign,
-                   "experiment": cmd_experiment}[args.command]
+        command = {"walk": cmd_walk, "replay": cmd_replay, "diagnose": cmd_diagnose,
+                   "push-campaign": cmd_push_campaign, "experiment": cmd_experiment}[args.command]
         return command(args)
     except ConfigError as exc:
         print(f"jismpc: error: {exc}", file=sys.stderr)

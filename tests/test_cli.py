@@ -21,6 +21,7 @@ BAD = [
     (["walk", "--sim", "ideal", "--push", "0,40"], "push"),
     (["push-campaign", "--forces", "30:10:10"], "--forces"),
     (["experiment", "dance"], "name"),
+    (["diagnose", "no-such.npz"], "path"),
     (["fly"], "command"),
 ]
 
@@ -41,5 +42,26 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle):
 def test_help_lists_the_commands():
     proc = subprocess.run([sys.executable, "-m", "jismpc", "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0
-    for command in ("walk", "replay", "push-campaign", "experiment"):
+    for command in ("walk", "replay", "diagnose", "push-campaign", "experiment"):
         assert command in proc.stdout
+
+
+def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
+    import numpy as np
+
+    from jismpc.qp import QP
+
+    # push: x0 >= 1 against limit: x0 <= 0; box: 0 <= x1 <= 1 is not part of it
+    qp = QP(np.eye(2), np.zeros(2), np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.array([1.0, -np.inf, 0.0]),
+            np.array([np.inf, 0.0, 1.0]), ("push", "limit", "box"), ((0, 1), (1, 2), (2, 3)))
+    qp.save(tmp_path / "qp_failure.npz")
+    (tmp_path / "notes.txt").write_text("not a QP")
+    for target in (tmp_path, tmp_path / "qp_failure.npz"):  # a run folder or the file itself
+        proc = subprocess.run([sys.executable, "-m", "jismpc", "diagnose", str(target)], capture_output=True,
+                              text=True, timeout=120)
+        assert proc.returncode == 0, proc.stderr
+        assert "2 variables, 3 constraint rows (push 1, limit 1, box 1)" in proc.stdout
+        assert "infeasible; feasible without any one of: push, limit" in proc.stdout
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "diagnose", str(tmp_path / "notes.txt")],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "not a QP saved by QP.save" in proc.stderr and "Traceback" not in proc.stderr
