@@ -119,6 +119,8 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
     e.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
     e.add_argument("--workers", type=_number(int, 1), default=None)
+    e.add_argument("--sim", choices=("dart", "ideal"), default="dart",
+                   help="ideal: the runs without a simulator (jismpc walk --sim ideal); not for push-campaign")
     e.add_argument("--out", type=Path)
     e.add_argument("--quiet", action="store_true")
     for sp in (c, e):
@@ -167,7 +169,7 @@ class Progress:
 
 def cmd_walk(args) -> int:
     from .plots import write_walk_plots
-    from .run import WalkConfig, walk
+    from .run import WalkConfig, outcome, walk
     from .swings import describe
 
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
@@ -188,7 +190,7 @@ def cmd_walk(args) -> int:
         write_replay(out)
         write_snapshots(out)
     s = result.summary
-    print(f"{'FELL' if s['fell'] else 'walked'}: {s['steps_completed']}/{s['steps_planned']} steps, "
+    print(f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, "
           f"{s['sim_time_s']:.2f} s simulated, QP failures {s['qp_failures']}, "
           f"iteration {s['iter_ms']['median']:.1f} ms median, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
     if swings := describe(s["swings"]):
@@ -262,7 +264,7 @@ def cmd_experiment(args) -> int:
 
     out = args.out or _fresh_dir(f"experiment-{args.name}")
     run_experiment(args.name, out, workers=args.workers, quiet=args.quiet, robot=args.robot,
-                   executor=args.executor, scheduler=args.scheduler)
+                   executor=args.executor, scheduler=args.scheduler, simulator=args.sim)
     print(f"results in {out}/ ({args.name}.json, {args.name}.png)")
     return EXIT_OK
 

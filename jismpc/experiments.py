@@ -22,7 +22,7 @@ import pinocchio as pin
 from .campaign import CampaignConfig, Progress, run_campaign, run_jobs
 from .errors import ConfigError, JisMpcError
 from .robot import ROBOTS, Robot
-from .run import WalkConfig, walk, write_json
+from .run import SIMULATORS, WalkConfig, outcome, walk, write_json
 
 # metric(robot, log) -> (numbers for the table row, (t, y, y label) to plot)
 Trace = tuple[np.ndarray, np.ndarray, str]
@@ -159,12 +159,17 @@ def run_walk(job: WalkJob) -> dict:
 
 
 def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: bool = False, robot: str = "g1",
-                   executor: str = "process", scheduler: str | None = None) -> dict:
-    """Run experiment ``name`` (one of NAMES) on ``robot``; write its json and png into ``out_dir``."""
+                   executor: str = "process", scheduler: str | None = None, simulator: str = "dart") -> dict:
+    """Run experiment ``name`` (one of NAMES) on ``robot``, in DART or the ideal loop (``simulator``, see
+    jismpc.ideal); write its json and png into ``out_dir``."""
     if name not in NAMES:
         raise ConfigError(f"name: unknown experiment {name!r}; valid: {list(NAMES)}")
     if robot not in ROBOTS:
         raise ConfigError(f"robot: unknown {robot!r}; valid: {sorted(ROBOTS)}")
+    if simulator not in SIMULATORS:
+        raise ConfigError(f"simulator: unknown {simulator!r}; valid: {list(SIMULATORS)}")
+    if name == "push-campaign" and simulator != "dart":
+        raise ConfigError("simulator: the push campaign needs DART (the ideal loop applies no forces)")
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"out_dir: {out_dir} exists and is not a folder")
@@ -172,7 +177,7 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
         return run_campaign(CampaignConfig(robot=robot), out_dir, workers=workers, quiet=quiet, executor=executor,
                             scheduler=scheduler)
     exp = EXPERIMENTS[name]
-    jobs = [WalkJob(label, dataclasses.replace(cfg, robot=robot), exp.metric, str(out_dir / name / label))
+    jobs = [WalkJob(label, dataclasses.replace(cfg, robot=robot, simulator=simulator), exp.metric, str(out_dir / name / label))
             for label, cfg in exp.runs.items()]
     progress = Progress(f"experiment {name}", len(jobs), quiet)
     results: dict[str, dict] = {}
@@ -180,7 +185,7 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
     def on_result(job: WalkJob, result: dict) -> list:
         results[job.label] = result
         row = result["row"]
-        progress.tick(f"{job.label}: {'FELL' if row['fell'] else 'walked'}"
+        progress.tick(f"{job.label}: {outcome(row)}"
                       + (f" {row['steps_completed']}/{row['steps_planned']} steps" if row.get("error") is None else
                          f" ({row['error']})"))
         return []
@@ -189,11 +194,11 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
     out_dir.mkdir(parents=True, exist_ok=True)
     run_jobs(run_walk, jobs, on_result, executor=executor, workers=workers, scheduler=scheduler)
     rows = [results[label]["row"] for label in exp.runs]
-    table = dict(experiment=name, description=exp.description, robot=robot, rows=rows,
+    table = dict(experiment=name, description=exp.description, robot=robot, simulator=simulator, rows=rows,
                  difference=_difference(exp, {r["label"]: r for r in rows}), wall_time_s=time.perf_counter() - t0)
     write_json(out_dir / f"{name}.json", table)
     plot_traces({label: results[label]["trace"] for label in exp.runs}, {r["label"]: r for r in rows},
-                out_dir / f"{name}.png", f"{robot}: {exp.description}")
+                out_dir / f"{name}.png", f"{robot}{' (ideal loop)' if simulator == 'ideal' else ''}: {exp.description}")
     return table
 
 
@@ -217,13 +222,13 @@ def plot_traces(traces: dict[str, dict | None], rows: dict[str, dict], path: Pat
     ylabel = ""
     for label, trace in traces.items():
         row = rows[label]
-        outcome = "FELL" if row["fell"] else "walked"
+        result = outcome(row)
         if row.get("error") is None:
-            outcome += f" {row['steps_completed']}/{row['steps_planned']}"
+            result += f" {row['steps_completed']}/{row['steps_planned']}"
         if trace is None:
-            ax.plot([], [], label=f"{label}: {outcome}")
+            ax.plot([], [], label=f"{label}: {result}")
             continue
-        ax.plot(trace["t"], trace["y"], lw=1.2, label=f"{label}: {outcome}")
+        ax.plot(trace["t"], trace["y"], lw=1.2, label=f"{label}: {result}")
         ylabel = trace["ylabel"]
     ax.axhline(0.0, color="0.5", lw=0.6)
     ax.set_xlabel("t (s)")

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .run import outcome
+
 
 def _plt():
     import matplotlib
@@ -28,9 +30,8 @@ def write_walk_plots(out_dir: Path, log: dict, summary: dict) -> list[Path]:
 
 def _title(summary: dict) -> str:
     g = summary["gait"]
-    outcome = "FELL" if summary["fell"] else "walked"
     return (f"{summary['robot']} / {summary['controller']}-MPC, {g['speed']} m/s, {g['step_duration']} s steps: "
-            f"{outcome} ({summary['steps_completed']}/{summary['steps_planned']} steps)")
+            f"{outcome(summary)} ({summary['steps_completed']}/{summary['steps_planned']} steps)")
 
 
 def _topview(out_dir: Path, c: dict, summary: dict) -> Path:

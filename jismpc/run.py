@@ -175,6 +175,14 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
 FAILED_QP_FILE = "qp_failure.npz"
 
 
+def outcome(summary: dict) -> str:
+    """One word for a run: FELL, walked (every planned step taken) or INCOMPLETE (standing, steps missing:
+    e.g. the ideal loop, where nothing can fall over, under plans that no longer walk)."""
+    if summary.get("fell"):
+        return "FELL"
+    return "walked" if summary.get("steps_completed") == summary.get("steps_planned") else "INCOMPLETE"
+
+
 def _make_loop(config: WalkConfig, robot: Robot, sim_config):
     if config.simulator == "ideal":
         from .ideal import IdealConfig, IdealLoop

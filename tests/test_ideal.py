@@ -104,3 +104,21 @@ def test_the_standard_gait_walks_in_the_ideal_loop():
     assert np.linalg.norm(np.array([result.log["com_x"][-1], result.log["com_y"][-1]]) - mid) < 0.03
     # the ZMP the motion needs stays in the soles on the ground (what DART's feet then have to carry)
     assert s["max_zmp_violation_m"] < 0.02
+
+
+def test_an_experiment_runs_in_the_ideal_loop_and_the_push_campaign_does_not(tmp_path):
+    from jismpc.experiments import run_experiment
+
+    with pytest.raises(ConfigError, match="push campaign needs DART"):
+        run_experiment("push-campaign", tmp_path / "campaign", simulator="ideal")
+    with pytest.raises(ConfigError, match="simulator"):
+        run_experiment("gaits", tmp_path / "gaits", simulator="mujoco")
+    assert not list(tmp_path.iterdir())
+
+
+def test_outcome_words():
+    from jismpc.run import outcome
+
+    assert outcome(dict(fell=True, steps_completed=0, steps_planned=4)) == "FELL"
+    assert outcome(dict(fell=False, steps_completed=4, steps_planned=4)) == "walked"
+    assert outcome(dict(fell=False, steps_completed=1, steps_planned=4)) == "INCOMPLETE"
