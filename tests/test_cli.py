@@ -22,6 +22,7 @@ BAD = [
     (["push-campaign", "--forces", "30:10:10"], "--forces"),
     (["experiment", "dance"], "name"),
     (["diagnose", "no-such.npz"], "path"),
+    (["experiment", "push-campaign", "--sim", "ideal"], "push campaign needs DART"),
     (["fly"], "command"),
 ]
 
