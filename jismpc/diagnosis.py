@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import linprog
 
-from .qp import QP
+from .qp import QP, invalid_data
 
 FEASIBLE, INFEASIBLE, UNDECIDED, INVALID = "feasible", "infeasible", "undecided", "invalid data"
 
@@ -71,8 +71,7 @@ def diagnose(qp: QP, groups: dict[str, np.ndarray] | None = None) -> Conflict:
     """Drop each named block of ``qp`` in turn, then each of ``groups`` (name -> row indices, e.g. one
     joint's limits) inside a block the conflict needs."""
     rows = np.arange(qp.A.shape[0])
-    if not (np.isfinite(qp.A).all() and not np.isnan(qp.lo).any() and not np.isnan(qp.hi).any()
-            and np.all(qp.lo <= qp.hi) and np.all(qp.lo < np.inf) and np.all(qp.hi > -np.inf)):
+    if invalid_data(qp.lo, qp.hi, A=qp.A) or np.any(qp.lo == np.inf) or np.any(qp.hi == -np.inf):
         return Conflict(INVALID, {})
 
     def without(drop: np.ndarray) -> str:

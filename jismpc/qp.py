@@ -140,9 +140,11 @@ class QPSolution:
 _OK = {"solved", "solved inaccurate"}
 
 
-def _invalid_data(q: np.ndarray, lo: np.ndarray, hi: np.ndarray, **values: np.ndarray) -> str:
-    """Why OSQP would reject this QP data, or "" (its update keeps the previous problem on a rejection)."""
-    for name, x in (("q", q), *values.items()):
+def invalid_data(lo: np.ndarray, hi: np.ndarray, **values: np.ndarray) -> str:
+    """Why this QP data is invalid, or "": a non-finite value in one of ``values`` (named), or a lower
+    bound above its upper one (or NaN). OSQP would reject it, and its update keeps the previous problem
+    on a rejection; an LP solver raises on it."""
+    for name, x in values.items():
         if not np.all(np.isfinite(x)):
             return f"{name} has {int(np.count_nonzero(~np.isfinite(x)))} non-finite values"
     bad = np.flatnonzero(~(lo <= hi))  # NaN bounds count as bad
@@ -227,7 +229,7 @@ class OSQPSolver:
         t0 = time.perf_counter()
         Px, Ax = self._values(qp)
         lo, hi = np.maximum(qp.lo, -osqp.constant("OSQP_INFTY")), np.minimum(qp.hi, osqp.constant("OSQP_INFTY"))
-        if reason := _invalid_data(qp.g, lo, hi, H=Px, A=Ax):
+        if reason := invalid_data(lo, hi, q=qp.g, H=Px, A=Ax):
             return _rejected(reason, self.n, self.m, x0, t0)
         self._solver, reason = _workspace(self._solver, self._P_pat, Px, self._A_pat, Ax, qp.g, lo, hi,
                                           self.settings.as_kwargs())
@@ -449,7 +451,7 @@ class SparseOSQPSolver:
         if Ax.shape != (self.A_pattern.nnz,):
             raise ConfigError(f"Ax: expected {self.A_pattern.nnz} values, got shape {Ax.shape}")
         t0 = time.perf_counter()
-        if reason := _invalid_data(q, lo, hi, A=Ax):
+        if reason := invalid_data(lo, hi, q=q, A=Ax):
             return _rejected(reason, self.n, self.m, x0, t0)
         if self.refinement is not None and self.settings.warm_working_set and y0 is not None:
             # before clipping the bounds to OSQP's infinity: a row off contact (+-inf) is never in the guess
