@@ -75,6 +75,7 @@ def _range(text: str) -> list[float]:
 def build_parser() -> argparse.ArgumentParser:
     from .plan import GAITS
     from .robot import ROBOTS
+    from .run import CONTROLLERS, SIMULATORS
 
     p = _Parser(prog="jismpc", description="Joint-Level IS-MPC: whole-body MPC for humanoid walking.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -86,13 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--single-support", type=_number(float, 0.0, strict=True), help="s")
     w.add_argument("--steps", type=_number(int, 0), help="number of steps")
     w.add_argument("--com-height", type=_number(float, 0.0, strict=True), help="m, desired CoM height")
-    w.add_argument("--controller", choices=("jis", "is"), default="jis")
+    w.add_argument("--controller", choices=CONTROLLERS, default="jis")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
     w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
     w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"), default="osqp",
                    help="QP solver of JIS-MPC (daqp/proxqp: pip install jismpc[dense])")
     w.add_argument("--push", type=_push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
-    w.add_argument("--sim", choices=("dart", "ideal"), default="dart",
+    w.add_argument("--sim", choices=SIMULATORS, default="dart",
                    help="ideal: no simulator, the robot moves exactly as commanded (tells the controller's "
                         "limits from DART's)")
     w.add_argument("--out", type=Path, help="output folder (default: a new runs/walk-<time> folder)")
@@ -119,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
     e.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
     e.add_argument("--workers", type=_number(int, 1), default=None)
-    e.add_argument("--sim", choices=("dart", "ideal"), default="dart",
+    e.add_argument("--sim", choices=SIMULATORS, default="dart",
                    help="ideal: the runs without a simulator (jismpc walk --sim ideal); not for push-campaign")
     e.add_argument("--out", type=Path)
     e.add_argument("--quiet", action="store_true")
