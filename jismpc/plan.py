@@ -64,6 +64,9 @@ class GaitParams:
     first_swing: str = "right"
     initial_double_support: float = 1.0
     final_double_support: float = 1.0
+    # the first step's advance, in step lengths: 0 (in place, as the paper's code plans it) gives the CoM a
+    # step to start moving; with 1 G1's short-step gait falls after 5 steps in DART
+    first_step: float = 0.0
 
     def __post_init__(self) -> None:
         if _check_real("speed", self.speed) < 0.0:
@@ -80,6 +83,8 @@ class GaitParams:
         if self.com_height is not None:
             _check_positive("com_height", self.com_height)
         _check_real("com_height_offset", self.com_height_offset)
+        if not 0.0 <= _check_real("first_step", self.first_step) <= 1.0:
+            raise ConfigError(f"first_step must be in [0, 1] step lengths, got {self.first_step!r}")
         if self.first_swing not in FEET:
             raise ConfigError(f"first_swing must be one of {FEET}, got {self.first_swing!r}")
 
@@ -234,7 +239,8 @@ class FootstepPlan:
         for k in range(g.steps):
             foot = swing if k % 2 == 0 else support
             start = poses[foot][:2]
-            s_target = s_support + min(k + 1, g.steps - 1) * g.step_length
+            # step k lands (k + first_step) step lengths ahead; the last one closes beside the previous
+            s_target = s_support + (k + g.first_step if k < g.steps - 1 else max(k - 1 + g.first_step, 0.0)) * g.step_length
             xy = start + (s_target - start @ d) * d
             t_lift = g.initial_double_support + k * g.step_duration
             steps.append(Footstep(foot, np.array([*xy, 0.0]), float(poses[foot][2]),
@@ -313,6 +319,26 @@ class FootstepPlan:
         _, _, lifts, lands = self._track(foot)
         j = np.searchsorted(lifts, t, side="right") - 1
         return (j < 0) | (t >= lands[np.clip(j, 0, None)]) if lands.size else np.ones(t.size, dtype=bool)
+
+    def supports(self, foot: str, times: np.ndarray) -> np.ndarray:
+        """Whether ``foot`` is the support foot of (17) at N times: the stance foot in single
+        support; in double support the foot that was already down (its contact began first; for
+        the initial stance, the one that lifts last), until it lifts."""
+        t = self._times(times)
+        other = FEET[1 - FEET.index(foot)]
+        (s_me, e_me), (s_ot, e_ot) = self._contact_span(foot, t), self._contact_span(other, t)
+        first = (s_me < s_ot) | ((s_me == s_ot) & (e_me >= e_ot))
+        return ~np.isnan(s_me) & (np.isnan(s_ot) | first)
+
+    def _contact_span(self, foot: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(start, end) of the contact ``foot`` is in at each time (NaN while it swings)."""
+        _, _, lifts, lands = self._track(foot)
+        j = np.searchsorted(lifts, t, side="right") - 1
+        start = np.where(j < 0, -np.inf, lands[np.clip(j, 0, None)] if lands.size else -np.inf)
+        nxt = j + 1
+        end = np.where(nxt < lifts.size, lifts[np.clip(nxt, 0, max(lifts.size - 1, 0))] if lifts.size else np.inf, np.inf)
+        swinging = (j >= 0) & (t < start)
+        return np.where(swinging, np.nan, start), np.where(swinging, np.nan, end)
 
     def steps_completed(self, t: float) -> int:
         """Number of planned steps whose touchdown time is <= t."""

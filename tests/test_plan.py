@@ -116,9 +116,10 @@ def test_plan_input_validation():
 
 
 # --- footprints and timing -------------------------------------------------------------
+@pytest.mark.parametrize("first", (0.0, 1.0))
 @pytest.mark.parametrize("name,steps,yaw", PLANS)
-def test_footprints_spacing_timing_and_final_feet_together(name, steps, yaw):
-    g = GAITS[name].replace(steps=steps)
+def test_footprints_spacing_timing_and_final_feet_together(name, steps, yaw, first):
+    g = GAITS[name].replace(steps=steps, first_step=first)
     plan = make_plan(g, yaw=yaw)
     d, n = heading_frame(plan)
     fs = plan.footsteps
@@ -132,22 +133,50 @@ def test_footprints_spacing_timing_and_final_feet_together(name, steps, yaw):
         assert f.t_lift == pytest.approx(g.initial_double_support + k * g.step_duration)
         assert f.t_land - f.t_lift == pytest.approx(g.single_support)
     along = np.array([f.position[:2] @ d for f in fs])
-    if steps >= 2:
-        np.testing.assert_allclose(np.diff(along[1:-1]), g.speed * g.step_duration, atol=1e-12)
-        travel = np.abs(along[2:] - along[:-2])
-        np.testing.assert_allclose(travel[[0, -1]], g.step_length, atol=1e-12)
-        np.testing.assert_allclose(travel[1:-1], 2 * g.step_length, atol=1e-12)
+    # step k lands (k + first_step) step lengths ahead of the initial support; the last closes beside the previous
+    expected = along[1] + (np.arange(steps - 1) + first) * g.step_length
+    np.testing.assert_allclose(along[2:-1] if steps else along[2:], expected, atol=1e-12)
+    if steps >= 3:
+        travel = np.abs(along[2:] - along[:-2])  # each swing: the stride between its footprints
+        np.testing.assert_allclose(travel[[0, -1]], [first * g.step_length, g.step_length], atol=1e-12)
+        np.testing.assert_allclose(travel[1], (1 + first) * g.step_length, atol=1e-12)
+        np.testing.assert_allclose(travel[2:-1], 2 * g.step_length, atol=1e-12)
     assert along[-1] == pytest.approx(along[-2])  # feet together at the end
     end = landings[-1].t_land if steps else g.initial_double_support
     assert plan.duration == pytest.approx(end + g.final_double_support)
 
 
 def test_staggered_start_still_spaces_and_closes():
-    plan = make_plan(GAITS["standard"].replace(steps=5), stagger=0.07)
+    plan = make_plan(GAITS["standard"].replace(steps=5, first_step=1.0), stagger=0.07)
     d, _ = heading_frame(plan)
     along = np.array([f.position[:2] @ d for f in plan.footsteps])
     np.testing.assert_allclose(np.diff(along[1:-1]), 0.3, atol=1e-12)
     assert along[-1] == pytest.approx(along[-2])
+
+
+def test_first_step_is_validated():
+    for bad in (-0.1, 1.5, math.nan, True):
+        with pytest.raises(ConfigError, match="first_step"):
+            GAITS["standard"].replace(first_step=bad)
+
+
+@pytest.mark.parametrize("name", list(GAITS))
+def test_support_foot_is_the_stance_and_in_double_support_the_foot_already_down(name):
+    """``supports``: exactly one foot at every time; the stance foot in single support; in each
+    double support the foot that was down before it (the initial stance: the foot lifting last)."""
+    plan = make_plan(GAITS[name].replace(steps=4))
+    t = np.arange(-0.5, plan.duration + 0.5, 0.01)
+    s = {foot: plan.supports(foot, t) for foot in FEET}
+    c = {foot: plan.contacts(foot, t) for foot in FEET}
+    assert np.all(s["left"] ^ s["right"])
+    for foot in FEET:
+        assert np.all(c[foot][s[foot]])  # the support foot is in contact
+    fs = plan.footsteps
+    assert plan.supports(fs[1].foot, [0.0])[0]  # initial stance: the first swing's other foot
+    for prev, step in zip(fs[1:], fs[2:]):  # after each touchdown the previous stance keeps the support ...
+        assert plan.supports(prev.foot, [step.t_land + 1e-6])[0]
+    for step, nxt in zip(fs[2:], fs[3:]):  # ... until it lifts: then the landed foot has it
+        assert plan.supports(step.foot, [nxt.t_lift + 1e-6])[0]
 
 
 # --- swing-foot references ---------------------------------------------------------------
@@ -257,7 +286,7 @@ def test_box_stays_in_the_support_polygon(name, steps, yaw):
 
 @pytest.mark.parametrize("name", list(GAITS))
 def test_box_center_moves_at_the_average_speed_and_settles(name):
-    g = GAITS[name]
+    g = GAITS[name].replace(first_step=1.0)
     plan = make_plan(g)
     d, _ = heading_frame(plan)
     fs = plan.footsteps
