@@ -51,17 +51,28 @@ class MPCParams:
     w_joints: float = 1.0  # scale on the robot preset's W_qj
     w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
     contact_gain: float = 10.0  # 1/s, feedback of the sole's height, roll, pitch error in (17)
-    anchor_gain: float = 10.0  # 1/s, feedback of the sole's x, y, yaw error to its touchdown pose in (17)
+    # 1/s, feedback of the sole's x, y, yaw error to its touchdown pose in (17); 0: the paper's (17). On the
+    # ground a foot cannot follow that feedback (friction holds it), so the base accelerates otherwise than
+    # planned and the ZMP with it: with 10, a sole anchored 5 mm off put the measured ZMP 4 cm from the
+    # planned one on HRP-4's short-step gait in DART, and G1's short-step fell in its first steps
+    anchor_gain: float = 0.0
     # m, the height (17) feeds back is measured to this depth below the ground: a sole planned in contact
     # reaches the ground in finite time (at contact_gain * contact_press) instead of approaching it
     # exponentially and hovering, unloaded, a fraction of a millimetre above it
     contact_press: float = 1e-4
+    # m, with anchor_gain > 0: a sole planned in contact is anchored where it is once it is this low; until
+    # then it is re-anchored at every iteration, so a late touchdown is not pulled back to where the sole
+    # was, still in the air, at the planned contact time
+    anchor_height: float = 2e-3
     # s, the swing reference ends this long before its contact starts (FootstepPlan.foot_references'
-    # lead): tracked at delta-spaced nodes, the final descent lags, and without the lead the sole is
-    # still ~7 mm up 50 ms before its contact and then hovers, unloaded, while the moving box puts the
-    # ZMP on it (measured in DART on G1 and Talos; Talos falls after 2-3 steps without it)
-    touchdown_lead: float = 0.1
+    # lead; 0: the paper's swing). Tracked at delta-spaced nodes the descent lags and the sole lands
+    # 0.05-0.15 s late; a lead of 0.1 lands it on time but, in DART, G1's short-step gait falls with it
+    touchdown_lead: float = 0.0
     joint_limits: bool = True
+    # which feet (17) holds still: "both" feet in contact, or "support": one support foot per node (the
+    # paper's wording; in double support the foot that was already down, the landing foot then held by its
+    # task only), which walks HRP-4 but makes G1 fall in the first steps (DART, measured)
+    contact_feet: str = "both"
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
     qp_solver: str = "osqp"  # or a dense backend of jismpc.qp_dense: "daqp", "proxqp" (optional packages)
@@ -80,12 +91,16 @@ class MPCParams:
             raise ConfigError(f"touchdown_lead: expected a time in [0, 1) s, got {self.touchdown_lead!r}")
         if not (np.isfinite(self.contact_press) and 0.0 <= self.contact_press <= 0.005):
             raise ConfigError(f"contact_press: expected a depth in [0, 0.005] m, got {self.contact_press!r}")
+        if not (np.isfinite(self.anchor_height) and self.anchor_height >= 0.0):
+            raise ConfigError(f"anchor_height: expected a height >= 0 m, got {self.anchor_height!r}")
         if not (np.isfinite(self.w_trust) and self.w_trust >= 0):
             raise ConfigError(f"w_trust: expected a nonnegative number, got {self.w_trust!r}")
         if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
             raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
         if len(self.w_l) != 3 or min(self.w_l) < 0:
             raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
+        if self.contact_feet not in ("support", "both"):
+            raise ConfigError(f"contact_feet: expected 'support' or 'both', got {self.contact_feet!r}")
         if self.track not in ("feasibility", "zmp"):
             raise ConfigError(f"track: expected 'feasibility' or 'zmp', got {self.track!r}")
         if self.backend not in ("core", "numpy"):
@@ -296,10 +311,14 @@ class JISMPC:
             # a foot in contact now stays held down until node k+1: the nodes are delta apart, so a
             # contact ending before k+1 would otherwise free the foot up to delta early
             contact[foot][1] |= contact[foot][0]
+        hard = contact if p.contact_feet == "both" else {
+            foot: self.plan.supports(foot, np.concatenate([[t], t_next])) for foot in FEET}
+        for foot in FEET:
+            hard[foot][1] |= hard[foot][0]
         times = t + p.delta * np.arange(p.C + p.H + 1)
         z_ref = self.plan.zmp_reference(times)
         half = 0.5 * self.plan.box_size
-        return dict(feet=feet, contact=contact, lo=z_ref - half, hi=z_ref + half, z_ref=z_ref)
+        return dict(feet=feet, contact=contact, hard=hard, lo=z_ref - half, hi=z_ref + half, z_ref=z_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
         self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
@@ -367,7 +386,7 @@ class JISMPC:
             a, b = self._blocks[f"contact_{foot}"]
             targets = self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
             A[a:b], rhs = self._contact_rows(lin, v, tag, targets)
-            on = np.repeat(tg["contact"][foot][1:], 6)
+            on = np.repeat(tg["hard"][foot][1:], 6)
             lo[a:b] = np.where(on, rhs, -np.inf)
             hi[a:b] = np.where(on, rhs, np.inf)
         if p.joint_limits:
@@ -416,10 +435,11 @@ class JISMPC:
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: where it touched down for its
         current contact, the planned footprint for a later one (``contact[0]``: in contact now)."""
+        pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
         if not contact[0]:
             self._anchors[foot] = None
-        elif self._anchors[foot] is None:
-            pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
+        elif self._anchors[foot] is None or pos[2] > self.params.anchor_height:
+            # anchored where it is down: a sole still in the air (landing late) is not pulled back
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
         targets = np.column_stack([ref["pos"][:, :2], ref["yaw"][1:]])
         if self._anchors[foot] is not None:
@@ -489,7 +509,7 @@ class JISMPC:
             targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
             pose = _pose_errors(lin, tag, footprints, p.contact_press)
-            contacts[foot] = (tg["contact"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
+            contacts[foot] = (tg["hard"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
         targets_pos[:, task["com"].start + 2] = self.z_c
         targets_pos[:, task["joints"]] = self.q_ref
         errors = self._task_errors(q, lin, tg, e_t, r0)

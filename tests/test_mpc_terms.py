@@ -110,3 +110,28 @@ def test_contact_press_and_touchdown_lead_are_validated():
                       ("touchdown_lead", 1.0), ("touchdown_lead", float("nan"))):
         with pytest.raises(ValueError, match=name):
             MPCParams(**{name: bad})
+
+
+def test_support_contact_holds_only_the_support_foot(setup):
+    """``contact_feet="support"``: in the initial double support (17) binds the initial stance foot
+    (the left: the right swings first) at every node, and the right foot only at the nodes where it
+    is the support foot (none: it lifts at 1 s, the end of the horizon); "both" binds both feet."""
+    robot, plan, base, _, _, _, _, _, _, qp = setup
+    both, _ = qp(dataclasses.replace(base, contact_feet="both"))
+    support, _ = qp(dataclasses.replace(base, contact_feet="support"))
+    t_nodes = base.delta * np.arange(1, base.C + 1)
+    for foot in ("left", "right"):
+        a, b = both.blocks[both.row_names.index(f"contact_{foot}")]
+        bound = {name: np.isfinite(q.lo[a:b]).reshape(base.C, 6).all(axis=1) for name, q in
+                 (("both", both), ("support", support))}
+        np.testing.assert_array_equal(bound["both"], plan.contacts(foot, t_nodes) | (np.arange(base.C) == 0))
+        np.testing.assert_array_equal(bound["support"], plan.supports(foot, t_nodes) | (np.arange(base.C) == 0)
+                                      & plan.supports(foot, [0.0]))
+    assert plan.supports("left", t_nodes).all() and not plan.supports("right", t_nodes).any()
+    np.testing.assert_allclose(support.H, both.H, atol=1e-9)  # the costs are the same
+
+
+def test_contact_options_are_validated():
+    for name, bad in (("contact_feet", "one"), ("anchor_height", -1e-3), ("anchor_height", float("nan"))):
+        with pytest.raises(ValueError, match=name):
+            MPCParams(**{name: bad})

@@ -108,7 +108,8 @@ def test_g1_walks_the_default_10_step_standard_gait():
     assert s["steps_completed"] == s["steps_planned"] == 10
     assert s["max_zmp_violation_m"] <= 0.01
     assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.5  # upright throughout
-    assert s["final_base_position"][0] > 2.5  # 2.7 m of footsteps
+    assert s["footsteps_planned"][-1][0] == pytest.approx(2.4)  # the first step in place, then 0.3 m each
+    assert s["final_base_position"][0] > 2.2
     assert s["arm_swing_opposition"] > 0.5  # the arms swing against the legs
 
 
