@@ -66,7 +66,7 @@ class MPCParams:
     anchor_height: float = 2e-3
     # s, the swing reference ends this long before its contact starts (FootstepPlan.foot_references'
     # lead; 0: the paper's swing). Tracked at delta-spaced nodes the descent lags and the sole lands
-    # 0.05-0.15 s late; a lead of 0.1 lands it on time but, in DART, G1's short-step gait falls with it
+    # 0.1-0.2 s late (G1); a lead of 0.1 lands it sooner but, in DART, G1's short-step gait falls with it
     touchdown_lead: float = 0.0
     joint_limits: bool = True
     # which feet (17) holds still: "both" feet in contact, or "support": one support foot per node (the

@@ -240,7 +240,8 @@ class FootstepPlan:
             foot = swing if k % 2 == 0 else support
             start = poses[foot][:2]
             # step k lands (k + first_step) step lengths ahead; the last one closes beside the previous
-            s_target = s_support + (k + g.first_step if k < g.steps - 1 else max(k - 1 + g.first_step, 0.0)) * g.step_length
+            advance = k + g.first_step if k < g.steps - 1 else max(k - 1 + g.first_step, 0.0)
+            s_target = s_support + advance * g.step_length
             xy = start + (s_target - start @ d) * d
             t_lift = g.initial_double_support + k * g.step_duration
             steps.append(Footstep(foot, np.array([*xy, 0.0]), float(poses[foot][2]),
@@ -333,11 +334,12 @@ class FootstepPlan:
     def _contact_span(self, foot: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(start, end) of the contact ``foot`` is in at each time (NaN while it swings)."""
         _, _, lifts, lands = self._track(foot)
-        j = np.searchsorted(lifts, t, side="right") - 1
-        start = np.where(j < 0, -np.inf, lands[np.clip(j, 0, None)] if lands.size else -np.inf)
-        nxt = j + 1
-        end = np.where(nxt < lifts.size, lifts[np.clip(nxt, 0, max(lifts.size - 1, 0))] if lifts.size else np.inf, np.inf)
-        swinging = (j >= 0) & (t < start)
+        j = np.searchsorted(lifts, t, side="right") - 1  # the last lift at or before t
+        start, end = np.full(t.size, -np.inf), np.full(t.size, np.inf)
+        start[j >= 0] = lands[j[j >= 0]]
+        later = j + 1 < lifts.size
+        end[later] = lifts[j[later] + 1]
+        swinging = t < start
         return np.where(swinging, np.nan, start), np.where(swinging, np.nan, end)
 
     def steps_completed(self, t: float) -> int:
