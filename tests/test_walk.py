@@ -113,6 +113,20 @@ def test_g1_walks_the_default_10_step_standard_gait():
     assert s["arm_swing_opposition"] > 0.5  # the arms swing against the legs
 
 
+def test_g1_walks_the_short_step_gait():
+    """Issue #5: the short-step gait (0.3 m/s, 0.6 s steps, 0.4 s single support), 8 steps in DART. It
+    falls after 4 steps with (17)'s x/y/yaw feedback to the pose a late sole had at its planned
+    contact time (``anchor_gain=10``, measured; README "Known limitations")."""
+    result = walk(WalkConfig(gait="short-step", gait_overrides={"steps": 8}))
+    s, log = result.summary, result.log
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 8
+    assert s["max_zmp_violation_m"] <= 0.01
+    assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.3
+    goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
+    assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
+
+
 def test_is_mpc_baseline_walks_the_standard_gait_in_dart():
     """Issue #6: the LIP-based IS-MPC + kinematic tracker, through the same controller API and DART loop
     (Talos: on G1 the baseline falls after 1-2 steps, README "Experiments")."""
