@@ -255,6 +255,7 @@ class JISMPC:
         self._last_qp: QP | None = None  # its condensed QP, once built
         self.failures = 0
         self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
+        self._down: dict[str, bool] = {foot: False for foot in FEET}  # the anchored sole was down
         self.iterations = 0
 
     # ------------------------------------------------------------------ layout
@@ -437,10 +438,11 @@ class JISMPC:
         current contact, the planned footprint for a later one (``contact[0]``: in contact now)."""
         pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
         if not contact[0]:
-            self._anchors[foot] = None
-        elif self._anchors[foot] is None or pos[2] > self.params.anchor_height:
-            # anchored where it is down: a sole still in the air (landing late) is not pulled back
+            self._anchors[foot], self._down[foot] = None, False
+        elif not self._down[foot]:
+            # anchored where it first is down: a sole still in the air (landing late) is not pulled back
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
+            self._down[foot] = bool(pos[2] <= self.params.anchor_height)
         targets = np.column_stack([ref["pos"][:, :2], ref["yaw"][1:]])
         if self._anchors[foot] is not None:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
@@ -543,6 +545,11 @@ class JISMPC:
             self._last_qp, _ = self._assemble(*self._last)
             self.k.seconds = seconds
         return self._last_qp
+
+    @property
+    def anchors(self) -> dict[str, np.ndarray | None]:
+        """(x, y, yaw) where (17) holds each sole in contact with ``anchor_gain`` > 0 (None while it swings)."""
+        return {foot: None if a is None else a.copy() for foot, a in self._anchors.items()}
 
     def row_groups(self) -> dict[str, np.ndarray]:
         """Finer row groups of :meth:`condensed_qp`, for :func:`jismpc.diagnosis.diagnose`: each

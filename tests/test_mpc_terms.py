@@ -135,3 +135,24 @@ def test_contact_options_are_validated():
     for name, bad in (("contact_feet", "one"), ("anchor_height", -1e-3), ("anchor_height", float("nan"))):
         with pytest.raises(ValueError, match=name):
             MPCParams(**{name: bad})
+
+
+def test_anchor_is_where_the_sole_first_is_down(setup):
+    """With ``anchor_gain`` > 0, (17) holds a sole in contact at its anchor: while it is still 5 mm up
+    the anchor follows it (no pull toward where it was at the planned contact time), then stays at its
+    first pose on the ground, so a later 2 mm slide is fed back."""
+    robot, plan, base, _, _, _, _, _, _, _ = setup
+    mpc = JISMPC(robot, plan, dataclasses.replace(base, anchor_gain=10.0, formulation="condensed"))
+    sole_x0 = robot.sole_placements(robot.q0)["lf"][0][0]
+
+    def step(dx, dz, t):
+        q = robot.q0.copy()
+        q[0] += dx
+        q[2] += dz
+        mpc.step(t, q, np.zeros(robot.nv))
+        return mpc.anchors["left"][0] - sole_x0
+
+    assert step(0.003, 0.005, 0.0) == pytest.approx(0.003, abs=1e-9)  # up: the anchor follows the sole
+    assert step(0.001, 0.0005, 0.01) == pytest.approx(0.001, abs=1e-9)  # down (0.5 mm): anchored here
+    assert step(0.003, 0.0, 0.02) == pytest.approx(0.001, abs=1e-9)  # slid 2 mm: the anchor stays
+    assert JISMPC(robot, plan, base).anchors == {"left": None, "right": None}  # before any iteration
