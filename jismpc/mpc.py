@@ -434,8 +434,8 @@ class JISMPC:
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
 
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
-        """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: where it touched down for its
-        current contact, the planned footprint for a later one (``contact[0]``: in contact now)."""
+        """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
+        first was down (within ``anchor_height``); the planned footprint for a later one."""
         pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
         if not contact[0]:
             self._anchors[foot], self._down[foot] = None, False
