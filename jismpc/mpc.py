@@ -179,6 +179,13 @@ class _TimedKernels:
         return self._timed(getattr(self._module, name)(*args, **kwargs))
 
 
+def _held(mask: np.ndarray) -> np.ndarray:
+    """A foot in contact (or support) now stays held down until node k+1 (``mask`` at k..k+C): the nodes
+    are delta apart, so a contact ending before k+1 would otherwise free the foot up to delta early."""
+    mask[1] |= mask[0]
+    return mask
+
+
 def _sole_pose(lin, tag: str, yaw: float) -> np.ndarray:
     """6-D sole task r of (8) now: its position, and its orientation error to a flat sole at ``yaw``."""
     pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
@@ -303,20 +310,14 @@ class JISMPC:
     def _targets(self, t: float) -> dict:
         """Plan samples over the horizon: feet references and contacts at k+1..k+C, boxes at k..k+C+H."""
         p = self.params
-        t_next = t + p.delta * np.arange(1, p.C + 1)
+        times = t + p.delta * np.arange(p.C + p.H + 1)  # k..k+C+H
+        nodes = times[: p.C + 1]  # k..k+C
         feet, contact = {}, {}
         for foot in FEET:
-            pos, vel, _, yaw = self.plan.foot_references(foot, np.concatenate([[t], t_next]), p.touchdown_lead)
+            pos, vel, _, yaw = self.plan.foot_references(foot, nodes, p.touchdown_lead)
             feet[foot] = dict(now=pos[0], pos=pos[1:], vel=vel[1:], yaw=yaw)  # yaw: at k..k+C
-            contact[foot] = self.plan.contacts(foot, np.concatenate([[t], t_next]))
-            # a foot in contact now stays held down until node k+1: the nodes are delta apart, so a
-            # contact ending before k+1 would otherwise free the foot up to delta early
-            contact[foot][1] |= contact[foot][0]
-        hard = contact if p.contact_feet == "both" else {
-            foot: self.plan.supports(foot, np.concatenate([[t], t_next])) for foot in FEET}
-        for foot in FEET:
-            hard[foot][1] |= hard[foot][0]
-        times = t + p.delta * np.arange(p.C + p.H + 1)
+            contact[foot] = _held(self.plan.contacts(foot, nodes))
+        hard = contact if p.contact_feet == "both" else {foot: _held(self.plan.supports(foot, nodes)) for foot in FEET}
         z_ref = self.plan.zmp_reference(times)
         half = 0.5 * self.plan.box_size
         return dict(feet=feet, contact=contact, hard=hard, lo=z_ref - half, hi=z_ref + half, z_ref=z_ref)

@@ -316,18 +316,14 @@ class FootstepPlan:
 
     def contacts(self, foot: str, times: np.ndarray) -> np.ndarray:
         """:meth:`in_contact` at N times (bool array)."""
-        t = self._times(times)
-        _, _, lifts, lands = self._track(foot)
-        j = np.searchsorted(lifts, t, side="right") - 1
-        return (j < 0) | (t >= lands[np.clip(j, 0, None)]) if lands.size else np.ones(t.size, dtype=bool)
+        return ~np.isnan(self._contact_span(foot, self._times(times))[0])
 
     def supports(self, foot: str, times: np.ndarray) -> np.ndarray:
         """Whether ``foot`` is the support foot of (17) at N times: the stance foot in single
         support; in double support the foot that was already down (its contact began first; for
         the initial stance, the one that lifts last), until it lifts."""
         t = self._times(times)
-        other = FEET[1 - FEET.index(foot)]
-        (s_me, e_me), (s_ot, e_ot) = self._contact_span(foot, t), self._contact_span(other, t)
+        (s_me, e_me), (s_ot, e_ot) = self._contact_span(foot, t), self._contact_span(_other(foot), t)
         first = (s_me < s_ot) | ((s_me == s_ot) & (e_me >= e_ot))
         return ~np.isnan(s_me) & (np.isnan(s_ot) | first)
 
