@@ -18,7 +18,7 @@ import pinocchio as pin
 
 from .checks import finite_vector
 from .errors import ConfigError
-from .measurement import Measurement, fall_detected
+from .measurement import Measurement, check_fall_limits, fall_detected
 from .robot import Robot
 
 
@@ -36,10 +36,7 @@ class IdealConfig:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"IdealConfig.{name} must be a finite positive number, got {value!r}")
-        if not 0 < self.fall_height_ratio < 1:
-            raise ConfigError(f"IdealConfig.fall_height_ratio must be in (0, 1), got {self.fall_height_ratio!r}")
-        if not 0 < self.fall_tilt_deg < 180:
-            raise ConfigError(f"IdealConfig.fall_tilt_deg must be in (0, 180), got {self.fall_tilt_deg!r}")
+        check_fall_limits("IdealConfig", self.fall_height_ratio, self.fall_tilt_deg)
 
 
 def motion_zmp(lin, nu_dot: np.ndarray, mass: float, gravity: float) -> tuple[np.ndarray, float]:

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import ConfigError
+
 
 @dataclass(frozen=True)
 class Measurement:
@@ -36,3 +38,11 @@ def fall_detected(base_z: float, base_z0: float, torso_up_z: float, height_ratio
         return True
     tilt = np.degrees(np.arccos(np.clip(torso_up_z, -1.0, 1.0)))
     return bool(base_z < height_ratio * base_z0 or tilt > tilt_deg)
+
+
+def check_fall_limits(owner: str, height_ratio: float, tilt_deg: float) -> None:
+    """Validate the two limits of :func:`fall_detected` of config ``owner`` (ConfigError naming the field)."""
+    if not 0 < height_ratio < 1:
+        raise ConfigError(f"{owner}.fall_height_ratio must be in (0, 1), got {height_ratio!r}")
+    if not 0 < tilt_deg < 180:
+        raise ConfigError(f"{owner}.fall_tilt_deg must be in (0, 180), got {tilt_deg!r}")

@@ -48,7 +48,7 @@ import pinocchio as pin
 
 from jismpc.checks import finite_vector
 from jismpc.errors import ConfigError
-from jismpc.measurement import Measurement, fall_detected
+from jismpc.measurement import Measurement, check_fall_limits, fall_detected
 from jismpc.robot import Robot
 
 COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] = {
@@ -93,10 +93,7 @@ class SimConfig:
         if self.collision_detector not in COLLISION_DETECTORS:
             raise ConfigError(f"SimConfig.collision_detector {self.collision_detector!r} is unknown; "
                               f"valid: {sorted(COLLISION_DETECTORS)}")
-        if not 0 < self.fall_height_ratio < 1:
-            raise ConfigError(f"SimConfig.fall_height_ratio must be in (0, 1), got {self.fall_height_ratio!r}")
-        if not 0 < self.fall_tilt_deg < 180:
-            raise ConfigError(f"SimConfig.fall_tilt_deg must be in (0, 180), got {self.fall_tilt_deg!r}")
+        check_fall_limits("SimConfig", self.fall_height_ratio, self.fall_tilt_deg)
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
             raise ConfigError(f"SimConfig.substeps must be an integer >= 1, got {self.substeps!r}")
         if not (np.isfinite(self.contact_cfm) and 1e-9 <= self.contact_cfm <= 10.0):
