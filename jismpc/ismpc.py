@@ -9,8 +9,8 @@ Two QPs per control step, both solved by OSQP (set up once, values updated in pl
    tail (14) of JIS-MPC (same weights, :class:`~jismpc.feasibility.CentroidalFeasibility`).
    Cost: ZMP velocities and ZMP tracking of the box center.
 2. :class:`KinematicTracker`: one weighted least-squares QP on ``nu_dot`` at the current instant
-   (CoM, swing foot, torso, posture, regularization), support feet as equalities and joint limits
-   as acceleration bounds.
+   (CoM, swing foot, torso, angular-momentum damping, posture, regularization), support feet as
+   equalities and joint limits as acceleration bounds.
 
 The LIP restarts every step from the measured (or filtered) CoM position and velocity; its ZMP is
 the controller's own state (the previous plan's ZMP one control period later), since the API
@@ -66,7 +66,9 @@ class ISMPCParams:
 
     Tracker gains are critically damped (``kd = 2 sqrt(kp)``): 10 rad/s for the CoM and the torso,
     20 rad/s for the swing foot (it follows a 0.7 s swing closely), 5 rad/s for the posture. Task
-    weights are relative: CoM and swing foot 1, torso 0.1; the posture weight scales the robot
+    weights are relative: CoM and swing foot 1, torso 0.1, angular momentum 2.5 (per unit mass, so
+    the same on G1 and Talos; measured in DART: G1's standard gait walks with 1 to 5, falls with
+    0.5 or without, whether the yaw axis is damped or not); the posture weight scales the robot
     preset's W_qj (the joints JIS-MPC regulates: chest, shoulders, elbows, hip yaw), so it only
     resolves redundancy; ``w_reg`` keeps the Hessian positive definite.
     """
@@ -80,6 +82,7 @@ class ISMPCParams:
     com: TaskGains = TaskGains(1.0, 100.0, 20.0)
     swing_foot: TaskGains = TaskGains(1.0, 400.0, 40.0)
     torso: TaskGains = TaskGains(0.1, 100.0, 20.0)
+    momentum: TaskGains = TaskGains(2.5, 0.0, 10.0)
     posture: TaskGains = TaskGains(1.0, 25.0, 10.0)
     w_reg: float = 1e-6  # ||nu_dot||^2
     contact_time_constant: float = 0.05  # s, a support sole above its footprint is brought down
@@ -93,7 +96,7 @@ class ISMPCParams:
                      "limit_horizon"):
             _check(name, getattr(self, name))
         checks.horizon(self.C, self.H, self.delta, self.control_dt)
-        for name in ("com", "swing_foot", "torso", "posture"):
+        for name in ("com", "swing_foot", "torso", "momentum", "posture"):
             if not isinstance(getattr(self, name), TaskGains):
                 raise ConfigError(f"{name}: expected a TaskGains, got {getattr(self, name)!r}")
         if not isinstance(self.joint_limits, bool):
@@ -258,6 +261,10 @@ class KinematicTracker:
       in x, y unless that state is a filtered estimate), z held at ``z_c``;
     - swing foot (6): the plan's position, velocity, acceleration; orientation toward the plan's yaw;
     - torso orientation (3): toward its orientation at ``q0`` (upright), zero angular velocity;
+    - centroidal angular momentum (3), per unit mass: ``Ldot = -kd L``. The LIP's ZMP assumes
+      ``Ldot = 0``; undamped, the swing leg's lift-off moved G1's real ZMP up to 20 cm off the
+      LIP's in a kinematic walk, and in DART onto the stance sole's inner edge (the LIP QP then
+      infeasible, a fall after 3 steps of the standard gait);
     - posture (nj): joints toward ``q0``, per-joint weights the preset's W_qj.
     Equalities, per support foot: zero velocity one control period ahead, ``J (nu + dt nu_dot) =
     v_d``, i.e. ``J nu_dot + Jdot nu = (v_d - J nu) / dt``: the contact constraint (17) on the
@@ -310,6 +317,8 @@ class KinematicTracker:
         J_t = lin.J_torso[0]
         tasks.append((J_t, lin.d_torso[0], p.torso.kp * e_t - p.torso.kd * (J_t @ v), p.torso.weight))
         errors["torso_rad"] = float(np.linalg.norm(e_t))
+        m = self.robot.mass  # per unit mass (m^2/s^2): one weight fits robots of any size
+        tasks.append((lin.A_l[0] / m, lin.d_l[0] / m, -p.momentum.kd * lin.l[0] / m, p.momentum.weight))
         a_q = p.posture.kp * (self.q_ref - q[7:]) - p.posture.kd * v[6:]
         tasks.append((self._S, np.zeros(self.nj), a_q, p.posture.weight * self._w_q))
         errors["joints_rad"] = float(np.linalg.norm(q[7:][self._reg] - self.q_ref[self._reg]))

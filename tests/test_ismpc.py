@@ -142,22 +142,30 @@ def test_region_border_is_sharp(lip, plan, side):
 
 
 # --- open-loop kinematic walk -------------------------------------------------------------
-@pytest.fixture(scope="module")
-def walk(robot, plan):
-    """Integrate the returned nu_dot every 10 ms (no simulator), re-planning at every step."""
-    ctrl = ISMPC(robot, plan, ISMPCParams(backend=BACKEND))
+def _kinematic_walk(robot, plan, params):
+    """Integrate the returned nu_dot every 10 ms (no simulator), re-planning at every step; per step
+    also the multibody ZMP, from the CoM acceleration and the angular momentum rate that nu_dot makes."""
+    ctrl = ISMPC(robot, plan, params)
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     rows = []
     for k in range(int(round((plan.duration + 0.5) / DT))):
         t = k * DT
         out = ctrl.step(t, q, v)
         lin = robot.linearize(q[None], v[None])
+        acc, l_dot = lin.J_com[0] @ out.nu_dot + lin.d_com[0], lin.A_l[0] @ out.nu_dot + lin.d_l[0]
+        g_z = GRAVITY + acc[2]
+        zmp = lin.com[0, :2] - lin.com[0, 2] * acc[:2] / g_z + np.array([-l_dot[1], l_dot[0]]) / (robot.mass * g_z)
         q_next, v_next = robot.integrate(q, v, out.nu_dot, DT)
         com_vel_next = robot.linearize(q_next[None], v_next[None]).com_vel[0]
         rows.append(dict(t=t, q=q, v=v, out=out, lf=lin.lf_pos[0], rf=lin.rf_pos[0], com=lin.com[0],
-                         com_vel=lin.com_vel[0], com_acc=(com_vel_next - lin.com_vel[0]) / DT))
+                         com_vel=lin.com_vel[0], com_acc=(com_vel_next - lin.com_vel[0]) / DT, zmp=zmp))
         q, v = q_next, v_next
     return ctrl, rows, (q, v)
+
+
+@pytest.fixture(scope="module")
+def walk(robot, plan):
+    return _kinematic_walk(robot, plan, ISMPCParams(backend=BACKEND))
 
 
 def test_walk_every_solve_succeeds_inside_the_region(walk):
@@ -198,7 +206,10 @@ def test_lip_zmp_stays_in_the_moving_box(walk):
 
 
 def test_com_follows_the_lip(walk):
-    """The whole-body CoM obeys the LIP with the planned ZMP: xddot = eta^2 (x_c - x_z), z at z_c."""
+    """The whole-body CoM obeys the LIP with the planned ZMP: xddot = eta^2 (x_c - x_z), z at z_c.
+
+    Within a few mm: the angular-momentum damping competes with the CoM task (without it the
+    median is 0.7 mm, the largest error 8 mm; with it 3 mm and 2.5 cm, at a swing foot's lift-off)."""
     ctrl, rows, _ = walk
     err = []
     for r, nxt in zip(rows[:-1], rows[1:]):
@@ -206,10 +217,21 @@ def test_com_follows_the_lip(walk):
         com_mid = 0.5 * (r["com"][:2] + nxt["com"][:2])
         err.append(np.linalg.norm(com_mid - r["com_acc"][:2] / ctrl.eta**2 - zmp_mid))
     err = np.array(err)
-    assert np.median(err) < 2e-3 and err.max() < 1e-2, (np.median(err), err.max())
+    assert np.median(err) < 4e-3 and err.max() < 3e-2, (np.median(err), err.max())
     heights = np.array([r["com"][2] for r in rows])
     assert np.abs(heights - ctrl.z_c).max() < 3e-3
     assert ctrl.eta == pytest.approx(np.sqrt(GRAVITY / ctrl.z_c))
+
+
+def test_momentum_damping_keeps_the_real_zmp_near_the_lips(walk, robot, plan):
+    """The LIP's ZMP assumes a constant angular momentum: the multibody ZMP (CoM acceleration and
+    angular momentum rate) strays from it at each lift-off unless the tracker damps the momentum
+    (measured on G1: up to 20 cm undamped, 6 cm damped)."""
+    undamped = ISMPCParams(backend=BACKEND, momentum=TaskGains(1e-12, 0.0, 0.0))
+    off = {}
+    for name, (_, rows, _) in (("damped", walk), ("undamped", _kinematic_walk(robot, plan, undamped))):
+        off[name] = max(np.linalg.norm(r["zmp"] - r["out"].zmp_pred) for r in rows)
+    assert off["damped"] < 0.08 and off["damped"] < 0.5 * off["undamped"], off
 
 
 def test_joint_limits_hold(walk, robot):
@@ -257,7 +279,7 @@ def test_tracker_solution_is_the_exact_qp_optimum(walk, robot, plan):
     (dict(delta=0.0), "delta"), (dict(C=1), "C"), (dict(H=10), "H"), (dict(control_dt=0.2), "control_dt"),
     (dict(w_zmp=-1.0), "w_zmp"), (dict(limit_horizon=float("nan")), "limit_horizon"),
     (dict(backend="gpu"), "backend"), (dict(com=(1.0, 2.0, 3.0)), "com"), (dict(joint_limits="yes"), "joint_limits"),
-    (dict(contact_time_constant=0), "contact_time_constant"),
+    (dict(contact_time_constant=0), "contact_time_constant"), (dict(momentum=(2.5, 0.0, 10.0)), "momentum"),
 ])
 def test_bad_params_raise(kwargs, word):
     with pytest.raises(ConfigError, match=word):
