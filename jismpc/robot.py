@@ -88,6 +88,15 @@ _G1_ARMS = _legs("{side}_{joint}_joint", ("shoulder_pitch", "shoulder_roll", "el
 _TALOS_LEGS = _legs("leg_{side}_{joint}_joint", tuple(str(i) for i in range(1, 7)))
 _TALOS_ARMS = _legs("arm_{side}_{joint}_joint", ("1", "2", "4"))
 
+# MPCParams overrides both presets share (measured in DART, README "Known limitations"). On G1, standard
+# gait: with the paper's weights the QP sequence diverges at the first full stride even in a kinematic
+# rollout; the acceleration weight (1e-2) keeps it bounded, the CoM-height weight (100) keeps the height
+# within 1-2 cm (the ZMP row assumes it constant), the angular-momentum weights (3e-3) stop the whole body
+# pitching forward in the final double support, the torso weight (3) and the swing-velocity term keep the
+# posture.
+_WALK_WEIGHTS = {"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_com_height": 100.0,
+                 "w_l": (3e-3, 3e-3, 1.0)}
+
 ROBOTS: dict[str, RobotPreset] = {
     "g1": RobotPreset(
         name="g1",
@@ -124,13 +133,7 @@ ROBOTS: dict[str, RobotPreset] = {
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
-        # measured in DART, standard gait (README, known limitations): with the paper's weights the QP sequence
-        # diverges at the first full stride even in a kinematic rollout; the acceleration weight (1e-2) keeps
-        # it bounded, the CoM-height weight (100) keeps the height within 1-2 cm (the ZMP row assumes it
-        # constant), the angular-momentum weights (3e-3) stop the whole body pitching forward in the final
-        # double support
-        mpc={"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_com_height": 100.0,
-             "w_l": (3e-3, 3e-3, 1.0)},
+        mpc=dict(_WALK_WEIGHTS),
     ),
     "talos": RobotPreset(
         name="talos",
@@ -160,9 +163,10 @@ ROBOTS: dict[str, RobotPreset] = {
         zmp_box=(0.1, 0.1),
         balance_joints=("leg_left_3_joint", "leg_right_3_joint", "leg_left_5_joint", "leg_right_5_joint"),
         elbows=("arm_left_4_joint", "arm_right_4_joint"),
-        # measured in DART (standard gait, 10 steps): walks the plan with the swing-velocity term; falls
-        # at 7.0 s without it (and at 3.3 s without the plan's touchdown lead)
-        mpc={"w_feet_vel": 50.0},
+        # measured in DART, 10 steps: with _WALK_WEIGHTS the standard and short-step gaits walk with the torso
+        # within 0.12 rad; with the paper's weights they walk leaning up to 0.59 rad (standard), and with the
+        # paper's plus w_feet_vel 50 (an earlier release's preset) the short-step falls at 3.05 s
+        mpc=dict(_WALK_WEIGHTS),
     ),
 }
 

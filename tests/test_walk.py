@@ -127,16 +127,19 @@ def test_g1_walks_the_short_step_gait():
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
 
 
-def test_is_mpc_baseline_walks_the_standard_gait_in_dart():
-    """Issue #6: the LIP-based IS-MPC + kinematic tracker, through the same controller API and DART loop
-    (Talos: on G1 the baseline falls after 1-2 steps, README "Experiments")."""
-    result = walk(WalkConfig(robot="talos", controller="is", gait_overrides={"steps": 4}))
-    s = result.summary
+@pytest.mark.parametrize("robot,steps", [("g1", 6), ("talos", 4)])
+def test_is_mpc_baseline_walks_the_standard_gait_in_dart(robot, steps):
+    """Issue #6: the LIP-based IS-MPC + kinematic tracker, through the same controller API and DART loop.
+    On G1 it fell at the third step before its tracker damped the angular momentum (README)."""
+    result = walk(WalkConfig(robot=robot, controller="is", gait_overrides={"steps": steps}))
+    s, log = result.summary, result.log
     assert s["controller"] == "is"
     assert not s["fell"] and s["qp_failures"] == 0
-    assert s["steps_completed"] == s["steps_planned"] == 4
+    assert s["steps_completed"] == s["steps_planned"] == steps
     assert s["max_zmp_violation_m"] <= 0.01
-    assert max(abs(result.log["base_roll"][-1]), abs(result.log["base_pitch"][-1])) < 0.3
+    assert max(abs(log["base_roll"][-1]), abs(log["base_pitch"][-1])) < 0.3
+    goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
+    assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
 
 
 def test_result_files_are_strict_json(tmp_path):
