@@ -9,6 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from jismpc.errors import ConfigError
+from jismpc.ideal import motion_zmp
 from jismpc.ismpc import ISMPC, CoMReference, ISMPCParams, LIPMPC, TaskGains, lip_discretization
 from jismpc.plan import GAITS, FootstepPlan
 from jismpc.qp import solve_active_set
@@ -152,9 +153,7 @@ def _kinematic_walk(robot, plan, params):
         t = k * DT
         out = ctrl.step(t, q, v)
         lin = robot.linearize(q[None], v[None])
-        acc, l_dot = lin.J_com[0] @ out.nu_dot + lin.d_com[0], lin.A_l[0] @ out.nu_dot + lin.d_l[0]
-        g_z = GRAVITY + acc[2]
-        zmp = lin.com[0, :2] - lin.com[0, 2] * acc[:2] / g_z + np.array([-l_dot[1], l_dot[0]]) / (robot.mass * g_z)
+        zmp, _ = motion_zmp(lin, out.nu_dot, robot.mass, GRAVITY)
         q_next, v_next = robot.integrate(q, v, out.nu_dot, DT)
         com_vel_next = robot.linearize(q_next[None], v_next[None]).com_vel[0]
         rows.append(dict(t=t, q=q, v=v, out=out, lf=lin.lf_pos[0], rf=lin.rf_pos[0], com=lin.com[0],
