@@ -113,14 +113,15 @@ def test_g1_walks_the_default_10_step_standard_gait():
     assert s["arm_swing_opposition"] > 0.5  # the arms swing against the legs
 
 
-def test_g1_walks_the_short_step_gait():
-    """Issue #5: the short-step gait (0.3 m/s, 0.6 s steps, 0.4 s single support), 8 steps in DART. It
-    falls after 4 steps with (17)'s x/y/yaw feedback to the pose a late sole had at its planned
-    contact time (``anchor_gain=10``, measured; README "Known limitations")."""
-    result = walk(WalkConfig(gait="short-step", gait_overrides={"steps": 8}))
+@pytest.mark.parametrize("robot,steps", [("g1", 8), ("talos", 6)])
+def test_walks_the_short_step_gait(robot, steps):
+    """Issue #5: the short-step gait (0.3 m/s, 0.6 s steps, 0.4 s single support) in DART. G1 falls after
+    4 steps with (17)'s x/y/yaw feedback to the pose a late sole had at its planned contact time
+    (``anchor_gain=10``), Talos at 3.05 s with its earlier preset (measured; README "Known limitations")."""
+    result = walk(WalkConfig(robot=robot, gait="short-step", gait_overrides={"steps": steps}))
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0
-    assert s["steps_completed"] == s["steps_planned"] == 8
+    assert s["steps_completed"] == s["steps_planned"] == steps
     assert s["max_zmp_violation_m"] <= 0.01
     assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.3
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
