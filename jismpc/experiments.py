@@ -22,7 +22,7 @@ import pinocchio as pin
 from .campaign import CampaignConfig, Progress, run_campaign, run_jobs
 from .errors import ConfigError, JisMpcError
 from .robot import ROBOTS, Robot
-from .run import SIMULATORS, WalkConfig, outcome, walk, write_json
+from .run import WalkConfig, outcome, walk, write_json
 
 # metric(robot, log) -> (numbers for the table row, (t, y, y label) to plot)
 Trace = tuple[np.ndarray, np.ndarray, str]
@@ -166,8 +166,6 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
         raise ConfigError(f"name: unknown experiment {name!r}; valid: {list(NAMES)}")
     if robot not in ROBOTS:
         raise ConfigError(f"robot: unknown {robot!r}; valid: {sorted(ROBOTS)}")
-    if simulator not in SIMULATORS:
-        raise ConfigError(f"simulator: unknown {simulator!r}; valid: {list(SIMULATORS)}")
     if name == "push-campaign" and simulator != "dart":
         raise ConfigError("simulator: the push campaign needs DART (the ideal loop applies no forces)")
     out_dir = Path(out_dir)
@@ -177,6 +175,7 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
         return run_campaign(CampaignConfig(robot=robot), out_dir, workers=workers, quiet=quiet, executor=executor,
                             scheduler=scheduler)
     exp = EXPERIMENTS[name]
+    # WalkConfig validates ``simulator`` (before anything is written)
     jobs = [WalkJob(label, dataclasses.replace(cfg, robot=robot, simulator=simulator), exp.metric, str(out_dir / name / label))
             for label, cfg in exp.runs.items()]
     progress = Progress(f"experiment {name}", len(jobs), quiet)

@@ -437,11 +437,11 @@ class JISMPC:
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
         first was down (within ``anchor_height``); the planned footprint for a later one."""
-        pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
         if not contact[0]:
             self._anchors[foot], self._down[foot] = None, False
         elif not self._down[foot]:
             # anchored where it first is down: a sole still in the air (landing late) is not pulled back
+            pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
             self._down[foot] = bool(pos[2] <= self.params.anchor_height)
         targets = np.column_stack([ref["pos"][:, :2], ref["yaw"][1:]])

@@ -51,6 +51,7 @@ from jismpc.errors import ConfigError
 from jismpc.measurement import Measurement, check_fall_limits, fall_detected
 from jismpc.robot import Robot
 
+
 COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] = {
     "dart": dart.collision.DARTCollisionDetector,
     "ode": dart.collision.OdeCollisionDetector,

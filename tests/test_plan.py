@@ -135,7 +135,7 @@ def test_footprints_spacing_timing_and_final_feet_together(name, steps, yaw, fir
     along = np.array([f.position[:2] @ d for f in fs])
     # step k lands (k + first_step) step lengths ahead of the initial support; the last closes beside the previous
     expected = along[1] + (np.arange(steps - 1) + first) * g.step_length
-    np.testing.assert_allclose(along[2:-1] if steps else along[2:], expected, atol=1e-12)
+    np.testing.assert_allclose(along[2:-1], expected, atol=1e-12)
     if steps >= 3:
         travel = np.abs(along[2:] - along[:-2])  # each swing: the stride between its footprints
         np.testing.assert_allclose(travel[[0, -1]], [first * g.step_length, g.step_length], atol=1e-12)
