@@ -1,4 +1,4 @@
-"""Command line: ``jismpc walk``, ``jismpc push-campaign``, ``jismpc replay`` (see README).
+"""Command line: ``jismpc walk``, ``jismpc push-campaign``, ``jismpc replay``, ``jismpc reach`` (see README).
 
 Exit status: 0 the plan was walked; 1 the run finished but the robot fell or the controller
 failed; 2 bad input (one line on stderr, nothing written).
@@ -116,6 +116,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="bisect: binary search per direction (survival is nearly monotone in force)")
     c.add_argument("--out", type=Path)
     c.add_argument("--quiet", action="store_true")
+    k = sub.add_parser("reach", help="can the legs span the gait's double support? (whole-body inverse kinematics)")
+    k.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
+    k.add_argument("--gait", choices=list(GAITS), default="standard")
+    k.add_argument("--speed", type=_number(float, 0.0), help="m/s (overrides the gait preset)")
+    k.add_argument("--step-duration", type=_number(float, 0.0, strict=True), help="s, single + double support")
+    k.add_argument("--single-support", type=_number(float, 0.0, strict=True), help="s")
+    k.add_argument("--heights", type=_range, help="CoM heights LO:HI:STEP in m (default: nominal -12..+2 cm)")
+    k.add_argument("--pelvis-yaw", type=_number(float, 0.0), default=0.0,
+                   help="rad the pelvis may turn, the waist turning the torso back (default 0)")
+    k.add_argument("--arm-range", type=_number(float, 0.0), default=0.0,
+                   help="rad each arm joint may leave the standing posture (default 0)")
+    k.add_argument("--out", type=Path, help="also write reach.json there")
     e = sub.add_parser("experiment", help="reproduce an experiment of the paper's Sect. VII")
     e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
     e.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
@@ -134,7 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _gait_overrides(args) -> dict:
     names = {"speed": "speed", "step_duration": "step_duration", "single_support": "single_support",
              "steps": "steps", "com_height": "com_height"}
-    return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg) is not None}
+    return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg, None) is not None}
 
 
 def _fresh_dir(kind: str) -> Path:
@@ -260,6 +272,33 @@ def cmd_push_campaign(args) -> int:
     return EXIT_OK
 
 
+def cmd_reach(args) -> int:
+    from .plan import GAITS
+    from .reach import EVENTS, StanceProblem, describe, stride_reach
+    from .robot import Robot
+    from .run import write_json
+
+    gait = GAITS[args.gait].replace(**_gait_overrides(args))
+    robot = Robot(args.robot)
+    target = gait.target_com_height(robot.com_height)
+    heights = args.heights or [robot.com_height + 0.01 * i for i in range(-12, 3)]
+    problem = StanceProblem(robot, pelvis_yaw=args.pelvis_yaw, arm_range=args.arm_range)
+    rows = stride_reach(robot, gait.step_length, gait.step_duration, gait.single_support, heights, problem)
+    print(f"{robot.name}: soles flat {gait.step_length:.3f} m apart, torso upright, pelvis yaw <= {args.pelvis_yaw} rad, "
+          f"arms within {args.arm_range} rad; CoM where the LIP's periodic gait puts it")
+    print(describe(rows, target))
+    if args.out:
+        args.out.mkdir(parents=True, exist_ok=True)
+        write_json(args.out / "reach.json", {"robot": robot.name, "gait": args.gait, "step_length_m": gait.step_length,
+                                             "step_duration_s": gait.step_duration, "single_support_s": gait.single_support,
+                                             "pelvis_yaw_rad": args.pelvis_yaw, "arm_range_rad": args.arm_range,
+                                             "target_com_height_m": target, "rows": rows})
+        print(f"results in {args.out}/reach.json")
+    target_row = min(rows, key=lambda r: abs(r["com_height_m"] - target))
+    ok = abs(target_row["com_height_m"] - target) < 5e-4 and all(target_row[e]["reachable"] for e in EVENTS)
+    return EXIT_OK if ok else EXIT_FAILED
+
+
 def cmd_experiment(args) -> int:
     from .experiments import run_experiment
 
@@ -274,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = build_parser().parse_args(argv)
         command = {"walk": cmd_walk, "replay": cmd_replay, "diagnose": cmd_diagnose,
-                   "push-campaign": cmd_push_campaign, "experiment": cmd_experiment}[args.command]
+                   "push-campaign": cmd_push_campaign, "experiment": cmd_experiment, "reach": cmd_reach}[args.command]
         return command(args)
     except ConfigError as exc:
         print(f"jismpc: error: {exc}", file=sys.stderr)

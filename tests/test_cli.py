@@ -23,6 +23,10 @@ BAD = [
     (["experiment", "dance"], "name"),
     (["diagnose", "no-such.npz"], "path"),
     (["experiment", "push-campaign", "--sim", "ideal"], "push campaign needs DART"),
+    (["reach", "--robot", "nao"], "--robot"),
+    (["reach", "--heights", "0.6:0.5:0.1"], "--heights"),
+    (["reach", "--pelvis-yaw", "-1"], "--pelvis-yaw"),
+    (["reach", "--arm-range", "4"], "arm_range"),
     (["fly"], "command"),
 ]
 
@@ -43,7 +47,7 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle):
 def test_help_lists_the_commands():
     proc = subprocess.run([sys.executable, "-m", "jismpc", "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0
-    for command in ("walk", "replay", "diagnose", "push-campaign", "experiment"):
+    for command in ("walk", "replay", "diagnose", "push-campaign", "experiment", "reach"):
         assert command in proc.stdout
 
 

@@ -1,0 +1,181 @@
+"""Kinematic reach of a stride: can the robot stand in double support with both soles flat a step
+apart, the torso upright and the CoM where the walk puts it, inside its joint limits?
+
+The MPC sees the legs' reach only through its linearization, one horizon ahead; this module asks
+the whole-body question directly (inverse kinematics, several starts) at the two instants of a step
+where the legs are spread widest: the swing foot's touchdown and the rear foot's lift-off, with
+the CoM where the LIP's periodic gait puts it (:func:`lip_events`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+from scipy.optimize import least_squares
+
+from .errors import ConfigError
+from .ismpc import lip_discretization
+from .robot import Robot
+
+GRAVITY = 9.81
+
+
+def lip_events(step_length: float, step_duration: float, single_support: float,
+               com_height: float) -> dict[str, float]:
+    """CoM ahead of the rear sole at touchdown and at the rear foot's lift-off (and its velocity then),
+    in the LIP's periodic gait: the ZMP at the support sole's center in single support, sliding to
+    the next one in double support."""
+    for name, value in (("step_duration", step_duration), ("com_height", com_height)):
+        if not (np.isfinite(value) and value > 0):
+            raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
+    if not (np.isfinite(step_length) and step_length >= 0):
+        raise ConfigError(f"step_length must be a finite number >= 0, got {step_length!r}")
+    if not 0 < single_support < step_duration:
+        raise ConfigError(f"single_support must be in (0, step_duration={step_duration}), got {single_support!r}")
+    eta = np.sqrt(GRAVITY / com_height)
+    A_ss, _ = lip_discretization(eta, single_support)
+    A_ds, B_ds = lip_discretization(eta, step_duration - single_support)
+    M, b = A_ds @ A_ss, B_ds * step_length / (step_duration - single_support)
+    # periodic: (x, xdot) after one step = (x0 + L, xdot0), starting with the ZMP at 0
+    x0, v0 = np.linalg.solve(M[:2, :2] - np.eye(2), np.array([step_length, 0.0]) - b[:2])
+    touchdown = A_ss @ np.array([x0, v0, 0.0])
+    return {"touchdown": float(touchdown[0]), "lift_off": float(x0 + step_length), "lift_off_velocity": float(v0)}
+
+
+@dataclass(frozen=True)
+class Stance:
+    """The closest double-support configuration found (``q``, Pinocchio convention). The search is
+    local (bounded least squares from a few starts): ``reachable`` False means none was found."""
+
+    q: np.ndarray
+    residual: float  # norm of the soles' pose, CoM and torso errors (m, rad)
+    reachable: bool
+    at_limits: tuple[str, ...]  # actuated joints within 1 mrad of a limit
+
+
+class StanceProblem:
+    """Both soles flat on z = 0, the rear one at (0, -w/2), the front one ``step_length`` ahead at
+    (L, w/2) (w: the standing stance width), the torso as when standing, the CoM at ``com_ahead``
+    of the rear sole and ``com_height`` above the ground; its lateral place is free.
+
+    ``pelvis_yaw``: how far (rad) the pelvis may turn, the waist turning the torso back; ``arm_range``:
+    how far (rad) each joint outside the legs-to-torso chain may leave the standing posture.
+    """
+
+    def __init__(self, robot: Robot, pelvis_yaw: float = 0.0, arm_range: float = 0.0, tol: float = 1e-6):
+        for name, value in (("pelvis_yaw", pelvis_yaw), ("arm_range", arm_range)):
+            if not (np.isfinite(value) and 0 <= value <= np.pi):
+                raise ConfigError(f"{name} must be in [0, pi] rad, got {value!r}")
+        self.robot, self.tol = robot, tol
+        m = robot.model
+        self._data = m.createData()
+        self._fids = (robot.frame_id(robot.right_sole), robot.frame_id(robot.left_sole))
+        self._torso = robot.frame_id(robot.torso)
+        q0 = robot.q0
+        pin.framesForwardKinematics(m, self._data, q0)
+        self._R_torso = self._data.oMf[self._torso].rotation.copy()
+        self.width = float(abs(self._data.oMf[self._fids[1]].translation[1] - self._data.oMf[self._fids[0]].translation[1]))
+        chain = set()
+        for fid in (*self._fids, self._torso):
+            chain.update(m.supports[m.frames[fid].parentJoint])
+        lo = np.r_[-np.inf, -np.inf, -np.inf, -np.pi, -np.pi, -pelvis_yaw, robot.q_min]
+        hi = np.r_[np.inf, np.inf, np.inf, np.pi, np.pi, pelvis_yaw, robot.q_max]
+        for j, name in enumerate(robot.joint_names):
+            if m.getJointId(name) not in chain:
+                lo[6 + j] = max(lo[6 + j], q0[7 + j] - arm_range)
+                hi[6 + j] = min(hi[6 + j], q0[7 + j] + arm_range)
+        self._x0 = np.r_[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, q0[7:]]  # fixed variables keep these values
+        self._free = hi > lo  # least_squares needs lo < hi: fixed variables are left out
+        self.lo, self.hi = lo[self._free], hi[self._free]
+
+    def configuration(self, x: np.ndarray) -> np.ndarray:
+        """Pinocchio q of the free variables x (of base position, base roll-pitch-yaw, joints)."""
+        full = self._x0.copy()
+        full[self._free] = x
+        return self._q(full)
+
+    @staticmethod
+    def _q(x: np.ndarray) -> np.ndarray:
+        quat = pin.Quaternion(pin.rpy.rpyToMatrix(*x[3:6])).coeffs()
+        return np.concatenate([x[:3], quat, x[6:]])
+
+    def residual(self, x: np.ndarray, step_length: float, com_ahead: float, com_height: float) -> np.ndarray:
+        """Soles' pose errors (12), CoM x and z (2), torso orientation (3)."""
+        m, d = self.robot.model, self._data
+        q = self.configuration(x)
+        pin.framesForwardKinematics(m, d, q)
+        com = pin.centerOfMass(m, d, q)
+        out = []
+        for fid, target in zip(self._fids, ((0.0, -self.width / 2), (step_length, self.width / 2))):
+            placement = d.oMf[fid]
+            out += [placement.translation - (*target, 0.0), pin.log3(placement.rotation)]
+        out += [np.array([com[0] - com_ahead, com[2] - com_height]), pin.log3(d.oMf[self._torso].rotation @ self._R_torso.T)]
+        return np.concatenate(out)
+
+    def solve(self, step_length: float, com_ahead: float, com_height: float, starts: int = 4) -> Stance:
+        """The best of ``starts`` bounded least-squares solves from the standing posture (the first
+        unperturbed, the others with seeded joint perturbations)."""
+        for name, value in (("step_length", step_length), ("com_ahead", com_ahead), ("com_height", com_height)):
+            if not np.isfinite(value):
+                raise ConfigError(f"{name} must be finite, got {value!r}")
+        if com_height <= 0:
+            raise ConfigError(f"com_height must be > 0, got {com_height!r}")
+        r = self.robot
+        best = None
+        for seed in range(starts):
+            x0 = np.r_[com_ahead, 0.0, r.q0[2] + com_height - r.com_height, 0.0, 0.0, 0.0, r.q0[7:]]
+            if seed:
+                x0[6:] += np.random.default_rng(seed).normal(0.0, 0.15, r.nj)
+            x0 = np.clip(x0[self._free], self.lo + 1e-10, self.hi - 1e-10)
+            sol = least_squares(self.residual, x0, bounds=(self.lo, self.hi), args=(step_length, com_ahead, com_height),
+                                xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=300)
+            err = float(np.linalg.norm(self.residual(sol.x, step_length, com_ahead, com_height)))
+            if best is None or err < best[0]:
+                best = (err, sol.x)
+            if err < self.tol:
+                break
+        err, x = best
+        q = self.configuration(x)
+        joints = q[7:]
+        at = tuple(n for n, v, a, b in zip(r.joint_names, joints, r.q_min, r.q_max) if min(v - a, b - v) < 1e-3)
+        return Stance(q, err, err < self.tol, at)
+
+
+EVENTS = ("touchdown", "lift_off")
+
+
+def stride_reach(robot: Robot, step_length: float, step_duration: float, single_support: float,
+                 heights, problem: StanceProblem | None = None) -> list[dict]:
+    """Per CoM height: at touchdown and at lift-off (CoM from :func:`lip_events` at that height),
+    whether a stance exists, its residual and the joints at their limits."""
+    problem = problem or StanceProblem(robot)
+    rows = []
+    for z in heights:
+        events = lip_events(step_length, step_duration, single_support, z)
+        row = {"com_height_m": float(z)}
+        for event in EVENTS:
+            s = problem.solve(step_length, events[event], z)
+            row[event] = {"com_ahead_m": events[event], "reachable": s.reachable, "residual": s.residual,
+                          "at_limits": list(s.at_limits)}
+        rows.append(row)
+    return rows
+
+
+def describe(rows: list[dict], target: float | None = None) -> str:
+    """The table `jismpc reach` prints."""
+    lines = [f"{'CoM height':>10s}  {'touchdown':<40s}  lift-off"]
+    for row in rows:
+        cells = []
+        for event in EVENTS:
+            e = row[event]
+            verdict = "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)"
+            names = " ".join(n.removesuffix("_joint") for n in e["at_limits"])
+            limits = f" (at limits: {names})" if names else ""
+            cells.append(f"CoM +{e['com_ahead_m']:.3f} m: {verdict}{limits}")
+        mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < 5e-4 else ""
+        lines.append(f"{row['com_height_m']:>8.3f} m  {cells[0]:<40s}  {cells[1]}{mark}")
+    both = [r["com_height_m"] for r in rows if all(r[e]["reachable"] for e in EVENTS)]
+    lines.append(f"reachable at both: {', '.join(f'{z:.3f}' for z in both) if both else 'none'} m")
+    return "\n".join(lines)

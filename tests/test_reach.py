@@ -1,0 +1,124 @@
+"""The stride-reach check: the LIP's periodic gait, and whole-body stances verified by forward kinematics."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.integrate import solve_ivp
+
+from jismpc.errors import ConfigError
+from jismpc.reach import EVENTS, StanceProblem, lip_events, stride_reach
+from jismpc.robot import Robot
+
+
+@pytest.fixture(scope="module")
+def g1() -> Robot:
+    return Robot("g1")
+
+
+@pytest.mark.parametrize("L,T,ss,z", [(0.5, 1.0, 0.7, 0.647), (0.3, 0.6, 0.4, 0.657), (0.2, 1.0, 0.7, 0.9)])
+def test_lip_events_are_the_periodic_gait(L, T, ss, z):
+    """Integrated over one step from the lift-off state, the LIP passes the touchdown value and
+    returns to the same state one step length ahead."""
+    e = lip_events(L, T, ss, z)
+    w2 = 9.81 / z
+
+    def zmp(t):
+        return 0.0 if t < ss else L * (t - ss) / (T - ss)
+
+    sol = solve_ivp(lambda t, s: [s[1], w2 * (s[0] - zmp(t))], (0.0, T), [e["lift_off"] - L, e["lift_off_velocity"]],
+                    t_eval=[ss, T], rtol=1e-11, atol=1e-12, max_step=1e-3)
+    assert sol.y[0, 0] == pytest.approx(e["touchdown"], abs=1e-7)
+    assert sol.y[0, 1] == pytest.approx(e["lift_off"], abs=1e-7)
+    assert sol.y[1, 1] == pytest.approx(e["lift_off_velocity"], abs=1e-7)
+    assert e["touchdown"] + e["lift_off"] == pytest.approx(L)  # the gait is symmetric in time
+
+
+def test_lip_events_reject_bad_timing():
+    with pytest.raises(ConfigError, match="single_support"):
+        lip_events(0.3, 1.0, 1.0, 0.6)
+    with pytest.raises(ConfigError, match="com_height"):
+        lip_events(0.3, 1.0, 0.7, 0.0)
+
+
+def _check_stance(robot: Robot, q: np.ndarray, L: float, com_ahead: float, z: float, width: float, tol=1e-6):
+    """Forward kinematics of q, independently of the solver's residual."""
+    soles = robot.sole_placements(q)
+    for tag, target in (("rf", (0.0, -width / 2, 0.0)), ("lf", (L, width / 2, 0.0))):
+        pos, R = soles[tag]
+        assert np.allclose(pos, target, atol=tol) and np.allclose(R, np.eye(3), atol=tol)
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.q0)
+    R_standing = data.oMf[robot.frame_id(robot.torso)].rotation.copy()
+    pin.framesForwardKinematics(robot.model, data, q)
+    assert np.linalg.norm(pin.log3(data.oMf[robot.frame_id(robot.torso)].rotation @ R_standing.T)) < tol
+    com = robot.com(q)
+    assert com[0] == pytest.approx(com_ahead, abs=tol) and com[2] == pytest.approx(z, abs=tol)
+    assert np.all(q[7:] >= robot.q_min - 1e-12) and np.all(q[7:] <= robot.q_max + 1e-12)
+
+
+def test_standing_is_a_stance(g1):
+    problem = StanceProblem(g1)
+    com = g1.com(g1.q0)
+    s = problem.solve(0.0, com[0], com[2])
+    assert s.reachable and s.residual < 1e-8
+    _check_stance(g1, s.q, 0.0, com[0], com[2], problem.width)
+
+
+def test_the_standard_stride_is_reachable_at_nominal_height(g1):
+    """G1 walks 0.3 m steps at its nominal CoM height (README): both instants have a stance, with the
+    torso upright, the pelvis square and the arms where they stand."""
+    problem = StanceProblem(g1)
+    z = g1.com_height
+    for event, com_ahead in lip_events(0.3, 1.0, 0.7, z).items():
+        if event not in EVENTS:
+            continue
+        s = problem.solve(0.3, com_ahead, z)
+        assert s.reachable, (event, s)
+        _check_stance(g1, s.q, 0.3, com_ahead, z, problem.width)
+        assert abs(pin.rpy.matrixToRpy(pin.Quaternion(s.q[3:7]).toRotationMatrix())[2]) < 1e-9  # pelvis square
+        arms = [i for i, n in enumerate(g1.joint_names) if "shoulder" in n or "elbow" in n]
+        assert np.allclose(s.q[7:][arms], g1.q0[7:][arms])
+
+
+def test_legs_do_not_span_1_3_m(g1):
+    """G1's legs are 0.64 m from hip to ankle and its hips 0.13 m apart: soles 1.3 m apart are out of
+    reach at any of these heights, even with the pelvis turned and the arms free (at 1.0 m and a
+    0.5 m CoM they are not: a lunge)."""
+    problem = StanceProblem(g1, pelvis_yaw=0.5, arm_range=1.0)
+    assert problem.solve(1.0, 0.5, 0.5).reachable
+    for z in (0.5, 0.6, 0.65):
+        s = problem.solve(1.3, 0.65, z, starts=2)
+        assert not s.reachable and s.residual > 1e-3
+
+
+def test_the_long_step_needs_a_lower_com(g1):
+    """G1's 0.5 m long-step: no stance at the gait's target height (nominal - 1 cm) at either instant;
+    both have one 6 cm lower (`jismpc reach --gait long-step`)."""
+    rows = stride_reach(g1, 0.5, 1.0, 0.7, [g1.com_height - 0.01, g1.com_height - 0.06])
+    high, low = rows
+    assert not high["touchdown"]["reachable"] and not high["lift_off"]["reachable"]
+    assert low["touchdown"]["reachable"] and low["lift_off"]["reachable"]
+
+
+def test_stance_problem_validates(g1):
+    with pytest.raises(ConfigError, match="pelvis_yaw"):
+        StanceProblem(g1, pelvis_yaw=-0.1)
+    with pytest.raises(ConfigError, match="com_height"):
+        StanceProblem(g1).solve(0.3, 0.1, -0.5)
+
+
+def test_cli_reach_writes_its_table(tmp_path):
+    out = tmp_path / "reach"
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "reach", "--heights", "0.657:0.657:0.01", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "reachable at both: 0.657 m" in proc.stdout
+    data = json.loads((out / "reach.json").read_text())
+    assert data["step_length_m"] == pytest.approx(0.3) and len(data["rows"]) == 1
+    assert data["rows"][0]["touchdown"]["reachable"] and data["rows"][0]["lift_off"]["reachable"]
