@@ -213,18 +213,16 @@ def test_bad_experiment_arguments(tmp_path):
         run_experiment("tracking", tmp_path / "file")
 
 
-def test_an_experiment_row_says_when_and_why_a_run_failed(tmp_path):
+def test_an_experiment_row_says_when_and_why_a_run_failed(shoved_run, tmp_path):
     """An experiment's table row carries the run's first QP failure (time, status, conflict), or None."""
-    from jismpc.experiments import WalkJob, run_walk
-    from jismpc.run import WalkConfig, write_json
-    from jismpc.sim import Push
+    from jismpc.run import write_json
 
-    shove = WalkConfig(gait_overrides={"steps": 1}, push=Push(180.0, 300.0, 0.2, 0.1))
-    row = run_walk(WalkJob("shove", shove, "torso_tilt", str(tmp_path / "shove")))["row"]
+    row, run_dir = shoved_run
     assert row["fell"] and row["qp_failures"] > 0
     f = row["first_qp_failure"]
     assert f["t_s"] >= 0.2 and f["status"].startswith("fallback:") and f["conflict"]["text"]
-    assert (tmp_path / "shove" / f["qp_file"]).exists()
+    assert (run_dir / f["qp_file"]).exists()
+    assert json.loads((run_dir / "summary.json").read_text())["first_qp_failure"] == f
     write_json(tmp_path / "row.json", row)  # strict JSON, as the experiment tables
 
 

@@ -59,23 +59,25 @@ def test_short_walk_in_dart(tmp_path, robot):
         assert path.stat().st_size > 10_000
 
 
-def test_the_first_failed_qp_is_saved_and_diagnosed(tmp_path):
+def test_the_first_failed_qp_is_saved_and_diagnosed(shoved_run):
     """A 300 N shove from behind: the QPs fail and the robot falls; the run keeps the first failed QP
     (replayable .npz) and says whether its constraints conflict, which an exact solver confirms."""
+    import csv
+
     from jismpc.diagnosis import FEASIBLE, INFEASIBLE
     from jismpc.qp import QP
     from jismpc.qp_dense import make_dense_solver
-    from jismpc.sim import Push
 
-    result = walk(WalkConfig(gait_overrides={"steps": 1}, push=Push(180.0, 300.0, 0.2, 0.1)), out_dir=tmp_path)
-    s = result.summary
+    _, run_dir = shoved_run
+    s = json.loads((run_dir / "summary.json").read_text())
     assert s["fell"] and s["qp_failures"] > 0
     f = s["first_qp_failure"]
     assert 0.2 <= f["t_s"] < s["sim_time_s"] and f["status"].startswith("fallback:")
-    assert result.log["qp_status"][int(round(f["t_s"] / 0.01))] == f["status"]
-    qp = QP.load(tmp_path / f["qp_file"])
+    with open(run_dir / "log.csv") as fh:
+        statuses = [row["qp_status"] for row in csv.DictReader(fh)]
+    assert statuses[int(round(f["t_s"] / 0.01))] == f["status"]
+    qp = QP.load(run_dir / f["qp_file"])
     assert qp.row_names == ("stability", "zmp", "contact_left", "contact_right", "joint_limits")
-    assert json.loads((tmp_path / "summary.json").read_text())["first_qp_failure"] == f
     verdict = f["conflict"]["verdict"]
     assert verdict in (FEASIBLE, INFEASIBLE)
     sol = make_dense_solver("daqp", qp.n, qp.A.shape[0]).solve(qp)  # an exact active-set solver

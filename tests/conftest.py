@@ -1,0 +1,18 @@
+"""Fixtures shared across test files."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def shoved_run(tmp_path_factory):
+    """One DART run in which the QPs fail: G1 shoved with 300 N from behind for 0.1 s at t = 0.2 s,
+    walked through the experiments' worker (``run_walk``): its table row and its run folder."""
+    from jismpc.experiments import WalkJob, run_walk
+    from jismpc.run import WalkConfig
+    from jismpc.sim import Push
+
+    run_dir = tmp_path_factory.mktemp("shove")
+    config = WalkConfig(gait_overrides={"steps": 1}, push=Push(180.0, 300.0, 0.2, 0.1))
+    return run_walk(WalkJob("shove", config, "torso_tilt", str(run_dir)))["row"], run_dir
