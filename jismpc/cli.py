@@ -72,19 +72,26 @@ def _range(text: str) -> list[float]:
     return [lo + i * step for i in range(n)]
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _robot_and_gait(parser: argparse.ArgumentParser) -> None:
+    """--robot, --gait and the gait timing flags that override the preset (walk, reach)."""
     from .plan import GAITS
+    from .robot import ROBOTS
+
+    parser.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
+    parser.add_argument("--gait", choices=list(GAITS), default="standard")
+    parser.add_argument("--speed", type=_number(float, 0.0), help="m/s (overrides the gait preset)")
+    parser.add_argument("--step-duration", type=_number(float, 0.0, strict=True), help="s, single + double support")
+    parser.add_argument("--single-support", type=_number(float, 0.0, strict=True), help="s")
+
+
+def build_parser() -> argparse.ArgumentParser:
     from .robot import ROBOTS
     from .run import CONTROLLERS, SIMULATORS
 
     p = _Parser(prog="jismpc", description="Joint-Level IS-MPC: whole-body MPC for humanoid walking.")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     w = sub.add_parser("walk", help="walk a footstep plan in DART and write summary, log and plots")
-    w.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    w.add_argument("--gait", choices=list(GAITS), default="standard")
-    w.add_argument("--speed", type=_number(float, 0.0), help="m/s (overrides the gait preset)")
-    w.add_argument("--step-duration", type=_number(float, 0.0, strict=True), help="s, single + double support")
-    w.add_argument("--single-support", type=_number(float, 0.0, strict=True), help="s")
+    _robot_and_gait(w)
     w.add_argument("--steps", type=_number(int, 0), help="number of steps")
     w.add_argument("--com-height", type=_number(float, 0.0, strict=True), help="m, desired CoM height")
     w.add_argument("--controller", choices=CONTROLLERS, default="jis")
@@ -117,11 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--out", type=Path)
     c.add_argument("--quiet", action="store_true")
     k = sub.add_parser("reach", help="can the legs span the gait's double support? (whole-body inverse kinematics)")
-    k.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    k.add_argument("--gait", choices=list(GAITS), default="standard")
-    k.add_argument("--speed", type=_number(float, 0.0), help="m/s (overrides the gait preset)")
-    k.add_argument("--step-duration", type=_number(float, 0.0, strict=True), help="s, single + double support")
-    k.add_argument("--single-support", type=_number(float, 0.0, strict=True), help="s")
+    _robot_and_gait(k)
     k.add_argument("--heights", type=_range, help="CoM heights LO:HI:STEP in m (default: nominal -12..+2 cm)")
     k.add_argument("--pelvis-yaw", type=_number(float, 0.0), default=0.0,
                    help="rad the pelvis may turn, the waist turning the torso back (default 0)")
