@@ -72,20 +72,28 @@ def make_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
     )
 
 
+# How finely a gait preset needs its horizon sampled (the same T_C = 1 s and T_H = 2 s), for both
+# controllers. The long-step's 0.3 s double support slides the ZMP box 0.5 m: sampled every 0.1 s
+# (three nodes) Talos falls in its first full stride (3.8 s), every 0.05 s it walks the plan (DART,
+# README "Known limitations"); G1 falls either way. The IS-MPC baseline falls either way.
+GAIT_SAMPLING: dict[str, dict] = {"long-step": {"delta": 0.05, "C": 20, "H": 40}}
+
+
 def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
     """JIS-MPC or the IS-MPC baseline, both with the same ``step`` API."""
     gait = config.gait_params()
     z_c = gait.target_com_height(robot.com_height)
+    sampling = GAIT_SAMPLING.get(config.gait, {})
     if config.controller == "jis":
         from .mpc import JISMPC, MPCParams
 
-        # the robot preset's weights (data), then the caller's explicit overrides
+        # the robot preset's weights and the gait's sampling (data), then the caller's explicit overrides
         params = MPCParams(joint_limits=config.joint_limits, track=config.track,
-                           **{**_preset_mpc(robot), **config.mpc_overrides})
+                           **{**_preset_mpc(robot), **sampling, **config.mpc_overrides})
         return JISMPC(robot, plan, params, com_height=z_c)
     from .ismpc import ISMPC, ISMPCParams
 
-    params = ISMPCParams(joint_limits=config.joint_limits, **config.mpc_overrides)
+    params = ISMPCParams(joint_limits=config.joint_limits, **{**sampling, **config.mpc_overrides})
     return ISMPC(robot, plan, params, com_height=z_c)
 
 

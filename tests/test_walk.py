@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -128,6 +129,26 @@ def test_walks_the_short_step_gait(robot, steps):
     assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.3
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
+
+
+def test_talos_walks_the_long_step_gait_only_sampled_finely():
+    """Issue #5's long-step (0.5 m steps, 1 s each) on Talos in DART, through the first full 1.0 m swing:
+    with the horizon sampled every 0.05 s (the gait's preset, run.GAIT_SAMPLING) it walks; every 0.1 s
+    (three nodes in the 0.3 s double support) it falls in that swing (measured: 3.5 s)."""
+    from jismpc.run import GAIT_SAMPLING
+
+    assert GAIT_SAMPLING["long-step"]["delta"] == 0.05
+    config = WalkConfig(robot="talos", gait="long-step", gait_overrides={"steps": 4})
+    coarse = walk(dataclasses.replace(config, mpc_overrides={"delta": 0.1, "C": 10, "H": 20})).summary
+    assert coarse["fell"] and coarse["steps_completed"] <= 2
+    result = walk(config)
+    s, log = result.summary, result.log
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] >= 3  # the full 1.0 m swing landed on its footprint, loaded
+    assert s["max_zmp_violation_m"] <= 0.01
+    goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
+    assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
+    assert log["base_z"][-1] > 0.9 * log["base_z"][0]
 
 
 @pytest.mark.parametrize("robot,steps", [("g1", 6), ("talos", 4)])
