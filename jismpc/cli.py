@@ -285,6 +285,8 @@ def cmd_reach(args) -> int:
     robot = Robot(args.robot)
     target = gait.target_com_height(robot.com_height)
     heights = args.heights or [robot.com_height + 0.01 * i for i in range(-12, 3)]
+    if min(abs(z - target) for z in heights) >= 5e-4:  # the exit status answers for the gait's own height
+        heights = sorted([*heights, target])
     problem = StanceProblem(robot, pelvis_yaw=args.pelvis_yaw, arm_range=args.arm_range)
     rows = stride_reach(robot, gait.step_length, gait.step_duration, gait.single_support, heights, problem)
     print(f"{robot.name}: soles flat {gait.step_length:.3f} m apart, torso upright, pelvis yaw <= {args.pelvis_yaw} rad, "
@@ -298,8 +300,7 @@ def cmd_reach(args) -> int:
                                              "target_com_height_m": target, "rows": rows})
         print(f"results in {args.out}/reach.json")
     target_row = min(rows, key=lambda r: abs(r["com_height_m"] - target))
-    ok = abs(target_row["com_height_m"] - target) < 5e-4 and all(target_row[e]["reachable"] for e in EVENTS)
-    return EXIT_OK if ok else EXIT_FAILED
+    return EXIT_OK if all(target_row[e]["reachable"] for e in EVENTS) else EXIT_FAILED
 
 
 def cmd_experiment(args) -> int:

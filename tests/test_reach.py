@@ -122,3 +122,12 @@ def test_cli_reach_writes_its_table(tmp_path):
     data = json.loads((out / "reach.json").read_text())
     assert data["step_length_m"] == pytest.approx(0.3) and len(data["rows"]) == 1
     assert data["rows"][0]["touchdown"]["reachable"] and data["rows"][0]["lift_off"]["reachable"]
+
+
+def test_cli_reach_answers_for_the_gaits_own_height():
+    """Its exit status is about the gait's target height, added to the table when not asked for:
+    G1's long-step has a stance at 0.60 m but not at its 0.647 m."""
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "reach", "--gait", "long-step", "--heights", "0.6:0.6:0.1"],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr
+    assert "<- the gait's target" in proc.stdout and "reachable at both: 0.600 m" in proc.stdout
