@@ -277,7 +277,7 @@ def cmd_push_campaign(args) -> int:
 
 def cmd_reach(args) -> int:
     from .plan import GAITS
-    from .reach import EVENTS, StanceProblem, describe, stride_reach
+    from .reach import EVENTS, HEIGHT_TOL, StanceProblem, describe, stride_reach
     from .robot import Robot
     from .run import write_json
 
@@ -285,7 +285,7 @@ def cmd_reach(args) -> int:
     robot = Robot(args.robot)
     target = gait.target_com_height(robot.com_height)
     heights = args.heights or [robot.com_height + 0.01 * i for i in range(-12, 3)]
-    if min(abs(z - target) for z in heights) >= 5e-4:  # the exit status answers for the gait's own height
+    if min(abs(z - target) for z in heights) >= HEIGHT_TOL:  # the exit status answers for the gait's own height
         heights = sorted([*heights, target])
     problem = StanceProblem(robot, pelvis_yaw=args.pelvis_yaw, arm_range=args.arm_range)
     rows = stride_reach(robot, gait.step_length, gait.step_duration, gait.single_support, heights, problem)

@@ -76,7 +76,8 @@ class StanceProblem:
         q0 = robot.q0
         pin.framesForwardKinematics(m, self._data, q0)
         self._R_torso = self._data.oMf[self._torso].rotation.copy()
-        self.width = float(abs(self._data.oMf[self._fids[1]].translation[1] - self._data.oMf[self._fids[0]].translation[1]))
+        soles = robot.sole_placements(q0)
+        self.width = float(abs(soles["lf"][0][1] - soles["rf"][0][1]))
         chain = set()
         for fid in (*self._fids, self._torso):
             chain.update(m.supports[m.frames[fid].parentJoint])
@@ -104,9 +105,8 @@ class StanceProblem:
     def residual(self, x: np.ndarray, step_length: float, com_ahead: float, com_height: float) -> np.ndarray:
         """Soles' pose errors (12), CoM x and z (2), torso orientation (3)."""
         m, d = self.robot.model, self._data
-        q = self.configuration(x)
-        pin.framesForwardKinematics(m, d, q)
-        com = pin.centerOfMass(m, d, q)
+        com = pin.centerOfMass(m, d, self.configuration(x))  # forward kinematics included
+        pin.updateFramePlacements(m, d)
         out = []
         for fid, target in zip(self._fids, ((0.0, -self.width / 2), (step_length, self.width / 2))):
             placement = d.oMf[fid]
@@ -144,6 +144,7 @@ class StanceProblem:
 
 
 EVENTS = ("touchdown", "lift_off")
+HEIGHT_TOL = 5e-4  # m: a table row this close to a gait's target height is that height's
 
 
 def stride_reach(robot: Robot, step_length: float, step_duration: float, single_support: float,
@@ -174,7 +175,7 @@ def describe(rows: list[dict], target: float | None = None) -> str:
             names = " ".join(n.removesuffix("_joint") for n in e["at_limits"])
             limits = f" (at limits: {names})" if names else ""
             cells.append(f"CoM +{e['com_ahead_m']:.3f} m: {verdict}{limits}")
-        mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < 5e-4 else ""
+        mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < HEIGHT_TOL else ""
         lines.append(f"{row['com_height_m']:>8.3f} m  {cells[0]:<40s}  {cells[1]}{mark}")
     both = [r["com_height_m"] for r in rows if all(r[e]["reachable"] for e in EVENTS)]
     lines.append(f"reachable at both: {', '.join(f'{z:.3f}' for z in both) if both else 'none'} m")

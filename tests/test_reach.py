@@ -75,9 +75,9 @@ def test_the_standard_stride_is_reachable_at_nominal_height(g1):
     torso upright, the pelvis square and the arms where they stand."""
     problem = StanceProblem(g1)
     z = g1.com_height
-    for event, com_ahead in lip_events(0.3, 1.0, 0.7, z).items():
-        if event not in EVENTS:
-            continue
+    events = lip_events(0.3, 1.0, 0.7, z)
+    for event in EVENTS:
+        com_ahead = events[event]
         s = problem.solve(0.3, com_ahead, z)
         assert s.reachable, (event, s)
         _check_stance(g1, s.q, 0.3, com_ahead, z, problem.width)
