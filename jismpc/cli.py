@@ -130,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rad the pelvis may turn, the waist turning the torso back (default 0)")
     k.add_argument("--arm-range", type=_number(float, 0.0), default=0.0,
                    help="rad each arm joint may leave the standing posture (default 0)")
+    k.add_argument("--heel-toe", type=_number(float, 0.0), default=0.0,
+                   help="rad the rear sole may turn on its toe and the front one on its heel (default 0: flat)")
     k.add_argument("--out", type=Path, help="also write reach.json there")
     e = sub.add_parser("experiment", help="reproduce an experiment of the paper's Sect. VII")
     e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
@@ -277,7 +279,7 @@ def cmd_push_campaign(args) -> int:
 
 def cmd_reach(args) -> int:
     from .plan import GAITS
-    from .reach import EVENTS, HEIGHT_TOL, StanceProblem, describe, stride_reach
+    from .reach import EVENTS, HEADER, HEIGHT_TOL, StanceProblem, describe_row, describe_summary, stride_reach
     from .robot import Robot
     from .run import write_json
 
@@ -287,16 +289,22 @@ def cmd_reach(args) -> int:
     heights = args.heights or [robot.com_height + 0.01 * i for i in range(-12, 3)]
     if min(abs(z - target) for z in heights) >= HEIGHT_TOL:  # the exit status answers for the gait's own height
         heights = sorted([*heights, target])
-    problem = StanceProblem(robot, pelvis_yaw=args.pelvis_yaw, arm_range=args.arm_range)
-    rows = stride_reach(robot, gait.step_length, gait.step_duration, gait.single_support, heights, problem)
-    print(f"{robot.name}: soles flat {gait.step_length:.3f} m apart, torso upright, pelvis yaw <= {args.pelvis_yaw} rad, "
+    problem = StanceProblem(robot, pelvis_yaw=args.pelvis_yaw, arm_range=args.arm_range, heel_toe=args.heel_toe)
+    soles = f"on toe and heel (<= {args.heel_toe} rad)" if args.heel_toe else "flat"
+    print(f"{robot.name}: soles {soles} {gait.step_length:.3f} m apart, torso upright, pelvis yaw <= {args.pelvis_yaw} rad, "
           f"arms within {args.arm_range} rad; CoM where the LIP's periodic gait puts it")
-    print(describe(rows, target))
+    print(HEADER, flush=True)
+    rows = []
+    for z in heights:  # a row at a time (a few seconds each)
+        rows += stride_reach(robot, gait.step_length, gait.step_duration, gait.single_support, [z], problem)
+        print(describe_row(rows[-1], target), flush=True)
+    print(describe_summary(rows))
     if args.out:
         args.out.mkdir(parents=True, exist_ok=True)
         write_json(args.out / "reach.json", {"robot": robot.name, "gait": args.gait, "step_length_m": gait.step_length,
                                              "step_duration_s": gait.step_duration, "single_support_s": gait.single_support,
                                              "pelvis_yaw_rad": args.pelvis_yaw, "arm_range_rad": args.arm_range,
+                                             "heel_toe_rad": args.heel_toe,
                                              "target_com_height_m": target, "rows": rows})
         print(f"results in {args.out}/reach.json")
     target_row = min(rows, key=lambda r: abs(r["com_height_m"] - target))

@@ -53,6 +53,7 @@ class Stance:
     residual: float  # norm of the soles' pose, CoM and torso errors (m, rad)
     reachable: bool
     at_limits: tuple[str, ...]  # actuated joints within 1 mrad of a limit
+    x: np.ndarray  # the search's free variables (a start for a neighbouring search)
 
 
 class StanceProblem:
@@ -61,14 +62,18 @@ class StanceProblem:
     of the rear sole and ``com_height`` above the ground; its lateral place is free.
 
     ``pelvis_yaw``: how far (rad) the pelvis may turn, the waist turning the torso back; ``arm_range``:
-    how far (rad) each joint outside the legs-to-torso chain may leave the standing posture.
+    how far (rad) each joint outside the legs-to-torso chain may leave the standing posture;
+    ``heel_toe``: how far (rad) the rear sole may pivot on its toe edge (heel up) and the front one on
+    its heel edge (toe up), each edge on its footprint's; 0: both soles flat.
     """
 
-    def __init__(self, robot: Robot, pelvis_yaw: float = 0.0, arm_range: float = 0.0, tol: float = 1e-6):
-        for name, value in (("pelvis_yaw", pelvis_yaw), ("arm_range", arm_range)):
-            if not (np.isfinite(value) and 0 <= value <= np.pi):
-                raise ConfigError(f"{name} must be in [0, pi] rad, got {value!r}")
-        self.robot, self.tol = robot, tol
+    def __init__(self, robot: Robot, pelvis_yaw: float = 0.0, arm_range: float = 0.0, heel_toe: float = 0.0,
+                 tol: float = 1e-6):
+        for name, value, top in (("pelvis_yaw", pelvis_yaw, np.pi), ("arm_range", arm_range, np.pi),
+                                 ("heel_toe", heel_toe, np.pi / 2)):
+            if not (np.isfinite(value) and 0 <= value <= top):
+                raise ConfigError(f"{name} must be in [0, {top:.4g}] rad, got {value!r}")
+        self.robot, self.tol, self.heel_toe = robot, tol, float(heel_toe)
         m = robot.model
         self._data = m.createData()
         self._fids = (robot.frame_id(robot.right_sole), robot.frame_id(robot.left_sole))
@@ -103,14 +108,20 @@ class StanceProblem:
         return np.concatenate([x[:3], quat, x[6:]])
 
     def residual(self, x: np.ndarray, step_length: float, com_ahead: float, com_height: float) -> np.ndarray:
-        """Soles' pose errors (12), CoM x and z (2), torso orientation (3)."""
+        """Soles' pose errors (6 each flat, 7 each with ``heel_toe``), CoM x and z (2), torso orientation (3)."""
         m, d = self.robot.model, self._data
         com = pin.centerOfMass(m, d, self.configuration(x))  # forward kinematics included
         pin.updateFramePlacements(m, d)
         out = []
-        for fid, target in zip(self._fids, ((0.0, -self.width / 2), (step_length, self.width / 2))):
+        for fid, target, edge in zip(self._fids, ((0.0, -self.width / 2), (step_length, self.width / 2)), (1.0, -1.0)):
             placement = d.oMf[fid]
-            out += [placement.translation - (*target, 0.0), pin.log3(placement.rotation)]
+            if self.heel_toe:  # the toe (rear) or heel (front) edge on the ground, turning about the sole's y only
+                R, offset = placement.rotation, np.array([edge * self.robot.sole_length / 2, 0.0, 0.0])
+                lift = np.arcsin(np.clip(-edge * R[2, 0], -1.0, 1.0))  # the heel's (rear) or toe's (front) rise
+                out += [placement.translation + R @ offset - (target[0] + offset[0], target[1], 0.0),
+                        R[:, 1] - (0.0, 1.0, 0.0), [max(-lift, 0.0) + max(lift - self.heel_toe, 0.0)]]
+            else:
+                out += [placement.translation - (*target, 0.0), pin.log3(placement.rotation)]
         out += [np.array([com[0] - com_ahead, com[2] - com_height]), pin.log3(d.oMf[self._torso].rotation @ self._R_torso.T)]
         return np.concatenate(out)
 
@@ -128,19 +139,58 @@ class StanceProblem:
             x0 = np.r_[com_ahead, 0.0, r.q0[2] + com_height - r.com_height, 0.0, 0.0, 0.0, r.q0[7:]]
             if seed:
                 x0[6:] += np.random.default_rng(seed).normal(0.0, 0.15, r.nj)
-            x0 = np.clip(x0[self._free], self.lo + 1e-10, self.hi - 1e-10)
-            sol = least_squares(self.residual, x0, bounds=(self.lo, self.hi), args=(step_length, com_ahead, com_height),
-                                xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=300)
-            err = float(np.linalg.norm(self.residual(sol.x, step_length, com_ahead, com_height)))
+            err, x = self._search(x0[self._free], step_length, com_ahead, com_height)
             if best is None or err < best[0]:
-                best = (err, sol.x)
+                best = (err, x)
             if err < self.tol:
                 break
-        err, x = best
+        return self._stance(*best)
+
+    def window(self, step_length: float, com_height: float, start: float, step: float = 0.01,
+               resolution: float = 0.002) -> tuple[Stance, Stance] | None:
+        """The stances at the two ends of the interval of CoM places ahead of the rear sole that have
+        one at ``com_height``, traced from ``start`` outwards ``step`` at a time (each search starting
+        from the last stance, then as :meth:`solve`), each end then bisected to ``resolution`` (from
+        the last stance only); None if ``start`` has none."""
+        s = self.solve(step_length, start, com_height)
+        if not s.reachable:
+            return None
+        ends = []
+        for direction in (-1.0, 1.0):
+            inside, outside, x = start, None, s.x
+            while outside is None and abs(inside - start) < step_length + 1.0:
+                trial = inside + direction * step
+                y = self._from(x, step_length, trial, com_height)
+                inside, outside, x = (trial, None, y) if y is not None else (inside, trial, x)
+            while outside is not None and abs(outside - inside) > resolution:
+                mid = 0.5 * (inside + outside)
+                err, y = self._search(x, step_length, mid, com_height)
+                inside, outside, x = (mid, outside, y) if err < self.tol else (inside, mid, x)
+            ends.append(self._stance(float(np.linalg.norm(self.residual(x, step_length, inside, com_height))), x))
+        return ends[0], ends[1]
+
+    def _from(self, x0: np.ndarray, step_length: float, com_ahead: float, com_height: float) -> np.ndarray | None:
+        """A stance's free variables, searched from ``x0`` and then as :meth:`solve` does (None if none)."""
+        err, x = self._search(x0, step_length, com_ahead, com_height)
+        if err < self.tol:
+            return x
+        s = self.solve(step_length, com_ahead, com_height)
+        return s.x if s.reachable else None
+
+    def _search(self, x0: np.ndarray, step_length: float, com_ahead: float, com_height: float
+                ) -> tuple[float, np.ndarray]:
+        """One bounded least-squares solve from the free variables ``x0``: (residual norm, solution)."""
+        x0 = np.clip(x0, self.lo + 1e-10, self.hi - 1e-10)
+        args = (step_length, com_ahead, com_height)
+        sol = least_squares(self.residual, x0, bounds=(self.lo, self.hi), args=args,
+                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=300)
+        return float(np.linalg.norm(self.residual(sol.x, *args))), sol.x
+
+    def _stance(self, err: float, x: np.ndarray) -> Stance:
+        r = self.robot
         q = self.configuration(x)
-        joints = q[7:]
-        at = tuple(n for n, v, a, b in zip(r.joint_names, joints, r.q_min, r.q_max) if min(v - a, b - v) < 1e-3)
-        return Stance(q, err, err < self.tol, at)
+        at = tuple(n for n, v, a, b in zip(r.joint_names, q[7:], r.q_min, r.q_max) if min(v - a, b - v) < 1e-3)
+        return Stance(q, err, err < self.tol, at, x)
 
 
 EVENTS = ("touchdown", "lift_off")
@@ -150,7 +200,9 @@ HEIGHT_TOL = 5e-4  # m: a table row this close to a gait's target height is that
 def stride_reach(robot: Robot, step_length: float, step_duration: float, single_support: float,
                  heights, problem: StanceProblem | None = None) -> list[dict]:
     """Per CoM height: at touchdown and at lift-off (CoM from :func:`lip_events` at that height),
-    whether a stance exists, its residual and the joints at their limits."""
+    whether a stance exists, its residual and the joints at their limits; and the window of CoM places
+    with a stance (:meth:`StanceProblem.window` from the middle of the double support) with its
+    margin, the distance the LIP's double-support travel keeps from its edges (< 0: outside)."""
     problem = problem or StanceProblem(robot)
     rows = []
     for z in heights:
@@ -160,23 +212,41 @@ def stride_reach(robot: Robot, step_length: float, step_duration: float, single_
             s = problem.solve(step_length, events[event], z)
             row[event] = {"com_ahead_m": events[event], "reachable": s.reachable, "residual": s.residual,
                           "at_limits": list(s.at_limits)}
+        ends = problem.window(step_length, z, 0.5 * (events["touchdown"] + events["lift_off"]))
+        lo, hi = (None, None) if ends is None else (float(robot.com(e.q)[0]) for e in ends)
+        row["window_m"] = None if ends is None else [lo, hi]
+        row["window_at_limits"] = None if ends is None else [list(e.at_limits) for e in ends]
+        row["margin_m"] = None if ends is None else min(events["touchdown"] - lo, hi - events["lift_off"])
         rows.append(row)
     return rows
 
 
+HEADER = f"{'CoM height':>10s}  {'CoM window':<24s}  {'touchdown':<40s}  lift-off"
+LEGEND = ("CoM window: where a stance exists, the CoM ahead of the rear sole (traced from mid double support); "
+          "in brackets how far inside it the LIP's travel from touchdown to lift-off stays (< 0: beyond it)")
+
+
+def describe_row(row: dict, target: float | None = None) -> str:
+    """One line of the table `jismpc reach` prints (:data:`HEADER`)."""
+    cells = []
+    for event in EVENTS:
+        e = row[event]
+        verdict = "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)"
+        names = " ".join(n.removesuffix("_joint") for n in e["at_limits"])
+        limits = f" (at limits: {names})" if names else ""
+        cells.append(f"CoM +{e['com_ahead_m']:.3f} m: {verdict}{limits}")
+    w = row["window_m"]
+    window = "none" if w is None else f"{w[0]:+.3f}..{w[1]:+.3f} m ({1e3 * row['margin_m']:+.0f} mm)"
+    mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < HEIGHT_TOL else ""
+    return f"{row['com_height_m']:>8.3f} m  {window:<24s}  {cells[0]:<40s}  {cells[1]}{mark}"
+
+
+def describe_summary(rows: list[dict]) -> str:
+    """The table's closing lines: the heights reachable at both instants, and the legend."""
+    both = [r["com_height_m"] for r in rows if all(r[e]["reachable"] for e in EVENTS)]
+    return f"reachable at both: {', '.join(f'{z:.3f}' for z in both) if both else 'none'} m\n{LEGEND}"
+
+
 def describe(rows: list[dict], target: float | None = None) -> str:
     """The table `jismpc reach` prints."""
-    lines = [f"{'CoM height':>10s}  {'touchdown':<40s}  lift-off"]
-    for row in rows:
-        cells = []
-        for event in EVENTS:
-            e = row[event]
-            verdict = "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)"
-            names = " ".join(n.removesuffix("_joint") for n in e["at_limits"])
-            limits = f" (at limits: {names})" if names else ""
-            cells.append(f"CoM +{e['com_ahead_m']:.3f} m: {verdict}{limits}")
-        mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < HEIGHT_TOL else ""
-        lines.append(f"{row['com_height_m']:>8.3f} m  {cells[0]:<40s}  {cells[1]}{mark}")
-    both = [r["com_height_m"] for r in rows if all(r[e]["reachable"] for e in EVENTS)]
-    lines.append(f"reachable at both: {', '.join(f'{z:.3f}' for z in both) if both else 'none'} m")
-    return "\n".join(lines)
+    return "\n".join([HEADER, *(describe_row(r, target) for r in rows), describe_summary(rows)])

@@ -27,6 +27,7 @@ BAD = [
     (["reach", "--heights", "0.6:0.5:0.1"], "--heights"),
     (["reach", "--pelvis-yaw", "-1"], "--pelvis-yaw"),
     (["reach", "--arm-range", "4"], "arm_range"),
+    (["reach", "--heel-toe", "2"], "heel_toe"),
     (["fly"], "command"),
 ]
 

@@ -131,3 +131,45 @@ def test_cli_reach_answers_for_the_gaits_own_height():
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr
     assert "<- the gait's target" in proc.stdout and "reachable at both: 0.600 m" in proc.stdout
+
+
+def test_the_window_ends_are_stances_and_bracket_the_standard_stride(g1):
+    """The window's two ends are stances (checked by forward kinematics) with the CoM where the table
+    says; G1's standard stride at nominal height lies inside its window, the long-step's at the gait's
+    target height does not."""
+    problem = StanceProblem(g1)
+    z = g1.com_height
+    events = lip_events(0.3, 1.0, 0.7, z)
+    ends = problem.window(0.3, z, 0.15)
+    lo, hi = (g1.com(s.q)[0] for s in ends)
+    for s, com_ahead in zip(ends, (lo, hi)):
+        assert s.reachable
+        _check_stance(g1, s.q, 0.3, com_ahead, z, problem.width)
+    assert lo + 0.01 < events["touchdown"] and events["lift_off"] < hi - 0.01
+    row = stride_reach(g1, 0.5, 1.0, 0.7, [z - 0.01], problem)[0]
+    assert row["margin_m"] < -0.03  # G1's flat feet cannot span the 0.5 m long-step at its height
+
+
+def test_heel_and_toe_pivots_widen_the_window(g1):
+    """With the rear sole on its toe edge and the front on its heel edge (up to 0.35 rad) G1 spans the
+    0.5 m long-step at 0.61 m, where flat soles do not; a pivoting stance has its edge on the footprint's,
+    turns about the sole's y axis only, in the lifting direction, within the bound."""
+    z = 0.61
+    flat = stride_reach(g1, 0.5, 1.0, 0.7, [z])[0]
+    problem = StanceProblem(g1, heel_toe=0.35)
+    pivot = stride_reach(g1, 0.5, 1.0, 0.7, [z], problem)[0]
+    assert flat["margin_m"] < 0.0 < 0.02 < pivot["margin_m"]
+    lo, hi = pivot["window_m"]
+    assert lo < flat["window_m"][0] - 0.02 and hi > flat["window_m"][1] + 0.02
+    s = problem.solve(0.5, lo + 0.005, z)
+    assert s.reachable
+    half = g1.sole_length / 2
+    soles = g1.sole_placements(s.q)
+    for tag, edge, target in (("rf", half, (0.0, -problem.width / 2)), ("lf", -half, (0.5, problem.width / 2))):
+        pos, R = soles[tag]
+        assert np.allclose(pos + R @ (edge, 0.0, 0.0), (target[0] + edge, target[1], 0.0), atol=1e-6)
+        assert np.allclose(R[:, 1], (0.0, 1.0, 0.0), atol=1e-6)
+        lift = np.arcsin(-np.sign(edge) * R[2, 0])
+        assert -1e-6 <= lift <= 0.35 + 1e-6
+    with pytest.raises(ConfigError, match="heel_toe"):
+        StanceProblem(g1, heel_toe=2.0)
