@@ -152,6 +152,9 @@ class StanceProblem:
         one at ``com_height``, traced from ``start`` outwards ``step`` at a time (each search starting
         from the last stance, then as :meth:`solve`), each end then bisected to ``resolution`` (from
         the last stance only); None if ``start`` has none."""
+        for name, value in (("step", step), ("resolution", resolution)):
+            if not (np.isfinite(value) and value > 0):
+                raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
         s = self.solve(step_length, start, com_height)
         if not s.reachable:
             return None

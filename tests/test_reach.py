@@ -111,6 +111,8 @@ def test_stance_problem_validates(g1):
         StanceProblem(g1, pelvis_yaw=-0.1)
     with pytest.raises(ConfigError, match="com_height"):
         StanceProblem(g1).solve(0.3, 0.1, -0.5)
+    with pytest.raises(ConfigError, match="resolution"):
+        StanceProblem(g1).window(0.3, 0.6, 0.15, resolution=0.0)
 
 
 def test_cli_reach_writes_its_table(tmp_path):
