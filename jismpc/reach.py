@@ -215,11 +215,12 @@ def stride_reach(robot: Robot, step_length: float, step_duration: float, single_
             s = problem.solve(step_length, events[event], z)
             row[event] = {"com_ahead_m": events[event], "reachable": s.reachable, "residual": s.residual,
                           "at_limits": list(s.at_limits)}
+        row.update(window_m=None, window_at_limits=None, margin_m=None)
         ends = problem.window(step_length, z, 0.5 * (events["touchdown"] + events["lift_off"]))
-        lo, hi = (None, None) if ends is None else (float(robot.com(e.q)[0]) for e in ends)
-        row["window_m"] = None if ends is None else [lo, hi]
-        row["window_at_limits"] = None if ends is None else [list(e.at_limits) for e in ends]
-        row["margin_m"] = None if ends is None else min(events["touchdown"] - lo, hi - events["lift_off"])
+        if ends is not None:
+            lo, hi = (float(robot.com(e.q)[0]) for e in ends)
+            row.update(window_m=[lo, hi], window_at_limits=[list(e.at_limits) for e in ends],
+                       margin_m=min(events["touchdown"] - lo, hi - events["lift_off"]))
         rows.append(row)
     return rows
 
@@ -248,8 +249,3 @@ def describe_summary(rows: list[dict]) -> str:
     """The table's closing lines: the heights reachable at both instants, and the legend."""
     both = [r["com_height_m"] for r in rows if all(r[e]["reachable"] for e in EVENTS)]
     return f"reachable at both: {', '.join(f'{z:.3f}' for z in both) if both else 'none'} m\n{LEGEND}"
-
-
-def describe(rows: list[dict], target: float | None = None) -> str:
-    """The table `jismpc reach` prints."""
-    return "\n".join([HEADER, *(describe_row(r, target) for r in rows), describe_summary(rows)])
