@@ -19,7 +19,9 @@ def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
     ``touchdown_s`` is the first logged time after mid-swing at which the foot carries load (``None``,
     as are the other touchdown fields, if it never did); ``touchdown_speed_m_s`` the sole's downward
     speed over the control step before the one the load appears in (the approach, before the impact);
-    ``landing_error_m`` the sole's horizontal distance to its footprint at touchdown.
+    ``landing_error_m`` the sole's horizontal distance to its footprint at touchdown;
+    ``height_at_land_m`` the sole's height at the planned touchdown (the logged sample nearest it;
+    ``None`` if the log ends before): how far behind its reference the descent is.
     """
     t = np.asarray(log["t"], dtype=float)
     if t.size < 2:
@@ -37,7 +39,10 @@ def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
         after = np.flatnonzero((t > step.t_lift + 0.5 * g.single_support) & loaded)
         record = dict(foot=side, t_lift=float(step.t_lift), t_land=float(step.t_land),
                       apex_planned_m=float(g.swing_height), apex_m=float(sole[window, 2].max(initial=-np.inf)),
-                      touchdown_s=None, touchdown_delay_s=None, touchdown_speed_m_s=None, landing_error_m=None)
+                      touchdown_s=None, touchdown_delay_s=None, touchdown_speed_m_s=None, landing_error_m=None,
+                      height_at_land_m=None)
+        if step.t_land <= t[-1]:
+            record["height_at_land_m"] = float(sole[np.argmin(np.abs(t - step.t_land)), 2])
         if after.size and after[0] >= 2:
             k = after[0]
             record.update(touchdown_s=float(t[k]), touchdown_delay_s=float(t[k] - step.t_land),
@@ -58,5 +63,8 @@ def describe(records: list[dict]) -> str:
         delay = [r["touchdown_delay_s"] for r in landed]
         speed = max(100 * r["touchdown_speed_m_s"] for r in landed)
         text += f", touchdown {min(delay):+.2f} to {max(delay):+.2f} s from the plan at up to {speed:.1f} cm/s"
+    heights = [1000 * r["height_at_land_m"] for r in records if r["height_at_land_m"] is not None]
+    if heights:
+        text += f", {min(heights):.1f}-{max(heights):.1f} mm up at the planned touchdown"
     missed = len(records) - len(landed)
     return text + (f", {missed} swing(s) without touchdown" if missed else "")

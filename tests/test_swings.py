@@ -41,6 +41,9 @@ def test_swing_report_reads_apex_touchdown_speed_and_landing_error():
         z2, z1 = plan.foot_references(step.foot, np.array([step.t_land - 2 * DT, step.t_land - DT]))[0][:, 2]
         assert r["touchdown_speed_m_s"] == pytest.approx(SCALE * (z2 - z1) / DT, rel=1e-9)
         assert r["landing_error_m"] == pytest.approx(0.0, abs=1e-12)
+        # at the planned touchdown the sole is where its reference was DELAY earlier, SCALE as high
+        z_late = plan.foot_references(step.foot, np.array([step.t_land - DELAY]))[0][0, 2]
+        assert z_late > 5e-4 and r["height_at_land_m"] == pytest.approx(SCALE * z_late, rel=1e-9)
 
 
 def test_a_swing_cut_short_by_the_log_has_no_touchdown_and_later_steps_none():
@@ -49,6 +52,7 @@ def test_a_swing_cut_short_by_the_log_has_no_touchdown_and_later_steps_none():
     report = swing_report(plan, _made_up_log(plan, first.t_land - 0.1))
     assert len(report) == 1
     assert report[0]["touchdown_s"] is None and report[0]["touchdown_speed_m_s"] is None
+    assert report[0]["height_at_land_m"] is None  # the log ends before the planned touchdown
     assert 0.0 < report[0]["apex_m"] <= SCALE * 0.06 + 1e-12
     assert swing_report(plan, {"t": [0.01]}) == []
 
@@ -58,6 +62,8 @@ def test_the_one_line_description_names_the_ranges():
     report = swing_report(plan, _made_up_log(plan, plan.duration))
     text = describe(report)
     assert text.startswith("swing feet: apex 3.0-3.0 cm of 6.0, touchdown +0.05 to +0.05 s") and "without" not in text
+    up = 1000 * report[0]["height_at_land_m"]
+    assert text.endswith(f"{up:.1f}-{up:.1f} mm up at the planned touchdown")
     cut = describe(swing_report(plan, _made_up_log(plan, plan.footsteps[2].t_land - 0.1)))
     assert cut.endswith("1 swing(s) without touchdown") and "touchdown +" not in cut
     assert describe([]) == ""
