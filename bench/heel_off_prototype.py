@@ -21,6 +21,7 @@ ProxQP (``pip install .[dense]``) solves the condensed QP in about 50 ms; ``--so
 from __future__ import annotations
 
 import argparse
+import json
 from dataclasses import dataclass
 from types import SimpleNamespace
 
@@ -168,12 +169,14 @@ def main() -> None:
     ap.add_argument("--swing", choices=("cubic", "quintic"), default="cubic")
     ap.add_argument("--w-feet", type=float, default=None, help="feet weight (preset 3e3)")
     ap.add_argument("--solver", choices=("proxqp", "osqp"), default="proxqp")
+    ap.add_argument("--mpc", type=json.loads, default={}, help='further MPCParams overrides, JSON: \'{"w_torso": 10}\'')
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     stats = install(HeelOff(theta_rear=args.theta_rear, slide=args.slide, hold=args.hold), args.swing == "cubic")
     mpc = {"formulation": "condensed", "qp_solver": args.solver}
     if args.w_feet is not None:
         mpc["w_feet"] = args.w_feet
+    mpc.update(args.mpc)
     config = WalkConfig(robot="g1", gait="long-step", simulator=args.sim, mpc_overrides=mpc,
                         gait_overrides={"steps": args.steps, "com_height_offset": args.com_height_offset})
     result = walk(config, out_dir=args.out or _fresh_dir("heel-off"))
