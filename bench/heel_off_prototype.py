@@ -21,11 +21,13 @@ ProxQP (``pip install .[dense]``) solves the condensed QP in about 50 ms; ``--so
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 from dataclasses import dataclass
 from types import SimpleNamespace
 
 import numpy as np
+import pinocchio as pin
 
 from jismpc import mpc as mpc_module
 from jismpc import plan as plan_module
@@ -42,6 +44,7 @@ class HeelOff:
     min_stride: float = 0.3  # m, shorter strides stay flat-footed
 
 
+@functools.cache  # asked at every node of every iteration; a plan's footsteps do not change
 def _strides(plan, cfg: HeelOff):
     """(stance footstep, swing footstep, the stance foot's next lift-off) of each long stride."""
     f, out = plan.footsteps, []
@@ -83,18 +86,14 @@ def heel_off_boxes(plan, cfg: HeelOff, times, lo, hi, z, half_sole: float) -> No
             z[j, 0] = 0.5 * (lo[j, 0] + hi[j, 0])
 
 
-def _skew(r):
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
 def edge_linearization(lin, tag: str, offset: np.ndarray) -> SimpleNamespace:
     """The sole ``tag``'s linearization moved to the point ``offset`` (sole frame): v_e = v - [r]x w."""
     R, J, d, pos = (getattr(lin, f"{tag}_{k}") for k in ("rot", "J", "d", "pos"))
     Je, de, pe = J.copy(), d.copy(), pos.copy()
     for i in range(len(R)):
         r = R[i] @ offset
-        Je[i, :3] -= _skew(r) @ J[i, 3:]
-        de[i, :3] -= _skew(r) @ d[i, 3:]
+        Je[i, :3] -= pin.skew(r) @ J[i, 3:]
+        de[i, :3] -= pin.skew(r) @ d[i, 3:]
         pe[i] += r
     return SimpleNamespace(**{f"{tag}_rot": R, f"{tag}_J": np.ascontiguousarray(Je),
                               f"{tag}_d": np.ascontiguousarray(de), f"{tag}_pos": pe})
