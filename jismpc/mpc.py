@@ -20,6 +20,7 @@ import pinocchio as pin
 from . import checks
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, kernels
+from .heel_off import HeelOff, edge_linearization, long_strides, planned_pitch, slide_boxes
 from .lifted import LiftedQP, LiftedSpec, support_mask
 from .qp import QP, OSQPSettings, OSQPSolver, QPSolution, SparseOSQPSolver, SparseQP
 from .reference import GRAVITY, angular_momentum_zmp_gains
@@ -74,6 +75,9 @@ class MPCParams:
     # task only), which walks HRP-4 but makes G1 fall in the first steps (DART, measured)
     contact_feet: str = "both"
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
+    # heel-off for long strides (jismpc.heel_off; a HeelOff or a dict of its fields): the rear sole turns
+    # about its toe edge. None: flat soles, the paper's (17). Condensed formulation only
+    heel_off: HeelOff | None = None
     backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
     qp_solver: str = "osqp"  # or a dense backend of jismpc.qp_dense: "daqp", "proxqp" (optional packages)
     # "sparse": the lifted twin of the paper's condensed QP (jismpc.lifted; OSQP only, 2-3x faster),
@@ -107,13 +111,18 @@ class MPCParams:
             raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         if self.qp_solver not in QP_SOLVERS:
             raise ConfigError(f"qp_solver: expected one of {list(QP_SOLVERS)}, got {self.qp_solver!r}")
+        object.__setattr__(self, "heel_off", HeelOff.of(self.heel_off))
         if self.formulation == "auto":
-            object.__setattr__(self, "formulation", "sparse" if self.qp_solver == "osqp" else "condensed")
+            sparse = self.qp_solver == "osqp" and self.heel_off is None
+            object.__setattr__(self, "formulation", "sparse" if sparse else "condensed")
         if self.formulation not in FORMULATIONS:
             raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
         if self.formulation == "sparse" and self.qp_solver != "osqp":
             raise ConfigError(f"formulation: 'sparse' is solved by OSQP only; qp_solver {self.qp_solver!r} "
                               "needs formulation='condensed'")
+        if self.formulation == "sparse" and self.heel_off is not None:
+            raise ConfigError("formulation: heel_off has pivot rows in the condensed QP only; use "
+                              "formulation='condensed' (or 'auto')")
 
 
 @dataclass
@@ -184,6 +193,15 @@ def _held(mask: np.ndarray) -> np.ndarray:
     are delta apart, so a contact ending before k+1 would otherwise free the foot up to delta early."""
     mask[1] |= mask[0]
     return mask
+
+
+def _without(W: np.ndarray, nodes: list[int]) -> np.ndarray:
+    """Task weights ``W`` (C, rows) with the rows of ``nodes`` zeroed (a copy if any)."""
+    if not nodes:
+        return W
+    W = W.copy()
+    W[nodes] = 0.0
+    return W
 
 
 def _sole_pose(lin, tag: str, yaw: float) -> np.ndarray:
@@ -264,6 +282,9 @@ class JISMPC:
         self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
         self._down: dict[str, bool] = {foot: False for foot in FEET}  # the anchored sole was down
         self.iterations = 0
+        self._strides = long_strides(plan, p.heel_off) if p.heel_off is not None else ()
+        self.pivot_nodes = 0  # (17) rows held at a toe edge so far (heel_off)
+        self._aux_vs: np.ndarray | None = None  # the auxiliary trajectory's velocities of the last step
 
     # ------------------------------------------------------------------ layout
     def _layout(self) -> None:
@@ -320,7 +341,10 @@ class JISMPC:
         hard = contact if p.contact_feet == "both" else {foot: _held(self.plan.supports(foot, nodes)) for foot in FEET}
         z_ref = self.plan.zmp_reference(times)
         half = 0.5 * self.plan.box_size
-        return dict(feet=feet, contact=contact, hard=hard, lo=z_ref - half, hi=z_ref + half, z_ref=z_ref)
+        lo, hi = z_ref - half, z_ref + half
+        if p.heel_off is not None:
+            slide_boxes(self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2)
+        return dict(feet=feet, contact=contact, hard=hard, lo=lo, hi=hi, z_ref=z_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
         self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
@@ -334,6 +358,9 @@ class JISMPC:
         e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
         pos, vel = k.free_evolution(e_t, lin.J_torso[0] @ v, C, p.delta)
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
+        prints = {foot: self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
+                  for foot, tag in zip(FEET, ("lf", "rf"))}
+        pivots = self._pivot_nodes(tg, prints)
         r0 = {}
         for foot, tag in zip(FEET, ("lf", "rf")):
             ref = tg["feet"][foot]
@@ -341,10 +368,10 @@ class JISMPC:
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
             pos, vel = k.free_evolution(r0[tag], J[0] @ v, C, p.delta)
             pos[:, :3] -= ref["pos"]
-            self._lsq(H, g, self.Psi, J, d, pos, self._W["foot"])
+            self._lsq(H, g, self.Psi, J, d, pos, _without(self._W["foot"], pivots[foot]))
             if p.w_feet_vel > 0:
                 vel[:, :3] -= ref["vel"]
-                self._lsq(H, g, self.Psi_v, J, d, vel, self._W["foot_vel"])
+                self._lsq(H, g, self.Psi_v, J, d, vel, _without(self._W["foot_vel"], pivots[foot]))
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
         pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
         self._lsq(H, g, self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], pos, self._W["com_z"])
@@ -386,11 +413,12 @@ class JISMPC:
         hi[a:b] = tg["hi"][:C].T.reshape(-1) - p_z
         for foot, tag in zip(FEET, ("lf", "rf")):
             a, b = self._blocks[f"contact_{foot}"]
-            targets = self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
-            A[a:b], rhs = self._contact_rows(lin, v, tag, targets)
+            A[a:b], rhs = self._contact_rows(lin, v, tag, prints[foot])
             on = np.repeat(tg["hard"][foot][1:], 6)
             lo[a:b] = np.where(on, rhs, -np.inf)
             hi[a:b] = np.where(on, rhs, np.inf)
+            if pivots[foot]:
+                self._pivot_rows(t, lin, v, foot, tag, prints[foot], pivots[foot], A[a:b], lo[a:b], hi[a:b])
         if p.joint_limits:
             a, b = self._blocks["joint_limits"]
             A[a:b] = self._P_q
@@ -448,6 +476,32 @@ class JISMPC:
         if self._anchors[foot] is not None:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
         return targets
+
+    def _pivot_nodes(self, tg: dict, prints: dict) -> dict[str, list[int]]:
+        """Nodes (0 = k+1) where (17) holds a sole's toe edge (heel_off): the sole is held down and the
+        ZMP box lies within ``pivot_tolerance`` of its toe edge or beyond."""
+        ho, C = self.params.heel_off, self.params.C
+        if ho is None:
+            return {foot: [] for foot in FEET}
+        toe = self.robot.sole_length / 2 - ho.pivot_tolerance
+        return {foot: [i for i in range(C) if tg["hard"][foot][i + 1] and tg["lo"][i + 1, 0] >= prints[foot][i, 0] + toe]
+                for foot in FEET}
+
+    def _pivot_rows(self, t, lin, v, foot, tag, prints, nodes, A, lo, hi) -> None:
+        """(17) on the toe edge at ``nodes``, written into the foot's rows ``A``, ``lo``, ``hi``: the edge
+        point, roll and yaw held, the pitch heel-up only, by at least :func:`heel_off.planned_pitch`
+        (``omega_pitch + lambda (e_pitch - theta) >= theta_dot``)."""
+        p, half = self.params, self.robot.sole_length / 2
+        toe = prints.copy()
+        toe[:, 0] += half
+        A6, rhs = self._contact_rows(edge_linearization(lin, tag, np.array([half, 0.0, 0.0]), self._aux_vs), v, tag, toe)
+        for i in nodes:
+            rows = slice(6 * i, 6 * i + 6)
+            A[rows], lo[rows], hi[rows] = A6[rows], rhs[rows], rhs[rows]
+            theta, rate = planned_pitch(self._strides, p.heel_off, foot, t + p.delta * (i + 1))
+            lo[6 * i + 4] += p.contact_gain * theta + rate
+            hi[6 * i + 4] = np.inf
+        self.pivot_nodes += len(nodes)
 
     def _zmp_rows(self, lin, com_xy, com_vel_xy) -> tuple[np.ndarray, np.ndarray]:
         """(11) for x then y: ``X_z = M Xddot_c + M_l Ldot + mu`` as ``P_z w + p_z`` (2C rows)."""
@@ -598,6 +652,7 @@ class JISMPC:
         t0 = time.perf_counter()
         qs, vs, w_shift = self._auxiliary(q, v)
         lin = self.robot.linearize(qs, vs)
+        self._aux_vs = vs
         if com_xy is None:
             com_xy = lin.com[0, :2].copy()
         if com_vel_xy is None:

@@ -45,6 +45,23 @@ def _check_positive(name: str, value: object) -> float:
     return v
 
 
+def _quintic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its time derivatives."""
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+    return s, ds, dds
+
+
+def _cubic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time law s(tau) = 3 tau^2 - 2 tau^3 (peak speed 1.5x the mean, the quintic's 1.875x;
+    the acceleration jumps at lift-off and touchdown) and its time derivatives."""
+    return tau**2 * (3.0 - 2.0 * tau), 6.0 * tau * (1.0 - tau) / T, (6.0 - 12.0 * tau) / T**2
+
+
+SWING_TIME_LAWS = {"quintic": _quintic, "cubic": _cubic}
+
+
 @dataclass(frozen=True)
 class GaitParams:
     """Timing and shape of a straight walk (paper Sect. VII, "Reference trajectories").
@@ -61,6 +78,7 @@ class GaitParams:
     com_height: float | None = None
     com_height_offset: float = 0.0
     swing_height: float = 0.06
+    swing_time_law: str = "quintic"  # s(tau) of the swing's path: "quintic" (the paper's) or "cubic"
     first_swing: str = "right"
     initial_double_support: float = 1.0
     final_double_support: float = 1.0
@@ -85,6 +103,8 @@ class GaitParams:
         _check_real("com_height_offset", self.com_height_offset)
         if not 0.0 <= _check_real("first_step", self.first_step) <= 1.0:
             raise ConfigError(f"first_step must be in [0, 1] step lengths, got {self.first_step!r}")
+        if self.swing_time_law not in SWING_TIME_LAWS:
+            raise ConfigError(f"swing_time_law must be one of {list(SWING_TIME_LAWS)}, got {self.swing_time_law!r}")
         if self.first_swing not in FEET:
             raise ConfigError(f"first_swing must be one of {FEET}, got {self.first_swing!r}")
 
@@ -145,14 +165,6 @@ class Phase:
     step: int
     progress: float
     t_phase_end: float
-
-
-def _quintic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rest-to-rest time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its time derivatives."""
-    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
-    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
-    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
-    return s, ds, dds
 
 
 def _rectangle_corners(center: np.ndarray, yaw: float, half: np.ndarray) -> np.ndarray:
@@ -351,7 +363,8 @@ class FootstepPlan:
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Swing profile of Sect. VII at N times: a straight x/y segment and a parabola in z,
         ``z = 4 h s (1 - s)``, both as functions of the path parameter ``s(tau)``, the quintic
-        ``10 tau^3 - 15 tau^4 + 6 tau^5`` of the swing's time fraction ``tau``. The path is the
+        ``10 tau^3 - 15 tau^4 + 6 tau^5`` of the swing's time fraction ``tau`` (or the gait's
+        ``swing_time_law``). The path is the
         paper's; the time law starts and ends with zero velocity and acceleration, matching
         the contact constraint (17) that holds the foot still right before lift-off and after
         touchdown (a linear-in-time profile would land at 0.9 m/s on the standard gait). The
@@ -371,7 +384,7 @@ class FootstepPlan:
         yaw = yaws[landed]
         if np.any(swinging):
             k = jc[swinging]
-            s, ds, dds = _quintic(np.minimum((t[swinging] - lifts[k]) / T, 1.0), T)
+            s, ds, dds = SWING_TIME_LAWS[self.gait.swing_time_law](np.minimum((t[swinging] - lifts[k]) / T, 1.0), T)
             p0, p1 = prints[k], prints[k + 1]
             h = self.gait.swing_height
             step = p1[:, :2] - p0[:, :2]
