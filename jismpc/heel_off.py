@@ -9,7 +9,10 @@ With flat soles a stride is bounded by the legs' reach at touchdown and at the r
 - wherever a sole in contact has the box within ``pivot_tolerance`` of its toe edge or beyond, the
   contact constraint (17) holds the toe edge (its point, roll and yaw) instead of the sole, and lets
   the sole pitch heel-up only, by at least a planned pitch rising linearly to ``theta`` at its lift-off
-  (:func:`planned_pitch`); the sole's flat pose task is dropped at those nodes.
+  (:func:`planned_pitch`); the sole's flat pose task is dropped at those nodes;
+- optionally (``strike`` > 0, heel-strike) the swing ends toe-up on a reference pitched about its heel
+  edge, and through the first ``roll`` s of the double support (17) holds that heel edge while the sole
+  rolls flat on a planned pitch (:func:`strike_pitch`), the box behind the heel edge meanwhile.
 
 Plans walk along the x axis (:class:`jismpc.plan.FootstepPlan`); used by the condensed JIS-MPC QP.
 """
@@ -35,14 +38,21 @@ class HeelOff:
     strip: float = 0.005  # m, the toe strip's length
     min_stride: float = 0.3  # m, shorter strides stay flat-footed
     pivot_tolerance: float = 0.01  # m, a sole pivots where the box is this close to its toe edge or beyond
+    # heel-strike (0: the front sole lands flat): the swing ends toe-up by ``strike`` rad, reached over its last
+    # ``tilt`` s, landing on the heel edge, which (17) then holds while the sole rolls flat over ``roll`` s
+    strike: float = 0.0
+    tilt: float = 0.3
+    roll: float = 0.18
 
     def __post_init__(self):
-        for name in ("theta", "slide", "strip", "min_stride", "pivot_tolerance"):
+        for name in ("theta", "slide", "strip", "min_stride", "pivot_tolerance", "tilt", "roll"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
                 raise ConfigError(f"heel_off.{name}: expected a positive number, got {value!r}")
-        if not (isinstance(self.hold, (int, float)) and np.isfinite(self.hold) and self.hold >= 0):
-            raise ConfigError(f"heel_off.hold: expected a time >= 0 s, got {self.hold!r}")
+        for name in ("hold", "strike"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+                raise ConfigError(f"heel_off.{name}: expected a number >= 0, got {value!r}")
 
     @classmethod
     def of(cls, value: HeelOff | dict | None) -> HeelOff | None:
@@ -91,6 +101,30 @@ def planned_pitch(strides, cfg: HeelOff, foot: str, t: float) -> tuple[float, fl
     return 0.0, 0.0
 
 
+def strike_pitch(strides, cfg: HeelOff, foot: str, t: float) -> tuple[float, float]:
+    """Planned pitch of the landing sole ``foot`` at ``t`` (toe-up < 0) and its rate: down to ``-strike``
+    over the swing's last ``tilt`` s, back to flat over the first ``roll`` s on the ground; (0, 0) outside."""
+    if cfg.strike <= 0:
+        return 0.0, 0.0
+    for s in strides:
+        if s.swing.foot != foot:
+            continue
+        t_land = s.swing.t_land
+        if t_land - cfg.tilt <= t < t_land:
+            return -cfg.strike * (t - t_land + cfg.tilt) / cfg.tilt, -cfg.strike / cfg.tilt
+        if t_land <= t < t_land + cfg.roll:
+            return -cfg.strike * (t_land + cfg.roll - t) / cfg.roll, cfg.strike / cfg.roll
+    return 0.0, 0.0
+
+
+def pivot_offset(theta: np.ndarray, rate: np.ndarray, half_sole: float):
+    """Where a sole pitched ``theta`` about its toe (theta > 0, heel up) or heel (theta < 0, toe up) edge
+    has its center against the flat sole's, and that offset's rate: (dx, dz), (dx', dz') of shape (N,)."""
+    sign = np.sign(theta)
+    dx, dz = sign * half_sole * (1.0 - np.cos(theta)), half_sole * np.abs(np.sin(theta))
+    return (dx, dz), (half_sole * np.abs(np.sin(theta)) * rate, sign * half_sole * np.cos(theta) * rate)
+
+
 def slide_boxes(strides, cfg: HeelOff, times: np.ndarray, lo: np.ndarray, hi: np.ndarray, z: np.ndarray,
                 box_x: float, half_sole: float) -> None:
     """The toe-strip boxes of the module docstring, written in place into the x column of the moving
@@ -108,6 +142,9 @@ def slide_boxes(strides, cfg: HeelOff, times: np.ndarray, lo: np.ndarray, hi: np
             elif s.swing.t_land <= t < s.t_off:
                 c = toe + (t - s.swing.t_land) / (s.t_off - s.swing.t_land) * (xf - toe)
                 lo[j, 0], hi[j, 0] = max(c - bx, toe - cfg.strip), max(c + bx, toe)
+                if cfg.strike > 0 and t < s.swing.t_land + cfg.roll:  # behind the front heel edge while it rolls
+                    hi[j, 0] = min(hi[j, 0], xf - half_sole + cfg.strip)
+                    lo[j, 0] = min(lo[j, 0], hi[j, 0])
             else:
                 continue
             z[j, 0] = 0.5 * (lo[j, 0] + hi[j, 0])

@@ -20,7 +20,7 @@ import pinocchio as pin
 from . import checks
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, kernels
-from .heel_off import HeelOff, edge_linearization, long_strides, planned_pitch, slide_boxes
+from .heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
 from .lifted import LiftedQP, LiftedSpec, support_mask
 from .qp import QP, OSQPSettings, OSQPSolver, QPSolution, SparseOSQPSolver, SparseQP
 from .reference import GRAVITY, angular_momentum_zmp_gains
@@ -360,7 +360,7 @@ class JISMPC:
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
         prints = {foot: self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
                   for foot, tag in zip(FEET, ("lf", "rf"))}
-        pivots = self._pivot_nodes(tg, prints)
+        pivots = self._pivot_nodes(t, tg, prints)
         r0 = {}
         for foot, tag in zip(FEET, ("lf", "rf")):
             ref = tg["feet"][foot]
@@ -368,10 +368,13 @@ class JISMPC:
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
             pos, vel = k.free_evolution(r0[tag], J[0] @ v, C, p.delta)
             pos[:, :3] -= ref["pos"]
-            self._lsq(H, g, self.Psi, J, d, pos, _without(self._W["foot"], pivots[foot]))
+            vel[:, :3] -= ref["vel"]
+            if p.heel_off is not None and p.heel_off.strike > 0:
+                self._strike_reference(t, foot, tg["hard"][foot][1:], pos, vel)
+            held = pivots[foot]["toe"] + pivots[foot]["heel"]
+            self._lsq(H, g, self.Psi, J, d, pos, _without(self._W["foot"], held))
             if p.w_feet_vel > 0:
-                vel[:, :3] -= ref["vel"]
-                self._lsq(H, g, self.Psi_v, J, d, vel, _without(self._W["foot_vel"], pivots[foot]))
+                self._lsq(H, g, self.Psi_v, J, d, vel, _without(self._W["foot_vel"], held))
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
         pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
         self._lsq(H, g, self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], pos, self._W["com_z"])
@@ -417,8 +420,9 @@ class JISMPC:
             on = np.repeat(tg["hard"][foot][1:], 6)
             lo[a:b] = np.where(on, rhs, -np.inf)
             hi[a:b] = np.where(on, rhs, np.inf)
-            if pivots[foot]:
-                self._pivot_rows(t, lin, v, foot, tag, prints[foot], pivots[foot], A[a:b], lo[a:b], hi[a:b])
+            for edge, nodes in pivots[foot].items():
+                if nodes:
+                    self._pivot_rows(t, lin, v, foot, tag, prints[foot], edge, nodes, A[a:b], lo[a:b], hi[a:b])
         if p.joint_limits:
             a, b = self._blocks["joint_limits"]
             A[a:b] = self._P_q
@@ -477,30 +481,56 @@ class JISMPC:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
         return targets
 
-    def _pivot_nodes(self, tg: dict, prints: dict) -> dict[str, list[int]]:
-        """Nodes (0 = k+1) where (17) holds a sole's toe edge (heel_off): the sole is held down and the
-        ZMP box lies within ``pivot_tolerance`` of its toe edge or beyond."""
+    def _pivot_nodes(self, t: float, tg: dict, prints: dict) -> dict[str, dict[str, list[int]]]:
+        """Nodes (0 = k+1) where (17) holds a sole's edge (heel_off), per foot: "toe" where the sole is held
+        down and the ZMP box lies within ``pivot_tolerance`` of its toe edge or beyond, "heel" where a
+        landing sole rolls flat on its heel edge (heel-strike)."""
         ho, C = self.params.heel_off, self.params.C
         if ho is None:
-            return {foot: [] for foot in FEET}
+            return {foot: {"toe": [], "heel": []} for foot in FEET}
         toe = self.robot.sole_length / 2 - ho.pivot_tolerance
-        return {foot: [i for i in range(C) if tg["hard"][foot][i + 1] and tg["lo"][i + 1, 0] >= prints[foot][i, 0] + toe]
-                for foot in FEET}
+        out = {}
+        for foot in FEET:
+            hard = tg["hard"][foot][1:]
+            toes = [i for i in range(C) if hard[i] and tg["lo"][i + 1, 0] >= prints[foot][i, 0] + toe]
+            heels = [i for i in range(C) if hard[i] and i not in toes
+                     and strike_pitch(self._strides, ho, foot, t + self.params.delta * (i + 1))[0] < 0]
+            out[foot] = {"toe": toes, "heel": heels}
+        return out
 
-    def _pivot_rows(self, t, lin, v, foot, tag, prints, nodes, A, lo, hi) -> None:
-        """(17) on the toe edge at ``nodes``, written into the foot's rows ``A``, ``lo``, ``hi``: the edge
-        point, roll and yaw held, the pitch heel-up only, by at least :func:`heel_off.planned_pitch`
-        (``omega_pitch + lambda (e_pitch - theta) >= theta_dot``)."""
+    def _strike_reference(self, t: float, foot: str, hard: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> None:
+        """The swing's pose errors ``pos``, ``vel`` (C, 6) against a reference that ends toe-up on its heel edge
+        (heel-strike): pitched by :func:`heel_off.strike_pitch`, its heel edge on the nominal path."""
         p, half = self.params, self.robot.sole_length / 2
-        toe = prints.copy()
-        toe[:, 0] += half
-        A6, rhs = self._contact_rows(edge_linearization(lin, tag, np.array([half, 0.0, 0.0]), self._aux_vs), v, tag, toe)
+        theta, rate = np.array([strike_pitch(self._strides, p.heel_off, foot, t + p.delta * (i + 1))
+                                for i in range(p.C)]).T
+        theta[hard], rate[hard] = 0.0, 0.0
+        (dx, dz), (dx_dot, dz_dot) = pivot_offset(theta, rate, half)
+        pos[:, 0] -= dx
+        pos[:, 2] -= dz
+        pos[:, 4] -= theta
+        vel[:, 0] -= dx_dot
+        vel[:, 2] -= dz_dot
+        vel[:, 4] -= rate
+
+    def _pivot_rows(self, t, lin, v, foot, tag, prints, edge, nodes, A, lo, hi) -> None:
+        """(17) on the sole's ``edge`` ("toe" or "heel") at ``nodes``, written into the foot's rows ``A``, ``lo``,
+        ``hi``: the edge point, roll and yaw held. On the toe the pitch goes heel-up only, by at least
+        :func:`heel_off.planned_pitch` (``omega_pitch + lambda (e_pitch - theta) >= theta_dot``); on the heel
+        it follows :func:`heel_off.strike_pitch` (the same row, an equality)."""
+        p, half = self.params, self.robot.sole_length / 2
+        sign = 1.0 if edge == "toe" else -1.0
+        points = prints.copy()
+        points[:, 0] += sign * half
+        lin_e = edge_linearization(lin, tag, np.array([sign * half, 0.0, 0.0]), self._aux_vs)
+        A6, rhs = self._contact_rows(lin_e, v, tag, points)
+        pitch = planned_pitch if edge == "toe" else strike_pitch
         for i in nodes:
             rows = slice(6 * i, 6 * i + 6)
             A[rows], lo[rows], hi[rows] = A6[rows], rhs[rows], rhs[rows]
-            theta, rate = planned_pitch(self._strides, p.heel_off, foot, t + p.delta * (i + 1))
+            theta, rate = pitch(self._strides, p.heel_off, foot, t + p.delta * (i + 1))
             lo[6 * i + 4] += p.contact_gain * theta + rate
-            hi[6 * i + 4] = np.inf
+            hi[6 * i + 4] = np.inf if edge == "toe" else lo[6 * i + 4]
         self.pivot_nodes += len(nodes)
 
     def _zmp_rows(self, lin, com_xy, com_vel_xy) -> tuple[np.ndarray, np.ndarray]:

@@ -341,6 +341,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         iterations=int(ctrl.iterations),
         iter_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), max=float(ms.max())),
         qp_failures=int(ctrl.failures), max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
+        pivot_nodes=int(getattr(ctrl, "pivot_nodes", 0)),  # (17) node blocks held at a sole's edge (heel_off)
         joint_limit_violation_rad=float(viol.max(initial=0.0)),
         feasibility_margin_min_m=float(min(margins, default=math.nan)),
         final_base_position=[float(x) for x in q[:3]],

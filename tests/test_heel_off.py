@@ -8,7 +8,7 @@ import pinocchio as pin
 import pytest
 
 from jismpc.errors import ConfigError
-from jismpc.heel_off import HeelOff, edge_linearization, long_strides, planned_pitch, slide_boxes
+from jismpc.heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
 from jismpc.ideal import IdealLoop
 from jismpc.mpc import JISMPC, MPCParams
 from jismpc.plan import GAITS
@@ -127,3 +127,36 @@ def test_pivot_rows_hold_the_toe_edge_and_lift_the_heel(robot):
     assert toe0 is not None and abs(toe0[2]) < 2e-3
     theta_end, _ = planned_pitch(mpc._strides, CFG, s.stance.foot, s.t_off - 0.02)
     assert pitch >= theta_end - 0.05, (pitch, theta_end)
+
+
+def test_pivot_offset_is_the_rotation_about_the_edge():
+    half = 0.1
+    for theta in (0.4, -0.25):  # heel up about the toe; toe up about the heel
+        e = np.array([np.sign(theta) * half, 0.0, 0.0])
+        R = pin.rpy.rpyToMatrix(0.0, theta, 0.0)
+        expected = e - R @ e  # the center moved so that the edge point stays where the flat sole had it
+        (dx, dz), (dx_dot, dz_dot) = pivot_offset(np.array([theta]), np.array([1.0]), half)
+        np.testing.assert_allclose([dx[0], dz[0]], expected[[0, 2]], atol=1e-12)
+        eps = 1e-7
+        (dx2, dz2), _ = pivot_offset(np.array([theta + eps]), np.array([1.0]), half)
+        np.testing.assert_allclose([dx_dot[0], dz_dot[0]], [(dx2[0] - dx[0]) / eps, (dz2[0] - dz[0]) / eps], atol=1e-6)
+
+
+def test_heel_strike_pitch_and_box(plan, robot):
+    cfg = HeelOff(theta=0.5, strike=0.2, tilt=0.3, roll=0.18)
+    strides = long_strides(plan, cfg)
+    s = strides[0]
+    foot, t_land = s.swing.foot, s.swing.t_land
+    assert strike_pitch(strides, cfg, foot, t_land - 0.3) == pytest.approx((0.0, -0.2 / 0.3))
+    assert strike_pitch(strides, cfg, foot, t_land - 1e-9)[0] == pytest.approx(-0.2)
+    assert strike_pitch(strides, cfg, foot, t_land + 0.09) == pytest.approx((-0.1, 0.2 / 0.18))
+    assert strike_pitch(strides, cfg, foot, t_land + 0.18) == (0.0, 0.0)
+    assert strike_pitch(strides, HeelOff(), foot, t_land - 0.1) == (0.0, 0.0)  # strike 0: lands flat
+    half = robot.sole_length / 2
+    times = np.array([t_land + 0.1, t_land + 0.2])
+    lo, hi = plan.zmp_box(times)
+    z = plan.zmp_reference(times)
+    slide_boxes(strides, cfg, times, lo, hi, z, plan.box_size[0], half)
+    heel = s.swing.position[0] - half
+    assert hi[0, 0] <= heel + cfg.strip + 1e-12 and lo[0, 0] <= hi[0, 0]  # behind the heel edge while it rolls
+    assert hi[1, 0] > heel + cfg.strip  # then onto the front sole
