@@ -45,13 +45,13 @@ class HeelOff:
     roll: float = 0.18
 
     def __post_init__(self):
-        for name in ("theta", "slide", "strip", "min_stride", "pivot_tolerance", "tilt", "roll"):
+        positive = ("theta", "slide", "strip", "min_stride", "pivot_tolerance", "tilt", "roll")
+        for name in positive + ("hold", "strike"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value > 0):
+            real = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
+            if name in positive and not (real and value > 0):
                 raise ConfigError(f"heel_off.{name}: expected a positive number, got {value!r}")
-        for name in ("hold", "strike"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
+            if name not in positive and not (real and value >= 0):
                 raise ConfigError(f"heel_off.{name}: expected a number >= 0, got {value!r}")
 
     @classmethod

@@ -31,8 +31,10 @@ def plan(robot):
 def test_settings_are_validated():
     with pytest.raises(ConfigError, match="heel_off.theta"):
         HeelOff(theta=-0.1)
-    with pytest.raises(ConfigError, match="heel_off.hold"):
+    with pytest.raises(ConfigError, match="heel_off.hold: expected a number >= 0"):
         HeelOff(hold=float("nan"))
+    with pytest.raises(ConfigError, match="heel_off.strike"):
+        HeelOff(strike=True)
     with pytest.raises(ConfigError, match=r"unknown field\(s\) \['pitch'\]; valid: \['theta'"):
         HeelOff.of({"pitch": 0.5})
     assert HeelOff.of({"theta": 0.4}) == HeelOff(theta=0.4)

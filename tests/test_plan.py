@@ -369,3 +369,19 @@ def test_swing_with_a_lead_lands_early_and_rests_on_its_footprint(lead):
     for bad in (-0.01, g.single_support, math.nan):
         with pytest.raises(ValueError, match="lead"):
             plan.foot_references("left", np.array([1.0]), bad)
+
+
+def test_swing_time_law_cubic():
+    with pytest.raises(ConfigError, match=r"swing_time_law must be one of \['quintic', 'cubic'\]"):
+        GAITS["standard"].replace(swing_time_law="linear")
+    gait = GAITS["standard"].replace(steps=2, swing_time_law="cubic")
+    plan = FootstepPlan(gait, (0.0, 0.1, 0.0), (0.0, -0.1, 0.0), 0.2, 0.08, (0.1, 0.05))
+    step = plan.footsteps[3]
+    T = gait.single_support
+    mid = step.t_lift + T / 2
+    pos, vel, _, _ = plan.foot_references(step.foot, np.array([step.t_lift, mid, step.t_land]))
+    start = plan.footsteps[1].position if step.foot == plan.footsteps[1].foot else plan.footsteps[0].position
+    travel = step.position[0] - start[0]
+    np.testing.assert_allclose(pos[1, 0], start[0] + travel / 2)  # s(1/2) = 1/2
+    np.testing.assert_allclose(vel[1, 0], 1.5 * travel / T)  # peak speed 1.5x the mean (quintic: 1.875x)
+    np.testing.assert_allclose(vel[[0, 2], 0], 0.0, atol=1e-12)
