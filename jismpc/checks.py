@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import math
+import numbers
+
 import numpy as np
 
 from .errors import ConfigError
@@ -25,3 +28,17 @@ def horizon(C, H, delta: float, control_dt: float) -> None:
         raise ConfigError(f"H: expected an integer > C = {C}, got {H!r}")
     if control_dt > delta:
         raise ConfigError(f"control_dt: must not exceed delta = {delta}, got {control_dt}")
+
+
+def real(name: str, value: object) -> float:
+    """``value`` as a finite float (not a bool), or a ConfigError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number, got {value!r}")
+    return float(value)
+
+
+def positive(name: str, value: object) -> float:
+    """``value`` as a finite float > 0, or a ConfigError naming ``name``."""
+    if real(name, value) <= 0.0:
+        raise ConfigError(f"{name} must be > 0, got {value!r}")
+    return float(value)

@@ -25,6 +25,7 @@ from types import SimpleNamespace
 import numpy as np
 import pinocchio as pin
 
+from . import checks
 from .errors import ConfigError
 
 
@@ -45,14 +46,11 @@ class HeelOff:
     roll: float = 0.18
 
     def __post_init__(self):
-        positive = ("theta", "slide", "strip", "min_stride", "pivot_tolerance", "tilt", "roll")
-        for name in positive + ("hold", "strike"):
-            value = getattr(self, name)
-            real = isinstance(value, (int, float)) and not isinstance(value, bool) and np.isfinite(value)
-            if name in positive and not (real and value > 0):
-                raise ConfigError(f"heel_off.{name}: expected a positive number, got {value!r}")
-            if name not in positive and not (real and value >= 0):
-                raise ConfigError(f"heel_off.{name}: expected a number >= 0, got {value!r}")
+        for name in ("theta", "slide", "strip", "min_stride", "pivot_tolerance", "tilt", "roll"):
+            checks.positive(f"heel_off.{name}", getattr(self, name))
+        for name in ("hold", "strike"):
+            if checks.real(f"heel_off.{name}", getattr(self, name)) < 0:
+                raise ConfigError(f"heel_off.{name} must be >= 0, got {getattr(self, name)!r}")
 
     @classmethod
     def of(cls, value: HeelOff | dict | None) -> HeelOff | None:

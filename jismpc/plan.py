@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from jismpc import checks
 from jismpc.errors import ConfigError
 
 FEET = ("left", "right")
@@ -30,19 +31,6 @@ FEET = ("left", "right")
 
 def _other(foot: str) -> str:
     return "right" if foot == "left" else "left"
-
-
-def _check_real(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value):
-        raise ConfigError(f"{name} must be a finite number, got {value!r}")
-    return float(value)
-
-
-def _check_positive(name: str, value: object) -> float:
-    v = _check_real(name, value)
-    if v <= 0.0:
-        raise ConfigError(f"{name} must be > 0, got {value!r}")
-    return v
 
 
 def _quintic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -87,11 +75,11 @@ class GaitParams:
     first_step: float = 0.0
 
     def __post_init__(self) -> None:
-        if _check_real("speed", self.speed) < 0.0:
+        if checks.real("speed", self.speed) < 0.0:
             raise ConfigError(f"speed must be >= 0, got {self.speed!r}")
         for name in ("step_duration", "single_support", "initial_double_support",
                      "final_double_support", "swing_height"):
-            _check_positive(name, getattr(self, name))
+            checks.positive(name, getattr(self, name))
         if self.single_support >= self.step_duration:
             raise ConfigError(
                 f"single_support must be inside (0, step_duration={self.step_duration}), "
@@ -99,9 +87,9 @@ class GaitParams:
         if isinstance(self.steps, bool) or not isinstance(self.steps, numbers.Integral) or self.steps < 0:
             raise ConfigError(f"steps must be an integer >= 0, got {self.steps!r}")
         if self.com_height is not None:
-            _check_positive("com_height", self.com_height)
-        _check_real("com_height_offset", self.com_height_offset)
-        if not 0.0 <= _check_real("first_step", self.first_step) <= 1.0:
+            checks.positive("com_height", self.com_height)
+        checks.real("com_height_offset", self.com_height_offset)
+        if not 0.0 <= checks.real("first_step", self.first_step) <= 1.0:
             raise ConfigError(f"first_step must be in [0, 1] step lengths, got {self.first_step!r}")
         if self.swing_time_law not in SWING_TIME_LAWS:
             raise ConfigError(f"swing_time_law must be one of {list(SWING_TIME_LAWS)}, got {self.swing_time_law!r}")
@@ -122,7 +110,7 @@ class GaitParams:
         """Desired CoM height z_{c,d}: explicit ``com_height``, else nominal + offset."""
         if self.com_height is not None:
             return float(self.com_height)
-        return _check_positive("nominal", nominal) + self.com_height_offset
+        return checks.positive("nominal", nominal) + self.com_height_offset
 
     def replace(self, **overrides: object) -> GaitParams:
         """A copy with some fields overridden (validated again)."""
@@ -199,8 +187,8 @@ class FootstepPlan:
         if not isinstance(gait, GaitParams):
             raise ConfigError(f"gait must be a GaitParams, got {type(gait).__name__}")
         self.gait = gait
-        self.sole_size = np.array([_check_positive("sole_length", sole_length),
-                                   _check_positive("sole_width", sole_width)])
+        self.sole_size = np.array([checks.positive("sole_length", sole_length),
+                                   checks.positive("sole_width", sole_width)])
         box = np.asarray(zmp_box, dtype=np.float64)
         if box.shape != (2,) or not np.all(np.isfinite(box)) or np.any(box <= 0.0):
             raise ConfigError(f"zmp_box must be two positive sizes (bx, by), got {zmp_box!r}")

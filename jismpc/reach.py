@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 from scipy.optimize import least_squares
 
+from . import checks
 from .errors import ConfigError
 from .ismpc import lip_discretization
 from .robot import Robot
@@ -22,18 +23,13 @@ from .robot import Robot
 GRAVITY = 9.81
 
 
-def _check_positive(**values: float) -> None:
-    for name, value in values.items():
-        if not (np.isfinite(value) and value > 0):
-            raise ConfigError(f"{name} must be a finite number > 0, got {value!r}")
-
-
 def lip_events(step_length: float, step_duration: float, single_support: float,
                com_height: float) -> dict[str, float]:
     """CoM ahead of the rear sole at touchdown and at the rear foot's lift-off (and its velocity then),
     in the LIP's periodic gait: the ZMP at the support sole's center in single support, sliding to
     the next one in double support."""
-    _check_positive(step_duration=step_duration, com_height=com_height)
+    checks.positive("step_duration", step_duration)
+    checks.positive("com_height", com_height)
     if not (np.isfinite(step_length) and step_length >= 0):
         raise ConfigError(f"step_length must be a finite number >= 0, got {step_length!r}")
     if not 0 < single_support < step_duration:
@@ -156,7 +152,8 @@ class StanceProblem:
         one at ``com_height``, traced from ``start`` outwards ``step`` at a time (each search starting
         from the last stance, then as :meth:`solve`), each end then bisected to ``resolution`` (from
         the last stance only); None if ``start`` has none."""
-        _check_positive(step=step, resolution=resolution)
+        checks.positive("step", step)
+        checks.positive("resolution", resolution)
         s = self.solve(step_length, start, com_height)
         if not s.reachable:
             return None

@@ -31,7 +31,7 @@ def plan(robot):
 def test_settings_are_validated():
     with pytest.raises(ConfigError, match="heel_off.theta"):
         HeelOff(theta=-0.1)
-    with pytest.raises(ConfigError, match="heel_off.hold: expected a number >= 0"):
+    with pytest.raises(ConfigError, match="heel_off.hold must be a finite number"):
         HeelOff(hold=float("nan"))
     with pytest.raises(ConfigError, match="heel_off.strike"):
         HeelOff(strike=True)
