@@ -204,6 +204,21 @@ def _without(W: np.ndarray, nodes: list[int]) -> np.ndarray:
     return W
 
 
+def _strike_reference(theta: np.ndarray, rate: np.ndarray, hard: np.ndarray, half_sole: float,
+                      pos: np.ndarray, vel: np.ndarray) -> None:
+    """The swing's pose errors ``pos``, ``vel`` (C, 6) against a reference that ends toe-up on its heel edge
+    (heel-strike): pitched by ``theta`` (rate ``rate``, per node) about the heel edge, which stays on the
+    nominal path; nothing where the sole is held down (``hard``)."""
+    theta, rate = np.where(hard, 0.0, theta), np.where(hard, 0.0, rate)
+    (dx, dz), (dx_dot, dz_dot) = pivot_offset(theta, rate, half_sole)
+    pos[:, 0] -= dx
+    pos[:, 2] -= dz
+    pos[:, 4] -= theta
+    vel[:, 0] -= dx_dot
+    vel[:, 2] -= dz_dot
+    vel[:, 4] -= rate
+
+
 def _sole_pose(lin, tag: str, yaw: float) -> np.ndarray:
     """6-D sole task r of (8) now: its position, and its orientation error to a flat sole at ``yaw``."""
     pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
@@ -360,7 +375,8 @@ class JISMPC:
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
         prints = {foot: self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
                   for foot, tag in zip(FEET, ("lf", "rf"))}
-        pivots = self._pivot_nodes(t, tg, prints)
+        edges = self._edge_pitches(t) if p.heel_off is not None else None
+        pivots = self._pivot_nodes(tg, prints, edges)
         r0 = {}
         for foot, tag in zip(FEET, ("lf", "rf")):
             ref = tg["feet"][foot]
@@ -370,7 +386,7 @@ class JISMPC:
             pos[:, :3] -= ref["pos"]
             vel[:, :3] -= ref["vel"]
             if p.heel_off is not None and p.heel_off.strike > 0:
-                self._strike_reference(t, foot, tg["hard"][foot][1:], pos, vel)
+                _strike_reference(*edges[foot]["heel"], tg["hard"][foot][1:], self.robot.sole_length / 2, pos, vel)
             held = pivots[foot]["toe"] + pivots[foot]["heel"]
             self._lsq(H, g, self.Psi, J, d, pos, _without(self._W["foot"], held))
             if p.w_feet_vel > 0:
@@ -422,7 +438,7 @@ class JISMPC:
             hi[a:b] = np.where(on, rhs, np.inf)
             for edge, nodes in pivots[foot].items():
                 if nodes:
-                    self._pivot_rows(t, lin, v, foot, tag, prints[foot], edge, nodes, A[a:b], lo[a:b], hi[a:b])
+                    self._pivot_rows(lin, v, tag, prints[foot], edge, nodes, edges[foot][edge], A[a:b], lo[a:b], hi[a:b])
         if p.joint_limits:
             a, b = self._blocks["joint_limits"]
             A[a:b] = self._P_q
@@ -481,7 +497,15 @@ class JISMPC:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
         return targets
 
-    def _pivot_nodes(self, t: float, tg: dict, prints: dict) -> dict[str, dict[str, list[int]]]:
+    def _edge_pitches(self, t: float) -> dict[str, dict[str, np.ndarray]]:
+        """Planned pitch and its rate, (2, C) at the nodes k+1..k+C, of each sole's toe edge
+        (:func:`heel_off.planned_pitch`) and heel edge (:func:`heel_off.strike_pitch`)."""
+        p = self.params
+        times = t + p.delta * np.arange(1, p.C + 1)
+        return {foot: {edge: np.array([pitch(self._strides, p.heel_off, foot, ti) for ti in times]).T
+                       for edge, pitch in (("toe", planned_pitch), ("heel", strike_pitch))} for foot in FEET}
+
+    def _pivot_nodes(self, tg: dict, prints: dict, edges: dict | None) -> dict[str, dict[str, list[int]]]:
         """Nodes (0 = k+1) where (17) holds a sole's edge (heel_off), per foot: "toe" where the sole is held
         down and the ZMP box lies within ``pivot_tolerance`` of its toe edge or beyond, "heel" where a
         landing sole rolls flat on its heel edge (heel-strike)."""
@@ -493,43 +517,25 @@ class JISMPC:
         for foot in FEET:
             hard = tg["hard"][foot][1:]
             toes = [i for i in range(C) if hard[i] and tg["lo"][i + 1, 0] >= prints[foot][i, 0] + toe]
-            heels = [i for i in range(C) if hard[i] and i not in toes
-                     and strike_pitch(self._strides, ho, foot, t + self.params.delta * (i + 1))[0] < 0]
+            heels = [i for i in range(C) if hard[i] and i not in toes and edges[foot]["heel"][0, i] < 0]
             out[foot] = {"toe": toes, "heel": heels}
         return out
 
-    def _strike_reference(self, t: float, foot: str, hard: np.ndarray, pos: np.ndarray, vel: np.ndarray) -> None:
-        """The swing's pose errors ``pos``, ``vel`` (C, 6) against a reference that ends toe-up on its heel edge
-        (heel-strike): pitched by :func:`heel_off.strike_pitch`, its heel edge on the nominal path."""
-        p, half = self.params, self.robot.sole_length / 2
-        theta, rate = np.array([strike_pitch(self._strides, p.heel_off, foot, t + p.delta * (i + 1))
-                                for i in range(p.C)]).T
-        theta[hard], rate[hard] = 0.0, 0.0
-        (dx, dz), (dx_dot, dz_dot) = pivot_offset(theta, rate, half)
-        pos[:, 0] -= dx
-        pos[:, 2] -= dz
-        pos[:, 4] -= theta
-        vel[:, 0] -= dx_dot
-        vel[:, 2] -= dz_dot
-        vel[:, 4] -= rate
-
-    def _pivot_rows(self, t, lin, v, foot, tag, prints, edge, nodes, A, lo, hi) -> None:
+    def _pivot_rows(self, lin, v, tag, prints, edge, nodes, pitch, A, lo, hi) -> None:
         """(17) on the sole's ``edge`` ("toe" or "heel") at ``nodes``, written into the foot's rows ``A``, ``lo``,
-        ``hi``: the edge point, roll and yaw held. On the toe the pitch goes heel-up only, by at least
-        :func:`heel_off.planned_pitch` (``omega_pitch + lambda (e_pitch - theta) >= theta_dot``); on the heel
-        it follows :func:`heel_off.strike_pitch` (the same row, an equality)."""
+        ``hi``: the edge point, roll and yaw held. On the toe the pitch goes heel-up only, by at least the
+        planned ``pitch`` (theta, theta_dot per node: ``omega_pitch + lambda (e_pitch - theta) >= theta_dot``);
+        on the heel it follows it (the same row, an equality)."""
         p, half = self.params, self.robot.sole_length / 2
         sign = 1.0 if edge == "toe" else -1.0
         points = prints.copy()
         points[:, 0] += sign * half
         lin_e = edge_linearization(lin, tag, np.array([sign * half, 0.0, 0.0]), self._aux_vs)
         A6, rhs = self._contact_rows(lin_e, v, tag, points)
-        pitch = planned_pitch if edge == "toe" else strike_pitch
         for i in nodes:
             rows = slice(6 * i, 6 * i + 6)
             A[rows], lo[rows], hi[rows] = A6[rows], rhs[rows], rhs[rows]
-            theta, rate = pitch(self._strides, p.heel_off, foot, t + p.delta * (i + 1))
-            lo[6 * i + 4] += p.contact_gain * theta + rate
+            lo[6 * i + 4] += p.contact_gain * pitch[0, i] + pitch[1, i]
             hi[6 * i + 4] = np.inf if edge == "toe" else lo[6 * i + 4]
         self.pivot_nodes += len(nodes)
 
