@@ -148,15 +148,15 @@ def slide_boxes(strides, cfg: HeelOff, times: np.ndarray, lo: np.ndarray, hi: np
             z[j, 0] = 0.5 * (lo[j, 0] + hi[j, 0])
 
 
-def edge_linearization(lin, tag: str, offset: np.ndarray, vs: np.ndarray) -> SimpleNamespace:
+def edge_linearization(lin, tag: str, offset: np.ndarray) -> SimpleNamespace:
     """Sole ``tag``'s pose, Jacobian and drift moved to the point ``offset`` of the sole frame, for
-    (17) on that point, at the samples' velocities ``vs`` (C, nv): ``v_e = v - [r]x omega`` (r = R
+    (17) on that point, at the samples' velocities ``lin.v``: ``v_e = v - [r]x omega`` (r = R
     offset) and the classical acceleration ``a_e = a - [r]x alpha + omega x (omega x r)``."""
     R, J, d, pos = (getattr(lin, f"{tag}_{k}") for k in ("rot", "J", "d", "pos"))
     Je, de, pe = J.copy(), d.copy(), pos.copy()
     for i in range(len(R)):
         r = R[i] @ offset
-        omega = J[i, 3:] @ vs[i]
+        omega = J[i, 3:] @ lin.v[i]
         Je[i, :3] -= pin.skew(r) @ J[i, 3:]
         de[i, :3] += np.cross(d[i, 3:], r) + np.cross(omega, np.cross(omega, r))
         pe[i] += r

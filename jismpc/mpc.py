@@ -299,7 +299,6 @@ class JISMPC:
         self.iterations = 0
         self._strides = long_strides(plan, p.heel_off) if p.heel_off is not None else ()
         self.pivot_nodes = 0  # (17) rows held at a toe edge so far (heel_off)
-        self._aux_vs: np.ndarray | None = None  # the auxiliary trajectory's velocities of the last step
 
     # ------------------------------------------------------------------ layout
     def _layout(self) -> None:
@@ -530,7 +529,7 @@ class JISMPC:
         sign = 1.0 if edge == "toe" else -1.0
         points = prints.copy()
         points[:, 0] += sign * half
-        lin_e = edge_linearization(lin, tag, np.array([sign * half, 0.0, 0.0]), self._aux_vs)
+        lin_e = edge_linearization(lin, tag, np.array([sign * half, 0.0, 0.0]))
         A6, rhs = self._contact_rows(lin_e, v, tag, points)
         for i in nodes:
             rows = slice(6 * i, 6 * i + 6)
@@ -688,7 +687,6 @@ class JISMPC:
         t0 = time.perf_counter()
         qs, vs, w_shift = self._auxiliary(q, v)
         lin = self.robot.linearize(qs, vs)
-        self._aux_vs = vs
         if com_xy is None:
             com_xy = lin.com[0, :2].copy()
         if com_vel_xy is None:

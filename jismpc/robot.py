@@ -238,6 +238,7 @@ class Linearization:
     A_l: np.ndarray
     d_l: np.ndarray
     qj: np.ndarray
+    v: np.ndarray  # (N, nv) the samples' velocities
 
 
 class Robot:
@@ -357,7 +358,7 @@ class Robot:
         arrays = dict(com=vec, com_vel=vec, J_com=jac3, d_com=vec, torso_rot=rot, J_torso=jac3, d_torso=vec,
                       l=vec, A_l=jac3, d_l=vec, lf_pos=vec, lf_rot=rot, lf_J=jac6, lf_d=(N, 6),
                       rf_pos=vec, rf_rot=rot, rf_J=jac6, rf_d=(N, 6))
-        lin = Linearization(qj=qs[:, 7:].copy(), **{k: np.empty(shape) for k, shape in arrays.items()})
+        lin = Linearization(qj=qs[:, 7:].copy(), v=vs.copy(), **{k: np.empty(shape) for k, shape in arrays.items()})
         for i in range(N):
             self._sample(qs[i], vs[i], lin, i)
         return lin

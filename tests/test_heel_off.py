@@ -84,7 +84,7 @@ def test_edge_point_jacobian_and_drift_by_finite_differences(robot):
 
     def edge(qx, vx):
         lin = robot.linearize(qx[None], vx[None])
-        return edge_linearization(lin, "lf", offset, vx[None])
+        return edge_linearization(lin, "lf", offset)
 
     e, eps = edge(q, v), 1e-6
     for k in range(robot.nv):  # J_e column k: the edge point's velocity for a unit v along k
