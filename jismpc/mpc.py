@@ -26,6 +26,7 @@ from .qp import QP, OSQPSettings, OSQPSolver, QPSolution, SparseOSQPSolver, Spar
 from .reference import GRAVITY, angular_momentum_zmp_gains
 
 FEET = ("left", "right")
+_LANDED = 2e-4  # m, a sole this low is on the ground for landing_speed
 QP_SOLVERS = ("osqp", "daqp", "proxqp")
 FORMULATIONS = ("condensed", "sparse")
 
@@ -61,6 +62,10 @@ class MPCParams:
     # reaches the ground in finite time (at contact_gain * contact_press) instead of approaching it
     # exponentially and hovering, unloaded, a fraction of a millimetre above it
     contact_press: float = 1e-4
+    # m/s, a sole planned in contact and still above the ground (by more than 0.2 mm) is pressed deeper so
+    # that (17) brings it down at least this fast; 0: contact_press alone, whose exponential approach takes
+    # ~0.4 s from 4 mm up (Talos's closing step of the long-step)
+    landing_speed: float = 0.0
     # m, with anchor_gain > 0: a sole planned in contact is anchored where it is once it is this low; until
     # then it is re-anchored at every iteration, so a late touchdown is not pulled back to where the sole
     # was, still in the air, at the planned contact time
@@ -95,6 +100,8 @@ class MPCParams:
             raise ConfigError(f"touchdown_lead: expected a time in [0, 1) s, got {self.touchdown_lead!r}")
         if not (np.isfinite(self.contact_press) and 0.0 <= self.contact_press <= 0.005):
             raise ConfigError(f"contact_press: expected a depth in [0, 0.005] m, got {self.contact_press!r}")
+        if not (np.isfinite(self.landing_speed) and 0.0 <= self.landing_speed <= 0.1):
+            raise ConfigError(f"landing_speed: expected a speed in [0, 0.1] m/s, got {self.landing_speed!r}")
         if not (np.isfinite(self.anchor_height) and self.anchor_height >= 0.0):
             raise ConfigError(f"anchor_height: expected a height >= 0 m, got {self.anchor_height!r}")
         if not (np.isfinite(self.w_trust) and self.w_trust >= 0):
@@ -477,9 +484,17 @@ class JISMPC:
         P_v, p_v = self.k.condense(self.Psi_v, J, d)
         P_p, p_p = self.k.condense(self.Psi, J, d)
         pos, vel = self.k.free_evolution(np.zeros(6), J[0] @ v, C, p.delta)
-        pos += _pose_errors(lin, tag, targets, p.contact_press)
+        pos += _pose_errors(lin, tag, targets, self._press(lin, tag))
         gain = self._contact_gains
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
+
+    def _press(self, lin, tag: str) -> float:
+        """The depth (17)'s height is fed back to: contact_press, or deeper for a sole above the ground so
+        that it comes down at landing_speed at least (``gain (h + depth) >= landing_speed``)."""
+        p, h = self.params, float(getattr(lin, f"{tag}_pos")[0, 2])
+        if p.landing_speed > 0 and h > _LANDED:
+            return max(p.contact_press, p.landing_speed / p.contact_gain - h)
+        return p.contact_press
 
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
@@ -600,7 +615,7 @@ class JISMPC:
             targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
             targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
-            pose = _pose_errors(lin, tag, footprints, p.contact_press)
+            pose = _pose_errors(lin, tag, footprints, self._press(lin, tag))
             contacts[foot] = (tg["hard"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
         targets_pos[:, task["com"].start + 2] = self.z_c
         targets_pos[:, task["joints"]] = self.q_ref

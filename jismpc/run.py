@@ -77,6 +77,10 @@ def make_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
 # (three nodes) Talos falls in its first full stride (3.8 s), every 0.05 s it walks the plan (DART,
 # README "Known limitations"); G1 falls either way. The IS-MPC baseline falls either way.
 GAIT_SAMPLING: dict[str, dict] = {"long-step": {"delta": 0.05, "C": 20, "H": 40}}
+# JIS-MPC settings a gait preset adds to the robot's. The long-step's soles land 0.2-0.26 s late and a
+# few mm up, from where contact_press's exponential approach takes ~0.4 s: Talos's closing step stayed
+# unloaded past the count (9/10); with landing_speed it walks 10/10. G1's short-step falls with it (DART).
+GAIT_MPC: dict[str, dict] = {"long-step": {"landing_speed": 0.02}}
 
 
 def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
@@ -87,9 +91,9 @@ def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
     if config.controller == "jis":
         from .mpc import JISMPC, MPCParams
 
-        # the robot preset's weights and the gait's sampling (data), then the caller's explicit overrides
+        # the robot preset's weights, the gait's sampling and settings (data), then the caller's overrides
         params = MPCParams(joint_limits=config.joint_limits, track=config.track,
-                           **{**_preset_mpc(robot), **sampling, **config.mpc_overrides})
+                           **{**_preset_mpc(robot), **sampling, **GAIT_MPC.get(config.gait, {}), **config.mpc_overrides})
         return JISMPC(robot, plan, params, com_height=z_c)
     from .ismpc import ISMPC, ISMPCParams
 

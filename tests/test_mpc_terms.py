@@ -105,6 +105,48 @@ def test_contact_press_lowers_the_height_target_of_17(setup, formulation):
     np.testing.assert_allclose(q1.H, q0.H, atol=1e-9)
 
 
+@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
+def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
+    """A sole planned in contact but ``h`` above the ground is pressed to ``landing_speed / gain - h``
+    below it, so (17) brings it down at ``landing_speed``; on the ground only ``contact_press`` acts."""
+    robot, plan, base, _, _, _, _, _, _, _ = setup
+    speed, h = 0.02, 1e-3
+    lifted = robot.q0.copy()
+    lifted[2] += h  # both soles 1 mm up, planned in contact
+
+    def height_rhs(params, q):
+        qp = JISMPC(robot, plan, dataclasses.replace(params, formulation=formulation)).step(
+            0.0, q, np.zeros(robot.nv), keep_qp=True).qp
+        a, b = qp.blocks[qp.row_names.index("contact_left")]
+        return qp.lo[a:b].reshape(base.C, 6)[:, 2]
+
+    for q, depth in ((lifted, speed / base.contact_gain - h), (robot.q0, base.contact_press)):
+        shift = height_rhs(dataclasses.replace(base, landing_speed=speed), q) - height_rhs(base, q)
+        np.testing.assert_allclose(shift, -base.contact_gain * (depth - base.contact_press), atol=1e-9)
+
+
+def test_landing_speed_lands_a_hovering_sole_sooner():
+    """In the ideal loop, from rest with both soles 1.5 mm up, landing_speed 2 cm/s brings them to
+    0.25 mm in 0.2 s; contact_press's exponential alone (10/s), to 0.65 mm."""
+    from jismpc.ideal import IdealLoop
+
+    robot = Robot("g1")
+    plan = make_plan(robot, GAITS["standard"].replace(steps=2))
+    heights = {}
+    for speed in (0.0, 0.02):
+        mpc, loop = JISMPC(robot, plan, MPCParams(landing_speed=speed)), IdealLoop(robot)
+        q = robot.q0.copy()
+        q[2] += 1.5e-3
+        loop.reset(q)
+        for k in range(20):
+            q, v = loop.state()
+            loop.step(mpc.step(0.01 * k, q, v).nu_dot)
+        heights[speed] = robot.linearize_one(*loop.state()).lf_pos[0, 2]
+    assert 0.0 < heights[0.02] < 4e-4 < 6e-4 < heights[0.0]
+    with pytest.raises(ValueError, match="landing_speed"):
+        MPCParams(landing_speed=-0.01)
+
+
 def test_contact_press_and_touchdown_lead_are_validated():
     for name, bad in (("contact_press", -1e-4), ("contact_press", 0.01), ("touchdown_lead", -0.1),
                       ("touchdown_lead", 1.0), ("touchdown_lead", float("nan"))):

@@ -144,7 +144,7 @@ def test_talos_walks_the_long_step_gait_only_sampled_finely():
     result = walk(config)
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0
-    assert s["steps_completed"] >= 3  # the full 1.0 m swing landed on its footprint, loaded
+    assert s["steps_completed"] == 4  # the full 1.0 m swings and the closing step landed, loaded (landing_speed)
     assert s["max_zmp_violation_m"] <= 0.01
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
