@@ -162,13 +162,14 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         margins.append(out.feasibility_margin)
         q_next = sim.state()[0]
         soles = robot.sole_placements(q_next)
-        zmp_violation.append(_box_violation(m, soles, robot))
+        fell = sim.fallen()
+        # not at the step that falls: its state can be anything (G1 without joint limits: the base 22 km down)
+        zmp_violation.append(0.0 if fell else _box_violation(m, soles, robot))
         _log_row(log, m, out, robot, sim, q_next, iter_ms[-1])
         _log_soles(log, soles, plan, sim.time, lead)
         if progress is not None:
             progress(sim.time, plan.duration)
-        if sim.fallen():
-            fell = True
+        if fell:
             break
     wall = time.perf_counter() - wall0
     summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
