@@ -26,7 +26,7 @@ from .qp import QP, OSQPSettings, OSQPSolver, QPSolution, SparseOSQPSolver, Spar
 from .reference import GRAVITY, angular_momentum_zmp_gains
 
 FEET = ("left", "right")
-_LANDED = 2e-4  # m, a sole this low is on the ground for landing_speed
+_LANDED = 2e-4  # m, a sole planned in contact this low has landed, for landing_speed
 QP_SOLVERS = ("osqp", "daqp", "proxqp")
 FORMULATIONS = ("condensed", "sparse")
 
@@ -62,9 +62,9 @@ class MPCParams:
     # reaches the ground in finite time (at contact_gain * contact_press) instead of approaching it
     # exponentially and hovering, unloaded, a fraction of a millimetre above it
     contact_press: float = 1e-4
-    # m/s, a sole planned in contact and still above the ground (by more than 0.2 mm) is pressed deeper so
-    # that (17) brings it down at least this fast; 0: contact_press alone, whose exponential approach takes
-    # ~0.4 s from 4 mm up (Talos's closing step of the long-step)
+    # m/s, a landing sole (planned in contact, not yet down in this contact, more than 0.2 mm up) is pressed
+    # deeper so that (17) brings it down at least this fast; 0: contact_press alone, whose exponential
+    # approach takes ~0.4 s from 4 mm up (Talos's closing step of the long-step)
     landing_speed: float = 0.0
     # m, with anchor_gain > 0: a sole planned in contact is anchored where it is once it is this low; until
     # then it is re-anchored at every iteration, so a late touchdown is not pulled back to where the sole
@@ -303,6 +303,7 @@ class JISMPC:
         self.failures = 0
         self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
         self._down: dict[str, bool] = {foot: False for foot in FEET}  # the anchored sole was down
+        self._landed: dict[str, bool] = {"lf": False, "rf": False}  # the sole touched in its current contact
         self.iterations = 0
         self._strides = long_strides(plan, p.heel_off) if p.heel_off is not None else ()
         self.pivot_nodes = 0  # (17) rows held at a toe edge so far (heel_off)
@@ -489,16 +490,19 @@ class JISMPC:
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
 
     def _press(self, lin, tag: str) -> float:
-        """The depth (17)'s height is fed back to: contact_press, or deeper for a sole above the ground so
-        that it comes down at landing_speed at least (``gain (h + depth) >= landing_speed``)."""
+        """The depth (17)'s height is fed back to: contact_press, or deeper for a landing sole (planned in
+        contact, not yet down in this contact) so that it comes down at landing_speed at least
+        (``gain (h + depth) >= landing_speed``). A sole that was down and rocks up on an edge is not pressed."""
         p, h = self.params, float(getattr(lin, f"{tag}_pos")[0, 2])
-        if p.landing_speed > 0 and h > _LANDED:
+        if p.landing_speed > 0 and not self._landed[tag] and h > _LANDED:
             return max(p.contact_press, p.landing_speed / p.contact_gain - h)
         return p.contact_press
 
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
         first was down (within ``anchor_height``); the planned footprint for a later one."""
+        h = getattr(lin, f"{tag}_pos")[0, 2]
+        self._landed[tag] = bool(contact[0]) and (self._landed[tag] or h <= _LANDED)
         if not contact[0]:
             self._anchors[foot], self._down[foot] = None, False
         elif not self._down[foot]:

@@ -79,8 +79,9 @@ def make_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
 GAIT_SAMPLING: dict[str, dict] = {"long-step": {"delta": 0.05, "C": 20, "H": 40}}
 # JIS-MPC settings a gait preset adds to the robot's. The long-step's soles land 0.2-0.26 s late and a
 # few mm up, from where contact_press's exponential approach takes ~0.4 s: Talos's closing step stayed
-# unloaded past the count (9/10); with landing_speed it walks 10/10. G1's short-step falls with it (DART).
-GAIT_MPC: dict[str, dict] = {"long-step": {"landing_speed": 0.02}}
+# unloaded past the count (9/10). With landing_speed 0.03-0.05 m/s it walks 10/10, with 0.02 it falls at
+# 9.6 s (DART): the walk is on an edge (README "Known limitations").
+GAIT_MPC: dict[str, dict] = {"long-step": {"landing_speed": 0.05}}
 
 
 def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):

@@ -107,8 +107,9 @@ def test_contact_press_lowers_the_height_target_of_17(setup, formulation):
 
 @pytest.mark.parametrize("formulation", ["condensed", "sparse"])
 def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
-    """A sole planned in contact but ``h`` above the ground is pressed to ``landing_speed / gain - h``
-    below it, so (17) brings it down at ``landing_speed``; on the ground only ``contact_press`` acts."""
+    """A landing sole (planned in contact, not yet down) ``h`` above the ground is pressed to
+    ``landing_speed / gain - h`` below it, so (17) brings it down at ``landing_speed``; on the ground, or
+    up again after it was down, only ``contact_press`` acts."""
     robot, plan, base, _, _, _, _, _, _, _ = setup
     speed, h = 0.02, 1e-3
     lifted = robot.q0.copy()
@@ -123,6 +124,15 @@ def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
     for q, depth in ((lifted, speed / base.contact_gain - h), (robot.q0, base.contact_press)):
         shift = height_rhs(dataclasses.replace(base, landing_speed=speed), q) - height_rhs(base, q)
         np.testing.assert_allclose(shift, -base.contact_gain * (depth - base.contact_press), atol=1e-9)
+    # once down, a sole that rises again (rocking on an edge) is held by contact_press alone
+    mpc = JISMPC(robot, plan, dataclasses.replace(base, landing_speed=speed, formulation=formulation))
+    mpc.step(0.0, robot.q0, np.zeros(robot.nv))
+    qp = mpc.step(0.01, lifted, np.zeros(robot.nv), keep_qp=True).qp
+    a, b = qp.blocks[qp.row_names.index("contact_left")]
+    again = JISMPC(robot, plan, dataclasses.replace(base, formulation=formulation))
+    again.step(0.0, robot.q0, np.zeros(robot.nv))
+    ref_qp = again.step(0.01, lifted, np.zeros(robot.nv), keep_qp=True).qp
+    np.testing.assert_allclose(qp.lo[a:b], ref_qp.lo[a:b], atol=1e-12)
 
 
 def test_landing_speed_lands_a_hovering_sole_sooner():
