@@ -1,7 +1,7 @@
 """G1's long-step gait with heel-off (jismpc.heel_off), through the package's API: a diagnostic of
 docs/investigations.md ("G1's long-step gait"), not a preset. Condensed QP (heel-off has no sparse form).
 
-    python bench/long_step.py                      # DART, 8 steps: falls at 4.5 s (2 steps)
+    python bench/long_step.py                      # DART, 8 steps: falls at 4.6 s (3 steps)
     python bench/long_step.py --sim ideal          # without a simulator
 
 Defaults: the heel pitched 0.5 rad at lift-off, the CoM 2 cm below nominal, a 4 cm swing on a cubic time
