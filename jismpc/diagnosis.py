@@ -21,16 +21,25 @@ from .qp import QP, invalid_data
 FEASIBLE, INFEASIBLE, UNDECIDED, INVALID = "feasible", "infeasible", "undecided", "invalid data"
 
 
+# HiGHS's choice (dual simplex here), then its interior point, then its dual simplex by name: on a QP of
+# G1's long-step (682 rows, entries from 4e-9 to 0.54) the simplex stopped numerically where the
+# interior point proved it infeasible
+LP_METHODS = ("highs", "highs-ipm", "highs-ds")
+
+
 def feasibility(A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
     """Is ``lo <= A x <= hi`` feasible? HiGHS (SciPy's ``linprog``) on the zero-cost LP over those rows,
     which decides it where OSQP can stop at its iteration limit: ``FEASIBLE``, ``INFEASIBLE`` or
-    ``UNDECIDED`` (a numerical failure of the LP solver)."""
+    ``UNDECIDED`` (each of ``LP_METHODS`` failed numerically)."""
     eq = lo == hi
     upper, lower = np.isfinite(hi) & ~eq, np.isfinite(lo) & ~eq
-    res = linprog(np.zeros(A.shape[1]), A_ub=np.vstack([A[upper], -A[lower]]),
-                  b_ub=np.concatenate([hi[upper], -lo[lower]]), A_eq=A[eq] if eq.any() else None,
-                  b_eq=lo[eq] if eq.any() else None, bounds=(None, None), method="highs")
-    return {0: FEASIBLE, 2: INFEASIBLE}.get(res.status, UNDECIDED)
+    lp = dict(A_ub=np.vstack([A[upper], -A[lower]]), b_ub=np.concatenate([hi[upper], -lo[lower]]),
+              A_eq=A[eq] if eq.any() else None, b_eq=lo[eq] if eq.any() else None, bounds=(None, None))
+    for method in LP_METHODS:
+        verdict = {0: FEASIBLE, 2: INFEASIBLE}.get(linprog(np.zeros(A.shape[1]), method=method, **lp).status)
+        if verdict is not None:
+            return verdict
+    return UNDECIDED
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jismpc.diagnosis import FEASIBLE, INFEASIBLE, INVALID, diagnose, feasibility
+from jismpc.diagnosis import FEASIBLE, INFEASIBLE, INVALID, LP_METHODS, UNDECIDED, diagnose, feasibility
 from jismpc.mpc import JISMPC
 from jismpc.plan import GAITS
 from jismpc.qp import QP
@@ -100,3 +100,26 @@ def test_a_com_state_far_outside_the_feasibility_region_is_a_conflict_of_the_zmp
     # no single joint's limits explain it, the limits at any one of the first nodes do
     fine = c.culprits("groups")
     assert "joint limits at node 1" in fine and all(g.startswith("joint limits at node") for g in fine), fine
+
+
+def test_an_lp_method_that_fails_numerically_hands_over_to_the_next(monkeypatch):
+    """HiGHS's simplex can stop numerically on the controller's QPs (G1's long-step) where its interior
+    point decides: each of LP_METHODS is tried in turn, and only if all fail is the verdict undecided."""
+    import jismpc.diagnosis as diagnosis
+
+    real, tried = diagnosis.linprog, []
+
+    def flaky(c, method, **lp):  # every method but the one named in ``works`` fails numerically (status 4)
+        tried.append(method)
+        res = real(c, method=method, **lp)
+        return res if method == works else type(res)(status=4)
+
+    monkeypatch.setattr(diagnosis, "linprog", flaky)
+    A, lo, hi = np.array([[1.0, 0.0], [1.0, 0.0]]), np.array([1.0, -np.inf]), np.array([np.inf, 0.0])
+    for works in LP_METHODS[1:]:
+        tried.clear()
+        assert feasibility(A, lo, hi) == INFEASIBLE  # x0 >= 1 and x0 <= 0
+        assert tried == list(LP_METHODS[: LP_METHODS.index(works) + 1])
+        assert feasibility(A, lo, np.array([np.inf, 2.0])) == FEASIBLE
+    works = None
+    assert feasibility(A, lo, hi) == UNDECIDED
