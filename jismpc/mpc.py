@@ -500,7 +500,9 @@ class JISMPC:
 
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
-        first was down (within ``anchor_height``); the planned footprint for a later one."""
+        first was down (within ``anchor_height``); the planned footprint for a later one. Also notes
+        whether the sole has landed in its current contact (within ``_LANDED``), which :meth:`_press` reads
+        (a lower bar than ``anchor_height``'s: a sole 1 mm up is still landing)."""
         h = getattr(lin, f"{tag}_pos")[0, 2]
         self._landed[tag] = bool(contact[0]) and (self._landed[tag] or h <= _LANDED)
         if not contact[0]:
