@@ -12,13 +12,15 @@ one banded row per state, so that the Hessian is (block-)diagonal and every row 
 - dynamics (7), (9): ``V^{i+1} - V^i - delta J_i nu_dot^i = delta d_i`` and
   ``P^{i+1} - P^i - delta/2 (V^i + V^{i+1}) = 0`` (= delta V^i + delta^2/2 (J_i nu_dot^i + d_i));
 - ZMP definition (11): ``Z^i = x_c^i - Xddot_c^i / eta^2 + M_l Ldot^i`` with
-  ``Xddot_c^i = (Xdot_c^{i+1} - Xdot_c^i) / delta`` and ``Ldot^i = (l^{i+1} - l^i) / delta``;
+  ``Xddot_c^i = (Xdot_c^{i+1} - Xdot_c^i) / delta`` and ``Ldot^i = (l^{i+1} - l^i) / delta``; with
+  ``zmp_height="varying"`` the terms of :mod:`jismpc.zmp_height`, the CoM height's among them;
 - stability (15): ``x_c^{k+C} + xdot_c^{k+C} / eta = x~_u^{k+C}``;
 - ZMP box (12) on Z; contact (17) on the soles' V and P (bounds +-inf off contact, so the
   pattern never changes); joint limits on the joints' P.
 
 Only the ``-delta J_i`` entries of A change from one iteration to the next (filled by the core's
-``lifted_dynamics``), with q, l and u; P is constant for a controller.
+``lifted_dynamics``), and the ZMP definition's with a varying height, with q, l and u; P is constant
+for a controller.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ConfigError
+from .zmp_height import ZMP_HEIGHTS, ZMPTerms, constant_height_terms
 
 # Rows of the stacked task (m_all of them): positions and velocities for all but l (velocity only).
 TASK_ROWS = ("torso", "lf", "rf", "com", "joints", "l")
@@ -54,6 +57,7 @@ class LiftedSpec:
     track: str  # "feasibility" or "zmp"
     q_limits: tuple[np.ndarray, np.ndarray] | None  # (q_min, q_max), None: no joint-limit rows
     w_trust: float = 0.0  # on nu_dot - w, w the warm start of fill (the shifted previous plan)
+    zmp_height: str = "constant"  # "varying": (11)'s values per iteration, with the CoM height's terms
 
 
 class LiftedQP:
@@ -77,6 +81,8 @@ class LiftedQP:
         self.off_P = self.off_V + C * self.m_all
         self.off_Z = self.off_P + C * self.m_pos
         self.n = self.off_Z + 2 * C
+        if s.zmp_height not in ZMP_HEIGHTS:
+            raise ConfigError(f"zmp_height: expected one of {list(ZMP_HEIGHTS)}, got {s.zmp_height!r}")
         self._row_blocks()
         self._build_A()
         self._build_P()
@@ -140,18 +146,24 @@ class LiftedQP:
         add(p0 + (later + 1) * m_pos + pos, self.P(later, pos), -1.0)
         add(p0 + nodes * m_pos + pos, self.V(nodes, pos), -s.delta / 2)
         add(p0 + (later + 1) * m_pos + pos, self.V(later, pos), -s.delta / 2)
-        # ZMP definition (11): Z^i - x^i + (xdot^{i+1} - xdot^i)/(delta eta^2) - M_l (l^{i+1} - l^i)/delta = 0
+        # ZMP definition (11): Z^i - x^i - (k_acc (xdot^{i+1} - xdot^i) + k_l (l^{i+1} - l^i)) / delta
+        # [- k_z z^i - k_zdd (zdot^{i+1} - zdot^i) / delta] = k_0 (node k: its known states on the right)
         z0, com, l = self.blocks["zmp_definition"][0], self.task["com"].start, self.task["l"].start
-        k_acc = 1.0 / (s.delta * s.eta**2)
-        for axis, (l_row, gain) in enumerate(((1, s.zmp_gains[0]), (0, s.zmp_gains[1]))):
-            row = z0 + 2 * nodes + axis
-            add(row, self.Z(nodes, axis), 1.0)
-            add(row, self.V(nodes, com + axis), k_acc)
-            add(row, self.V(nodes, l + l_row), -gain / s.delta)
-            row = z0 + 2 * (later + 1) + axis
-            add(row, self.P(later, com + axis), -1.0)
-            add(row, self.V(later, com + axis), -k_acc)
-            add(row, self.V(later, l + l_row), gain / s.delta)
+        varying = s.zmp_height == "varying"
+        self._zmp_entries = {}  # (name, axis) -> entry indices, for fill's values with a varying height
+        for axis, l_row in enumerate((1, 0)):
+            now, prev = z0 + 2 * nodes + axis, z0 + 2 * (later + 1) + axis
+            add(now, self.Z(nodes, axis), 1.0)
+            add(prev, self.P(later, com + axis), -1.0)
+            groups = [("acc", now, self.V(nodes, com + axis)), ("acc_prev", prev, self.V(later, com + axis)),
+                      ("l", now, self.V(nodes, l + l_row)), ("l_prev", prev, self.V(later, l + l_row))]
+            if varying:
+                groups += [("zdd", now, self.V(nodes, com + 2)), ("zdd_prev", prev, self.V(later, com + 2)),
+                           ("z", prev, self.P(later, com + 2))]
+            for name, r, c in groups:
+                first = sum(x.size for x in rows)
+                add(r, c, np.nan)
+                self._zmp_entries[name, axis] = np.arange(first, first + np.broadcast(r, c).size)
         # stability (15): x^{k+C} + xdot^{k+C} / eta
         st = self.blocks["stability"][0]
         for axis in range(2):
@@ -177,9 +189,43 @@ class LiftedQP:
         order = A.data.astype(np.int64) - 1
         if not np.array_equal(order[: self.nnz_nu], np.arange(self.nnz_nu)):
             raise AssertionError("lifted A: the nu_dot columns are not first in CSC order")
+        self._csc_of = np.empty_like(order)
+        self._csc_of[order] = np.arange(order.size)  # entry index -> its place in CSC order
         A.data = vals[order]
         self.A = A
         self.Ax = A.data  # values in CSC order; [:nnz_nu] rewritten every iteration
+        self._write_zmp_terms(constant_height_terms(s.C, s.eta, s.zmp_gains))  # (11)'s, until set otherwise
+
+    def set_zmp_terms(self, terms: ZMPTerms) -> None:
+        """(11)'s terms (2, C) at k..k+C-1 into the ZMP definition's entries of A (``zmp_height="varying"``)."""
+        if self.spec.zmp_height != "varying":
+            raise ConfigError("set_zmp_terms: this pattern has (11)'s constant values (zmp_height='constant')")
+        if terms.k_acc.shape != (2, self.spec.C):
+            raise ConfigError(f"set_zmp_terms: expected terms of shape (2, {self.spec.C}), got {terms.k_acc.shape}")
+        self._write_zmp_terms(terms)
+
+    def _write_zmp_terms(self, terms: ZMPTerms) -> None:
+        d = self.spec.delta
+        values = {"acc": -terms.k_acc / d, "l": -terms.k_l / d, "zdd": -terms.k_zdd / d}
+        for (name, axis), entries in self._zmp_entries.items():
+            if name == "z":
+                value = -terms.k_z[axis, 1:]
+            elif name.endswith("_prev"):
+                value = -values[name[:-5]][axis, 1:]
+            else:
+                value = values[name][axis]
+            self.Ax[self._csc_of[entries]] = value
+        self.terms = terms
+
+    def zmp_rhs0(self, rd0: np.ndarray, p0: np.ndarray) -> np.ndarray:
+        """The right side of (11)'s rows at k (2,): its terms in the states at k (``rd0``, ``p0``)."""
+        t, d, com, l = self.terms, self.spec.delta, self.task["com"].start, self.task["l"].start
+        out = np.empty(2)
+        for axis, l_row in enumerate((1, 0)):
+            out[axis] = (t.k_0[axis, 0] + p0[com + axis] - t.k_acc[axis, 0] * rd0[com + axis] / d
+                         + t.k_z[axis, 0] * p0[com + 2] - t.k_zdd[axis, 0] * rd0[com + 2] / d
+                         - t.k_l[axis, 0] * rd0[l + l_row] / d)
+        return out
 
     def _build_P(self) -> None:
         """The constant Hessian (upper triangle): weights on nu_dot, V, P, Z; the f term couples (x, xdot)."""
@@ -213,10 +259,11 @@ class LiftedQP:
         ``J`` (C, m_all, nv), ``d`` (C, m_all): the stacked task Jacobians and drifts; ``rd0``
         (m_all,), ``p0`` (m_pos,): the tasks' velocities and positions at k; ``w`` (C, nv): the
         accelerations of the warm start (:meth:`states`); ``zmp0`` (2,): the constant part of Z^k
-        (x_c + xdot_c/(delta eta^2) - M_l l / delta at k); ``tail`` (2,);
+        (:meth:`zmp_rhs0`: x_c + xdot_c/(delta eta^2) - M_l l / delta at k, constant height); ``tail`` (2,);
         ``box`` = (lo, hi), each (C, 2); ``contacts`` = {foot: (on (C,), rhs (C, 6))};
         ``targets_pos`` (C, m_pos), ``targets_vel`` (C, m_all); ``f_center`` (C, 2) at k+1..k+C
-        (feasibility tracking) or ``zmp_center`` (C, 2) at k..k+C-1 (ZMP tracking). The arithmetic
+        (feasibility tracking) or ``zmp_center`` (C, 2) at k..k+C-1 (ZMP tracking). With
+        ``zmp_height="varying"``, :meth:`set_zmp_terms` first (``zmp0`` is :meth:`zmp_rhs0`'s). The arithmetic
         over every state is the core's ``lifted_fill``; the few scalars left are set here.
         """
         s, lo, hi, q, x0 = self.spec, self.lo, self.hi, self.q, self.x0
@@ -231,7 +278,7 @@ class LiftedQP:
         x0[: self.n_nu] = w.reshape(-1)
         x0[self.off_Z :] = self._zmp_states(V.reshape(s.C, -1), P.reshape(s.C, -1), rd0, zmp0).reshape(-1)
         a, b = self.blocks["zmp_definition"]
-        lo[a:b] = 0.0
+        lo[a:b] = self.terms.k_0.T.reshape(-1)
         lo[a : a + 2] = zmp0
         hi[a:b] = lo[a:b]
         a, b = self.blocks["stability"]
@@ -275,13 +322,16 @@ class LiftedQP:
 
     def _zmp_states(self, V, P, rd0, zmp0) -> np.ndarray:
         """Z^k..Z^{k+C-1} (C, 2) of the ZMP definition rows (11) at the task states V, P (C, m_all), (C, m_pos)."""
-        s, com, l = self.spec, self.task["com"].start, self.task["l"].start
-        V_prev = np.vstack([rd0, V[:-1]])
-        Z = np.empty((s.C, 2))
-        for axis, (l_row, gain) in enumerate(((1, s.zmp_gains[0]), (0, s.zmp_gains[1]))):
-            Z[1:, axis] = (P[:-1, com + axis] - (V[1:, com + axis] - V_prev[1:, com + axis]) / (s.delta * s.eta**2)
-                           + gain * (V[1:, l + l_row] - V_prev[1:, l + l_row]) / s.delta)
-            Z[0, axis] = zmp0[axis] - V[0, com + axis] / (s.delta * s.eta**2) + gain * V[0, l + l_row] / s.delta
+        t, d, com, l = self.terms, self.spec.delta, self.task["com"].start, self.task["l"].start
+        dV = V - np.vstack([rd0, V[:-1]])
+        Z = np.empty((self.spec.C, 2))
+        for axis, l_row in enumerate((1, 0)):
+            Z[:, axis] = (t.k_0[axis] + t.k_acc[axis] * dV[:, com + axis] / d + t.k_zdd[axis] * dV[:, com + 2] / d
+                          + t.k_l[axis] * dV[:, l + l_row] / d)
+            Z[1:, axis] += P[:-1, com + axis] + t.k_z[axis, 1:] * P[:-1, com + 2]
+            # node k: its states at k are in zmp0 (with k_0), the rest as above
+            Z[0, axis] = zmp0[axis] + (t.k_acc[axis, 0] * V[0, com + axis] + t.k_zdd[axis, 0] * V[0, com + 2]
+                                       + t.k_l[axis, 0] * V[0, l + l_row]) / d
         return Z
 
     def states(self, w, J, d, rd0, p0, zmp0) -> np.ndarray:
@@ -296,14 +346,7 @@ class LiftedQP:
         P = p0 + np.cumsum(0.5 * s.delta * (V_prev[:, : self.m_pos] + V[:, : self.m_pos]), axis=0)
         x[self.off_V : self.off_P] = V.reshape(-1)
         x[self.off_P : self.off_Z] = P.reshape(-1)
-        com, l = self.task["com"].start, self.task["l"].start
-        Z = np.empty((s.C, 2))
-        for axis, (l_row, gain) in enumerate(((1, s.zmp_gains[0]), (0, s.zmp_gains[1]))):
-            x_prev = np.concatenate([[np.nan], P[:-1, com + axis]])
-            Z[:, axis] = (x_prev - (V[:, com + axis] - V_prev[:, com + axis]) / (s.delta * s.eta**2)
-                          + gain * (V[:, l + l_row] - V_prev[:, l + l_row]) / s.delta)
-            Z[0, axis] = zmp0[axis] - V[0, com + axis] / (s.delta * s.eta**2) + gain * V[0, l + l_row] / s.delta
-        x[self.off_Z :] = Z.reshape(-1)
+        x[self.off_Z :] = self._zmp_states(V, P, rd0, zmp0).reshape(-1)
         return x
 
 

@@ -24,6 +24,7 @@ from .heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, p
 from .lifted import LiftedQP, LiftedSpec, support_mask
 from .qp import QP, OSQPSettings, OSQPSolver, QPSolution, SparseOSQPSolver, SparseQP
 from .reference import GRAVITY, angular_momentum_zmp_gains
+from .zmp_height import ZMP_HEIGHTS, constant_height_terms, varying_height_terms
 
 FEET = ("left", "right")
 _LANDED = 2e-4  # m, a sole planned in contact this low has landed, for landing_speed
@@ -80,6 +81,10 @@ class MPCParams:
     # task only), which walks HRP-4 but makes G1 fall in the first steps (DART, measured)
     contact_feet: str = "both"
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
+    # the ZMP rows (11): "constant", the paper's (10) at the CoM height target; "varying": with the CoM's
+    # vertical motion, to first order about the auxiliary trajectory (jismpc.zmp_height). The feasibility
+    # region and (15) stay the paper's
+    zmp_height: str = "constant"
     # heel-off for long strides (jismpc.heel_off; a HeelOff or a dict of its fields): the rear sole turns
     # about its toe edge. None: flat soles, the paper's (17). Condensed formulation only
     heel_off: HeelOff | None = None
@@ -114,6 +119,8 @@ class MPCParams:
             raise ConfigError(f"contact_feet: expected 'support' or 'both', got {self.contact_feet!r}")
         if self.track not in ("feasibility", "zmp"):
             raise ConfigError(f"track: expected 'feasibility' or 'zmp', got {self.track!r}")
+        if self.zmp_height not in ZMP_HEIGHTS:
+            raise ConfigError(f"zmp_height: expected one of {list(ZMP_HEIGHTS)}, got {self.zmp_height!r}")
         if self.backend not in ("core", "numpy"):
             raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         if self.qp_solver not in QP_SOLVERS:
@@ -269,6 +276,7 @@ class JISMPC:
                           params.contact_gain, params.contact_gain, params.anchor_gain])
         self._contact_gains = np.tile(gains, params.C)
         self.g_lx, self.g_ly = angular_momentum_zmp_gains(robot.mass)
+        self._constant_terms = constant_height_terms(p.C, self.eta, (self.g_ly, self.g_lx))
         self.q_ref = robot.q0[7:].copy()
         self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
         wq = p.w_joints * np.asarray(robot.joint_regulation_weights, dtype=float)
@@ -559,19 +567,36 @@ class JISMPC:
             hi[6 * i + 4] = np.inf if edge == "toe" else lo[6 * i + 4]
         self.pivot_nodes += len(nodes)
 
+    def _zmp_terms(self, lin):
+        """The ZMP's terms in (11) this iteration (:mod:`jismpc.zmp_height`)."""
+        if self.params.zmp_height == "varying":
+            return varying_height_terms(lin, self._w_shift, (self.g_ly, self.g_lx))
+        return self._constant_terms
+
     def _zmp_rows(self, lin, com_xy, com_vel_xy) -> tuple[np.ndarray, np.ndarray]:
-        """(11) for x then y: ``X_z = M Xddot_c + M_l Ldot + mu`` as ``P_z w + p_z`` (2C rows)."""
+        """(11) for x then y: ``X_z = M Xddot_c + M_l Ldot + mu`` as ``P_z w + p_z`` (2C rows); with
+        ``zmp_height="varying"`` M's diagonal, M_l and mu per node, and the CoM height's terms."""
         p, C = self.params, self.params.C
-        k = self.k
+        k, terms = self.k, self._zmp_terms(lin)
+        if terms.varying:
+            S = self.feas.M + np.eye(C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
+            Jz, dz = np.ascontiguousarray(lin.J_com[:, 2:3]), np.ascontiguousarray(lin.d_com[:, 2:3])
+            mu_z = k.zmp_free(lin.com[0, 2], lin.com_vel[0, 2], C, p.delta)
         Ps, ps = [], []
-        for axis, (l_row, gain) in enumerate(((1, self.g_ly), (0, self.g_lx))):
-            P, pc = k.condense(self.feas.M, np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
+        for axis, l_row in enumerate((1, 0)):
+            M = self.feas.M if not terms.varying else np.asfortranarray(S + np.diag(terms.k_acc[axis]))
+            P, pc = k.condense(M, np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
                                np.ascontiguousarray(lin.d_com[:, axis : axis + 1]))
+            pc = pc + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta) + terms.k_0[axis]
+            if terms.varying:  # k_z z_c + k_zdd zddot_c, z_c^i = mu_z^i + (S Zddot_c)^i
+                Pz, pz = k.condense(np.asfortranarray(terms.k_z[axis][:, None] * S + np.diag(terms.k_zdd[axis])), Jz, dz)
+                P += Pz
+                pc += pz + terms.k_z[axis] * mu_z
             A_l = lin.A_l[:, l_row]  # (C, nv): block-diagonal term M_l Ldot
             for i in range(C):
-                P[i, i * self.nv : (i + 1) * self.nv] += gain * A_l[i]
+                P[i, i * self.nv : (i + 1) * self.nv] += terms.k_l[axis, i] * A_l[i]
             Ps.append(P)
-            ps.append(pc + gain * lin.d_l[:, l_row] + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta))
+            ps.append(pc + terms.k_l[axis] * lin.d_l[:, l_row])
         return np.vstack(Ps), np.concatenate(ps)
 
     # ------------------------------------------------------------------ lifted (sparse) form
@@ -596,7 +621,7 @@ class JISMPC:
         spec = LiftedSpec(
             C=C, nv=nv, nj=nj, delta=p.delta, eta=self.eta, masks=masks, W_pos=W_pos, W_vel=W_vel,
             w_acc=p.w_acc, w_trust=p.w_trust, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
-            contact_gains=self._contact_gains[:6].copy(), track=p.track,
+            contact_gains=self._contact_gains[:6].copy(), track=p.track, zmp_height=p.zmp_height,
             q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None)
         self._lifted = L = LiftedQP(spec)
         self._J_all = np.zeros((C, L.m_all, nv))
@@ -629,8 +654,9 @@ class JISMPC:
         l0 = lin.l[0]
         rd0 = np.concatenate([lin.J_torso[0] @ v, lin.lf_J[0] @ v, lin.rf_J[0] @ v, com_vel_xy, [zd0], v[6:], l0])
         p0 = np.concatenate([e_t, r0["lf"], r0["rf"], com_xy, [z0], q[7:]])
-        k_acc = 1.0 / (p.delta * self.eta**2)
-        zmp0 = com_xy + k_acc * com_vel_xy - np.array([self.g_ly * l0[1], self.g_lx * l0[0]]) / p.delta
+        if p.zmp_height == "varying":
+            L.set_zmp_terms(self._zmp_terms(lin))
+        zmp0 = L.zmp_rhs0(rd0, p0)
         f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
         centers = dict(f_center=0.5 * (f_min[1:] + f_max[1:])) if p.track == "feasibility" else \
             dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))

@@ -42,8 +42,9 @@ def _recorded(robot, params: MPCParams, steps: int = 120, every: int = 20):
     return mpc, out_list
 
 
-@pytest.fixture(scope="module", params=[dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False, w_trust=1e-2)],
-                ids=["paper", "zmp-tracking"])
+@pytest.fixture(scope="module", params=[dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False, w_trust=1e-2),
+                                        dict(zmp_height="varying")],
+                ids=["paper", "zmp-tracking", "varying-height"])
 def recorded(robot, request):
     return _recorded(robot, MPCParams(formulation="sparse", **request.param))
 
@@ -110,13 +111,21 @@ def test_sparse_solution_is_the_condensed_exact_optimum(robot, recorded):
 
 
 def test_pattern_is_fixed_and_only_jacobian_values_change(recorded):
+    """Only the -delta J_i values change, and with a varying height (11)'s, which then do change."""
     mpc, records = recorded
     L = mpc._lifted
+    fixed = np.ones(L.A.nnz, dtype=bool)
+    fixed[: L.nnz_nu] = False
+    zmp = L._csc_of[np.concatenate(list(L._zmp_entries.values()))]
+    if mpc.params.zmp_height == "varying":
+        fixed[zmp] = False
     first = records[0][0]
     for sqp, _, _ in records[1:]:
         assert np.array_equal(sqp.A.indices, first.A.indices) and np.array_equal(sqp.A.indptr, first.A.indptr)
-        np.testing.assert_array_equal(sqp.A.data[L.nnz_nu :], first.A.data[L.nnz_nu :])
+        np.testing.assert_array_equal(sqp.A.data[fixed], first.A.data[fixed])
         assert sqp.P is first.P
+    changed = np.abs(records[-1][0].A.data[zmp] - first.A.data[zmp]).max()
+    assert (changed > 1e-6) == (mpc.params.zmp_height == "varying"), changed
 
 
 def test_sparse_formulation_options_are_checked():
