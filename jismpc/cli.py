@@ -97,6 +97,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--controller", choices=CONTROLLERS, default="jis")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
     w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
+    w.add_argument("--zmp-height", choices=("constant", "varying"), default="constant",
+                   help="JIS-MPC's ZMP rows: the paper's constant CoM height, or with the CoM's vertical motion")
     w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"), default="osqp",
                    help="QP solver of JIS-MPC (daqp/proxqp: pip install jismpc[dense])")
     w.add_argument("--push", type=_push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
@@ -190,10 +192,14 @@ def cmd_walk(args) -> int:
     from .run import WalkConfig, outcome, walk
     from .swings import describe
 
+    mpc = {"qp_solver": args.qp_solver} if args.qp_solver != "osqp" else {}
+    if args.zmp_height != "constant":
+        if args.controller != "jis":
+            raise ConfigError("--zmp-height: JIS-MPC's option; the IS-MPC baseline's LIP has a constant height")
+        mpc["zmp_height"] = args.zmp_height
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
-                        push=args.push, mpc_overrides={"qp_solver": args.qp_solver} if args.qp_solver != "osqp" else {},
-                        simulator=args.sim)
+                        push=args.push, mpc_overrides=mpc, simulator=args.sim)
     out = args.out or _fresh_dir("walk")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")

@@ -19,6 +19,8 @@ BAD = [
     (["walk", "--gait", "moonwalk"], "--gait"),
     (["walk", "--sim", "mujoco"], "--sim"),
     (["walk", "--sim", "ideal", "--push", "0,40"], "push"),
+    (["walk", "--zmp-height", "exact"], "--zmp-height"),
+    (["walk", "--controller", "is", "--zmp-height", "varying"], "--zmp-height"),
     (["push-campaign", "--forces", "30:10:10"], "--forces"),
     (["experiment", "dance"], "name"),
     (["diagnose", "no-such.npz"], "path"),

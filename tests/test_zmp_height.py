@@ -115,6 +115,7 @@ def test_varying_height_predicts_the_ideal_loops_zmp_where_the_papers_rows_miss_
                             gait_overrides={"steps": 2})
         result = walk(config, out_dir=tmp_path / zmp_height)
         assert result.summary["steps_completed"] == 2 and result.summary["qp_failures"] == 0, result.summary
+        assert result.summary["zmp_height"] == zmp_height
         with open(tmp_path / zmp_height / "log.csv") as f:
             rows = [r for r in csv.DictReader(f) if r["zmp_x"] not in ("", "nan")]
         worst[zmp_height] = max(np.hypot(float(r["zmp_x"]) - float(r["zmp_pred_x"]),
