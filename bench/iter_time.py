@@ -14,7 +14,8 @@ KKT-certified solution; and runs a short closed loop in DART for the real-time f
                               [--samples K] [--walk-seconds S] [--formulation sparse|condensed]
                               [--baseline KEY=VALUE ...] [--quiet]
 
-``--baseline KEY=VALUE`` (repeatable; OSQPSettings fields, e.g. ``warm_working_set=false``) steps a
+``--baseline KEY=VALUE`` (repeatable; OSQPSettings or MPCParams fields, e.g. ``warm_working_set=false``
+or ``zmp_height=varying``) steps a
 second controller with those settings on the very same states, interleaved with the first, and
 walks it in DART too: a before/after comparison within one run, as ratios that a shared machine's
 load changes hit alike.
@@ -51,6 +52,7 @@ import numpy as np
 
 import jismpc.run as run
 from jismpc.errors import ConfigError
+from jismpc.mpc import MPCParams
 from jismpc.plan import GAITS
 from jismpc import _core as core_kernels
 from jismpc.qp import QP, ActiveSetRefinement, OSQPSettings, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
@@ -74,7 +76,7 @@ class BenchConfig:
     walk_seconds: float = 2.7  # simulated time of the closed loop timed for the real-time factor
     progress: bool = True
     formulation: str = "sparse"  # the QP OSQP solves in the loop: "sparse" (lifted) or "condensed"
-    baseline: tuple[tuple[str, object], ...] = ()  # OSQPSettings overrides of an A/B controller; () = none
+    baseline: tuple[tuple[str, object], ...] = ()  # OSQPSettings/MPCParams overrides of an A/B controller; () = none
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -92,20 +94,27 @@ class BenchConfig:
         if self.formulation not in ("sparse", "condensed"):
             raise ConfigError(f"--formulation: unknown {self.formulation!r}; valid: ['sparse', 'condensed']")
         if self.baseline:
-            self.baseline_settings()  # ConfigError naming a bad field or value
+            self.baseline_overrides()  # ConfigError naming a bad field or value
 
-    def baseline_settings(self) -> OSQPSettings | None:
-        """The A/B controller's OSQP settings (the default ones with the overrides), None without."""
+    def baseline_overrides(self) -> dict | None:
+        """The A/B controller's MPCParams overrides (OSQPSettings fields into its ``osqp``), None without."""
         if not self.baseline:
             return None
-        fields = {f.name for f in dataclasses.fields(OSQPSettings)}
-        for key, _ in self.baseline:
-            if key not in fields:
-                raise ConfigError(f"--baseline: unknown OSQPSettings field {key!r}; valid: {sorted(fields)}")
+        osqp_fields = {f.name for f in dataclasses.fields(OSQPSettings)}
+        mpc_fields = {f.name for f in dataclasses.fields(MPCParams)} - {"osqp", "heel_off", "w_l"}
+        osqp, mpc = {}, {}
+        for key, value in self.baseline:
+            if key not in osqp_fields | mpc_fields:
+                raise ConfigError(f"--baseline: unknown field {key!r}; valid: OSQPSettings {sorted(osqp_fields)}, "
+                                  f"MPCParams {sorted(mpc_fields)}")
+            (osqp if key in osqp_fields else mpc)[key] = value
         try:
-            return dataclasses.replace(OSQPSettings(), **dict(self.baseline))
+            if osqp:
+                mpc["osqp"] = dataclasses.replace(OSQPSettings(), **osqp)
+            MPCParams(**mpc)  # the values checked
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"--baseline: {exc}") from None
+        return mpc
 
     def solvers(self) -> tuple[str, ...]:
         """The QP solvers of the side-by-side; a named dense backend must be installed."""
@@ -187,16 +196,16 @@ def walk_overrides(robot: Robot, seconds: float) -> dict:
     return {"steps": 0, "initial_double_support": rest, "final_double_support": rest}
 
 
-def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline: OSQPSettings | None = None):
+def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline: dict | None = None):
     """The controller ``walk`` would build for the standard gait (with ``formulation``), its NumPy twin,
-    and (with ``baseline`` settings) the A/B controller, else None."""
+    and (with ``baseline`` MPCParams overrides) the A/B controller, else None."""
     plan = run.make_plan(robot, GAITS["standard"].replace(steps=steps))
 
     def make(**mpc):
         return run.make_controller(run.WalkConfig(robot=robot.name, gait_overrides={"steps": steps},
                                                   mpc_overrides=dict(formulation=formulation, **mpc)), robot, plan)
 
-    return make(), make(backend="numpy"), (None if baseline is None else make(osqp=baseline))
+    return make(), make(backend="numpy"), (None if baseline is None else make(**baseline))
 
 
 def _copy(x) -> np.ndarray | None:
@@ -229,12 +238,12 @@ def recording(states: list[State]):
 
 
 def closed_loop(robot_name: str, gait_overrides: dict, progress: Progress,
-                osqp: OSQPSettings | None = None) -> tuple[dict, list[State]]:
-    """Walk the standard gait with ``gait_overrides`` in DART (the controller with ``osqp`` settings
-    when given); its summary (plus the wall time spent in the controller) and the states it ran through."""
+                mpc: dict | None = None) -> tuple[dict, list[State]]:
+    """Walk the standard gait with ``gait_overrides`` in DART (the controller with the MPCParams
+    overrides ``mpc`` when given); its summary (plus the wall time spent in the controller) and the
+    states it ran through."""
     states: list[State] = []
-    config = run.WalkConfig(robot=robot_name, gait_overrides=gait_overrides,
-                            mpc_overrides={} if osqp is None else {"osqp": osqp})
+    config = run.WalkConfig(robot=robot_name, gait_overrides=gait_overrides, mpc_overrides=mpc or {})
     last = [0.0]
 
     def tick(t: float, duration: float) -> None:
@@ -543,7 +552,7 @@ def bench(config: BenchConfig) -> dict:
             raise ConfigError(f"--source dart: the closed loop ran only {len(states)} steps; need at least 3")
     n = config.iterations if states is None else min(config.iterations, len(states))
     progress.say(f"replaying {n} iterations ({config.source} states), core and NumPy twin")
-    core, twin, ab = controllers(robot, steps, config.formulation, config.baseline_settings())
+    core, twin, ab = controllers(robot, steps, config.formulation, config.baseline_overrides())
     rec = replay(core, twin, robot, n, states, config.samples, progress, ab)
     progress.say(f"QP side-by-side on {len(rec.samples)} recorded QPs: {', '.join(names)}")
     settings = core.params.osqp
@@ -557,7 +566,7 @@ def bench(config: BenchConfig) -> dict:
     if config.baseline:
         progress.say(f"closed loop in DART, A/B controller ({dict(config.baseline)})")
         ab_walk, _ = closed_loop(config.robot, overrides if config.source != "dart" else {"steps": steps}, progress,
-                                 config.baseline_settings())
+                                 config.baseline_overrides())
     return report(config, n, rec, solvers, certified, cost, walk_summary, ab_walk)
 
 
@@ -568,10 +577,11 @@ def report(config: BenchConfig, n: int, rec: Record, solvers: dict, certified: i
     if rec.baseline is not None:
         b = rec.baseline
         extra["baseline"] = dict(
-            osqp_overrides=dict(config.baseline), iter_ms=stats(b.total), parts_ms={p: stats(v) for p, v in b.parts.items()},
+            overrides=dict(config.baseline), iter_ms=stats(b.total), parts_ms={p: stats(v) for p, v in b.parts.items()},
             osqp_iterations=stats(b.osqp_iterations), osqp_runs=int(np.count_nonzero(b.osqp_iterations)),
             qp_failures=b.failures, nu_dot_max_diff=rec.baseline_nu_dot_diff,
-            real_time_factor=float(ab_walk["real_time_factor"]) if ab_walk else None)
+            real_time_factor=float(ab_walk["real_time_factor"]) if ab_walk else None,
+            walk={k: ab_walk[k] for k, _ in config.baseline if k in ab_walk} if ab_walk else {})  # as its summary says
     return dict(**extra,
         robot=config.robot, source=config.source, formulation=config.formulation, iterations=n,
         timed_iterations=len(rec.total),
@@ -611,7 +621,7 @@ def table(doc: dict) -> str:
                  f"steps, iterations median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  "
                  f"QP failures {doc['qp_failures']}")
     if (b := doc.get("baseline")) is not None:
-        lines.append(f"\nA/B on the same states, interleaved: baseline = OSQPSettings({b['osqp_overrides']})")
+        lines.append(f"\nA/B on the same states, interleaved: baseline = {b['overrides']}")
         lines.append(f"{'part [ms]':<22s}{'baseline median':>16s}{'p95':>9s}{'max':>9s}{'this/baseline':>15s}{'p95':>7s}")
         rows = [*b["parts_ms"].items(), ("total", b["iter_ms"])]
         mine = {**doc["parts_ms"], "total": doc["iter_ms"]}

@@ -210,13 +210,24 @@ def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
     assert "A/B on the same states" in proc.stdout
     doc = json.loads(out.read_text())
     b = doc["baseline"]
-    assert b["osqp_overrides"] == {"warm_working_set": False}
+    assert b["overrides"] == {"warm_working_set": False}
     assert _positive(b["iter_ms"]["median"]) and _positive(b["real_time_factor"])
     assert b["osqp_runs"] == doc["timed_iterations"]  # OSQP at every step without the warm working set
     assert b["nu_dot_max_diff"] < 1e-6  # the same exact optimum either way
 
 
+def test_baseline_takes_controller_options_too(tmp_path):
+    """An MPCParams field as the A/B change: the varying-height ZMP rows, timed on the same states."""
+    out = tmp_path / "ab.json"
+    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--qp-solver", "osqp",
+                     "--baseline", "zmp_height=varying", "--json", str(out), "--quiet", tmp_path=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    b = json.loads(out.read_text())["baseline"]
+    assert b["overrides"] == {"zmp_height": "varying"} and _positive(b["iter_ms"]["median"])
+    assert b["walk"] == {"zmp_height": "varying"}  # the A/B walk's summary: the option reached its controller
+
+
 def test_bad_baseline_override_is_exit_2(tmp_path):
-    for bad in ("no_such_field=1", "warm_rounds=0", "missing-equals"):
+    for bad in ("no_such_field=1", "warm_rounds=0", "missing-equals", "zmp_height=exact"):
         proc = run_bench("--baseline", bad, "--quiet", tmp_path=tmp_path)
         assert proc.returncode == 2 and proc.stderr.startswith("error: --baseline"), (bad, proc.stderr)
