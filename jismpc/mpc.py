@@ -577,18 +577,18 @@ class JISMPC:
         """(11) for x then y: ``X_z = M Xddot_c + M_l Ldot + mu`` as ``P_z w + p_z`` (2C rows); with
         ``zmp_height="varying"`` M's diagonal, M_l and mu per node, and the CoM height's terms."""
         p, C = self.params, self.params.C
-        k, terms = self.k, self._zmp_terms(lin)
-        if terms.varying:
+        k, terms, varying = self.k, self._zmp_terms(lin), self.params.zmp_height == "varying"
+        if varying:
             S = self.feas.M + np.eye(C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
             Jz, dz = np.ascontiguousarray(lin.J_com[:, 2:3]), np.ascontiguousarray(lin.d_com[:, 2:3])
             mu_z = k.zmp_free(lin.com[0, 2], lin.com_vel[0, 2], C, p.delta)
         Ps, ps = [], []
         for axis, l_row in enumerate((1, 0)):
-            M = self.feas.M if not terms.varying else np.asfortranarray(S + np.diag(terms.k_acc[axis]))
+            M = np.asfortranarray(S + np.diag(terms.k_acc[axis])) if varying else self.feas.M
             P, pc = k.condense(M, np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
                                np.ascontiguousarray(lin.d_com[:, axis : axis + 1]))
             pc = pc + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta) + terms.k_0[axis]
-            if terms.varying:  # k_z z_c + k_zdd zddot_c, z_c^i = mu_z^i + (S Zddot_c)^i
+            if varying:  # k_z z_c + k_zdd zddot_c, z_c^i = mu_z^i + (S Zddot_c)^i
                 Pz, pz = k.condense(np.asfortranarray(terms.k_z[axis][:, None] * S + np.diag(terms.k_zdd[axis])), Jz, dz)
                 P += Pz
                 pc += pz + terms.k_z[axis] * mu_z

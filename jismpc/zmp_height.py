@@ -43,10 +43,6 @@ class ZMPTerms:
     k_l: np.ndarray
     k_0: np.ndarray
 
-    @property
-    def varying(self) -> bool:
-        return bool(np.any(self.k_z) or np.any(self.k_zdd))
-
 
 def constant_height_terms(C: int, eta: float, gains: tuple[float, float]) -> ZMPTerms:
     """(10) as the paper writes it: ``k_acc = -1/eta^2``, ``k_l`` the M_l gains (M_ly for x, M_lx for y)."""

@@ -95,6 +95,27 @@ def test_eliminating_the_states_gives_the_condensed_qp(recorded):
                                            atol=1e-9 * (1 + np.abs(condensed[finite]).max(initial=0)), err_msg=name)
 
 
+def test_varying_height_from_rest_is_the_condensed_qp_too(robot):
+    """At rest (no CoM acceleration in the auxiliary plan) the varying height's rows still differ from the
+    paper's (the measured height, not the target, in M's diagonal); both forms must agree there too."""
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    z_c = robot.com_height - 0.02  # a target below the standing height
+    qps = {}
+    for form in ("sparse", "condensed"):
+        for height in ("varying", "constant"):
+            mpc = JISMPC(robot, plan, MPCParams(formulation=form, zmp_height=height), com_height=z_c)
+            out = mpc.step(0.0, robot.q0.copy(), np.zeros(robot.nv), keep_qp=True)
+            qps[form, height] = (mpc, out)
+    mpc, out = qps["sparse", "varying"]
+    T, _ = _eliminate(mpc, out.sparse_qp)
+    qp = out.qp
+    a, b = qp.blocks[qp.row_names.index("zmp")]
+    lifted = out.sparse_qp.A.toarray()[_condensed_order(mpc, "zmp")] @ T
+    for condensed in (qp.A[a:b], qps["condensed", "varying"][1].qp.A[a:b]):
+        np.testing.assert_allclose(lifted, condensed, rtol=0, atol=1e-9 * np.abs(condensed).max())
+    assert np.abs(qps["condensed", "constant"][1].qp.A[a:b] - qp.A[a:b]).max() > 1e-4
+
+
 def test_sparse_solution_is_the_condensed_exact_optimum(robot, recorded):
     """OSQP on the lifted form applies the condensed QP's exact accelerations (polished: 1e-6)."""
     mpc, records = recorded
