@@ -3,10 +3,13 @@ docs/investigations.md ("G1's long-step gait"), not a preset. Condensed QP (heel
 
     python bench/long_step.py                      # DART, 8 steps: falls at 4.6 s (3 steps)
     python bench/long_step.py --sim ideal          # without a simulator
+    python bench/long_step.py --com-height-offset -0.05 --solver daqp \
+        --mpc '{"w_feet": 3e4, "w_l": [1e-2, 1e-2, 1.0], "zmp_height": "varying"}'   # walks 8/8: a point
+        # (the CoM 2 mm higher or lower falls; docs/investigations.md)
 
 Defaults: the heel pitched 0.5 rad at lift-off, the CoM 2 cm below nominal, a 4 cm swing on a cubic time
-law, the feet's weight 3e4 and the roll and pitch angular momentum weighted 1e-2 (the closest to walking
-found). ProxQP (``pip install .[dense]``) solves it in ~80 ms per iteration; ``--solver osqp`` is slower.
+law, the feet's weight 3e4 and the roll and pitch angular momentum weighted 1e-2: the settings the docs'
+heel-off runs start from. ProxQP (``pip install .[dense]``) solves it in ~80 ms per iteration; ``--solver osqp`` is slower.
 """
 
 from __future__ import annotations
