@@ -19,6 +19,7 @@ from pathlib import Path
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from .errors import ConfigError, JisMpcError
+from .zmp_height import ZMP_HEIGHTS
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -97,7 +98,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--controller", choices=CONTROLLERS, default="jis")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
     w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
-    w.add_argument("--zmp-height", choices=("constant", "varying"), default="constant",
+    w.add_argument("--zmp-height", choices=ZMP_HEIGHTS, default="constant",
                    help="JIS-MPC's ZMP rows: the paper's constant CoM height, or with the CoM's vertical motion")
     w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"), default="osqp",
                    help="QP solver of JIS-MPC (daqp/proxqp: pip install jismpc[dense])")

@@ -277,6 +277,7 @@ class JISMPC:
         self._contact_gains = np.tile(gains, params.C)
         self.g_lx, self.g_ly = angular_momentum_zmp_gains(robot.mass)
         self._constant_terms = constant_height_terms(p.C, self.eta, (self.g_ly, self.g_lx))
+        self._M_lower = self.feas.M + np.eye(p.C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
         self.q_ref = robot.q0[7:].copy()
         self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
         wq = p.w_joints * np.asarray(robot.joint_regulation_weights, dtype=float)
@@ -579,7 +580,7 @@ class JISMPC:
         p, C = self.params, self.params.C
         k, terms, varying = self.k, self._zmp_terms(lin), self.params.zmp_height == "varying"
         if varying:
-            S = self.feas.M + np.eye(C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
+            S = self._M_lower
             Jz, dz = np.ascontiguousarray(lin.J_com[:, 2:3]), np.ascontiguousarray(lin.d_com[:, 2:3])
             mu_z = k.zmp_free(lin.com[0, 2], lin.com_vel[0, 2], C, p.delta)
         Ps, ps = [], []
