@@ -1,15 +1,14 @@
-"""G1's long-step gait with heel-off (jismpc.heel_off), through the package's API: a diagnostic of
-docs/investigations.md ("G1's long-step gait"), not a preset. Condensed QP (heel-off has no sparse form).
+"""G1's long-step gait (0.5 m steps) in DART at its preset and around it: the walk of
+docs/investigations.md ("G1's long-step gait"), with any of the robot's tuning of the gait overridden.
 
-    python bench/long_step.py                      # DART, 8 steps: falls at 4.6 s (3 steps)
-    python bench/long_step.py --sim ideal          # without a simulator
-    python bench/long_step.py --com-height-offset -0.05 --solver daqp \
-        --mpc '{"w_feet": 3e4, "w_l": [1e-2, 1e-2, 1.0], "zmp_height": "varying"}'   # walks 8/8: a point
-        # (the CoM 2 mm higher or lower falls; docs/investigations.md)
+    python bench/long_step.py                                  # the preset: walks 8/8 (80 s)
+    python bench/long_step.py --com-height-offset -0.052       # the CoM 2 mm lower: falls (3 steps)
+    python bench/long_step.py --sim ideal                      # without a simulator
+    python bench/long_step.py --heel-off null --mpc '{"zmp_height": "constant"}'   # flat soles: falls
 
-Defaults: the heel pitched 0.5 rad at lift-off, the CoM 2 cm below nominal, a 4 cm swing on a cubic time
-law, the feet's weight 3e4 and the roll and pitch angular momentum weighted 1e-2: the settings the docs'
-heel-off runs start from. ProxQP (``pip install .[dense]``) solves it in ~80 ms per iteration; ``--solver osqp`` is slower.
+The preset (jismpc.robot.ROBOTS["g1"].gaits["long-step"]) lowers the CoM 5 cm, lets the rear sole rise on
+its toe (jismpc.heel_off: the condensed QP, solved by DAQP), writes the ZMP rows with the CoM's vertical
+motion (jismpc.zmp_height) and swings 4 cm on a cubic time law with the feet's weight 3e4.
 """
 
 from __future__ import annotations
@@ -25,19 +24,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim", choices=("dart", "ideal"), default="dart")
     ap.add_argument("--steps", type=int, default=8)
-    ap.add_argument("--com-height-offset", type=float, default=-0.02, help="m from G1's nominal CoM height")
-    ap.add_argument("--swing-height", type=float, default=0.04)
-    ap.add_argument("--swing-law", choices=("cubic", "quintic"), default="cubic")
-    ap.add_argument("--heel-off", type=json.loads, default={"theta": 0.5},
-                    help='HeelOff fields as JSON, or null for flat soles: \'{"theta": 0.35, "hold": 0.1}\'')
-    ap.add_argument("--solver", choices=("proxqp", "osqp", "daqp"), default="proxqp")
-    ap.add_argument("--mpc", type=json.loads, default={"w_feet": 3e4, "w_l": [1e-2, 1e-2, 1.0]},
-                    help="further MPCParams overrides, JSON")
+    ap.add_argument("--com-height-offset", type=float, help="m from G1's nominal CoM height (preset: -0.05)")
+    ap.add_argument("--swing-height", type=float, help="m (preset: 0.04)")
+    ap.add_argument("--swing-law", choices=("cubic", "quintic"), help="the swing's time law (preset: cubic)")
+    ap.add_argument("--heel-off", type=json.loads, default=argparse.SUPPRESS,
+                    help='HeelOff fields as JSON, or null for flat soles (preset: \'{"theta": 0.5}\')')
+    ap.add_argument("--solver", choices=("proxqp", "osqp", "daqp"), help="QP solver (preset: daqp)")
+    ap.add_argument("--mpc", type=json.loads, default={}, help="further MPCParams overrides, JSON")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    mpc = {"formulation": "condensed", "qp_solver": args.solver, "heel_off": args.heel_off, **args.mpc}
-    gait = {"steps": args.steps, "com_height_offset": args.com_height_offset, "swing_height": args.swing_height,
-            "swing_time_law": args.swing_law}
+    mpc = {**({"heel_off": args.heel_off} if hasattr(args, "heel_off") else {}),
+           **({"qp_solver": args.solver} if args.solver else {}), **args.mpc}
+    given = {"com_height_offset": args.com_height_offset, "swing_height": args.swing_height,
+             "swing_time_law": args.swing_law}
+    gait = {"steps": args.steps, **{k: v for k, v in given.items() if v is not None}}
     config = WalkConfig(robot="g1", gait="long-step", simulator=args.sim, mpc_overrides=mpc, gait_overrides=gait)
     last = [0.0]
 

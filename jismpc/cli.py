@@ -95,13 +95,18 @@ def build_parser() -> argparse.ArgumentParser:
     _robot_and_gait(w)
     w.add_argument("--steps", type=_number(int, 0), help="number of steps")
     w.add_argument("--com-height", type=_number(float, 0.0, strict=True), help="m, desired CoM height")
+    w.add_argument("--no-gait-tuning", action="store_true",
+                   help="the gait preset as the paper gives it, without the robot's tuning of it (G1's long-step: "
+                        "the CoM 5 cm lower, heel-off, varying-height ZMP rows, DAQP)")
     w.add_argument("--controller", choices=CONTROLLERS, default="jis")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
     w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
-    w.add_argument("--zmp-height", choices=ZMP_HEIGHTS, default="constant",
-                   help="JIS-MPC's ZMP rows: the paper's constant CoM height, or with the CoM's vertical motion")
-    w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"), default="osqp",
-                   help="QP solver of JIS-MPC (daqp/proxqp: pip install jismpc[dense])")
+    w.add_argument("--zmp-height", choices=ZMP_HEIGHTS,
+                   help="JIS-MPC's ZMP rows: the paper's constant CoM height, or with the CoM's vertical motion "
+                        "(default: the robot's gait preset, else constant)")
+    w.add_argument("--qp-solver", choices=("osqp", "daqp", "proxqp"),
+                   help="QP solver of JIS-MPC (default: the robot's gait preset, else osqp; proxqp: pip install "
+                        "jismpc[dense])")
     w.add_argument("--push", type=_push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
     w.add_argument("--sim", choices=SIMULATORS, default="dart",
                    help="ideal: no simulator, the robot moves exactly as commanded (tells the controller's "
@@ -193,14 +198,12 @@ def cmd_walk(args) -> int:
     from .run import WalkConfig, outcome, walk
     from .swings import describe
 
-    mpc = {"qp_solver": args.qp_solver} if args.qp_solver != "osqp" else {}
-    if args.zmp_height != "constant":
-        if args.controller != "jis":
-            raise ConfigError("--zmp-height: JIS-MPC's option; the IS-MPC baseline's LIP has a constant height")
-        mpc["zmp_height"] = args.zmp_height
+    mpc = {name: getattr(args, name) for name in ("qp_solver", "zmp_height") if getattr(args, name) is not None}
+    if "zmp_height" in mpc and args.controller != "jis":
+        raise ConfigError("--zmp-height: JIS-MPC's option; the IS-MPC baseline's LIP has a constant height")
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
-                        push=args.push, mpc_overrides=mpc, simulator=args.sim)
+                        push=args.push, mpc_overrides=mpc, simulator=args.sim, gait_tuning=not args.no_gait_tuning)
     out = args.out or _fresh_dir("walk")
     if out.exists() and not out.is_dir():
         raise ConfigError(f"--out: {out} exists and is not a folder")
@@ -285,12 +288,11 @@ def cmd_push_campaign(args) -> int:
 
 
 def cmd_reach(args) -> int:
-    from .plan import GAITS
     from .reach import EVENTS, HEADER, HEIGHT_TOL, StanceProblem, describe_row, describe_summary, stride_reach
     from .robot import Robot
-    from .run import write_json
+    from .run import gait_preset, write_json
 
-    gait = GAITS[args.gait].replace(**_gait_overrides(args))
+    gait = gait_preset(args.robot, args.gait).replace(**_gait_overrides(args))
     robot = Robot(args.robot)
     target = gait.target_com_height(robot.com_height)
     heights = args.heights or [robot.com_height + 0.01 * i for i in range(-12, 3)]

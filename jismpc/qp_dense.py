@@ -3,7 +3,8 @@
 The condensed QP is dense (Hessian and constraint rows over all ``C nv`` accelerations), so
 solvers that work on dense matrices are natural alternatives: ProxQP's dense backend
 (``proxsuite``, an augmented-Lagrangian method) and DAQP (``daqp``, a dual active-set method).
-Both are optional dependencies, imported on first use; a missing package is a
+DAQP is a dependency (G1's long-step preset solves with it), ProxQP an optional one (``pip install
+jismpc[dense]``); both are imported on first use, and a missing package is a
 :class:`~jismpc.errors.ConfigError` naming it, never a silent fallback.
 
 Every backend has OSQPSolver's interface, ``solve(qp, x0, y0) -> QPSolution``: rows with

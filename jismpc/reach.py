@@ -247,4 +247,5 @@ def describe_row(row: dict, target: float | None = None) -> str:
 def describe_summary(rows: list[dict]) -> str:
     """The table's closing lines: the heights reachable at both instants, and the legend."""
     both = [r["com_height_m"] for r in rows if all(r[e]["reachable"] for e in EVENTS)]
-    return f"reachable at both: {', '.join(f'{z:.3f}' for z in both) if both else 'none'} m\n{LEGEND}"
+    heights = ", ".join(f"{z:.3f}" for z in both) + " m" if both else "none"
+    return f"reachable at both: {heights}\n{LEGEND}"

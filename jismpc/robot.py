@@ -36,6 +36,7 @@ class RobotPreset:
     zmp_margin: float = 0.005  # minimum clearance (m) between the ZMP box and each sole edge
     elbows: tuple[str, str] = ()  # (left, right) elbow joints: where the arm swing is measured
     mpc: dict = field(default_factory=dict)  # MPCParams overrides for this robot (e.g. weights); {}: the paper's
+    gaits: dict = field(default_factory=dict)  # gait name -> GaitTuning: what this robot changes in that preset
 
     def __post_init__(self):
         if not self.name or not self.urdf:
@@ -61,12 +62,35 @@ class RobotPreset:
         if any(w < 0 for w in self.joint_regulation.values()):
             raise ConfigError(f"RobotPreset {self.name}: joint_regulation weights must be >= 0")
         from jismpc.mpc import MPCParams  # lazy: the controller layer sits above this one
+        from jismpc.plan import GAITS, GaitParams
 
-        valid = [f.name for f in fields(MPCParams)]
-        if not isinstance(self.mpc, dict) or set(self.mpc) - set(valid):
-            raise ConfigError(f"RobotPreset {self.name}: mpc must map MPCParams fields to values; "
-                              f"unknown {sorted(set(self.mpc) - set(valid)) if isinstance(self.mpc, dict) else self.mpc!r}; "
-                              f"valid: {valid}")
+        _check_fields(f"RobotPreset {self.name}: mpc", self.mpc, MPCParams)
+        if not isinstance(self.gaits, dict) or set(self.gaits) - set(GAITS):
+            raise ConfigError(f"RobotPreset {self.name}: gaits must map gait presets to a GaitTuning; "
+                              f"valid gaits: {sorted(GAITS)}")
+        for gait, tuning in self.gaits.items():
+            if not isinstance(tuning, GaitTuning):
+                raise ConfigError(f"RobotPreset {self.name}: gaits[{gait!r}] must be a GaitTuning")
+            _check_fields(f"RobotPreset {self.name}: gaits[{gait!r}].gait", tuning.gait, GaitParams)
+            _check_fields(f"RobotPreset {self.name}: gaits[{gait!r}].mpc", tuning.mpc, MPCParams)
+
+
+@dataclass(frozen=True)
+class GaitTuning:
+    """What one robot changes in a gait preset (jismpc.plan.GAITS), as data: GaitParams fields (``gait``)
+    and JIS-MPC's MPCParams fields (``mpc``, on top of the robot's own), each with the reason in ``why``.
+    Explicit overrides (CLI flags, WalkConfig) still win over both."""
+
+    gait: dict = field(default_factory=dict)
+    mpc: dict = field(default_factory=dict)
+    why: str = ""
+
+
+def _check_fields(what: str, overrides: object, cls: type) -> None:
+    valid = [f.name for f in fields(cls)]
+    if not isinstance(overrides, dict) or set(overrides) - set(valid):
+        unknown = sorted(set(overrides) - set(valid)) if isinstance(overrides, dict) else overrides
+        raise ConfigError(f"{what} must map {cls.__name__} fields to values; unknown {unknown!r}; valid: {valid}")
 
 
 def _paper_regulation(chest_pitch: str, chest_yaw: str, shoulder_pitch: tuple[str, str],
@@ -134,6 +158,16 @@ ROBOTS: dict[str, RobotPreset] = {
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
         mpc=dict(_WALK_WEIGHTS),
+        gaits={"long-step": GaitTuning(
+            gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
+            mpc={"heel_off": {"theta": 0.5}, "zmp_height": "varying", "w_feet": 3e4, "w_l": (1e-2, 1e-2, 1.0),
+                 "qp_solver": "daqp"},
+            why="G1's flat soles do not span a 0.5 m stride at any CoM height (jismpc reach): the CoM 5 cm low "
+                "(0.607 m, the top of the flat soles' window) and the rear sole rising on its toe (heel_off) "
+                "with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it in DART, at this "
+                "setting and not its neighbours (docs/investigations.md); DAQP finishes the heel-off QPs, OSQP "
+                "does not (condensed: falls after 2 steps)",
+        )},
     ),
     "talos": RobotPreset(
         name="talos",

@@ -22,7 +22,7 @@ import numpy as np
 from .errors import ConfigError
 from .estimation import CoMKalmanFilter, KalmanConfig
 from .plan import GAITS, FootstepPlan, GaitParams
-from .robot import ROBOTS, Robot
+from .robot import ROBOTS, GaitTuning, Robot
 from .swings import swing_report
 
 CONTROLLERS = ("jis", "is")
@@ -44,6 +44,9 @@ class WalkConfig:
     mpc_overrides: dict = field(default_factory=dict)  # MPCParams / ISMPCParams fields
     diagnose_failure: bool = True  # name the conflicting constraints of the first failed QP (a few seconds)
     simulator: str = "dart"  # or "ideal": the robot moves exactly as commanded (jismpc.ideal)
+    # the robot preset's GaitTuning of this gait (robot.RobotPreset.gaits); False: the gait as jismpc.plan.GAITS
+    # has it, with the robot's own weights
+    gait_tuning: bool = True
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -59,7 +62,16 @@ class WalkConfig:
         self.gait_params()  # validates the overrides
 
     def gait_params(self) -> GaitParams:
-        return GAITS[self.gait].replace(**self.gait_overrides)
+        return GAITS[self.gait].replace(**{**self.tuning().gait, **self.gait_overrides})
+
+    def tuning(self) -> GaitTuning:
+        """What the robot preset changes in this gait preset (none with ``gait_tuning=False``)."""
+        return ROBOTS[self.robot].gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
+
+
+def gait_preset(robot: str, gait: str) -> GaitParams:
+    """The gait preset as ``robot`` walks it: jismpc.plan.GAITS with the robot preset's GaitTuning."""
+    return WalkConfig(robot=robot, gait=gait).gait_params()
 
 
 def make_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
@@ -94,7 +106,8 @@ def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
 
         # the robot preset's weights, the gait's sampling and settings (data), then the caller's overrides
         params = MPCParams(joint_limits=config.joint_limits, track=config.track,
-                           **{**_preset_mpc(robot), **sampling, **GAIT_MPC.get(config.gait, {}), **config.mpc_overrides})
+                           **{**_preset_mpc(robot), **sampling, **GAIT_MPC.get(config.gait, {}),
+                              **config.tuning().mpc, **config.mpc_overrides})
         return JISMPC(robot, plan, params, com_height=z_c)
     from .ismpc import ISMPC, ISMPCParams
 
@@ -336,12 +349,14 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
     ms = np.array(iter_ms)
     completed = _steps_taken(plan, log)
+    params = getattr(ctrl, "params", None)
     return dict(
         robot=robot.name, controller=config.controller, simulator=config.simulator,
         gait=dict(speed=gait.speed, step_duration=gait.step_duration, single_support=gait.single_support,
                   steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
         joint_limits=config.joint_limits, track=config.track,
-        zmp_height=str(getattr(getattr(ctrl, "params", None), "zmp_height", "constant")), fell=bool(fell),
+        zmp_height=str(getattr(params, "zmp_height", "constant")), qp_solver=str(getattr(params, "qp_solver", "osqp")),
+        heel_off=asdict(params.heel_off) if getattr(params, "heel_off", None) is not None else None, fell=bool(fell),
         steps_planned=plan.footstep_count if hasattr(plan, "footstep_count") else gait.steps,
         steps_completed=completed, sim_time_s=float(sim.time), wall_time_s=float(wall),
         real_time_factor=float(sim.time / wall) if wall > 0 else math.nan,

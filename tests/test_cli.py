@@ -73,3 +73,30 @@ def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "jismpc", "diagnose", str(tmp_path / "notes.txt")],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and "not a QP saved by QP.save" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
+    """G1's long-step from the CLI: the robot's GaitTuning (heel-off, varying-height rows, DAQP, the CoM 5 cm low);
+    an explicit flag wins over it; --no-gait-tuning walks the preset as jismpc.plan has it. Zero steps: the
+    initial and final double supports only (2 s)."""
+    import json
+
+    from jismpc.robot import Robot
+
+    def summary(*flags):
+        out = tmp_path / "-".join(flags or ("tuned",))
+        proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--gait", "long-step", "--steps", "0", "--quiet",
+                               "--no-replay", "--sim", "ideal", "--out", str(out), *flags],
+                              capture_output=True, text=True, cwd=tmp_path, timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        return json.loads((out / "summary.json").read_text())
+
+    nominal = Robot("g1").com_height
+    tuned = summary()
+    assert tuned["heel_off"]["theta"] == 0.5 and tuned["zmp_height"] == "varying" and tuned["qp_solver"] == "daqp"
+    assert abs(tuned["gait"]["com_height"] - (nominal - 0.05)) < 1e-9
+    flagged = summary("--zmp-height", "constant", "--qp-solver", "proxqp")
+    assert flagged["zmp_height"] == "constant" and flagged["qp_solver"] == "proxqp" and flagged["heel_off"]
+    paper = summary("--no-gait-tuning")
+    assert paper["heel_off"] is None and paper["zmp_height"] == "constant" and paper["qp_solver"] == "osqp"
+    assert abs(paper["gait"]["com_height"] - (nominal - 0.01)) < 1e-9

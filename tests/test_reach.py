@@ -127,12 +127,20 @@ def test_cli_reach_writes_its_table(tmp_path):
 
 
 def test_cli_reach_answers_for_the_gaits_own_height():
-    """Its exit status is about the gait's target height, added to the table when not asked for:
-    G1's long-step has a stance at 0.60 m but not at its 0.647 m."""
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "reach", "--gait", "long-step", "--heights", "0.6:0.6:0.1"],
-                          capture_output=True, text=True, timeout=300)
+    """Its exit status is about the gait's target height, added to the table when not asked for: G1's
+    long-step (0.5 m steps, the CoM 5 cm low: 0.607 m) has a stance at both instants; 0.6 m steps at that
+    height have none."""
+    def reach(*args):
+        return subprocess.run([sys.executable, "-m", "jismpc", "reach", "--gait", "long-step", *args],
+                              capture_output=True, text=True, timeout=300)
+
+    proc = reach("--heights", "0.6:0.6:0.1")
+    assert proc.returncode == 0, proc.stderr
+    assert "0.607 m" in proc.stdout and "<- the gait's target" in proc.stdout
+    assert "reachable at both: 0.600, 0.607 m" in proc.stdout
+    proc = reach("--speed", "0.6", "--heights", "0.56:0.56:0.1")
     assert proc.returncode == 1, proc.stderr
-    assert "<- the gait's target" in proc.stdout and "reachable at both: 0.600 m" in proc.stdout
+    assert "reachable at both: none\n" in proc.stdout
 
 
 def test_the_window_ends_are_stances_and_bracket_the_standard_stride(g1):

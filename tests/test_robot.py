@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from jismpc.errors import ConfigError
-from jismpc.robot import ROBOTS, Robot
+from jismpc.robot import ROBOTS, GaitTuning, Robot
 
 NAMES = sorted(ROBOTS)
 COM_HEIGHT = {"g1": (0.6, 0.7), "talos": (0.85, 1.0)}
@@ -296,6 +296,42 @@ def test_invalid_presets_are_rejected():
         dataclasses.replace(g1, joint_regulation={"left_wrist_roll_joint": 1.0})
     with pytest.raises(ConfigError, match="valid"):
         Robot(dataclasses.replace(g1, posture={"no_such_joint": 0.1}))
+    with pytest.raises(ConfigError, match="valid gaits: .*long-step"):
+        dataclasses.replace(g1, gaits={"sprint": GaitTuning()})
+    with pytest.raises(ConfigError, match="must be a GaitTuning"):
+        dataclasses.replace(g1, gaits={"long-step": {"gait": {}}})
+    with pytest.raises(ConfigError, match=r"gaits\['long-step'\].gait .*'com_offset'.*valid: .*com_height_offset"):
+        dataclasses.replace(g1, gaits={"long-step": GaitTuning(gait={"com_offset": -0.05})})
+    with pytest.raises(ConfigError, match=r"gaits\['standard'\].mpc .*'w_foot'.*valid: .*w_feet"):
+        dataclasses.replace(g1, gaits={"standard": GaitTuning(mpc={"w_foot": 1.0})})
+
+
+def test_gait_tuning_sits_between_the_presets_and_explicit_overrides():
+    """A robot's GaitTuning changes its gait preset (data, not branches); explicit overrides still win; JIS-MPC
+    gets its MPC settings, the IS-MPC baseline the gait's only; gait_tuning=False gives jismpc.plan.GAITS's."""
+    from jismpc.plan import GAITS
+    from jismpc.run import WalkConfig, gait_preset, make_controller, make_plan
+
+    tuning = ROBOTS["g1"].gaits["long-step"]
+    tuned = WalkConfig(robot="g1", gait="long-step")
+    assert tuned.tuning() is tuning
+    assert tuned.gait_params() == gait_preset("g1", "long-step") == GAITS["long-step"].replace(**tuning.gait)
+    assert WalkConfig(robot="g1", gait="long-step", gait_tuning=False).gait_params() == GAITS["long-step"]
+    assert WalkConfig(robot="talos", gait="long-step").gait_params() == GAITS["long-step"]  # no tuning
+    assert WalkConfig(robot="g1", gait="standard").gait_params() == GAITS["standard"]
+    explicit = WalkConfig(robot="g1", gait="long-step", gait_overrides={"swing_height": 0.05})
+    assert explicit.gait_params().swing_height == 0.05
+    assert explicit.gait_params().com_height_offset == tuning.gait["com_height_offset"]
+    robot = Robot("g1")
+    plan = make_plan(robot, GAITS["long-step"].replace(steps=2))
+    params = make_controller(tuned, robot, plan).params
+    assert params.heel_off is not None and params.zmp_height == "varying" and params.qp_solver == "daqp"
+    assert params.w_feet == tuning.mpc["w_feet"] and params.w_torso == ROBOTS["g1"].mpc["w_torso"]
+    mine = dataclasses.replace(tuned, mpc_overrides={"zmp_height": "constant", "heel_off": None, "qp_solver": "osqp"})
+    params = make_controller(mine, robot, plan).params
+    assert params.heel_off is None and params.zmp_height == "constant" and params.formulation == "sparse"
+    baseline = make_controller(dataclasses.replace(tuned, controller="is"), robot, plan).params
+    assert not hasattr(baseline, "heel_off")
 
 
 def test_sole_placements_are_the_linearization_poses():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from jismpc.plots import write_walk_plots
+from jismpc.robot import Robot
 from jismpc.run import WalkConfig, walk
 
 
@@ -51,7 +52,6 @@ def test_short_walk_in_dart(tmp_path, robot):
         assert 0.01 < r["apex_m"] <= r["apex_planned_m"] + 0.01, r
         assert 0.0 <= r["touchdown_delay_s"] <= s["gait"]["step_duration"] - s["gait"]["single_support"], r
         assert r["touchdown_speed_m_s"] < 0.1 and r["landing_error_m"] < 0.05, r
-    from jismpc.robot import Robot
 
     assert [c for c in header if c.startswith("q_")] == [f"q_{name}" for name in Robot(robot).joint_names]
     paths = write_walk_plots(tmp_path, result.log, s)
@@ -149,6 +149,26 @@ def test_talos_walks_the_long_step_gait_only_sampled_finely():
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
     assert log["base_z"][-1] > 0.9 * log["base_z"][0]
+
+
+def test_g1_walks_the_long_step_gait_at_its_tuning():
+    """Issue #5's long-step on G1 in DART, 8 steps of 0.5 m: with the robot's GaitTuning (the CoM 5 cm low,
+    heel-off, the varying-height ZMP rows, DAQP) it walks the plan with no QP failure and the measured ZMP in
+    the soles, the rear sole rising on its toe (pivot rows used). A walk on an edge (docs/investigations.md):
+    this test guards it."""
+    result = walk(WalkConfig(robot="g1", gait="long-step", gait_overrides={"steps": 8}))
+    s, log = result.summary, result.log
+    assert s["heel_off"]["theta"] == 0.5 and s["zmp_height"] == "varying" and s["qp_solver"] == "daqp"
+    assert abs(s["gait"]["com_height"] - (Robot("g1").com_height - 0.05)) < 1e-12
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 8
+    assert s["max_zmp_violation_m"] <= 0.01 and s["joint_limit_violation_rad"] <= 1e-9
+    assert s["pivot_nodes"] > 0
+    goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
+    assert goal[0] > 2.9  # 0.5 m steps: the first in place, the closing pair 3 m ahead
+    assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
+    assert max(abs(log["base_roll"][-1]), abs(log["base_pitch"][-1])) < 0.3
+    assert log["base_z"][-1] > 0.85 * log["base_z"][0]
 
 
 @pytest.mark.parametrize("robot,steps", [("g1", 6), ("talos", 4)])

@@ -107,12 +107,13 @@ def test_the_controllers_zmp_at_k_is_the_motion_zmp_of_its_auxiliary_acceleratio
 
 
 def test_varying_height_predicts_the_ideal_loops_zmp_where_the_papers_rows_miss_it(tmp_path):
-    """G1's long-step, two steps without a simulator (the motion's ZMP measured exactly): the predicted
-    ZMP within 1.5 mm of the motion's with a varying height; the paper's rows miss it by more than 3 mm."""
+    """G1's long-step as jismpc.plan.GAITS has it (flat soles), two steps without a simulator (the motion's
+    ZMP measured exactly): the predicted ZMP within 1.5 mm of the motion's with a varying height; the paper's
+    rows miss it by more than 3 mm."""
     worst = {}
     for zmp_height in ("varying", "constant"):
         config = WalkConfig(robot="g1", gait="long-step", simulator="ideal", mpc_overrides={"zmp_height": zmp_height},
-                            gait_overrides={"steps": 2})
+                            gait_overrides={"steps": 2}, gait_tuning=False)
         result = walk(config, out_dir=tmp_path / zmp_height)
         assert result.summary["steps_completed"] == 2 and result.summary["qp_failures"] == 0, result.summary
         assert result.summary["zmp_height"] == zmp_height
