@@ -69,6 +69,13 @@ class WalkConfig:
         return ROBOTS[self.robot].gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
 
 
+def applied_tuning(config: WalkConfig) -> dict | None:
+    """The robot's GaitTuning as the run applied it (its MPC part to JIS-MPC only), or None."""
+    t = config.tuning()
+    applied = {"gait": dict(t.gait), "mpc": dict(t.mpc) if config.controller == "jis" else {}}
+    return applied if applied["gait"] or applied["mpc"] else None
+
+
 def gait_preset(robot: str, gait: str) -> GaitParams:
     """The gait preset as ``robot`` walks it: jismpc.plan.GAITS with the robot preset's GaitTuning."""
     return WalkConfig(robot=robot, gait=gait).gait_params()
@@ -188,6 +195,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     wall = time.perf_counter() - wall0
     summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
     summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure)
+    summary["gait_tuning"] = applied_tuning(config)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)

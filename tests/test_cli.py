@@ -89,14 +89,18 @@ def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
                                "--no-replay", "--sim", "ideal", "--out", str(out), *flags],
                               capture_output=True, text=True, cwd=tmp_path, timeout=300)
         assert proc.returncode == 0, proc.stderr
-        return json.loads((out / "summary.json").read_text())
+        s = json.loads((out / "summary.json").read_text())
+        assert ("gait tuning of g1's long-step" in proc.stdout) == (s["gait_tuning"] is not None), proc.stdout
+        return s
 
     nominal = Robot("g1").com_height
     tuned = summary()
     assert tuned["heel_off"]["theta"] == 0.5 and tuned["zmp_height"] == "varying" and tuned["qp_solver"] == "daqp"
     assert abs(tuned["gait"]["com_height"] - (nominal - 0.05)) < 1e-9
+    assert tuned["gait_tuning"]["gait"]["com_height_offset"] == -0.05 and tuned["gait_tuning"]["mpc"]["qp_solver"] == "daqp"
     flagged = summary("--zmp-height", "constant", "--qp-solver", "proxqp")
     assert flagged["zmp_height"] == "constant" and flagged["qp_solver"] == "proxqp" and flagged["heel_off"]
     paper = summary("--no-gait-tuning")
     assert paper["heel_off"] is None and paper["zmp_height"] == "constant" and paper["qp_solver"] == "osqp"
+    assert paper["gait_tuning"] is None
     assert abs(paper["gait"]["com_height"] - (nominal - 0.01)) < 1e-9
