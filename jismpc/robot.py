@@ -146,13 +146,16 @@ ROBOTS: dict[str, RobotPreset] = {
         },
         # the paper's W_qj, the waist pitch 50x stronger: with 1e-2 the pelvis pitches forward a little more
         # at every step (0.5 rad after 7 steps, measured in DART), the waist pitch saturates and the torso
-        # follows it down
+        # follows it down; the hip yaws 100x stronger: with 5e-3 nothing holds the pelvis's yaw (the torso
+        # task holds the torso's, the waist yaw turns between them), it wanders 0.3 rad in the standard gait
+        # and 0.7 in the short-step, which falls after 11 steps (DART, 14- and 20-step plans; 5e-2: +-0.5 rad)
         joint_regulation={**_paper_regulation(
             "waist_pitch_joint", "waist_yaw_joint",
             ("left_shoulder_pitch_joint", "right_shoulder_pitch_joint"),
             ("left_shoulder_roll_joint", "right_shoulder_roll_joint"),
             ("left_elbow_joint", "right_elbow_joint"),
-            ("left_hip_yaw_joint", "right_hip_yaw_joint")), "waist_pitch_joint": 0.5},
+            ("left_hip_yaw_joint", "right_hip_yaw_joint")),
+            "waist_pitch_joint": 0.5, "left_hip_yaw_joint": 0.5, "right_hip_yaw_joint": 0.5},
         zmp_box=(0.1, 0.065),
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
@@ -160,13 +163,13 @@ ROBOTS: dict[str, RobotPreset] = {
         mpc=dict(_WALK_WEIGHTS),
         gaits={"long-step": GaitTuning(
             gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
-            mpc={"heel_off": {"theta": 0.5}, "zmp_height": "varying", "w_feet": 3e4, "w_l": (1e-2, 1e-2, 1.0),
-                 "qp_solver": "daqp"},
-            why="G1's flat soles do not span a 0.5 m stride at any CoM height (jismpc reach): the CoM 5 cm low "
-                "(0.607 m, the top of the flat soles' window) and the rear sole rising on its toe (heel_off) "
-                "with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it in DART, at this "
-                "setting and not its neighbours (docs/investigations.md); DAQP finishes the heel-off QPs, OSQP "
-                "does not (condensed: falls after 2 steps)",
+            mpc={"heel_off": {"theta": 0.5, "pivot_tolerance": 0.005}, "zmp_height": "varying", "w_feet": 3e4,
+                 "w_l": (1e-2, 1e-2, 1.0), "qp_solver": "daqp"},
+            why="G1's flat soles barely span a 0.5 m stride, and only with the CoM 4-6 cm low (jismpc reach): "
+                "the CoM 5 cm low (0.607 m) and the rear sole rising on its toe once the ZMP box is on its "
+                "toe strip (heel_off) with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it "
+                "in DART, with a margin since the hip yaws are regulated (docs/investigations.md); DAQP "
+                "finishes the heel-off QPs, OSQP does not",
         )},
     ),
     "talos": RobotPreset(

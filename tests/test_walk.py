@@ -151,11 +151,23 @@ def test_talos_walks_the_long_step_gait_only_sampled_finely():
     assert log["base_z"][-1] > 0.9 * log["base_z"][0]
 
 
+def test_g1_keeps_its_heading_through_a_long_short_step_walk():
+    """G1's short-step gait, 14 steps in DART: the hip yaws' regulation (robot.py) holds the pelvis's yaw
+    within 0.3 rad (measured 0.17); with the paper's weight on them it wandered to 0.7 rad and G1 fell
+    after 11 steps."""
+    result = walk(WalkConfig(robot="g1", gait="short-step", gait_overrides={"steps": 14}))
+    s, log = result.summary, result.log
+    assert not s["fell"] and s["qp_failures"] == 0
+    assert s["steps_completed"] == s["steps_planned"] == 14
+    assert s["max_zmp_violation_m"] <= 0.01
+    assert np.abs(log["base_yaw"]).max() < 0.3
+
+
 def test_g1_walks_the_long_step_gait_at_its_tuning():
     """Issue #5's long-step on G1 in DART, 8 steps of 0.5 m: with the robot's GaitTuning (the CoM 5 cm low,
     heel-off, the varying-height ZMP rows, DAQP) it walks the plan with no QP failure and the measured ZMP in
-    the soles, the rear sole rising on its toe (pivot rows used). A walk on an edge (docs/investigations.md):
-    this test guards it."""
+    the soles, the rear sole rising on its toe (pivot rows used). Measured around it: plans of 8-20 steps,
+    the CoM +-4 mm, pushes of 10-20 N walk too (docs/investigations.md)."""
     result = walk(WalkConfig(robot="g1", gait="long-step", gait_overrides={"steps": 8}))
     s, log = result.summary, result.log
     assert s["heel_off"]["theta"] == 0.5 and s["zmp_height"] == "varying" and s["qp_solver"] == "daqp"
