@@ -52,6 +52,8 @@ class MPCParams:
     w_feet_vel: float = 0.0  # on the sole's velocity error to the plan's at the nodes (0: the paper's task)
     w_com_height: float = 1.0  # W_zc
     w_joints: float = 1.0  # scale on the robot preset's W_qj
+    # W_qj of named joints in place of the robot preset's (before the w_joints scale), e.g. {"left_hip_yaw_joint": 0.5}
+    joint_weights: dict = field(default_factory=dict)
     w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
     contact_gain: float = 10.0  # 1/s, feedback of the sole's height, roll, pitch error in (17)
     # 1/s, feedback of the sole's x, y, yaw error to its touchdown pose in (17); 0: the paper's (17). On the
@@ -113,6 +115,9 @@ class MPCParams:
             raise ConfigError(f"w_trust: expected a nonnegative number, got {self.w_trust!r}")
         if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
             raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
+        if not isinstance(self.joint_weights, dict) or not all(
+                isinstance(w, (int, float)) and np.isfinite(w) and w >= 0 for w in self.joint_weights.values()):
+            raise ConfigError(f"joint_weights: expected a dict of joint names to weights >= 0, got {self.joint_weights!r}")
         if len(self.w_l) != 3 or min(self.w_l) < 0:
             raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
         if self.contact_feet not in ("support", "both"):
@@ -256,6 +261,17 @@ def _pose_errors(lin, tag: str, targets: np.ndarray, depth: float = 0.0) -> np.n
     return out
 
 
+def joint_weights(robot, overrides: dict) -> np.ndarray:
+    """W_qj per actuated joint: the robot preset's, with ``overrides`` (MPCParams.joint_weights) by name."""
+    unknown = sorted(set(overrides) - set(robot.joint_names))
+    if unknown:
+        raise ConfigError(f"joint_weights: unknown joint(s) {unknown}; valid: {list(robot.joint_names)}")
+    w = np.asarray(robot.joint_regulation_weights, dtype=float).copy()
+    for name, weight in overrides.items():
+        w[robot.joint_index(name)] = weight
+    return w
+
+
 class JISMPC:
     """Joint-Level IS-MPC for a :class:`~jismpc.robot.Robot` walking a :class:`~jismpc.plan.FootstepPlan`."""
 
@@ -280,7 +296,7 @@ class JISMPC:
         self._M_lower = self.feas.M + np.eye(p.C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
         self.q_ref = robot.q0[7:].copy()
         self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
-        wq = p.w_joints * np.asarray(robot.joint_regulation_weights, dtype=float)
+        wq = p.w_joints * joint_weights(robot, p.joint_weights)
         self._reg = np.flatnonzero(wq > 0)  # regulated joints
         self._S = np.zeros((self.nj, self.nv))
         self._S[:, 6:] = np.eye(self.nj)

@@ -146,21 +146,22 @@ ROBOTS: dict[str, RobotPreset] = {
         },
         # the paper's W_qj, the waist pitch 50x stronger: with 1e-2 the pelvis pitches forward a little more
         # at every step (0.5 rad after 7 steps, measured in DART), the waist pitch saturates and the torso
-        # follows it down; the hip yaws 100x stronger: with 5e-3 nothing holds the pelvis's yaw (the torso
-        # task holds the torso's, the waist yaw turns between them), it wanders 0.3 rad in the standard gait
-        # and 0.7 in the short-step, which falls after 11 steps (DART, 14- and 20-step plans; 5e-2: +-0.5 rad)
+        # follows it down
         joint_regulation={**_paper_regulation(
             "waist_pitch_joint", "waist_yaw_joint",
             ("left_shoulder_pitch_joint", "right_shoulder_pitch_joint"),
             ("left_shoulder_roll_joint", "right_shoulder_roll_joint"),
             ("left_elbow_joint", "right_elbow_joint"),
-            ("left_hip_yaw_joint", "right_hip_yaw_joint")),
-            "waist_pitch_joint": 0.5, "left_hip_yaw_joint": 0.5, "right_hip_yaw_joint": 0.5},
+            ("left_hip_yaw_joint", "right_hip_yaw_joint")), "waist_pitch_joint": 0.5},
         zmp_box=(0.1, 0.065),
         balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
                         "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
         elbows=("left_elbow_joint", "right_elbow_joint"),
-        mpc=dict(_WALK_WEIGHTS),
+        # JIS-MPC regulates the hip yaws 100x the paper's W_qj: with 5e-3 nothing holds the pelvis's yaw (the
+        # torso task holds the torso's, the waist yaw turns between them); it wandered 0.3 rad in the standard
+        # gait and 0.7 in the short-step, which fell after 11 steps (DART, 14- and 20-step plans; 5e-2: +-0.5
+        # rad). The IS-MPC baseline's tracker keeps the preset's (its posture task falls over with these)
+        mpc={**_WALK_WEIGHTS, "joint_weights": {"left_hip_yaw_joint": 0.5, "right_hip_yaw_joint": 0.5}},
         gaits={"long-step": GaitTuning(
             gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
             mpc={"heel_off": {"theta": 0.5, "pivot_tolerance": 0.005}, "zmp_height": "varying", "w_feet": 3e4,

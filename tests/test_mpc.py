@@ -142,6 +142,22 @@ def test_bad_inputs_are_clear_errors(robot):
         MPCParams(C=10, H=5)
     with pytest.raises(ValueError, match="w_feet"):
         MPCParams(w_feet=-1.0)
+    with pytest.raises(ValueError, match="joint_weights"):
+        MPCParams(joint_weights={"left_hip_yaw_joint": -1.0})
+    with pytest.raises(ValueError, match=r"unknown joint\(s\) \['left_hip_yow'\]; valid: .*left_hip_yaw_joint"):
+        JISMPC(robot, plan, MPCParams(joint_weights={"left_hip_yow": 0.5}))
+
+
+def test_joint_weights_replace_the_presets_by_name(robot):
+    """MPCParams.joint_weights (G1's preset: the hip yaws 0.5) replaces W_qj of the joints it names, scaled by
+    w_joints; the others keep the robot preset's."""
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    preset = robot.joint_regulation_weights
+    mpc = JISMPC(robot, plan, MPCParams(joint_weights={"left_hip_yaw_joint": 0.5, "left_knee_joint": 0.2}, w_joints=2.0))
+    W = dict(zip(np.array(robot.joint_names)[mpc._reg], mpc._W["joints"][0]))
+    assert W["left_hip_yaw_joint"] == 1.0 and W["left_knee_joint"] == 0.4
+    assert W["right_hip_yaw_joint"] == 2.0 * preset[robot.joint_index("right_hip_yaw_joint")]
+    assert len(W) == np.count_nonzero(preset) + 1  # the knee joins the regulated joints
 
 
 def test_failed_qp_falls_back_to_the_shifted_plan(robot):

@@ -57,8 +57,7 @@ def test_reduced_to_paper_joints(robot: Robot):
 
 # the paper's W_qj x 1e3 (chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5); G1 holds its
 # waist pitch 50x stronger (its preset says why)
-# x1e-3; G1: the waist pitch (paper 10) and the hip yaws (paper 5) 500 (robot.py says why)
-PAPER_W_QJ = {"talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50], "g1": [5, 5, 5, 10, 10, 50, 50, 500, 500, 500]}
+PAPER_W_QJ = {"talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50], "g1": [5, 5, 5, 5, 5, 10, 10, 50, 50, 500]}
 
 
 def test_joint_regulation_weights_match_paper(robot: Robot):
