@@ -1,14 +1,16 @@
 """G1's long-step gait (0.5 m steps) in DART at its preset and around it: the walk of
 docs/investigations.md ("G1's long-step gait"), with any of the robot's tuning of the gait overridden.
 
-    python bench/long_step.py                                  # the preset: walks 8/8 (80 s)
-    python bench/long_step.py --com-height-offset -0.052       # the CoM 2 mm lower: falls (3 steps)
+    python bench/long_step.py                                  # the preset: walks 8/8 (1 min)
+    python bench/long_step.py --com-height-offset -0.06        # the CoM 1 cm lower: walks
+    python bench/long_step.py --swing-law quintic              # falls (1 step)
     python bench/long_step.py --sim ideal                      # without a simulator
     python bench/long_step.py --heel-off null --mpc '{"zmp_height": "constant"}'   # flat soles: falls
 
 The preset (jismpc.robot.ROBOTS["g1"].gaits["long-step"]) lowers the CoM 5 cm, lets the rear sole rise on
-its toe (jismpc.heel_off: the condensed QP, solved by DAQP), writes the ZMP rows with the CoM's vertical
-motion (jismpc.zmp_height) and swings 4 cm on a cubic time law with the feet's weight 3e4.
+its toe once the ZMP box is on its toe strip (jismpc.heel_off: the condensed QP, solved by DAQP), writes the
+ZMP rows with the CoM's vertical motion (jismpc.zmp_height) and swings 4 cm on a cubic time law with the
+feet's weight 3e4.
 """
 
 from __future__ import annotations
