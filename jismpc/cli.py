@@ -348,6 +348,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("jismpc: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # the reader left (`jismpc walk | head -1`): the run and its files are done
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return EXIT_OK
 
 
 if __name__ == "__main__":

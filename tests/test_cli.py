@@ -104,3 +104,11 @@ def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
     assert paper["heel_off"] is None and paper["zmp_height"] == "constant" and paper["qp_solver"] == "osqp"
     assert paper["gait_tuning"] is None
     assert abs(paper["gait"]["com_height"] - (nominal - 0.01)) < 1e-9
+
+
+def test_a_closed_pipe_is_not_a_traceback(tmp_path):
+    """`jismpc ... | head -1`: the reader leaves after the first line; the command ends quietly."""
+    proc = subprocess.run(f"{sys.executable} -m jismpc reach --heights 0.657:0.657:0.01 | head -c 10",
+                          shell=True, capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert len(proc.stdout) == 10
+    assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
