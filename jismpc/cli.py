@@ -96,8 +96,8 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--steps", type=_number(int, 0), help="number of steps")
     w.add_argument("--com-height", type=_number(float, 0.0, strict=True), help="m, desired CoM height")
     w.add_argument("--no-gait-tuning", action="store_true",
-                   help="the gait preset as the paper gives it, without the robot's tuning of it (G1's long-step: "
-                        "the CoM 5 cm lower, heel-off, varying-height ZMP rows, DAQP)")
+                   help="the gait preset as the paper gives it, without the robot's tuning of it (a GaitTuning in "
+                        "jismpc.robot.ROBOTS; a tuned run prints what it applied)")
     w.add_argument("--controller", choices=CONTROLLERS, default="jis")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
     w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")

@@ -195,7 +195,6 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     wall = time.perf_counter() - wall0
     summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
     summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure)
-    summary["gait_tuning"] = applied_tuning(config)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -364,7 +363,8 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
                   steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
         joint_limits=config.joint_limits, track=config.track,
         zmp_height=str(getattr(params, "zmp_height", "constant")), qp_solver=str(getattr(params, "qp_solver", "osqp")),
-        heel_off=asdict(params.heel_off) if getattr(params, "heel_off", None) is not None else None, fell=bool(fell),
+        heel_off=asdict(params.heel_off) if getattr(params, "heel_off", None) is not None else None,
+        gait_tuning=applied_tuning(config), fell=bool(fell),
         steps_planned=plan.footstep_count if hasattr(plan, "footstep_count") else gait.steps,
         steps_completed=completed, sim_time_s=float(sim.time), wall_time_s=float(wall),
         real_time_factor=float(sim.time / wall) if wall > 0 else math.nan,
