@@ -11,6 +11,7 @@ the C++ core. The controller never touches a simulator: state in, joint accelera
 
 from __future__ import annotations
 
+import numbers
 import os
 import time
 from dataclasses import dataclass, field
@@ -81,6 +82,9 @@ class MPCParams:
     # lead; 0: the paper's swing). Tracked at delta-spaced nodes the descent lags and the sole lands
     # 0.1-0.2 s late (G1); a lead of 0.1 lands it sooner but, in DART, G1's short-step gait falls with it
     touchdown_lead: float = 0.0
+    # move blocking: the C accelerations in groups of these sizes (sum C), each group held over its nodes; a
+    # group's inner nodes keep their costs and inequalities, and (17) only at its last node. (): none
+    blocking: tuple = ()
     joint_limits: bool = True
     # which feet (17) holds still: "both" feet in contact, or "support": one support foot per node (the
     # paper's wording; in double support the foot that was already down, the landing foot then held by its
@@ -156,11 +160,21 @@ class MPCParams:
         if self.backend not in ("core", "numpy"):
             raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         check_name(self.qp_solver)
+        try:
+            groups = tuple(self.blocking)
+        except TypeError:
+            groups = None
+        if groups is None or not all(isinstance(b, numbers.Integral) and not isinstance(b, bool) and b > 0
+                                     for b in groups) or (groups and sum(groups) != self.C):
+            raise ConfigError(f"blocking: expected positive whole group sizes summing to C={self.C} (or ()), "
+                              f"got {self.blocking!r}")
+        object.__setattr__(self, "blocking", tuple(int(b) for b in groups))
         if not (np.isfinite(self.deadline_ms) and self.deadline_ms >= 0):
             raise ConfigError(f"deadline_ms: expected a time >= 0 ms (0: none), got {self.deadline_ms!r}")
         object.__setattr__(self, "heel_off", HeelOff.of(self.heel_off))
         if self.formulation == "auto":
-            sparse = self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper"
+            sparse = (self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper"
+                      and not self.blocking)
             object.__setattr__(self, "formulation", "sparse" if sparse else "condensed")
         if self.formulation not in FORMULATIONS:
             raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
@@ -169,6 +183,9 @@ class MPCParams:
                               "needs formulation='condensed'")
         if self.formulation == "sparse" and self.prediction != "paper":
             raise ConfigError("formulation: prediction='anchored' is written in the condensed QP only; use "
+                              "formulation='condensed' (or 'auto')")
+        if self.formulation == "sparse" and self.blocking:
+            raise ConfigError("formulation: blocking groups the condensed QP's accelerations; use "
                               "formulation='condensed' (or 'auto')")
         if self.formulation == "sparse" and self.heel_off is not None:
             raise ConfigError("formulation: heel_off has pivot rows in the condensed QP only; use "
@@ -349,12 +366,18 @@ class JISMPC:
             "f": np.full((p.C, 2), float(p.w_f)),
         }
         self._layout()
+        self._blocking()
         self._lifted: LiftedQP | None = None
         if p.formulation == "sparse":
             self._setup_lifted()
             self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp)
         else:
-            self._solver = make_solver(p.qp_solver, **({"A_mask": self._A_mask} if p.qp_solver == "osqp" else {}))
+            mask = self._A_mask
+            if self._N is not None:  # a row touches a group where it touches one of its nodes
+                m = mask.shape[0]
+                mask = np.tensordot(mask.reshape(m, p.C, self.nv), self._N, axes=(1, 0)).transpose(0, 2, 1)
+                mask = mask.reshape(m, -1) > 0
+            self._solver = make_solver(p.qp_solver, **({"A_mask": mask} if p.qp_solver == "osqp" else {}))
         self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
         self._y: np.ndarray | None = None
         self._nodes = None  # prediction="anchored": the auxiliary trajectory at k+1..k+C (anchoring.split)
@@ -395,6 +418,39 @@ class JISMPC:
             self._P_q = np.kron(self.Psi, self._S)  # (C nj, C nv), constant
             mask[a:b] = self._P_q != 0
         self._A_mask = mask
+
+    def _blocking(self) -> None:
+        """Move blocking: ``w = B w_b``, ``B = N kron I_nv`` with ``N`` (C, groups) summing a group's nodes."""
+        groups = self.params.blocking
+        self._N, self._inner, self._first = None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
+        if not groups:
+            return
+        starts = np.cumsum((0,) + groups)
+        self._N = np.zeros((self.params.C, len(groups)))
+        for b, (a, e) in enumerate(zip(starts[:-1], starts[1:])):
+            self._N[a:e, b] = 1.0
+        self._first = starts[:-1]
+        self._inner = np.array([i for a, e in zip(starts[:-1], starts[1:]) for i in range(a, e - 1)], dtype=int)
+
+    def _blocked(self, qp: QP) -> QP:
+        """The QP over the blocked accelerations, ``B^T H B``, ``B^T g``, ``A B``, with (17) freed at the groups'
+        inner nodes: a group's acceleration is held over its nodes, so its sole can be held still at one of them."""
+        C, nv, N = self.params.C, self.nv, self._N
+        nb = N.shape[1]
+        Hn = np.tensordot(N, qp.H.reshape(C, nv, C, nv), axes=(0, 0))  # (nb, nv, C, nv)
+        H = np.tensordot(Hn, N, axes=(2, 0)).transpose(0, 1, 3, 2).reshape(nb * nv, nb * nv)
+        g = (N.T @ qp.g.reshape(C, nv)).reshape(-1)
+        A = np.tensordot(qp.A.reshape(-1, C, nv), N, axes=(1, 0)).transpose(0, 2, 1).reshape(-1, nb * nv)
+        lo, hi = qp.lo.copy(), qp.hi.copy()
+        for foot in FEET:
+            a, _ = self._blocks[f"contact_{foot}"]
+            rows = (a + 6 * self._inner[:, None] + np.arange(6)).reshape(-1)
+            lo[rows], hi[rows] = -np.inf, np.inf
+        return QP(H, g, A, lo, hi, qp.row_names, qp.blocks)
+
+    def blocked_qp(self) -> QP | None:
+        """The last iteration's QP as solved with ``blocking`` (over the groups' accelerations), else None."""
+        return None if self._N is None or self._last_qp is None else self._blocked(self._last_qp)
 
     # ------------------------------------------------------------------ auxiliary trajectory
     def _auxiliary(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -843,9 +899,18 @@ class JISMPC:
         self._w_shift = w_shift
         if self._lifted is None:
             self._last_qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
-            t2 = time.perf_counter()
-            def solve():
-                return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
+            if self._N is None:
+                t2 = time.perf_counter()
+                def solve():
+                    return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
+            else:
+                reduced = self._blocked(self._last_qp)
+                t2 = time.perf_counter()
+                def solve():
+                    sol = self._solver.solve_qp(reduced, w_shift[self._first].reshape(-1), self._y)
+                    if sol.ok:  # back to one acceleration per node
+                        sol.x = (self._N @ sol.x.reshape(-1, self.nv)).reshape(-1)
+                    return sol
         else:
             extra = self._assemble_lifted(q, v, lin, com_xy, com_vel_xy, tg)
             L = self._lifted
