@@ -58,6 +58,7 @@ DOUBLE_SUPPORT = Bound(0.02, 5.0, "s")  # step_duration - single_support: at lea
 STEPS = Bound(0, 200, "steps", integer=True)
 COM_HEIGHT = Bound(0.2, 2.0, "m")
 SWING_HEIGHT = Bound(0.005, 0.5, "m")
+STANCE_TIME = Bound(0.0, 10.0, "s", lo_open=True)  # the initial and final double supports (a plan file's)
 # a push (jismpc.sim.Push)
 PUSH_FORCE = Bound(0.0, 5000.0, "N")
 PUSH_ANGLE = Bound(-3600.0, 3600.0, "deg")

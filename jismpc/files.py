@@ -1,4 +1,5 @@
-"""The one validating reader of the files commands read: a run folder's summary.json and log.csv, a QP's .npz.
+"""The one validating reader of the files commands read: a run folder's summary.json and log.csv, a QP's .npz,
+a footstep plan's JSON.
 
 Every problem (missing, not UTF-8, truncated, not JSON / CSV / npz, a wrong shape or type, NaN or
 infinity where a number is needed, a value outside the package's bounds) is a
@@ -130,6 +131,62 @@ def _column(file: Path, name: str, cells: list[str]) -> np.ndarray:
     if bad.size:
         raise ConfigError(f"{file}: column {name!r} is not finite at line {bad[0] + 2}")
     return values
+
+
+FOOTSTEP_KEYS = ("x", "y", "yaw", "side")
+# a plan file's optional timing fields (jismpc.plan.GaitParams'), each inside its bound
+TIMING_BOUNDS = {"step_duration": bounds.STEP_DURATION, "single_support": bounds.SINGLE_SUPPORT,
+                 "initial_double_support": bounds.STANCE_TIME, "final_double_support": bounds.STANCE_TIME,
+                 "swing_height": bounds.SWING_HEIGHT}
+
+
+def read_footsteps(file: Path) -> dict:
+    """A footstep plan (jismpc.footsteps): a JSON object with ``footsteps``, a list of 2 to
+    ``bounds.STEPS.hi + 2`` objects ``{"x": m, "y": m, "yaw": rad, "side": "left"|"right"}``, and optional
+    timing fields (:data:`TIMING_BOUNDS`). Returns ``{"footsteps": [(x, y, yaw, side), ...], "timing":
+    {...}}``; the first bad field is a ConfigError naming the file and the field."""
+    file = Path(file)
+    if not file.is_file():
+        raise ConfigError(f"footsteps: no plan file at {file}")
+    try:
+        doc = json.loads(read_text(file), parse_constant=_no_constant)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ConfigError(f"{file}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{file}: must hold a JSON object with a 'footsteps' list, got {type(doc).__name__}")
+    valid = ["footsteps", *TIMING_BOUNDS]
+    unknown = sorted(set(doc) - set(valid))
+    if unknown:
+        raise ConfigError(f"{file}: unknown key(s) {unknown}; valid: {valid}")
+    rows = doc.get("footsteps")
+    most = bounds.STEPS.hi + 2
+    if not isinstance(rows, list) or not 2 <= len(rows) <= most:
+        got = f"{len(rows)} entries" if isinstance(rows, list) else repr(rows)
+        raise ConfigError(f"{file}: footsteps must be a list of 2 to {most} footprints (the initial left and "
+                          f"right soles, then one per step), got {got}")
+    footsteps = []
+    for i, row in enumerate(rows):
+        if not isinstance(row, dict):
+            raise ConfigError(f"{file}: footsteps[{i}] must be an object with keys {list(FOOTSTEP_KEYS)}, got {row!r}")
+        missing = [k for k in FOOTSTEP_KEYS if k not in row]
+        extra = sorted(set(row) - set(FOOTSTEP_KEYS))
+        if missing or extra:
+            raise ConfigError(f"{file}: footsteps[{i}]: {'missing ' + str(missing) if missing else ''}"
+                              f"{'; ' if missing and extra else ''}{'unknown ' + str(extra) if extra else ''}; "
+                              f"valid keys: {list(FOOTSTEP_KEYS)}")
+        for key, bound in (("x", bounds.POSITION), ("y", bounds.POSITION), ("yaw", bounds.ANGLE)):
+            if not (is_number(row[key]) and bound.contains(row[key])):
+                raise ConfigError(f"{file}: footsteps[{i}].{key}: expected {bound.describe()}, got {row[key]!r}")
+        if row["side"] not in SIDES:
+            raise ConfigError(f"{file}: footsteps[{i}].side: expected one of {list(SIDES)}, got {row['side']!r}")
+        footsteps.append((float(row["x"]), float(row["y"]), float(row["yaw"]), row["side"]))
+    timing = {}
+    for key, bound in TIMING_BOUNDS.items():
+        if key in doc:
+            if not (is_number(doc[key]) and bound.contains(doc[key])):
+                raise ConfigError(f"{file}: {key}: expected {bound.describe()}, got {doc[key]!r}")
+            timing[key] = float(doc[key])
+    return {"footsteps": footsteps, "timing": timing}
 
 
 QP_KEYS = ("H", "g", "A", "lo", "hi", "row_names", "blocks")

@@ -1,9 +1,11 @@
 """Footstep plan and reference trajectories the MPC tracks (paper Sect. IV-A and VII).
 
-A straight walk along the feet's initial heading at an average speed, with the paper's
-reference profiles: swing feet linear in x/y and parabolic in z, and the *moving box*
-ZMP region (IV-A) whose center is also the ZMP approximation x̃_z of the anticipative
-tail (14). Independent of the robot model: feet are given as sole poses and sizes.
+A straight walk along the feet's initial heading at an average speed, or any footstep list
+(:meth:`FootstepPlan.from_footsteps`, jismpc.footsteps: the straight walk is one of its generators),
+with the paper's reference profiles: swing feet linear in x/y (the yaw turning from lift-off to
+landing on the same time law) and parabolic in z, and the *moving box* ZMP region (IV-A), world-aligned,
+whose center is also the ZMP approximation x̃_z of the anticipative tail (14). Independent of the robot
+model: feet are given as sole poses and sizes.
 
 Timeline (s, from t = 0):
   [0, initial_double_support)          double support, box: held at the feet midpoint, then sliding
@@ -23,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jismpc import bounds, checks
+from jismpc import bounds, checks, footsteps
 from jismpc.errors import ConfigError
 
 FEET = ("left", "right")
@@ -156,22 +158,6 @@ class Phase:
     t_phase_end: float
 
 
-def _rectangle_corners(center: np.ndarray, yaw: float, half: np.ndarray) -> np.ndarray:
-    R = np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
-    signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-    return center[:2] + (signs * half) @ R.T
-
-
-def _rectangles_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """Separating-axis test on two rectangles given by their corners (4, 2)."""
-    for corners in (a, b):
-        for edge in (corners[1] - corners[0], corners[3] - corners[0]):
-            pa, pb = a @ edge, b @ edge
-            if pa.max() <= pb.min() + 1e-12 or pb.max() <= pa.min() + 1e-12:
-                return False
-    return True
-
-
 def _pose(name: str, value: object) -> np.ndarray:
     pose = np.asarray(value, dtype=np.float64)
     if pose.shape != (3,) or not np.all(np.isfinite(pose)):
@@ -179,27 +165,72 @@ def _pose(name: str, value: object) -> np.ndarray:
     return pose
 
 
+def _box_fits(a: float, b: float, A: float, B: float, yaw: float) -> bool:
+    """Whether a world-aligned box of half-sizes (a, b) fits in a sole of half-sizes (A, B) turned by ``yaw``."""
+    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
+    return a * c + b * s <= A + 1e-12 and a * s + b * c <= B + 1e-12
+
+
+def max_box_yaw(sole_size, box_size, resolution: float = 1e-4) -> float:
+    """The largest yaw (rad) up to which every footprint turned by at most it still holds the world-aligned
+    ZMP box (the controller's, IV-A): 0 if the box does not fit even unturned."""
+    (a, b), (A, B) = np.asarray(box_size, float) / 2, np.asarray(sole_size, float) / 2
+    if not _box_fits(a, b, A, B, 0.0):
+        return 0.0
+    grid = np.arange(0.0, math.pi / 2 + resolution, resolution)
+    c, s = np.cos(grid), np.sin(grid)
+    bad = np.flatnonzero((a * c + b * s > A + 1e-12) | (a * s + b * c > B + 1e-12))
+    return float(grid[bad[0] - 1]) if bad.size else math.pi / 2
+
+
 class FootstepPlan:
-    """Footsteps, swing-foot references and the moving ZMP box of a straight walk."""
+    """Footsteps, swing-foot references and the moving ZMP box of a walk: the straight walk of ``gait`` from
+    the two initial soles, or (:meth:`from_footsteps`) a list of footprints (jismpc.footsteps)."""
 
     def __init__(self, gait: GaitParams, left_sole: tuple[float, float, float],
                  right_sole: tuple[float, float, float], sole_length: float, sole_width: float,
                  zmp_box: tuple[float, float] = (0.1, 0.1)):
+        self._sizes(gait, sole_length, sole_width, zmp_box)
+        poses = {"left": _pose("left_sole", left_sole), "right": _pose("right_sole", right_sole)}
+        self._check_box_fits(poses)
+        self._build(gait, footsteps.check(footsteps.straight(gait, poses["left"], poses["right"]), *self.sole_size))
+
+    @classmethod
+    def from_footsteps(cls, gait: GaitParams, prints, sole_length: float, sole_width: float,
+                       zmp_box: tuple[float, float] = (0.1, 0.1)) -> FootstepPlan:
+        """The plan of a footstep list: the two initial soles (the first entry's foot swings first), then one
+        footprint per step, sides alternating; each a jismpc.footsteps.Footprint or ``(x, y, yaw, side)``.
+        The gait gives the timing and the swing; its ``steps`` and ``first_swing`` become the list's, its
+        ``speed`` and ``first_step`` are unused. Checked by :func:`jismpc.footsteps.check`, and the ZMP box
+        must fit inside every (rotated) sole: ConfigError naming the entry."""
+        plan = cls.__new__(cls)
+        plan._sizes(gait, sole_length, sole_width, zmp_box)
+        prints = footsteps.check(prints, sole_length, sole_width)
+        for i, f in enumerate(prints):
+            plan._check_box_fits({f.side: np.array([f.x, f.y, f.yaw])}, f"footsteps[{i}]: ")
+        plan._build(gait.replace(steps=len(prints) - 2, first_swing=prints[0].side), prints)
+        return plan
+
+    def _sizes(self, gait: GaitParams, sole_length: float, sole_width: float, zmp_box) -> None:
         if not isinstance(gait, GaitParams):
             raise ConfigError(f"gait must be a GaitParams, got {type(gait).__name__}")
-        self.gait = gait
         self.sole_size = np.array([checks.positive("sole_length", sole_length),
                                    checks.positive("sole_width", sole_width)])
         box = np.asarray(zmp_box, dtype=np.float64)
         if box.shape != (2,) or not np.all(np.isfinite(box)) or np.any(box <= 0.0):
             raise ConfigError(f"zmp_box must be two positive sizes (bx, by), got {zmp_box!r}")
         self.box_size = box
-        poses = {"left": _pose("left_sole", left_sole), "right": _pose("right_sole", right_sole)}
-        self._check_box_fits(poses)
-        self.heading = math.atan2(math.sin(poses["left"][2]) + math.sin(poses["right"][2]),
-                                  math.cos(poses["left"][2]) + math.cos(poses["right"][2]))
-        self.footsteps = self._build_footsteps(poses)
-        self._check_feet_apart()
+
+    def _build(self, gait: GaitParams, prints: list[footsteps.Footprint]) -> None:
+        """Timed footsteps, tracks, box knots and phases of checked footprints (both constructors)."""
+        self.gait = gait
+        self.footprints = prints
+        first = self.footprints[:2]
+        self.heading = math.atan2(sum(math.sin(f.yaw) for f in first), sum(math.cos(f.yaw) for f in first))
+        self.footsteps = [Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, -math.inf, -math.inf) for f in first]
+        for k, f in enumerate(self.footprints[2:]):
+            t_lift = gait.initial_double_support + k * gait.step_duration
+            self.footsteps.append(Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + gait.single_support))
         n = gait.steps
         walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
         self.duration = gait.initial_double_support + walking + gait.final_double_support
@@ -209,53 +240,27 @@ class FootstepPlan:
         self._segments = self._build_segments()
         self._seg_start = np.array([s[0] for s in self._segments])
 
+    def to_json(self) -> str:
+        """The plan as a footstep file (jismpc.footsteps): its footprints and the gait's timing."""
+        return footsteps.to_json(self.footprints, {k: getattr(self.gait, k) for k in footsteps.TIMING_FIELDS})
+
     @property
     def footstep_count(self) -> int:
         """Number of planned steps (the initial footprints excluded)."""
         return self.gait.steps
 
     # --- construction -------------------------------------------------------------
-    def _check_box_fits(self, poses: dict[str, np.ndarray]) -> None:
+    def _check_box_fits(self, poses: dict[str, np.ndarray], where: str = "") -> None:
         """The world-aligned box must fit in each (rotated) sole: ZMP constraints (IV-A)."""
         a, b = self.box_size / 2.0
         A, B = self.sole_size / 2.0
         for foot, pose in poses.items():
-            c, s = abs(math.cos(pose[2])), abs(math.sin(pose[2]))
-            if a * c + b * s > A + 1e-12 or a * s + b * c > B + 1e-12:
+            if not _box_fits(a, b, A, B, pose[2]):
                 raise ConfigError(
-                    f"zmp_box {tuple(self.box_size)} does not fit inside the {foot} sole "
-                    f"(sole_length={A * 2}, sole_width={B * 2}, yaw={pose[2]:.3f} rad)")
-
-    def _build_footsteps(self, poses: dict[str, np.ndarray]) -> list[Footstep]:
-        """[swing foot start, support foot start, landing of step 1, ..., landing of step n]."""
-        g = self.gait
-        d = np.array([math.cos(self.heading), math.sin(self.heading)])
-        normal = np.array([-d[1], d[0]])
-        if (poses["left"][:2] - poses["right"][:2]) @ normal <= 0.0:
-            raise ConfigError("left_sole must be on the left of right_sole (seen along the heading)")
-        swing, support = g.first_swing, _other(g.first_swing)
-        s_support = poses[support][:2] @ d
-        steps = [Footstep(foot, np.array([*poses[foot][:2], 0.0]), float(poses[foot][2]),
-                          -math.inf, -math.inf) for foot in (swing, support)]
-        for k in range(g.steps):
-            foot = swing if k % 2 == 0 else support
-            start = poses[foot][:2]
-            # step k lands (k + first_step) step lengths ahead; the last one closes beside the previous
-            advance = k + g.first_step if k < g.steps - 1 else max(k - 1 + g.first_step, 0.0)
-            s_target = s_support + advance * g.step_length
-            xy = start + (s_target - start @ d) * d
-            t_lift = g.initial_double_support + k * g.step_duration
-            steps.append(Footstep(foot, np.array([*xy, 0.0]), float(poses[foot][2]),
-                                  t_lift, t_lift + g.single_support))
-        return steps
-
-    def _check_feet_apart(self) -> None:
-        half = self.sole_size / 2.0
-        for a, b in zip(self.footsteps[:-1], self.footsteps[1:]):
-            if _rectangles_overlap(_rectangle_corners(a.position, a.yaw, half),
-                                   _rectangle_corners(b.position, b.yaw, half)):
-                raise ConfigError(f"left_sole and right_sole overlap (footprints at "
-                                  f"{a.position[:2].round(3)} and {b.position[:2].round(3)})")
+                    f"{where}zmp_box {tuple(self.box_size)} does not fit inside the {foot} sole "
+                    f"(sole_length={A * 2}, sole_width={B * 2}, yaw={pose[2]:.3f} rad): the controller's ZMP box is "
+                    f"world-aligned, footprints may turn at most {max_box_yaw(self.sole_size, self.box_size):.3f} rad "
+                    f"from the world x axis with this sole and box")
 
     def _foot_track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         prints = [f for f in self.footsteps if f.foot == foot]
