@@ -1,4 +1,5 @@
-"""The command line's argument types: numbers inside jismpc.bounds, LO:HI:STEP grids, pushes, output folders.
+"""The command line's argument types: numbers inside jismpc.bounds, LO:HI:STEP grids, pushes, footstep sources,
+output folders.
 
 Each is an argparse ``type=`` (or adds flags); a bad value is an ``argparse.ArgumentTypeError`` whose
 message the parser turns into one line and exit status 2.
@@ -71,6 +72,43 @@ def values(bound):
             raise argparse.ArgumentTypeError(str(exc).removeprefix("values: ")) from None
 
     return parse
+
+
+def _triple(text: str, names: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers {names}, got {text!r}") from None
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected three finite numbers {names}, got {text!r}")
+    return values
+
+
+def step(text: str):
+    """DX,DY,DYAW: a repeated step (jismpc.footsteps.Repeat)."""
+    from .footsteps import Repeat
+
+    try:
+        return Repeat(*_triple(text, "DX,DY,DYAW"))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def target(text: str):
+    """X,Y,YAW: a target pose in the world frame (jismpc.footsteps.ToPose)."""
+    from .footsteps import ToPose
+
+    try:
+        return ToPose(*_triple(text, "X,Y,YAW"))
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def file_path(text: str) -> Path:
+    if not text.strip() or "\x00" in text:
+        raise argparse.ArgumentTypeError(f"expected a file path, got {text!r}")
+    return Path(text)
 
 
 def out_path(text: str) -> Path:

@@ -59,6 +59,11 @@ STEPS = Bound(0, 200, "steps", integer=True)
 COM_HEIGHT = Bound(0.2, 2.0, "m")
 SWING_HEIGHT = Bound(0.005, 0.5, "m")
 STANCE_TIME = Bound(0.0, 10.0, "s", lo_open=True)  # the initial and final double supports (a plan file's)
+# footstep sources (jismpc.footsteps): a repeated step's displacement and turn, a target pose
+STEP_OFFSET = Bound(-2.0, 2.0, "m")
+STEP_TURN = Bound(-0.5, 0.5, "rad")  # jismpc.footsteps.MAX_STEP_YAW
+TARGET = Bound(-100.0, 100.0, "m")  # with strides >= 0.01 m: at most ~14,000 steps, refused beyond STEPS
+TARGET_YAW = Bound(-math.pi, math.pi, "rad")
 # a push (jismpc.sim.Push)
 PUSH_FORCE = Bound(0.0, 5000.0, "N")
 PUSH_ANGLE = Bound(-3600.0, 3600.0, "deg")

@@ -1,4 +1,4 @@
-"""Command line: ``jismpc walk``, ``push-campaign``, ``sweep``, ``replay``, ``diagnose``, ``reach``, ``experiment``.
+"""Command line: ``jismpc walk``, ``plan``, ``push-campaign``, ``sweep``, ``replay``, ``diagnose``, ``reach``, ``experiment``.
 
 Exit status: 0 the plan was walked; 1 the run finished but the robot fell or the controller
 failed; 2 bad input (one line on stderr, nothing written); 130 interrupted (SIGINT or SIGTERM: the
@@ -21,7 +21,7 @@ from pathlib import Path
 # OpenBLAS threads made a 260x260 factorization 2x slower at the median and 300x at p95.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from .arguments import add_out, bounded, number, push, values
+from .arguments import add_out, bounded, file_path, number, push, step, target, values
 from .errors import ConfigError, JisMpcError
 from .zmp_height import ZMP_HEIGHTS
 
@@ -48,6 +48,18 @@ def _robot_and_gait(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--single-support", type=bounded(bounds.SINGLE_SUPPORT), help="s")
 
 
+def _footstep_flags(parser: argparse.ArgumentParser, with_file: bool) -> None:
+    """--footsteps (walk), --step and --to: where the footprints come from (default: the gait's straight walk)."""
+    group = parser.add_mutually_exclusive_group()
+    if with_file:
+        group.add_argument("--footsteps", type=file_path, metavar="PLAN.json",
+                           help="walk a footstep plan file (docs/footsteps.md; `jismpc plan` writes one)")
+    group.add_argument("--step", type=step, metavar="DX,DY,DYAW",
+                       help="--steps steps, each footprint DX, DY m from the previous in its heading frame, turned DYAW rad")
+    group.add_argument("--to", type=target, metavar="X,Y,YAW",
+                       help="turn, walk (strides up to speed x step duration) and turn to the pose X, Y m, YAW rad (world)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     from . import bounds
     from .robot import ROBOTS
@@ -58,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     w = sub.add_parser("walk", help="walk a footstep plan in DART and write summary, log and plots")
     _robot_and_gait(w)
     w.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps")
+    _footstep_flags(w, with_file=True)
     w.add_argument("--com-height", type=bounded(bounds.COM_HEIGHT), help="m, desired CoM height")
     w.add_argument("--no-gait-tuning", action="store_true",
                    help="the gait preset as the paper gives it, without the robot's tuning of it (a GaitTuning in "
@@ -78,6 +91,11 @@ def build_parser() -> argparse.ArgumentParser:
     add_out(w, "walk")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.add_argument("--no-replay", action="store_true", help="skip replay.html and snapshots.png")
+    f = sub.add_parser("plan", help="print a footstep plan file (JSON) for `jismpc walk --footsteps`")
+    _robot_and_gait(f)
+    f.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps")
+    f.add_argument("--no-gait-tuning", action="store_true", help="the gait preset without the robot's tuning of it")
+    _footstep_flags(f, with_file=False)
     r = sub.add_parser("replay", help="re-create replay.html and snapshots.png from a run folder")
     r.add_argument("run_dir", type=Path)
     d = sub.add_parser("diagnose", help="which constraints of a saved QP conflict (a run folder's qp_failure.npz)")
@@ -141,6 +159,20 @@ def _gait_overrides(args) -> dict:
     return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg, None) is not None}
 
 
+def _footsteps(args):
+    """The footstep source of --footsteps, --step or --to (None: the gait's straight walk), the flags it
+    leaves no meaning to refused."""
+    path, src = getattr(args, "footsteps", None), args.step or args.to
+    if path is not None:
+        src = path
+    if args.steps is not None and (path is not None or args.to is not None):
+        raise ConfigError(f"--steps: {'the plan file (--footsteps)' if path is not None else 'the target (--to)'} "
+                          f"sets the number of steps")
+    if args.speed is not None and (path is not None or args.step is not None):
+        raise ConfigError(f"--speed: {'the plan file (--footsteps)' if path is not None else '--step'} sets the strides")
+    return src
+
+
 def _run_folder(args, kind: str):
     """The command's RunFolder (jismpc.runs), its target checked before any work."""
     from .runs import RunFolder, fresh_name
@@ -185,7 +217,8 @@ def cmd_walk(args) -> int:
         raise ConfigError("--track: JIS-MPC's option; the IS-MPC baseline tracks the ZMP box's center")
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
-                        push=args.push, mpc_overrides=mpc, simulator=args.sim, gait_tuning=not args.no_gait_tuning)
+                        push=args.push, mpc_overrides=mpc, simulator=args.sim, gait_tuning=not args.no_gait_tuning,
+                        footsteps=_footsteps(args))  # a footstep list checked against the robot here, before any file
     with _run_folder(args, "walk") as folder:
         bar = Progress(not args.quiet, f"{config.robot} {config.gait}")
         result = walk(config, out_dir=folder.work, progress=bar)
@@ -205,6 +238,9 @@ def cmd_walk(args) -> int:
     if swings := describe(s["swings"]):
         print(swings)
     print(_describe_posture(s["posture"]))
+    e = s["final_base_pose_error"]
+    print(f"final base pose: {100 * e['position_m']:.1f} cm and {e['yaw_rad']:+.3f} rad from where the plan leaves it "
+          f"({s['footsteps']['text']})")
     if tuning := s["gait_tuning"]:
         settings = ", ".join(f"{k} {v}" for part in ("gait", "mpc") for k, v in tuning[part].items())
         print(f"gait tuning of {s['robot']}'s {config.gait} (docs/limitations.md; --no-gait-tuning drops it): {settings}")
@@ -227,6 +263,17 @@ def _describe_failure(failure: dict) -> str:
     if failure["qp_file"]:
         line += f"; the QP is in {failure['qp_file']}"
     return line
+
+
+def cmd_plan(args) -> int:
+    from .robot import Robot
+    from .run import WalkConfig, make_plan
+
+    config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
+                        gait_tuning=not args.no_gait_tuning, footsteps=_footsteps(args))
+    plan = make_plan(Robot(config.robot), config.gait_params(), config.footsteps)
+    sys.stdout.write(plan.to_json())
+    return EXIT_OK
 
 
 def cmd_diagnose(args) -> int:
@@ -398,7 +445,7 @@ def _main(argv: list[str] | None) -> int:
     try:
         args = build_parser().parse_args(argv)
         args.argv = argv
-        command = {"walk": cmd_walk, "replay": cmd_replay, "diagnose": cmd_diagnose, "push-campaign": cmd_push_campaign,
+        command = {"walk": cmd_walk, "plan": cmd_plan, "replay": cmd_replay, "diagnose": cmd_diagnose, "push-campaign": cmd_push_campaign,
                    "experiment": cmd_experiment, "reach": cmd_reach, "sweep": cmd_sweep}[args.command]
         return command(args)
     except ConfigError as exc:

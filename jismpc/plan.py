@@ -257,7 +257,7 @@ class FootstepPlan:
         for foot, pose in poses.items():
             if not _box_fits(a, b, A, B, pose[2]):
                 raise ConfigError(
-                    f"{where}zmp_box {tuple(self.box_size)} does not fit inside the {foot} sole "
+                    f"{where}zmp_box {tuple(float(x) for x in self.box_size)} does not fit inside the {foot} sole "
                     f"(sole_length={A * 2}, sole_width={B * 2}, yaw={pose[2]:.3f} rad): the controller's ZMP box is "
                     f"world-aligned, footprints may turn at most {max_box_yaw(self.sole_size, self.box_size):.3f} rad "
                     f"from the world x axis with this sole and box")

@@ -29,8 +29,11 @@ def write_walk_plots(out_dir: Path, log: dict, summary: dict) -> list[Path]:
 
 
 def _title(summary: dict) -> str:
+    """Robot, controller, the plan in words (summary.json's ``footsteps``; a straight walk's speed and step time)
+    and the outcome."""
     g = summary["gait"]
-    return (f"{summary['robot']} / {summary['controller']}-MPC, {g['speed']} m/s, {g['step_duration']} s steps: "
+    plan = (summary.get("footsteps") or {}).get("text") or f"{g['speed']} m/s, {g['step_duration']} s steps"
+    return (f"{summary['robot']} / {summary['controller']}-MPC, {plan}: "
             f"{outcome(summary)} ({summary['steps_completed']}/{summary['steps_planned']} steps)")
 
 

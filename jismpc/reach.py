@@ -64,11 +64,12 @@ class StanceProblem:
     ``pelvis_yaw``: how far (rad) the pelvis may turn, the waist turning the torso back; ``arm_range``:
     how far (rad) each joint outside the legs-to-torso chain may leave the standing posture;
     ``heel_toe``: how far (rad) the rear sole may pivot on its toe edge (heel up) and the front one on
-    its heel edge (toe up), each edge on its footprint's; 0: both soles flat.
+    its heel edge (toe up), each edge on its footprint's; 0: both soles flat. ``width``: the soles' lateral
+    distance w (m; default: the standing stance's).
     """
 
     def __init__(self, robot: Robot, pelvis_yaw: float = 0.0, arm_range: float = 0.0, heel_toe: float = 0.0,
-                 tol: float = 1e-6):
+                 tol: float = 1e-6, width: float | None = None):
         for name, value, top in (("pelvis_yaw", pelvis_yaw, np.pi), ("arm_range", arm_range, np.pi),
                                  ("heel_toe", heel_toe, np.pi / 2)):
             if not (np.isfinite(value) and 0 <= value <= top):
@@ -82,7 +83,7 @@ class StanceProblem:
         pin.framesForwardKinematics(m, self._data, q0)
         self._R_torso = self._data.oMf[self._torso].rotation.copy()
         soles = robot.sole_placements(q0)
-        self.width = float(abs(soles["lf"][0][1] - soles["rf"][0][1]))
+        self.width = float(abs(soles["lf"][0][1] - soles["rf"][0][1])) if width is None else checks.positive("width", width)
         chain = set()
         for fid in (*self._fids, self._torso):
             chain.update(m.supports[m.frames[fid].parentJoint])
@@ -222,6 +223,30 @@ def stride_reach(robot: Robot, step_length: float, step_duration: float, single_
                        margin_m=min(events["touchdown"] - lo, hi - events["lift_off"]))
         rows.append(row)
     return rows
+
+
+def check_strides(robot: Robot, footprints, com_height: float) -> None:
+    """Each step of a footstep list (jismpc.footsteps) within the legs' span: for the displacement of the
+    landing footprint from the one it lands beside, in that one's frame (forward ``a``, sideways ``w``), a
+    stance exists with both soles flat ``|a|`` apart forward and ``|w|`` sideways (the robot is left-right
+    symmetric), the torso upright and the CoM midway at ``com_height`` (the legs' most favourable place: a
+    necessary condition, not a walk). The feet's relative yaw is not modelled. A ConfigError names the first
+    step beyond reach; a few tens of ms per distinct stride."""
+    checks.positive("com_height", com_height)
+    seen: dict[tuple[float, float], bool] = {}
+    problems: dict[float, StanceProblem] = {}
+    for i in range(2, len(footprints)):
+        f, support = footprints[i], footprints[i - 1]
+        c, s = np.cos(support.yaw), np.sin(support.yaw)
+        dx, dy = f.x - support.x, f.y - support.y
+        ahead, side = round(abs(c * dx + s * dy), 3), round(abs(-s * dx + c * dy), 3)
+        if (ahead, side) not in seen:
+            problem = problems.setdefault(side, StanceProblem(robot, width=max(side, 1e-3)))
+            seen[(ahead, side)] = problem.solve(ahead, ahead / 2, com_height).reachable
+        if not seen[(ahead, side)]:
+            raise ConfigError(f"footsteps[{i}] (step {i - 1}, {f.side}): {robot.name}'s legs cannot span its stride, "
+                              f"{ahead:.3f} m ahead of the {support.side} sole and {side:.3f} m beside it: no stance "
+                              f"with both soles flat, the CoM midway at {com_height:.3f} m and the joints in their limits")
 
 
 HEADER = f"{'CoM height':>10s}  {'CoM window':<24s}  {'touchdown':<40s}  lift-off"

@@ -52,11 +52,14 @@ class RunLog:
         return qs
 
     def title(self) -> str:
-        """One line naming robot, controller and gait."""
+        """One line naming robot, controller and gait (and a footstep list's source)."""
         s = self.summary
         gait = " · ".join(f"{k.replace('_', ' ')} {v:.3g}{GAIT_UNITS.get(k, '')}" if is_number(v) else f"{v}"
-                          for k, v in s["gait"].items())
+                          for k, v in s["gait"].items() if v is not None)
         robot = s["robot"].upper() if len(s["robot"]) <= 3 else s["robot"].capitalize()
+        plan = s.get("footsteps")
+        if isinstance(plan, dict) and plan.get("kind") not in (None, "straight") and isinstance(plan.get("text"), str):
+            gait = f"{plan['text']} · {gait}"
         return f"{robot} · {CONTROLLER_LABELS.get(s['controller'], s['controller'])} · {gait}"
 
 

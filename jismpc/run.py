@@ -18,12 +18,14 @@ from pathlib import Path
 import numpy as np
 
 from . import bounds
+from . import footsteps as fsteps
 from .errors import ConfigError
 from .estimation import CoMKalmanFilter, KalmanConfig
 from .plan import GAITS, FootstepPlan, GaitParams
 from .robot import ROBOTS, GaitTuning, Robot
 from .runs import write_json, write_log
 from .swings import swing_report
+from .walk_plan import check_footsteps, final_base_pose_error, footsteps_report, make_plan
 
 CONTROLLERS = ("jis", "is")
 SIMULATORS = ("dart", "ideal")  # jismpc.sim.Simulation, jismpc.ideal.IdealLoop
@@ -47,6 +49,10 @@ class WalkConfig:
     # the robot preset's GaitTuning of this gait (robot.RobotPreset.gaits); False: the gait as jismpc.plan.GAITS
     # has it, with the robot's own weights
     gait_tuning: bool = True
+    # where the footprints come from (jismpc.footsteps): None, the gait's straight walk; a plan file's path (its
+    # timing fields override the gait preset's), a (dx, dy, dyaw) repeat of the gait's steps (footsteps.Repeat)
+    # or a footsteps.ToPose. Checked with the robot when the config is made (its soles, the ZMP box, the legs' reach)
+    footsteps: object = None
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -59,11 +65,28 @@ class WalkConfig:
             raise ConfigError(f"simulator: unknown {self.simulator!r}; valid: {list(SIMULATORS)}")
         if self.simulator == "ideal" and self.push is not None:
             raise ConfigError("push: the ideal loop applies no forces; push with simulator 'dart'")
-        bounds.check_walk(self.gait_params(), self.push)  # validates the overrides, then their bounds
+        object.__setattr__(self, "footsteps", fsteps.source(self.footsteps))
+        src = self.footsteps
+        if src is not None:
+            if "steps" in self.gait_overrides and not isinstance(src, fsteps.Repeat):
+                raise ConfigError(f"steps: the footstep {'file' if isinstance(src, fsteps.PlanFile) else 'target'} "
+                                  f"sets the number of steps; drop the override")
+            if "speed" in self.gait_overrides and not src.uses_speed:
+                raise ConfigError("speed: a footstep file or repeat sets the strides itself; drop the override")
+        # validates the overrides, then their bounds (the push against the plan's duration below, for a footstep list)
+        bounds.check_walk(self.gait_params(), self.push if src is None else None)
         bounds.check_options(self.controller, self.track, self.mpc_overrides, _settings(self.controller))
+        if src is not None:
+            check_footsteps(self)
 
     def gait_params(self) -> GaitParams:
-        return GAITS[self.gait].replace(**{**self.tuning().gait, **self.gait_overrides})
+        """The gait preset with the robot's tuning, a plan file's timing (and step count) and the overrides."""
+        src = self.footsteps
+        timing = src.timing if isinstance(src, fsteps.PlanFile) else {}
+        gait = GAITS[self.gait].replace(**{**self.tuning().gait, **timing, **self.gait_overrides})
+        if isinstance(src, fsteps.PlanFile):
+            gait = gait.replace(steps=len(src.prints) - 2, first_swing=src.prints[0].side)
+        return gait
 
     def tuning(self) -> GaitTuning:
         """What the robot preset changes in this gait preset (none with ``gait_tuning=False``)."""
@@ -91,16 +114,6 @@ def applied_tuning(config: WalkConfig) -> dict | None:
 def gait_preset(robot: str, gait: str) -> GaitParams:
     """The gait preset as ``robot`` walks it: jismpc.plan.GAITS with the robot preset's GaitTuning."""
     return WalkConfig(robot=robot, gait=gait).gait_params()
-
-
-def make_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
-    """The footstep plan that starts from the robot's standing posture ``q0``."""
-    lin = robot.linearize(robot.q0[None], np.zeros((1, robot.nv)))
-    yaw = [float(np.arctan2(R[1, 0], R[0, 0])) for R in (lin.lf_rot[0], lin.rf_rot[0])]
-    return FootstepPlan(
-        gait, (*lin.lf_pos[0, :2], yaw[0]), (*lin.rf_pos[0, :2], yaw[1]),
-        robot.sole_length, robot.sole_width, tuple(robot.zmp_box),
-    )
 
 
 # How finely a gait preset needs its horizon sampled (the same T_C = 1 s and T_H = 2 s), for both
@@ -154,14 +167,15 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     """Simulate ``config`` (in DART, or the ideal loop) until the plan ends or the robot falls; write
     results to ``out_dir``. ``sim_config``: a SimConfig (DART) or IdealConfig (ideal loop)."""
     robot = Robot(config.robot)
-    gait = config.gait_params()
-    plan = make_plan(robot, gait)
+    plan = make_plan(robot, config.gait_params(), config.footsteps)
+    gait = plan.gait  # a footstep list's: its steps
     ctrl = make_controller(config, robot, plan)
     sim = _make_loop(config, robot, sim_config)
     sim.reset()
     dt = sim.config.dt
     kf = CoMKalmanFilter(KalmanConfig(dt=dt))
     q, v = sim.state()
+    q_start = q.copy()
     lin = robot.linearize(q[None], v[None])
     kf.reset(lin.com[0], lin.com_vel[0])
     log = {k: [] for k in LOG_BASE + [f"q_{n}" for n in robot.joint_names]}
@@ -182,7 +196,8 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         summary = dict(robot=robot.name, controller=config.controller, simulator=config.simulator, fell=False,
                        steps_planned=gait.steps, steps_completed=0, sim_time_s=0.0, qp_failures=0)
     else:
-        summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall)
+        summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,
+                           q_start)
     summary["interrupted"] = interrupted
     summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure and not interrupted)
     if out_dir is not None:
@@ -362,7 +377,8 @@ def _log_soles(log, soles: dict, plan: FootstepPlan, t: float, lead: float) -> N
         log[f"{side}_sole_z_ref"].append(float(plan.foot_references(side, np.array([t]), lead)[0][0, 2]))
 
 
-def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall) -> dict:
+def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,
+             q_start=None) -> dict:
     q, _ = sim.state()
     qj = np.array([log[f"q_{n}"] for n in robot.joint_names])
     viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
@@ -371,8 +387,10 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     params = getattr(ctrl, "params", None)
     return dict(
         robot=robot.name, controller=config.controller, simulator=config.simulator,
-        gait=dict(speed=gait.speed, step_duration=gait.step_duration, single_support=gait.single_support,
+        gait=dict(speed=gait.speed if config.footsteps is None or config.footsteps.uses_speed else None,
+                  step_duration=gait.step_duration, single_support=gait.single_support,
                   steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
+        footsteps=footsteps_report(config.footsteps, gait),
         joint_limits=config.joint_limits, track=config.track,
         zmp_height=str(getattr(params, "zmp_height", "constant")), qp_solver=str(getattr(params, "qp_solver", "osqp")),
         heel_off=asdict(params.heel_off) if getattr(params, "heel_off", None) is not None else None,
@@ -388,6 +406,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         joint_limit_violation_rad=float(viol.max(initial=0.0)),
         feasibility_margin_min_m=float(min(margins, default=math.nan)),
         final_base_position=[float(x) for x in q[:3]],
+        final_base_pose_error=final_base_pose_error(plan, q if q_start is None else q_start, q),
         arm_swing_opposition=arm_swing_opposition(robot, log),
         footsteps_planned=[[float(f.position[0]), float(f.position[1]), float(f.yaw), f.foot] for f in plan.footsteps],
         push=None if config.push is None else asdict(config.push),
