@@ -271,7 +271,8 @@ def to_pose(left, right, x: float, y: float, yaw: float, stride: float, turn: fl
 
     def turn_by(angle: float) -> None:
         count = math.ceil(abs(angle) / turn - 1e-9)
-        moves.extend([(0.0, 0.0, angle / count)] * count)
+        if count > 0:
+            moves.extend([(0.0, 0.0, angle / count)] * count)
 
     facing, sign = theta0, 1.0
     if dist > 1e-9:
