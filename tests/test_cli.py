@@ -31,6 +31,19 @@ BAD = [
     (["reach", "--arm-range", "4"], "arm_range"),
     (["reach", "--heel-toe", "2"], "heel_toe"),
     (["fly"], "command"),
+    (["walk", "--footsteps", "no-such.json"], "no plan file at no-such.json"),
+    (["walk", "--footsteps", ""], "--footsteps"),
+    (["walk", "--step", "0.1,0"], "--step: expected three finite numbers DX,DY,DYAW"),
+    (["walk", "--step", "0.1,0,0.7"], "dyaw"),
+    (["walk", "--step", "0,0.2,0", "--sim", "ideal"], "footsteps[4] (step 3 of 10, right): the sole overlaps"),
+    (["walk", "--step", "0.9,0,0", "--sim", "ideal"], "g1's legs cannot span its stride"),
+    (["walk", "--step", "0.1,0,0.15", "--sim", "ideal"], "at most 0.104 rad from the world x axis"),
+    (["walk", "--step", "0.1,0,0", "--to", "1,0,0"], "not allowed with argument --step"),
+    (["walk", "--to", "1,nan,0"], "--to"),
+    (["walk", "--to", "1,0,0", "--steps", "3"], "--steps: the target (--to) sets the number of steps"),
+    (["walk", "--step", "0.1,0,0", "--speed", "0.2"], "--speed: --step sets the strides"),
+    (["plan", "--to", "0.5,0.2,0.1"], "zmp_box"),
+    (["plan", "--footsteps", "p.json"], "unrecognized arguments"),
 ]
 
 
@@ -47,10 +60,38 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle):
     assert not out.exists() and not (tmp_path / "runs").exists()
 
 
+def test_a_plan_file_written_by_jismpc_plan_walks(tmp_path):
+    """`jismpc plan` prints a sidestep plan; `jismpc walk --footsteps` walks it in the ideal loop (exit 0) and
+    says where the base ended; a broken file is one line and exit 2."""
+    import json
+
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "plan", "--step", "0,0.05,0", "--steps", "4"],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    doc = json.loads(proc.stdout)
+    assert len(doc["footsteps"]) == 6 and doc["step_duration"] == 1.0 and doc["single_support"] == 0.7
+    (tmp_path / "side.json").write_text(proc.stdout)
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--footsteps", "side.json", "--sim", "ideal", "--quiet",
+                           "--no-replay", "--out", str(out)], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "walked: 4/4 steps" in proc.stdout and "final base pose:" in proc.stdout and "4 steps of side.json" in proc.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["footsteps"] == dict(kind="file", path="side.json", text="4 steps of side.json, 1.0 s each")
+    assert s["final_base_pose_error"]["position_m"] < 0.05 and s["gait"]["speed"] is None
+    doc["footsteps"][3]["yaw"] = "a lot"
+    (tmp_path / "bad.json").write_text(json.dumps(doc))
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--footsteps", "bad.json", "--out", str(tmp_path / "b")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2 and proc.stderr.strip() == ("jismpc: error: bad.json: footsteps[3].yaw: expected a finite "
+                                                            "number in [-10000, 10000] rad, got 'a lot'")
+    assert not (tmp_path / "b").exists() and not list(tmp_path.glob(".b.*")) and not list(tmp_path.glob("b.*"))
+
+
 def test_help_lists_the_commands():
     proc = subprocess.run([sys.executable, "-m", "jismpc", "--help"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0
-    for command in ("walk", "replay", "diagnose", "push-campaign", "experiment", "reach", "sweep"):
+    for command in ("walk", "plan", "replay", "diagnose", "push-campaign", "experiment", "reach", "sweep"):
         assert command in proc.stdout
 
 

@@ -37,12 +37,24 @@ NASTY = ["", " ", "0", "-0", "1", "-1", "2", "0.5", "0.7", "1e300", "-1e300", "1
 VALUES = st.one_of(st.sampled_from(NASTY), st.floats(allow_nan=True, allow_infinity=True).map(repr),
                    st.integers(-10**12, 10**12).map(str), st.text(max_size=6))
 PATHS = st.sampled_from(["o", "o/deeper", "full", "link", "afile", "afile/sub", "", "/dev/null", "runs", "o\x00x"])
+# footstep plan files: the sandbox's standing.json (G1's soles, no step) and broken.json, or any path above
+PLANS = st.one_of(st.sampled_from(["standing.json", "broken.json", "missing.json"]), PATHS)
+TRIPLES = st.one_of(st.sampled_from(["0,0,0", "0,0.05,0", "-0.1,0,0", "0.1,0,0.6", "0,0.3,0", "1e300,0,0", "0,0"]),
+                    VALUES)
+STANDING = ('{"footsteps": [{"x": 0, "y": -0.1185, "yaw": 0, "side": "right"},\n'
+            '               {"x": 0, "y": 0.1185, "yaw": 0, "side": "left"}], "single_support": 0.6}\n')
 
 FLAGS = {  # flag -> value strategy (None: a switch)
     "walk": {"--robot": VALUES, "--gait": VALUES, "--speed": VALUES, "--step-duration": VALUES,
              "--single-support": VALUES, "--com-height": VALUES, "--controller": VALUES, "--track": VALUES,
              "--zmp-height": VALUES, "--qp-solver": VALUES, "--push": VALUES, "--no-joint-limits": None,
-             "--no-gait-tuning": None, "--out": PATHS, "--overwrite": None},
+             "--no-gait-tuning": None, "--out": PATHS, "--overwrite": None, "--step": TRIPLES},
+    # without --steps 0 (FIXED): a plan file and a target set the count; cheap ones walk 0 steps, e.g. --to 0,0,0
+    "walk-plan": {"--robot": VALUES, "--gait": VALUES, "--step-duration": VALUES, "--single-support": VALUES,
+                  "--speed": VALUES, "--com-height": VALUES, "--footsteps": PLANS, "--to": TRIPLES,
+                  "--no-gait-tuning": None, "--out": PATHS, "--overwrite": None},
+    "plan": {"--robot": VALUES, "--gait": VALUES, "--speed": VALUES, "--step-duration": VALUES, "--steps": VALUES,
+             "--single-support": VALUES, "--step": TRIPLES, "--to": TRIPLES, "--no-gait-tuning": None},
     "push-campaign": {"--robot": VALUES, "--controllers": VALUES, "--directions": VALUES, "--forces": VALUES,
                       "--time": VALUES, "--duration": VALUES, "--speed": VALUES, "--workers": VALUES,
                       "--mode": VALUES, "--scheduler": VALUES, "--out": PATHS, "--overwrite": None},
@@ -55,6 +67,7 @@ FLAGS = {  # flag -> value strategy (None: a switch)
     "experiment": {"--robot": VALUES, "--workers": VALUES, "--sim": VALUES, "--out": PATHS, "--overwrite": None},
 }
 FIXED = {"walk": ["--sim", "ideal", "--steps", "0", "--no-replay", "--quiet"], "push-campaign": ["--quiet"],
+         "walk-plan": ["--sim", "ideal", "--no-replay", "--quiet"], "plan": [],
          "sweep": ["--quiet", "--steps", "1"], "reach": [], "experiment": ["--quiet"]}
 
 
@@ -62,7 +75,8 @@ def argv_of(command: str, positional=None):
     flags = FLAGS[command]
     pair = st.sampled_from(sorted(flags)).flatmap(
         lambda f: st.just([f]) if flags[f] is None else flags[f].map(lambda v, f=f: [f, v]))
-    return st.lists(pair, max_size=6).map(lambda pairs: [command, *([] if positional is None else [positional]),
+    name = command.removesuffix("-plan")  # walk-plan: the walk command with other flags
+    return st.lists(pair, max_size=6).map(lambda pairs: [name, *([] if positional is None else [positional]),
                                                          *FIXED[command], *(x for p in pairs for x in p)])
 
 
@@ -78,6 +92,8 @@ def sandbox():
         (base / "full" / "keep.txt").write_text("keep")
         (Path(root) / "victim.txt").write_text("precious")
         (base / "link").symlink_to(Path(root) / "victim.txt")
+        (base / "standing.json").write_text(STANDING)
+        (base / "broken.json").write_text(STANDING.replace("0.1185", '"x"', 1))
         os.chdir(base)
         try:
             yield base
@@ -182,7 +198,7 @@ def stand_ins(monkeypatch):
 
 # --- one property per command ---------------------------------------------------------------------------
 
-@pytest.mark.parametrize("command", ["walk", "push-campaign", "sweep", "reach"])
+@pytest.mark.parametrize("command", ["walk", "walk-plan", "plan", "push-campaign", "sweep", "reach"])
 @FUZZ
 @given(data=st.data())
 def test_fuzz_command(stand_ins, command, data):
