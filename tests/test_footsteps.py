@@ -380,3 +380,17 @@ def test_g1_walks_a_sidestep_and_a_backward_plan_in_the_ideal_loop(step):
     planned = np.array([f[:2] for f in s["footsteps_planned"]])
     moved = planned[-2:].mean(axis=0) - planned[:2].mean(axis=0)
     np.testing.assert_allclose(moved, (4 * step[0], 4 * step[1]), atol=1e-9)  # 4 moving steps of 6
+
+
+@pytest.mark.slow  # DART, about 15 s
+def test_g1_walks_a_small_turn_in_dart():
+    """0.05 rad a step, 0.1 rad in all: G1's world-aligned ZMP box fits its soles up to 0.104 rad. Measured:
+    4/4, the base 1.9 cm and -0.073 rad from where the plan leaves it (the straight 4 steps: 2.2 cm and
+    -0.081 rad: G1's pelvis drifts so on any plan)."""
+    from jismpc.run import WalkConfig, walk
+
+    s = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), gait_overrides={"steps": 4})).summary
+    assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 4
+    assert [f[2] for f in s["footsteps_planned"]] == pytest.approx([0, 0, 0, 0.05, 0.1, 0.1])
+    assert s["final_base_pose_error"]["position_m"] < 0.05 and abs(s["final_base_pose_error"]["yaw_rad"]) < 0.12
+    assert max(r["landing_error_m"] for r in s["swings"]) < 0.02
