@@ -12,7 +12,12 @@ KKT-certified solution; and runs a short closed loop in DART for the real-time f
     python bench/iter_time.py [--robot g1|talos] [--iterations N] [--json FILE]
                               [--qp-solver osqp|proxqp|daqp|all] [--source kinematic|dart]
                               [--samples K] [--walk-seconds S] [--formulation sparse|condensed]
-                              [--baseline KEY=VALUE ...] [--quiet]
+                              [--baseline KEY=VALUE ...] [--walks all|none|ROBOT:GAIT[:push],...]
+                              [--walk-steps N] [--quiet]
+
+Then it walks the standard, short-step and long-step gaits of both robots and a 40 N push in DART, as
+``jismpc walk`` runs them (``bench/gait_walks.py``: ~10 min; ``--walks none`` skips them), and prints per walk
+the step time (median / p95 / max), its parts, deadline misses and the real-time factor.
 
 ``--baseline KEY=VALUE`` (repeatable; OSQPSettings or MPCParams fields, e.g. ``eps_abs=1e-5``
 or ``zmp_height=varying``) steps a
@@ -59,6 +64,9 @@ from jismpc.robot import ROBOTS, Robot
 from jismpc.solvers import SOLVERS as ADAPTERS
 from jismpc.solvers import available, make_solver
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/gait_walks.py, its neighbour
+from gait_walks import WALKS, format_table, parse_walks, walk_table  # noqa: E402
+
 PARTS = ("linearize", "assemble", "solve", "other")
 DT = 0.01  # s, control period of the rollout and of the simulator
 SOLVERS = tuple(ADAPTERS)
@@ -77,6 +85,8 @@ class BenchConfig:
     progress: bool = True
     formulation: str = "sparse"  # the QP OSQP solves in the loop: "sparse" (lifted) or "condensed"
     baseline: tuple[tuple[str, object], ...] = ()  # OSQPSettings/MPCParams overrides of an A/B controller; () = none
+    walks: str = "all"  # closed-loop walks in DART, per gait and robot (bench/gait_walks.py): all, none, or a list
+    walk_steps: int | None = None  # their steps (None: each gait preset's)
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -95,6 +105,9 @@ class BenchConfig:
             raise ConfigError(f"--formulation: unknown {self.formulation!r}; valid: ['sparse', 'condensed']")
         if self.baseline:
             self.baseline_overrides()  # ConfigError naming a bad field or value
+        parse_walks(self.walks)  # ConfigError naming a bad walk
+        if self.walk_steps is not None and not (isinstance(self.walk_steps, int) and self.walk_steps >= 1):
+            raise ConfigError(f"--walk-steps: expected an integer >= 1, got {self.walk_steps!r}")
 
     def baseline_overrides(self) -> dict | None:
         """The A/B controller's MPCParams overrides (OSQPSettings fields into its ``osqp``), None without."""
@@ -548,7 +561,9 @@ def bench(config: BenchConfig) -> dict:
         progress.say(f"closed loop in DART, A/B controller ({dict(config.baseline)})")
         ab_walk, _ = closed_loop(config.robot, overrides if config.source != "dart" else {"steps": steps}, progress,
                                  config.baseline_overrides())
-    return report(config, n, rec, solvers, certified, cost, walk_summary, ab_walk)
+    doc = report(config, n, rec, solvers, certified, cost, walk_summary, ab_walk)
+    doc["walks"] = walk_table(parse_walks(config.walks), config.walk_steps, say=progress.say)
+    return doc
 
 
 def report(config: BenchConfig, n: int, rec: Record, solvers: dict, certified: int, cost: dict,
@@ -630,6 +645,9 @@ def table(doc: dict) -> str:
     lines.append(f"\nreal-time factor (DART closed loop, {cl['sim_time_s']:.2f} s simulated in {cl['wall_time_s']:.1f} s, "
                  f"{cl['controller_s']:.1f} s of it in the controller{', fell' if cl['fell'] else ''}): "
                  f"{doc['real_time_factor']:.3f}")
+    if doc.get("walks"):
+        lines.append("\nclosed-loop walks in DART, as `jismpc walk` runs them (bench/gait_walks.py):")
+        lines.append(format_table(doc["walks"]))
     m = doc["machine"]
     lines.append(f"machine: {m['cpu']}, {m['cores']} cores, load {m['load_avg_1min']:.1f}, Python {m['python']}, "
                  f"numpy {m.get('numpy')}, osqp {m.get('osqp')}")
@@ -668,10 +686,13 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
     ap.add_argument("--formulation", default="sparse", help="QP OSQP solves in the loop: sparse (lifted) or condensed")
     ap.add_argument("--baseline", action="append", default=[], metavar="KEY=VALUE",
                     help="OSQPSettings override of an A/B controller timed on the same states (repeatable)")
+    ap.add_argument("--walks", default="all",
+                    help=f"closed-loop walks in DART: all ({','.join(WALKS)}), none, or ROBOT:GAIT[:push],...")
+    ap.add_argument("--walk-steps", type=int, default=None, help="steps of each walk (default: its gait preset's)")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
     config = BenchConfig(a.robot, a.iterations, a.qp_solver, a.source, a.samples, a.walk_seconds, not a.quiet,
-                         a.formulation, tuple(_override(text) for text in a.baseline))
+                         a.formulation, tuple(_override(text) for text in a.baseline), a.walks, a.walk_steps)
     return config, a.json
 
 

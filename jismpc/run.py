@@ -154,9 +154,10 @@ class WalkResult:
     out_dir: Path | None
 
 
+TIMING_PARTS = ("linearize", "assemble", "solve", "other")  # MPCOutput.timings_ms: parts of one step()
 LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw", "com_x", "com_y", "com_z",
             "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin",
-            "qp_status", "iter_ms", "push_fx", "push_fy", "push_fz", "zmp_pred_x", "zmp_pred_y",
+            "qp_status", "iter_ms", *(f"ms_{part}" for part in TIMING_PARTS), "push_fx", "push_fy", "push_fz", "zmp_pred_x", "zmp_pred_y",
             "left_contact", "right_contact", "torso_err_rad", "l_x", "l_y", "l_z", "qp_iterations",
             "left_sole_x", "left_sole_y", "left_sole_z", "right_sole_x", "right_sole_y", "right_sole_z",
             "left_sole_z_ref", "right_sole_z_ref"]
@@ -363,6 +364,7 @@ def _log_row(log, m, out, robot, sim, q, ms) -> None:
         zmp_pred_y=out.zmp_pred[1], left_contact=int(m.feet_in_contact[0]), right_contact=int(m.feet_in_contact[1]),
         torso_err_rad=out.task_errors.get("torso_rad", math.nan), l_x=out.l[0], l_y=out.l[1], l_z=out.l[2],
         qp_iterations=out.iterations,
+        **{f"ms_{part}": out.timings_ms.get(part, math.nan) for part in TIMING_PARTS},
     )
     row.update({f"q_{name}": value for name, value in zip(robot.joint_names, q[7:])})
     for key, value in row.items():
@@ -400,6 +402,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         real_time_factor=float(sim.time / wall) if wall > 0 else math.nan,
         iterations=int(ctrl.iterations),
         iter_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), max=float(ms.max())),
+        iter_parts_ms=_part_medians(log),
         qp_failures=int(ctrl.failures), deadline_misses=int(getattr(ctrl, "deadline_misses", 0)),
         fallbacks=int(getattr(ctrl, "fallbacks", 0)), max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
         pivot_nodes=int(getattr(ctrl, "pivot_nodes", 0)),  # (17) node blocks held at a sole's edge (heel_off)
@@ -414,6 +417,16 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         swings=swing_report(plan, log),
         posture=posture_report(log, gait.target_com_height(robot.com_height)),
     )
+
+
+def _part_medians(log: dict) -> dict[str, float | None]:
+    """Median ms of each part of the controller's step() (TIMING_PARTS; None for a part it does not report)."""
+    out = {}
+    for part in TIMING_PARTS:
+        ms = np.asarray(log[f"ms_{part}"], dtype=float)
+        ms = ms[np.isfinite(ms)]
+        out[part] = float(np.median(ms)) if ms.size else None
+    return out
 
 
 def posture_report(log: dict, com_height_target: float) -> dict:

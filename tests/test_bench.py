@@ -54,11 +54,11 @@ def run_bench(*args: str, tmp_path: Path) -> subprocess.CompletedProcess:
 def smoke(tmp_path_factory) -> dict:
     tmp = tmp_path_factory.mktemp("bench")
     out = tmp / "bench.json"
-    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--json", str(out),
-                     "--quiet", tmp_path=tmp)
+    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--walks", "g1:standard",
+                     "--walk-steps", "2", "--json", str(out), "--quiet", tmp_path=tmp)
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""  # --quiet
-    assert "assemble speedup" in proc.stdout
+    assert "assemble speedup" in proc.stdout and "g1:standard" in proc.stdout
     return json.loads(out.read_text())
 
 
@@ -98,11 +98,26 @@ def test_numbers_are_consistent(smoke):
         assert _positive(smoke["qp_solvers"][name]["solve_ms"]["median"]), name
 
 
-def test_bad_input_is_one_line_and_exit_2(tmp_path):
-    proc = run_bench("--qp-solver", "cplex", tmp_path=tmp_path)
+def test_the_walks_are_the_users_walks(smoke):
+    """The per-gait table: one closed-loop walk in DART per entry, with its step time and parts from its summary."""
+    (row,) = smoke["walks"]
+    assert row["walk"] == "g1:standard" and row["outcome"] == "walked" and row["steps"] == "2/2"
+    assert row["qp_failures"] == 0 and row["iterations"] > 100
+    ms = row["iter_ms"]
+    assert 0 < ms["median"] <= ms["p95"] <= ms["max"]
+    parts = row["parts_ms"]
+    assert all(_positive(parts[p]) for p in ("linearize", "solve", "other")) and parts["assemble"] >= 0
+    assert sum(parts.values()) <= ms["p95"]
+    assert _positive(row["real_time_factor"])
+
+
+@pytest.mark.parametrize("args, flag", [(("--qp-solver", "cplex"), "--qp-solver"), (("--walks", "g1:sprint"), "--walks"),
+                                        (("--walks", "nao:standard"), "--walks"), (("--walk-steps", "0"), "--walk-steps")])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, args, flag):
+    proc = run_bench(*args, tmp_path=tmp_path)
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and "--qp-solver" in lines[0] and "daqp" in lines[0]
+    assert len(lines) == 1 and flag in lines[0] and ("daqp" in lines[0] or flag != "--qp-solver")
     assert proc.stdout == ""
 
 
@@ -161,7 +176,7 @@ def osqp_solutions(recorded) -> dict:
 
 def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
     out = tmp_path / "ab.json"
-    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--qp-solver", "osqp",
+    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--walks", "none", "--qp-solver", "osqp",
                      "--baseline", "eps_abs=1e-7", "--json", str(out), "--quiet", tmp_path=tmp_path)
     assert proc.returncode == 0, proc.stderr
     assert "A/B on the same states" in proc.stdout
@@ -176,7 +191,7 @@ def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
 def test_baseline_takes_controller_options_too(tmp_path):
     """An MPCParams field as the A/B change: the varying-height ZMP rows, timed on the same states."""
     out = tmp_path / "ab.json"
-    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--qp-solver", "osqp",
+    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--walks", "none", "--qp-solver", "osqp",
                      "--baseline", "zmp_height=varying", "--json", str(out), "--quiet", tmp_path=tmp_path)
     assert proc.returncode == 0, proc.stderr
     b = json.loads(out.read_text())["baseline"]

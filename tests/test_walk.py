@@ -36,8 +36,12 @@ def test_short_walk_in_dart(tmp_path, robot):
     assert json.loads((tmp_path / "summary.json").read_text())["steps_completed"] == 2
     header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
     for column in ("t", "base_x", "zmp_x", "zmp_min_x", "feasibility_margin", "qp_status", "iter_ms",
-                   "left_sole_z", "right_sole_z_ref"):
+                   "ms_linearize", "ms_assemble", "ms_solve", "ms_other", "left_sole_z", "right_sole_z_ref"):
         assert column in header
+    # the step's parts, as timed inside it, add up to less than the step timed around it
+    parts = np.array([result.log[f"ms_{p}"] for p in ("linearize", "assemble", "solve", "other")])
+    assert np.all(parts >= 0) and np.all(parts.sum(axis=0) <= np.array(result.log["iter_ms"]) + 1e-6)
+    assert s["iter_parts_ms"]["solve"] == pytest.approx(np.median(parts[2]))
     # each swing lifted the foot, landed it softly (kinematic joints pass a landing speed on to the whole
     # body) on its footprint, within the double support that follows
     assert [r["foot"] for r in s["swings"]] == [f[3] for f in s["footsteps_planned"][2:]]
