@@ -1,7 +1,7 @@
 """Command line: ``jismpc walk``, ``plan``, ``push-campaign``, ``sweep``, ``replay``, ``diagnose``, ``reach``, ``experiment``.
 
-Exit status: 0 the plan was walked; 1 the run finished but the robot fell or the controller
-failed; 2 bad input (one line on stderr, nothing written); 130 interrupted (SIGINT or SIGTERM: the
+Exit status: 0 the plan was walked (every step landed on its footprint, no QP failed); 1 the run finished but
+the robot fell, a step did not land or a QP failed; 2 bad input (one line on stderr, nothing written); 130 interrupted (SIGINT or SIGTERM: the
 workers stopped, the run folder left as <name>.incomplete, docs/runs.md).
 """
 
@@ -247,7 +247,14 @@ def cmd_walk(args) -> int:
     if failure := s["first_qp_failure"]:
         print(_describe_failure(failure))
     print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
-    return EXIT_FAILED if (s["fell"] or s["qp_failures"] > 0) else EXIT_OK
+    return walk_exit_status(s)
+
+
+def walk_exit_status(summary: dict) -> int:
+    """0 for a walk that took every planned step (``outcome`` "walked") with no failed QP, else 1."""
+    from .run import outcome
+
+    return EXIT_OK if outcome(summary) == "walked" and summary["qp_failures"] == 0 else EXIT_FAILED
 
 
 def _describe_posture(p: dict) -> str:

@@ -155,3 +155,16 @@ def test_a_closed_pipe_is_not_a_traceback(tmp_path):
                           shell=True, capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert len(proc.stdout) == 10
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
+
+
+@pytest.mark.parametrize("fell, completed, failures, status", [
+    (False, 8, 0, 0),  # walked
+    (True, 3, 0, 1),  # fell
+    (False, 7, 0, 1),  # standing, the last step did not land
+    (False, 8, 2, 1),  # every step, but QPs failed
+])
+def test_walk_exit_status_is_0_only_when_every_step_landed(fell, completed, failures, status):
+    from jismpc.cli import walk_exit_status
+
+    summary = dict(fell=fell, steps_completed=completed, steps_planned=8, qp_failures=failures)
+    assert walk_exit_status(summary) == status
