@@ -40,23 +40,33 @@ def worst(swings: list[dict]) -> dict:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+def add_walk_arguments(ap: argparse.ArgumentParser, sim: str) -> None:
+    """The gait, loop and weights of one probe walk (this script's and bench/zmp_gap.py's)."""
     ap.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
     ap.add_argument("--speed", type=float, default=0.4, help="m/s")
     ap.add_argument("--step-duration", type=float, default=0.8, help="s")
     ap.add_argument("--single-support-fraction", type=float, default=0.7, help="of the step duration")
     ap.add_argument("--steps", type=int, default=6)
-    ap.add_argument("--swing-law", choices=("quintic", "cubic"), default=None)
-    ap.add_argument("--sim", choices=("ideal", "dart"), default="ideal")
+    ap.add_argument("--sim", choices=("ideal", "dart"), default=sim)
     ap.add_argument("--paper-weights", action="store_true", help="the paper's weights instead of the robot preset's")
     ap.add_argument("--mpc", type=json.loads, default={}, help="further MPCParams overrides, JSON")
+
+
+def walk_settings(args: argparse.Namespace) -> tuple[dict, dict]:
+    """(gait overrides, MPCParams overrides) of add_walk_arguments' flags."""
+    T = args.step_duration
+    gait = dict(speed=args.speed, step_duration=T, single_support=args.single_support_fraction * T, steps=args.steps)
+    return gait, {**(paper_weights(args.robot) if args.paper_weights else {}), **args.mpc}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    add_walk_arguments(ap, sim="ideal")
+    ap.add_argument("--swing-law", choices=("quintic", "cubic"), default=None)
     args = ap.parse_args()
-    gait = dict(speed=args.speed, step_duration=args.step_duration,
-                single_support=args.single_support_fraction * args.step_duration, steps=args.steps)
+    gait, mpc = walk_settings(args)
     if args.swing_law:
         gait["swing_time_law"] = args.swing_law
-    mpc = {**(paper_weights(args.robot) if args.paper_weights else {}), **args.mpc}
     config = WalkConfig(robot=args.robot, gait_overrides=gait, simulator=args.sim, mpc_overrides=mpc,
                         diagnose_failure=False)
     s = walk(config).summary

@@ -22,13 +22,12 @@ contacts, after the first second.
 from __future__ import annotations
 
 import argparse
-import json
 
 import numpy as np
-from swing_probe import paper_weights
+from swing_probe import add_walk_arguments, walk_settings
 
 from jismpc.ideal import motion_zmp
-from jismpc.robot import ROBOTS, Robot
+from jismpc.robot import Robot
 from jismpc.run import WalkConfig, _make_loop, make_controller, make_plan
 
 GRAVITY = 9.81
@@ -78,19 +77,11 @@ def record(robot: Robot, config: WalkConfig, t_end: float) -> tuple[np.ndarray, 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    ap.add_argument("--speed", type=float, default=0.4, help="m/s")
-    ap.add_argument("--step-duration", type=float, default=0.8, help="s")
-    ap.add_argument("--single-support-fraction", type=float, default=0.7, help="of the step duration")
-    ap.add_argument("--steps", type=int, default=6)
+    add_walk_arguments(ap, sim="dart")
     ap.add_argument("--t-end", type=float, default=5.0, help="s of walking to record")
-    ap.add_argument("--sim", choices=("ideal", "dart"), default="dart")
-    ap.add_argument("--paper-weights", action="store_true", help="the paper's weights instead of the robot preset's")
-    ap.add_argument("--mpc", type=json.loads, default={}, help="further MPCParams overrides, JSON")
     args = ap.parse_args()
+    gait, mpc = walk_settings(args)
     T = args.step_duration
-    gait = dict(speed=args.speed, step_duration=T, single_support=args.single_support_fraction * T, steps=args.steps)
-    mpc = {**(paper_weights(args.robot) if args.paper_weights else {}), **args.mpc}
     config = WalkConfig(robot=args.robot, gait_overrides=gait, simulator=args.sim, mpc_overrides=mpc, kalman=False)
     rows, contacts, fell, timings = record(Robot(args.robot), config, args.t_end)
     t = np.arange(len(rows)) * 0.01
