@@ -52,16 +52,23 @@ def read_text(file: Path) -> str:
         raise ConfigError(f"{file}: not UTF-8 text (byte {exc.start})") from None
 
 
+def read_json_object(file: Path, what: str) -> dict:
+    """The JSON object in ``file`` (strict: no NaN or Infinity), or a ConfigError saying why not; ``what`` says
+    what the object should hold."""
+    try:
+        doc = json.loads(read_text(file), parse_constant=_no_constant)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise ConfigError(f"{file}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{file}: must hold a JSON object{what}, got {type(doc).__name__}")
+    return doc
+
+
 def read_summary(file: Path) -> dict:
     """A run's summary.json: an object with robot, controller, gait, footsteps_planned and push checked."""
     from .robot import ROBOTS
 
-    try:
-        summary = json.loads(read_text(file), parse_constant=_no_constant)
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise ConfigError(f"{file}: not valid JSON ({exc})") from None
-    if not isinstance(summary, dict):
-        raise ConfigError(f"{file}: must hold a JSON object, got {type(summary).__name__}")
+    summary = read_json_object(file, "")
     for key, kind in (("robot", str), ("controller", str), ("gait", dict), ("footsteps_planned", list)):
         if not isinstance(summary.get(key), kind):
             raise ConfigError(f"{file}: key {key!r} must be a {kind.__name__}, got {summary.get(key)!r}")
@@ -148,12 +155,7 @@ def read_footsteps(file: Path) -> dict:
     file = Path(file)
     if not file.is_file():
         raise ConfigError(f"footsteps: no plan file at {file}")
-    try:
-        doc = json.loads(read_text(file), parse_constant=_no_constant)
-    except (json.JSONDecodeError, RecursionError) as exc:
-        raise ConfigError(f"{file}: not valid JSON ({exc})") from None
-    if not isinstance(doc, dict):
-        raise ConfigError(f"{file}: must hold a JSON object with a 'footsteps' list, got {type(doc).__name__}")
+    doc = read_json_object(file, " with a 'footsteps' list")
     valid = ["footsteps", *TIMING_BOUNDS]
     unknown = sorted(set(doc) - set(valid))
     if unknown:
