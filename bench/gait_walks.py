@@ -6,9 +6,10 @@
 A walk is ``ROBOT:GAIT`` (a gait preset of ``jismpc.plan.GAITS``) or ``ROBOT:GAIT:push`` (the push campaign's
 40 N from 225 deg at 3 s for 0.1 s). Per walk: outcome, steps, QP failures, deadline misses and fallbacks, the
 controller's step time (median / p95 / max), the median of its parts, and the real-time factor (simulated over
-wall time, the simulator's own time included). The controller is the one ``jismpc walk`` builds: the robot's
-preset, its gait tuning and its deadline (``$JISMPC_DEADLINE_MS`` or 8 ms). ``bench/iter_time.py`` prints the same
-table (``--walks``).
+wall time, the simulator's own time included), and how many steps took longer than a 100 Hz loop's 8 ms. The
+controller is the one ``jismpc walk`` builds: the robot's preset and its gait tuning, without a deadline unless
+``--deadline-ms`` asks for one (as ``jismpc walk --deadline-ms``). ``bench/iter_time.py`` prints the same table
+(``--walks``).
 """
 
 from __future__ import annotations
@@ -61,36 +62,38 @@ def parse_walks(text: str) -> tuple[Walk, ...]:
     return tuple(Walk.parse(w) for w in (WALKS if text == "all" else text.split(",")))
 
 
-def run_walk(w: Walk, steps: int | None = None) -> dict:
+def run_walk(w: Walk, steps: int | None = None, deadline_ms: float = 0.0) -> dict:
     """One closed-loop walk in DART; its row of the table, from the run's summary."""
     if steps is not None and w.push:
         steps = max(steps, PUSHED_STEPS)
     gait = {"steps": steps} if steps is not None else {}
     s = walk(WalkConfig(robot=w.robot, gait=w.gait, gait_overrides=gait, push=PUSH if w.push else None,
-                        diagnose_failure=False)).summary
+                        diagnose_failure=False, deadline_ms=deadline_ms)).summary
     return dict(walk=w.name, outcome=outcome(s), steps=f"{s['steps_completed']}/{s['steps_planned']}",
-                qp_failures=s["qp_failures"], deadline_misses=s["deadline_misses"], fallbacks=s["fallbacks"],
+                qp_failures=s["qp_failures"], over_budget_steps=s["over_budget_steps"],
+                deadline_ms=deadline_ms, deadline_misses=s["deadline_misses"], fallbacks=s["fallbacks"],
                 iter_ms=s["iter_ms"], parts_ms=s["iter_parts_ms"], real_time_factor=s["real_time_factor"],
                 qp_solver=s["qp_solver"], iterations=s["iterations"])
 
 
-def walk_table(walks: tuple[Walk, ...], steps: int | None = None, say=None) -> list[dict]:
+def walk_table(walks: tuple[Walk, ...], steps: int | None = None, say=None, deadline_ms: float = 0.0) -> list[dict]:
     rows = []
     for w in walks:
         if say is not None:
             say(f"walking {w.name} in DART")
-        rows.append(run_walk(w, steps))
+        rows.append(run_walk(w, steps, deadline_ms))
     return rows
 
 
 def format_table(rows: list[dict]) -> str:
-    head = (f"{'walk':<22s}{'outcome':>9s}{'steps':>7s}{'QP fail':>8s}{'missed':>7s}{'median':>8s}{'p95':>7s}"
+    head = (f"{'walk':<22s}{'outcome':>9s}{'steps':>7s}{'QP fail':>8s}{'> 8 ms':>7s}{'fallbk':>7s}{'median':>8s}{'p95':>7s}"
             f"{'max':>7s}  " + " / ".join(TIMING_PARTS) + " (median ms)  real-time")
     lines = [head]
     for r in rows:
         ms, parts = r["iter_ms"], r["parts_ms"]
         split = " / ".join("-" if parts[p] is None else f"{parts[p]:.2f}" for p in TIMING_PARTS)
-        lines.append(f"{r['walk']:<22s}{r['outcome']:>9s}{r['steps']:>7s}{r['qp_failures']:8d}{r['deadline_misses']:7d}"
+        lines.append(f"{r['walk']:<22s}{r['outcome']:>9s}{r['steps']:>7s}{r['qp_failures']:8d}{r['over_budget_steps']:7d}"
+                     f"{r['fallbacks']:7d}"
                      f"{ms['median']:8.2f}{ms['p95']:7.2f}{ms['max']:7.1f}  {split:<36s}{r['real_time_factor']:6.2f}")
     return "\n".join(lines)
 
@@ -100,6 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--walks", default="all", help=f"all, none, or ROBOT:GAIT[:push],...; all = {','.join(WALKS)}")
     ap.add_argument("--steps", type=int, default=None,
                     help=f"steps of every walk (default: each gait preset's; a pushed walk at least {PUSHED_STEPS})")
+    ap.add_argument("--deadline-ms", type=float, default=0.0,
+                    help="JIS-MPC's deadline per step, as jismpc walk --deadline-ms (default 0: none)")
     ap.add_argument("--json", default=None, help="write the rows to this file")
     a = ap.parse_args(argv)
     try:
@@ -109,7 +114,11 @@ def main(argv: list[str] | None = None) -> int:
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    rows = walk_table(walks, a.steps, say=lambda text: print(text, file=sys.stderr))
+    try:
+        rows = walk_table(walks, a.steps, say=lambda text: print(text, file=sys.stderr), deadline_ms=a.deadline_ms)
+    except ConfigError as exc:  # a deadline out of bounds, checked by WalkConfig
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(format_table(rows))
     if a.json:
         with open(a.json, "w") as f:

@@ -56,6 +56,7 @@ STEP_DURATION = Bound(0.2, 5.0, "s")
 SINGLE_SUPPORT = Bound(0.1, 5.0, "s")  # and < step_duration
 DOUBLE_SUPPORT = Bound(0.02, 5.0, "s")  # step_duration - single_support: at least two control steps
 STEPS = Bound(0, 200, "steps", integer=True)
+DEADLINE = Bound(0.0, 1000.0, "ms")  # a simulated loop's controller deadline (0: none)
 COM_HEIGHT = Bound(0.2, 2.0, "m")
 SWING_HEIGHT = Bound(0.005, 0.5, "m")
 STANCE_TIME = Bound(0.0, 10.0, "s", lo_open=True)  # the initial and final double supports (a plan file's)

@@ -85,6 +85,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="QP solver of JIS-MPC (default: the robot's gait preset, else osqp; proxqp, piqp: pip install "
                         "jismpc[dense]; docs/solvers.md)")
     w.add_argument("--push", type=push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
+    w.add_argument("--deadline-ms", type=bounded(bounds.DEADLINE), default=0.0,
+                   help="JIS-MPC's deadline per iteration, emulating a real-time loop (a late solve gives way to the "
+                        "previous plan, docs/solvers.md); default 0: none, the simulator waits, so the outcome does not "
+                        "depend on the machine's load. summary.json counts the iterations over 8 ms either way")
     w.add_argument("--sim", choices=SIMULATORS, default="dart",
                    help="ideal: no simulator, the robot moves exactly as commanded (tells the controller's "
                         "limits from DART's)")
@@ -215,10 +219,13 @@ def cmd_walk(args) -> int:
         raise ConfigError("--qp-solver: JIS-MPC's option; the IS-MPC baseline solves its QPs with OSQP")
     if args.track != "feasibility" and args.controller != "jis":
         raise ConfigError("--track: JIS-MPC's option; the IS-MPC baseline tracks the ZMP box's center")
+    if args.deadline_ms and args.controller != "jis":
+        raise ConfigError("--deadline-ms: JIS-MPC's option; the IS-MPC baseline has no deadline")
     config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
                         push=args.push, mpc_overrides=mpc, simulator=args.sim, gait_tuning=not args.no_gait_tuning,
-                        footsteps=_footsteps(args))  # a footstep list checked against the robot here, before any file
+                        footsteps=_footsteps(args),  # a footstep list checked against the robot here, before any file
+                        deadline_ms=args.deadline_ms)
     with _run_folder(args, "walk") as folder:
         bar = Progress(not args.quiet, f"{config.robot} {config.gait}")
         result = walk(config, out_dir=folder.work, progress=bar)
@@ -234,7 +241,7 @@ def cmd_walk(args) -> int:
     s = result.summary
     print(f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, "
           f"{s['sim_time_s']:.2f} s simulated, QP failures {s['qp_failures']}, "
-          f"iteration {s['iter_ms']['median']:.1f} ms median, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
+          f"iteration {s['iter_ms']['median']:.1f} ms median ({s['over_budget_steps']} over 8 ms), max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
     if swings := describe(s["swings"]):
         print(swings)
     print(_describe_posture(s["posture"]))

@@ -53,6 +53,10 @@ class WalkConfig:
     # timing fields override the gait preset's), a (dx, dy, dyaw) repeat of the gait's steps (footsteps.Repeat)
     # or a footsteps.ToPose. Checked with the robot when the config is made (its soles, the ZMP box, the legs' reach)
     footsteps: object = None
+    # ms, JIS-MPC's deadline per step() in this simulated loop (MPCParams.deadline_ms). 0, the default: none, the
+    # simulator waits for the controller, so a run's outcome does not depend on the machine's load; > 0 emulates
+    # a real-time loop. Either way summary.json counts the steps over REAL_TIME_BUDGET_MS (over_budget_steps)
+    deadline_ms: float = 0.0
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -65,6 +69,9 @@ class WalkConfig:
             raise ConfigError(f"simulator: unknown {self.simulator!r}; valid: {list(SIMULATORS)}")
         if self.simulator == "ideal" and self.push is not None:
             raise ConfigError("push: the ideal loop applies no forces; push with simulator 'dart'")
+        bounds.DEADLINE.check("deadline_ms", self.deadline_ms)
+        if self.deadline_ms and self.controller != "jis":
+            raise ConfigError("deadline_ms: JIS-MPC's option; the IS-MPC baseline has no deadline")
         object.__setattr__(self, "footsteps", fsteps.source(self.footsteps))
         src = self.footsteps
         if src is not None:
@@ -138,7 +145,7 @@ def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
 
         # the robot preset's weights, the gait's sampling and settings (data), then the caller's overrides
         params = MPCParams.for_robot(robot, joint_limits=config.joint_limits, track=config.track,
-                                     **{**sampling, **GAIT_MPC.get(config.gait, {}),
+                                     **{**sampling, **GAIT_MPC.get(config.gait, {}), "deadline_ms": config.deadline_ms,
                                         **config.tuning().mpc, **config.mpc_overrides})
         return JISMPC(robot, plan, params, com_height=z_c)
     from .ismpc import ISMPC, ISMPCParams
@@ -154,6 +161,7 @@ class WalkResult:
     out_dir: Path | None
 
 
+REAL_TIME_BUDGET_MS = 8.0  # a 100 Hz loop's share for the controller (MPCParams.deadline_ms's default)
 TIMING_PARTS = ("linearize", "assemble", "solve", "other")  # MPCOutput.timings_ms: parts of one step()
 LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw", "com_x", "com_y", "com_z",
             "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin",
@@ -403,6 +411,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         iterations=int(ctrl.iterations),
         iter_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), max=float(ms.max())),
         iter_parts_ms=_part_medians(log),
+        over_budget_steps=int(np.count_nonzero(ms[1:] > REAL_TIME_BUDGET_MS)),  # the first: the solver's setup
         qp_failures=int(ctrl.failures), deadline_misses=int(getattr(ctrl, "deadline_misses", 0)),
         fallbacks=int(getattr(ctrl, "fallbacks", 0)), max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
         pivot_nodes=int(getattr(ctrl, "pivot_nodes", 0)),  # (17) node blocks held at a sole's edge (heel_off)

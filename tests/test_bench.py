@@ -103,6 +103,8 @@ def test_the_walks_are_the_users_walks(smoke):
     (row,) = smoke["walks"]
     assert row["walk"] == "g1:standard" and row["outcome"] == "walked" and row["steps"] == "2/2"
     assert row["qp_failures"] == 0 and row["iterations"] > 100
+    assert row["deadline_ms"] == 0 and row["fallbacks"] == row["deadline_misses"] == 0  # jismpc walk's: none
+    assert 0 <= row["over_budget_steps"] < row["iterations"]
     ms = row["iter_ms"]
     assert 0 < ms["median"] <= ms["p95"] <= ms["max"]
     parts = row["parts_ms"]

@@ -41,3 +41,21 @@ def test_controller_default_is_the_robots_preset(g1):
     plan = make_plan(g1, GAITS["standard"].replace(steps=1))
     assert JISMPC(g1, plan).params == MPCParams.for_robot(g1)
     assert JISMPC(g1, plan, MPCParams()).params == MPCParams()
+
+
+def test_a_simulated_walk_has_no_deadline_unless_asked(g1, monkeypatch):
+    """run.walk's loop waits for the controller (WalkConfig.deadline_ms = 0), whatever MPCParams' default is;
+    a deadline is asked for by WalkConfig (or overridden by the caller's MPCParams fields)."""
+    from jismpc.run import WalkConfig, make_controller, make_plan
+
+    monkeypatch.setenv("JISMPC_DEADLINE_MS", "8")
+    assert MPCParams().deadline_ms == 8.0  # the API's default: a real-time loop's
+    plan = make_plan(g1, WalkConfig().gait_params())
+    assert make_controller(WalkConfig(), g1, plan).params.deadline_ms == 0.0
+    assert make_controller(WalkConfig(deadline_ms=5.0), g1, plan).params.deadline_ms == 5.0
+    assert make_controller(WalkConfig(deadline_ms=5.0, mpc_overrides={"deadline_ms": 3.0}), g1, plan).params.deadline_ms == 3.0
+    for bad in (-1.0, float("nan"), 1e4, True, "8"):
+        with pytest.raises(ConfigError, match="deadline_ms"):
+            WalkConfig(deadline_ms=bad)
+    with pytest.raises(ConfigError, match="IS-MPC baseline has no deadline"):
+        WalkConfig(controller="is", deadline_ms=8.0)
