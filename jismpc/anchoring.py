@@ -39,8 +39,8 @@ def velocities(J: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 
 def orientation_errors(R: np.ndarray, R_ref: np.ndarray) -> np.ndarray:
-    """``log3(R[i] R_ref^T)`` (C, 3): the torso task's error at each node."""
-    return np.array([pin.log3(Ri @ R_ref.T) for Ri in R])
+    """``log3(R[i] R_ref[i]^T)`` (C, 3): the torso task's error at each node (``R_ref`` (3, 3): one for all)."""
+    return np.array([pin.log3(Ri @ Ti.T) for Ri, Ti in zip(R, np.broadcast_to(R_ref, np.shape(R)), strict=True)])
 
 
 def sole_poses(pos: np.ndarray, rot: np.ndarray, yaw: np.ndarray) -> np.ndarray:

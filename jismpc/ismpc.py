@@ -30,7 +30,7 @@ import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
-from . import checks
+from . import checks, torso
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, FeasibilityRegion
 from .mpc import FEET, MPCOutput
@@ -260,7 +260,8 @@ class KinematicTracker:
     - CoM (3): the LIP acceleration as feedforward, PD toward the state the LIP started from (zero
       in x, y unless that state is a filtered estimate), z held at ``z_c``;
     - swing foot (6): the plan's position, velocity, acceleration; orientation toward the plan's yaw;
-    - torso orientation (3): toward its orientation at ``q0`` (upright), zero angular velocity;
+    - torso orientation (3): toward its orientation at ``q0`` (upright) turned by the plan's heading now
+      (jismpc.torso), zero angular velocity;
     - centroidal angular momentum (3), per unit mass: ``Ldot = -kd L``. The LIP's ZMP assumes
       ``Ldot = 0``; undamped, the swing leg's lift-off moved G1's real ZMP up to 20 cm off the
       LIP's in a kinematic walk, and in DART onto the stance sole's inner edge (the LIP QP then
@@ -313,7 +314,7 @@ class KinematicTracker:
             a_lin = acc_ref + g.kd * (vel_ref - twist[:3]) + g.kp * (pos_ref - pos)
             a_ang = -g.kd * twist[3:] + g.kp * e_R
             tasks.append((J, getattr(lin, f"{tag}_d")[0], np.concatenate([a_lin, a_ang]), g.weight))
-        e_t = pin.log3(self.R_torso_ref @ lin.torso_rot[0].T)
+        e_t = pin.log3(torso.references(self.R_torso_ref, plan.heading_at(np.array([t])))[0] @ lin.torso_rot[0].T)
         J_t = lin.J_torso[0]
         tasks.append((J_t, lin.d_torso[0], p.torso.kp * e_t - p.torso.kd * (J_t @ v), p.torso.weight))
         errors["torso_rad"] = float(np.linalg.norm(e_t))

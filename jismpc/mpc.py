@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pinocchio as pin
 
-from . import anchoring, checks
+from . import anchoring, checks, torso
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, kernels
 from .heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
@@ -350,7 +350,7 @@ class JISMPC:
         self._constant_terms = constant_height_terms(p.C, self.eta, (self.g_ly, self.g_lx))
         self._M_lower = self.feas.M + np.eye(p.C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
         self.q_ref = robot.q0[7:].copy()
-        self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()
+        self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()  # R_0, standing
         wq = p.w_joints * joint_weights(robot, p.joint_weights)
         self._reg = np.flatnonzero(wq > 0)  # regulated joints
         self._S = np.zeros((self.nj, self.nv))
@@ -472,7 +472,8 @@ class JISMPC:
 
     # ------------------------------------------------------------------ assembly
     def _targets(self, t: float) -> dict:
-        """Plan samples over the horizon: feet references and contacts at k+1..k+C, boxes at k..k+C+H."""
+        """Plan samples over the horizon: feet references and contacts at k+1..k+C, boxes at k..k+C+H, the torso's
+        reference R_ref,i (jismpc.torso) at k..k+C and its turns from k."""
         p = self.params
         times = t + p.delta * np.arange(p.C + p.H + 1)  # k..k+C+H
         nodes = times[: p.C + 1]  # k..k+C
@@ -487,7 +488,9 @@ class JISMPC:
         lo, hi = z_ref - half, z_ref + half
         if p.heel_off is not None:
             slide_boxes(self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2)
-        return dict(feet=feet, contact=contact, hard=hard, lo=lo, hi=hi, z_ref=z_ref)
+        heading = self.plan.heading_at(nodes)
+        torso_ref = dict(R=torso.references(self.R_torso_ref, heading), turn=torso.turns(heading))
+        return dict(feet=feet, contact=contact, hard=hard, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
         self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
@@ -498,12 +501,15 @@ class JISMPC:
         H = np.zeros((self.n, self.n))
         g = np.zeros(self.n)
         # -- kinematic tasks r (8): torso orientation, feet pose, CoM height, joints
-        e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
+        R_ref = tg["torso"]["R"]
+        e_t = pin.log3(lin.torso_rot[0] @ R_ref[0].T)
         anchor, w_bar = self._nodes, self._w_shift
         pos, vel = k.free_evolution(e_t, lin.J_torso[0] @ v, C, p.delta)
         if anchor is not None:
             pos += anchoring.defect(self.Psi, lin.J_torso, lin.d_torso, w_bar, pos,
-                                    anchoring.orientation_errors(anchor.torso_rot, self.R_torso_ref))
+                                    anchoring.orientation_errors(anchor.torso_rot, R_ref[1:]))
+        else:
+            pos -= tg["torso"]["turn"]
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
         prints = {foot: self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
                   for foot, tag in zip(FEET, ("lf", "rf"))}
@@ -790,7 +796,7 @@ class JISMPC:
                              ("rf", lin.rf_J, lin.rf_d), ("com", lin.J_com, lin.d_com), ("l", lin.A_l, lin.d_l)):
             J[:, task[name]] = Jt
             d[:, task[name]] = dt
-        e_t = pin.log3(lin.torso_rot[0] @ self.R_torso_ref.T)
+        e_t = pin.log3(lin.torso_rot[0] @ tg["torso"]["R"][0].T)
         z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
         r0, contacts = {}, {}
         targets_pos, targets_vel = np.zeros((C, L.m_pos)), np.zeros((C, L.m_all))
@@ -802,6 +808,7 @@ class JISMPC:
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
             pose = _pose_errors(lin, tag, footprints, self._press(lin, tag))
             contacts[foot] = (tg["hard"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
+        targets_pos[:, task["torso"]] = tg["torso"]["turn"]
         targets_pos[:, task["com"].start + 2] = self.z_c
         targets_pos[:, task["joints"]] = self.q_ref
         errors = self._task_errors(q, lin, tg, e_t, r0)

@@ -391,6 +391,14 @@ class FootstepPlan:
             yaw[swinging] = yaws[k] + s * (yaws[k + 1] - yaws[k])
         return pos, vel, acc, yaw
 
+    def heading_at(self, times: np.ndarray) -> np.ndarray:
+        """The plan's heading psi (N,) at N times: the circular mean ``atan2(sin a + sin b, cos a + cos b)`` of the
+        feet's reference yaws a, b, relative to the initial heading. The yaws are unwrapped and less than pi
+        apart (each footprint turns at most MAX_STEP_YAW from its neighbour), so it is their mean's turn
+        ``((a - a0) + (b - b0)) / 2``: continuous, and exactly 0 while the feet keep their initial yaws."""
+        a, b = (self.foot_references(foot, times)[3] - self._track(foot)[1][0] for foot in FEET)
+        return 0.5 * (a + b)
+
     def zmp_reference(self, times: np.ndarray) -> np.ndarray:
         """Moving-box center (N, 2): the ZMP approximation x̃_z of the anticipative tail (14)."""
         t = self._times(times)
