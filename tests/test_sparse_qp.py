@@ -71,28 +71,52 @@ def _condensed_order(mpc, name: str) -> np.ndarray:
     return rows
 
 
+def _assert_condensed(mpc, sqp, qp) -> None:
+    """The lifted QP ``sqp`` with its states eliminated is the condensed ``qp`` (to round-off)."""
+    T, t = _eliminate(mpc, sqp)
+    P = (sqp.P + sqp.P.T - sp.diags(sqp.P.diagonal())).toarray()
+    H = T.T @ P @ T
+    g = T.T @ (P @ t + sqp.q)
+    scale = np.abs(qp.H).max()
+    np.testing.assert_allclose(H, qp.H, rtol=0, atol=1e-9 * scale)
+    np.testing.assert_allclose(g, qp.g, rtol=0, atol=1e-9 * (1 + np.abs(qp.g).max()))
+    A = sqp.A.toarray()
+    for name, (a, b) in zip(qp.row_names, qp.blocks):
+        rows = _condensed_order(mpc, name)
+        A_r, shift = A[rows] @ T, A[rows] @ t
+        tol = 1e-9 * (1 + np.abs(qp.A[a:b]).max())
+        np.testing.assert_allclose(A_r, qp.A[a:b], rtol=0, atol=tol, err_msg=name)
+        for lifted, condensed in ((sqp.lo[rows] - shift, qp.lo[a:b]), (sqp.hi[rows] - shift, qp.hi[a:b])):
+            finite = np.isfinite(condensed)
+            assert np.array_equal(finite, np.isfinite(lifted)), name
+            np.testing.assert_allclose(lifted[finite], condensed[finite], rtol=0,
+                                       atol=1e-9 * (1 + np.abs(condensed[finite]).max(initial=0)), err_msg=name)
+
+
 def test_eliminating_the_states_gives_the_condensed_qp(recorded):
     mpc, records = recorded
     assert records
     for sqp, qp, _ in records:
-        T, t = _eliminate(mpc, sqp)
-        P = (sqp.P + sqp.P.T - sp.diags(sqp.P.diagonal())).toarray()
-        H = T.T @ P @ T
-        g = T.T @ (P @ t + sqp.q)
-        scale = np.abs(qp.H).max()
-        np.testing.assert_allclose(H, qp.H, rtol=0, atol=1e-9 * scale)
-        np.testing.assert_allclose(g, qp.g, rtol=0, atol=1e-9 * (1 + np.abs(qp.g).max()))
-        A = sqp.A.toarray()
-        for name, (a, b) in zip(qp.row_names, qp.blocks):
-            rows = _condensed_order(mpc, name)
-            A_r, shift = A[rows] @ T, A[rows] @ t
-            tol = 1e-9 * (1 + np.abs(qp.A[a:b]).max())
-            np.testing.assert_allclose(A_r, qp.A[a:b], rtol=0, atol=tol, err_msg=name)
-            for lifted, condensed in ((sqp.lo[rows] - shift, qp.lo[a:b]), (sqp.hi[rows] - shift, qp.hi[a:b])):
-                finite = np.isfinite(condensed)
-                assert np.array_equal(finite, np.isfinite(lifted)), name
-                np.testing.assert_allclose(lifted[finite], condensed[finite], rtol=0,
-                                           atol=1e-9 * (1 + np.abs(condensed[finite]).max(initial=0)), err_msg=name)
+        _assert_condensed(mpc, sqp, qp)
+
+
+def test_a_turning_plan_gives_the_condensed_qp_too(robot):
+    """The torso's per-node reference (jismpc.torso) while the plan turns: the lifted torso targets are the
+    condensed task's turns, at a state turned half the heading's way (so the error at k is not zero either)."""
+    from jismpc import footsteps, torso
+
+    plan = make_plan(robot, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
+    t = plan.footsteps[3].t_lift + 0.3  # a swing turning 0.05 rad, the next one starting in the horizon
+    mpc = JISMPC(robot, plan, MPCParams(formulation="sparse", qp_solver="osqp"))
+    heading = plan.heading_at(t + mpc.params.delta * np.arange(mpc.params.C + 1))
+    assert heading[0] > 0.005 and np.ptp(heading) > 0.015
+    q = robot.q0.copy()
+    q[3:7] = [0.0, 0.0, np.sin(heading[0] / 4), np.cos(heading[0] / 4)]
+    out = mpc.step(t, q, np.zeros(robot.nv), keep_qp=True)
+    _assert_condensed(mpc, out.sparse_qp, out.qp)
+    assert out.task_errors["torso_rad"] == pytest.approx(heading[0] / 2, rel=1e-6)
+    np.testing.assert_array_equal(mpc._lifted._inputs["target_pos"][:, mpc._lifted.task["torso"]],
+                                  torso.turns(heading))
 
 
 def test_varying_height_from_rest_is_the_condensed_qp_too(robot):

@@ -1,0 +1,107 @@
+"""The torso's reference follows the plan's heading (FootstepPlan.heading_at, jismpc.torso): the heading of a
+straight plan is exactly 0, a turning plan's rises with its steps between the feet's yaws; both controllers
+report no torso error at a state turned by it, and the torso turns with the feet in the ideal loop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from jismpc import footsteps, torso
+from jismpc.errors import ConfigError
+from jismpc.footsteps import repeat
+from jismpc.plan import GAITS, FootstepPlan
+from jismpc.robot import Robot
+from jismpc.run import make_plan
+
+SOLE, BOX = (0.2, 0.1), (0.06, 0.04)  # the box fits the sole up to 0.67 rad
+LEFT, RIGHT = (0.3, -0.1, 0.04), (0.3, -0.3, -0.02)  # toed out: the initial heading is 0.01 rad
+
+
+def test_a_straight_plan_has_a_constant_heading_exactly():
+    plan = FootstepPlan(GAITS["standard"].replace(steps=5), LEFT, RIGHT, *SOLE, zmp_box=BOX)
+    t = np.linspace(-1.0, plan.duration + 1.0, 2001)
+    np.testing.assert_array_equal(plan.heading_at(t), np.zeros(t.size))
+    np.testing.assert_array_equal(torso.references(np.eye(3), plan.heading_at(t[:3])), np.tile(np.eye(3), (3, 1, 1)))
+    with pytest.raises(ConfigError, match="times"):
+        plan.heading_at(np.zeros((2, 2)))
+
+
+def test_a_turning_plan_heading_rises_a_step_at_a_time_between_the_feet():
+    plan = FootstepPlan.from_footsteps(GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX)
+    t = np.arange(-0.5, plan.duration + 0.5, 1e-3)
+    psi = plan.heading_at(t)
+    a, b = (plan.foot_references(foot, t)[3] for foot in ("left", "right"))
+    circular = np.arctan2(np.sin(a) + np.sin(b), np.cos(a) + np.cos(b)) - plan.heading
+    np.testing.assert_allclose(psi, circular, rtol=0, atol=1e-12)  # the feet's circular mean from the start's
+    assert np.all(psi >= np.minimum(a, b) - plan.heading - 1e-12) and np.all(psi <= np.maximum(a, b) - plan.heading + 1e-12)
+    assert np.abs(np.diff(psi)).max() < 1e-3  # continuous: at most 0.3 rad/s on this 1 ms grid
+    landed = plan.heading_at(np.array([s.t_land + 0.1 for s in plan.footsteps[2:]]))  # each double support
+    # 0.1 rad a step; the first step (in place) turns none, the next and the closing one one foot each
+    np.testing.assert_allclose(np.diff(landed), [0.05, 0.1, 0.1, 0.1, 0.05], atol=1e-12)
+    assert psi[-1] == pytest.approx(0.4, abs=1e-12) and psi[0] == 0.0
+
+
+@pytest.fixture(scope="module")
+def g1():
+    return Robot("g1")
+
+
+def test_the_torso_error_is_zero_at_a_state_turned_by_the_heading(g1):
+    from jismpc.ismpc import ISMPC
+    from jismpc.mpc import JISMPC, MPCParams
+
+    plan = make_plan(g1, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
+    t = plan.footsteps[3].t_lift + 0.35  # mid-swing, turning
+    psi = float(plan.heading_at(np.array([t]))[0])
+    assert 0.01 < psi < 0.04
+    q = g1.q0.copy()
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(0.0, 0.0, psi) @ pin.Quaternion(*g1.q0[[6, 3, 4, 5]]).matrix()).coeffs()
+    for ctrl in (JISMPC(g1, plan), JISMPC(g1, plan, MPCParams.for_robot(g1, prediction="anchored")), ISMPC(g1, plan)):
+        assert ctrl.step(t, q, np.zeros(g1.nv)).task_errors["torso_rad"] < 1e-12
+        assert ctrl.step(t, g1.q0.copy(), np.zeros(g1.nv)).task_errors["torso_rad"] == pytest.approx(psi, rel=1e-6)
+
+
+def _torso_yaw(robot: Robot, log: dict, i: int) -> float:
+    """The torso frame's yaw at log row ``i`` (base pose and joints as logged)."""
+    q = np.empty(robot.nq)
+    q[:3] = [log[f"base_{c}"][i] for c in "xyz"]
+    q[3:7] = pin.Quaternion(pin.rpy.rpyToMatrix(*(log[f"base_{c}"][i] for c in ("roll", "pitch", "yaw")))).coeffs()
+    q[7:] = [log[f"q_{name}"][i] for name in robot.joint_names]
+    R = robot.linearize(q[None], np.zeros((1, robot.nv))).torso_rot[0]
+    return math.atan2(R[1, 0], R[0, 0])
+
+
+def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
+    """0.1 rad in 4 steps (G1's world-aligned box allows 0.104). Measured: the torso ends 0.006 rad off the
+    plan's final heading (-0.095 with the standing reference). The pelvis does not follow: its
+    final_base_pose_error yaw is -0.072 rad (-0.070 before; -0.063 on the straight 6 steps): the torso turns
+    with the waist yaw, and the angular-momentum task (w_l z = 1, l toward 0) turns the pelvis back."""
+    from jismpc.run import WalkConfig, walk
+
+    res = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), simulator="ideal", gait_overrides={"steps": 4}))
+    s = res.summary
+    assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 4
+    turn = float(np.mean([f[2] for f in s["footsteps_planned"][-2:]]))
+    assert turn == pytest.approx(0.1)
+    error = _torso_yaw(g1, res.log, -1) - _torso_yaw(g1, res.log, 0) - turn
+    assert abs(error) < 0.03
+    assert s["final_base_pose_error"]["position_m"] < 0.05 and abs(s["final_base_pose_error"]["yaw_rad"]) < 0.12
+
+
+@pytest.mark.slow  # DART, about 25 s
+def test_talos_turns_its_torso_with_the_feet_in_dart():
+    """0.3 rad in 5 steps. Measured: 5/5, the torso ends 0.006 rad off the plan's heading (-0.303 with the
+    standing reference); the pelvis does not follow (final_base_pose_error -0.210 rad, -0.183 before)."""
+    from jismpc.run import WalkConfig, walk
+
+    res = walk(WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), gait_overrides={"steps": 5}))
+    s = res.summary
+    assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 5
+    robot = Robot("talos")
+    error = _torso_yaw(robot, res.log, -1) - _torso_yaw(robot, res.log, 0) - 0.3
+    assert abs(error) < 0.05
+    assert s["final_base_pose_error"]["position_m"] < 0.05
