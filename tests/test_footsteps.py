@@ -385,8 +385,8 @@ def test_g1_walks_a_sidestep_and_a_backward_plan_in_the_ideal_loop(step):
 @pytest.mark.slow  # DART, about 15 s
 def test_g1_walks_a_small_turn_in_dart():
     """0.05 rad a step, 0.1 rad in all: G1's world-aligned ZMP box fits its soles up to 0.104 rad. Measured:
-    4/4, the base 1.9 cm and -0.073 rad from where the plan leaves it (the straight 4 steps: 2.2 cm and
-    -0.081 rad: G1's pelvis drifts so on any plan)."""
+    4/4, the base 2.0 cm and -0.075 rad from where the plan leaves it (-0.073 with the standing torso reference;
+    the straight 4 steps: 2.2 cm and -0.081 rad: G1's pelvis drifts so on any plan)."""
     from jismpc.run import WalkConfig, walk
 
     s = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), gait_overrides={"steps": 4})).summary
