@@ -6,8 +6,9 @@ step ``k`` lifts off at ``initial_double_support + k * step_duration`` and lands
 :func:`check` refuses, naming the entry and why, a list whose sides do not alternate, a footprint that lands
 on the wrong side of the support foot (the feet cross), soles that overlap (where they stand, or along the
 swing's straight path over the support sole), and a footprint turned more than :data:`MAX_STEP_YAW` from
-the other foot. What depends on the robot (the world-aligned ZMP box inside each rotated sole: jismpc.plan;
-the legs' reach: jismpc.reach) is checked where the robot is known.
+the other foot. What depends on the robot (the world-aligned ZMP box each rotated sole holds, shrunk on a
+turned footprint and refused under 1 cm: jismpc.sole_box, jismpc.plan; the legs' reach: jismpc.reach) is
+checked where the robot is known.
 
 Generators, each from the initial left and right soles ``(x, y, yaw)``: :func:`straight` (the straight walk
 along the feet's heading at the gait's speed), :func:`repeat` (every step the same displacement and turn) and
@@ -103,7 +104,8 @@ def overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 # --- checks ---------------------------------------------------------------------------------------------
 
-def _where(i: int, n: int, side: str) -> str:
+def entry(i: int, n: int, side: str) -> str:
+    """The name of entry ``i`` of a list of ``n`` steps in messages: ``footsteps[i] (step k of n, side)``."""
     what = "the initial " + side if i < 2 else f"step {i - 1} of {n}, {side}"
     return f"footsteps[{i}] ({what})"
 
@@ -121,7 +123,7 @@ def check(footprints, sole_length: float, sole_width: float) -> list[Footprint]:
     n = len(prints) - 2
     for i in range(1, len(prints)):
         f, prev = prints[i], prints[i - 1]
-        where = _where(i, n, f.side)
+        where = entry(i, n, f.side)
         if f.side == prev.side:
             raise ConfigError(f"{where}: the sides must alternate (footsteps[{i - 1}] is {prev.side} too)")
         yaw = f.yaw + 2.0 * math.pi * round((prev.yaw - f.yaw) / (2.0 * math.pi))

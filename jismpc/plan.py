@@ -4,7 +4,9 @@ A straight walk along the feet's initial heading at an average speed, or any foo
 (:meth:`FootstepPlan.from_footsteps`, jismpc.footsteps: the straight walk is one of its generators),
 with the paper's reference profiles: swing feet linear in x/y (the yaw turning from lift-off to
 landing on the same time law) and parabolic in z, and the *moving box* ZMP region (IV-A), world-aligned,
-whose center is also the ZMP approximation x̃_z of the anticipative tail (14). Independent of the robot
+whose center is also the ZMP approximation x̃_z of the anticipative tail (14). Each footprint holds the given
+box where it fits its turned sole with the margin, else the largest box of its shape that does
+(jismpc.sole_box); in double support the box's size slides between the two footprints' as its center does. Independent of the robot
 model: feet are given as sole poses and sizes.
 
 Timeline (s, from t = 0):
@@ -25,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jismpc import bounds, checks, footsteps
+from jismpc import bounds, checks, footsteps, sole_box
 from jismpc.errors import ConfigError
 
 FEET = ("left", "right")
@@ -165,53 +167,33 @@ def _pose(name: str, value: object) -> np.ndarray:
     return pose
 
 
-def _box_fits(a: float, b: float, A: float, B: float, yaw: float) -> bool:
-    """Whether a world-aligned box of half-sizes (a, b) fits in a sole of half-sizes (A, B) turned by ``yaw``."""
-    c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
-    return a * c + b * s <= A + 1e-12 and a * s + b * c <= B + 1e-12
-
-
-def max_box_yaw(sole_size, box_size, resolution: float = 1e-4) -> float:
-    """The largest yaw (rad) up to which every footprint turned by at most it still holds the world-aligned
-    ZMP box (the controller's, IV-A): 0 if the box does not fit even unturned."""
-    (a, b), (A, B) = np.asarray(box_size, float) / 2, np.asarray(sole_size, float) / 2
-    if not _box_fits(a, b, A, B, 0.0):
-        return 0.0
-    grid = np.arange(0.0, math.pi / 2 + resolution, resolution)
-    c, s = np.cos(grid), np.sin(grid)
-    bad = np.flatnonzero((a * c + b * s > A + 1e-12) | (a * s + b * c > B + 1e-12))
-    return float(grid[bad[0] - 1]) if bad.size else math.pi / 2
-
-
 class FootstepPlan:
     """Footsteps, swing-foot references and the moving ZMP box of a walk: the straight walk of ``gait`` from
     the two initial soles, or (:meth:`from_footsteps`) a list of footprints (jismpc.footsteps)."""
 
     def __init__(self, gait: GaitParams, left_sole: tuple[float, float, float],
                  right_sole: tuple[float, float, float], sole_length: float, sole_width: float,
-                 zmp_box: tuple[float, float] = (0.1, 0.1)):
-        self._sizes(gait, sole_length, sole_width, zmp_box)
+                 zmp_box: tuple[float, float] = (0.1, 0.1), zmp_margin: float = 0.0):
+        self._sizes(gait, sole_length, sole_width, zmp_box, zmp_margin)
         poses = {"left": _pose("left_sole", left_sole), "right": _pose("right_sole", right_sole)}
-        self._check_box_fits(poses)
         self._build(gait, footsteps.check(footsteps.straight(gait, poses["left"], poses["right"]), *self.sole_size))
 
     @classmethod
     def from_footsteps(cls, gait: GaitParams, prints, sole_length: float, sole_width: float,
-                       zmp_box: tuple[float, float] = (0.1, 0.1)) -> FootstepPlan:
+                       zmp_box: tuple[float, float] = (0.1, 0.1), zmp_margin: float = 0.0) -> FootstepPlan:
         """The plan of a footstep list: the two initial soles (the first entry's foot swings first), then one
         footprint per step, sides alternating; each a jismpc.footsteps.Footprint or ``(x, y, yaw, side)``.
         The gait gives the timing and the swing; its ``steps`` and ``first_swing`` become the list's, its
-        ``speed`` and ``first_step`` are unused. Checked by :func:`jismpc.footsteps.check`, and the ZMP box
-        must fit inside every (rotated) sole: ConfigError naming the entry."""
+        ``speed`` and ``first_step`` are unused. Checked by :func:`jismpc.footsteps.check`, and each footprint's
+        ZMP box (jismpc.sole_box) must keep both sides >= MIN_BOX_SIDE: ConfigError naming the entry."""
         plan = cls.__new__(cls)
-        plan._sizes(gait, sole_length, sole_width, zmp_box)
+        plan._sizes(gait, sole_length, sole_width, zmp_box, zmp_margin)
         prints = footsteps.check(prints, sole_length, sole_width)
-        for i, f in enumerate(prints):
-            plan._check_box_fits({f.side: np.array([f.x, f.y, f.yaw])}, f"footsteps[{i}]: ")
         plan._build(gait.replace(steps=len(prints) - 2, first_swing=prints[0].side), prints)
         return plan
 
-    def _sizes(self, gait: GaitParams, sole_length: float, sole_width: float, zmp_box) -> None:
+    def _sizes(self, gait: GaitParams, sole_length: float, sole_width: float, zmp_box, zmp_margin: float) -> None:
+        """Sole and box sizes and the margin, checked: the box must fit the unturned sole with the margin."""
         if not isinstance(gait, GaitParams):
             raise ConfigError(f"gait must be a GaitParams, got {type(gait).__name__}")
         self.sole_size = np.array([checks.positive("sole_length", sole_length),
@@ -219,7 +201,13 @@ class FootstepPlan:
         box = np.asarray(zmp_box, dtype=np.float64)
         if box.shape != (2,) or not np.all(np.isfinite(box)) or np.any(box <= 0.0):
             raise ConfigError(f"zmp_box must be two positive sizes (bx, by), got {zmp_box!r}")
-        self.box_size = box
+        if checks.real("zmp_margin", zmp_margin) < 0.0:
+            raise ConfigError(f"zmp_margin must be >= 0, got {zmp_margin!r}")
+        if not sole_box.fits(box, self.sole_size, 0.0, zmp_margin):
+            raise ConfigError(f"zmp_box {tuple(float(x) for x in box)} does not fit inside the sole (sole_length="
+                              f"{sole_length}, sole_width={sole_width}) with zmp_margin={zmp_margin}, even unturned")
+        self.box_size = box  # the preset's box: every footprint's where it fits (at yaw 0 at least)
+        self.zmp_margin = float(zmp_margin)
 
     def _build(self, gait: GaitParams, prints: list[footsteps.Footprint]) -> None:
         """Timed footsteps, tracks, box knots and phases of checked footprints (both constructors)."""
@@ -235,7 +223,9 @@ class FootstepPlan:
         walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
         self.duration = gait.initial_double_support + walking + gait.final_double_support
         self._tracks = {foot: self._foot_track(foot) for foot in FEET}
-        self._knot_t, self._knot_c = self._box_knots()
+        self.boxes = self._fit_boxes()
+        self._knot_t, self._knot_c, self._knot_s = self._box_knots()
+        self._box_constant = bool(np.all(self._knot_s == self.box_size))
         self._lands = np.array([f.t_land for f in self.footsteps[2:]])
         self._segments = self._build_segments()
         self._seg_start = np.array([s[0] for s in self._segments])
@@ -250,44 +240,54 @@ class FootstepPlan:
         return self.gait.steps
 
     # --- construction -------------------------------------------------------------
-    def _check_box_fits(self, poses: dict[str, np.ndarray], where: str = "") -> None:
-        """The world-aligned box must fit in each (rotated) sole: ZMP constraints (IV-A)."""
-        a, b = self.box_size / 2.0
-        A, B = self.sole_size / 2.0
-        for foot, pose in poses.items():
-            if not _box_fits(a, b, A, B, pose[2]):
+    def _fit_boxes(self) -> np.ndarray:
+        """The ZMP box (steps + 2, 2) of each footprint (jismpc.sole_box.fitted_box): the preset's where it fits the
+        turned sole with the margin, else shrunk; ConfigError naming the footprint if a side is under MIN_BOX_SIDE."""
+        n = len(self.footprints) - 2
+        boxes = np.array([sole_box.fitted_box(self.box_size, self.sole_size, f.yaw, self.zmp_margin)
+                          for f in self.footprints])
+        for i, (f, box) in enumerate(zip(self.footprints, boxes)):
+            if box.min() < sole_box.MIN_BOX_SIDE and np.any(box != self.box_size):  # a given small box stands
                 raise ConfigError(
-                    f"{where}zmp_box {tuple(float(x) for x in self.box_size)} does not fit inside the {foot} sole "
-                    f"(sole_length={A * 2}, sole_width={B * 2}, yaw={pose[2]:.3f} rad): the controller's ZMP box is "
-                    f"world-aligned, footprints may turn at most {max_box_yaw(self.sole_size, self.box_size):.3f} rad "
-                    f"from the world x axis with this sole and box")
+                    f"{footsteps.entry(i, n, f.side)}: at yaw {f.yaw:.3f} rad the world-aligned ZMP box "
+                    f"{tuple(float(x) for x in self.box_size)} shrinks to ({box[0]:.4f}, {box[1]:.4f}) m to fit inside "
+                    f"the {f.side} sole (sole_length={self.sole_size[0]}, sole_width={self.sole_size[1]}, "
+                    f"zmp_margin={self.zmp_margin}), under MIN_BOX_SIDE = {sole_box.MIN_BOX_SIDE} m")
+        return boxes
 
     def _foot_track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         prints = [f for f in self.footsteps if f.foot == foot]
         return (np.array([f.position for f in prints]), np.array([f.yaw for f in prints]),
                 np.array([f.t_lift for f in prints[1:]]), np.array([f.t_land for f in prints[1:]]))
 
-    def _box_knots(self) -> tuple[np.ndarray, np.ndarray]:
-        """Knots of the piecewise-linear box center (moving box, paper IV-A)."""
-        f = self.footsteps
+    def _box_knots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Knots (times, centers, sizes) of the piecewise-linear moving box (paper IV-A): on the support footprint,
+        its box (:meth:`_fit_boxes`), in single support; center and size sliding to the next one's in double
+        support; at the feet's midpoint, the mean of their two boxes, before the first step and after the last."""
+        f, boxes = self.footsteps, self.boxes
         start = (f[0].position[:2] + f[1].position[:2]) / 2
         end = (f[-1].position[:2] + f[-2].position[:2]) / 2
-        times, centers = [0.0], [start]
+        start_size, end_size = (boxes[0] + boxes[1]) / 2, (boxes[-1] + boxes[-2]) / 2
+        times, centers, sizes = [0.0], [start], [start_size]
         if self.gait.steps:
             # hold at the midpoint, then slide to the first support foot in one double-support
             # time: a box leaving at t = 0 would leave a robot at rest outside its feasibility region
             times.append(max(0.0, f[2].t_lift - self.gait.double_support))
             centers.append(start)
+            sizes.append(start_size)
         for k, step in enumerate(f[2:]):
             support = f[k + 1].position[:2]
             times += [step.t_lift, step.t_land]
             centers += [support, support]
+            sizes += [boxes[k + 1], boxes[k + 1]]
         if not self.gait.steps:
             times.append(self.gait.initial_double_support)
             centers.append(start)
+            sizes.append(start_size)
         times.append(self.duration)
         centers.append(end)
-        return np.array(times), np.array(centers)
+        sizes.append(end_size)
+        return np.array(times), np.array(centers), np.array(sizes)
 
     def _build_segments(self) -> list[tuple[float, float, str, str | None, int]]:
         """(start, end, support, swing foot, step) of every phase, in time order."""
@@ -404,11 +404,23 @@ class FootstepPlan:
         t = self._times(times)
         return np.stack([np.interp(t, self._knot_t, self._knot_c[:, i]) for i in (0, 1)], axis=1)
 
+    def zmp_box_size(self, times: np.ndarray) -> np.ndarray:
+        """The moving box's size (N, 2) at N times: ``box_size`` throughout unless a footprint's box shrinks
+        (jismpc.sole_box), then interpolated between the footprints' boxes as the center is."""
+        t = self._times(times)
+        if self._box_constant:
+            return np.broadcast_to(self.box_size, (t.size, 2))
+        return np.stack([np.interp(t, self._knot_t, self._knot_s[:, i]) for i in (0, 1)], axis=1)
+
     def zmp_box(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Moving box of paper IV-A: bounds (lo, hi), each (N, 2), of X_z^min/X_z^max; clamped
-        to the initial box for t < 0 and to the final one for t > duration."""
+        """Moving box of paper IV-A: bounds (lo, hi), each (N, 2), of X_z^min/X_z^max (center
+        :meth:`zmp_reference`, size :meth:`zmp_box_size`); clamped to the initial box for t < 0 and to
+        the final one for t > duration."""
         center = self.zmp_reference(times)
-        return center - self.box_size / 2.0, center + self.box_size / 2.0
+        if self._box_constant:
+            return center - self.box_size / 2.0, center + self.box_size / 2.0
+        half = self.zmp_box_size(times) / 2.0
+        return center - half, center + half
 
     def _track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if foot not in self._tracks:

@@ -26,14 +26,16 @@ def make_plan(robot: Robot, gait: GaitParams, footsteps=None) -> FootstepPlan:
     left, right = (*lin.lf_pos[0, :2], yaw[0]), (*lin.rf_pos[0, :2], yaw[1])
     src = fsteps.source(footsteps)
     if src is None:
-        return FootstepPlan(gait, left, right, robot.sole_length, robot.sole_width, tuple(robot.zmp_box))
+        return FootstepPlan(gait, left, right, robot.sole_length, robot.sole_width, tuple(robot.zmp_box),
+                            robot.preset.zmp_margin)
     prints = src.build(gait, left, right)
     if isinstance(src, fsteps.PlanFile):
         _check_start(robot, src, {"left": left, "right": right})
     from .reach import check_strides
 
     try:
-        plan = FootstepPlan.from_footsteps(gait, prints, robot.sole_length, robot.sole_width, tuple(robot.zmp_box))
+        plan = FootstepPlan.from_footsteps(gait, prints, robot.sole_length, robot.sole_width,
+                                           tuple(robot.zmp_box), robot.preset.zmp_margin)
         check_strides(robot, plan.footprints, gait.target_com_height(robot.com_height))
     except ConfigError as exc:
         raise ConfigError(f"{src.path}: {exc}" if isinstance(src, fsteps.PlanFile) else str(exc)) from None

@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from jismpc import bounds, footsteps
+from jismpc import bounds, footsteps, sole_box
 from jismpc.errors import ConfigError
 from jismpc.footsteps import Footprint, repeat, straight, to_pose
-from jismpc.plan import FEET, GAITS, FootstepPlan, max_box_yaw
+from jismpc.plan import FEET, GAITS, FootstepPlan
 
 SOLE = (0.2, 0.1)
 BOX = (0.06, 0.04)  # fits the sole up to +-0.67 rad from the world x axis
@@ -78,20 +78,15 @@ def test_a_bad_footstep_list_is_refused_naming_the_entry_and_why(prints, match):
         plan_of(prints)
 
 
-def test_the_zmp_box_must_fit_every_rotated_sole_naming_the_footprint():
-    """The controller's box is world-aligned: a footprint turned too far from the x axis cannot hold it."""
-    limit = max_box_yaw(SOLE, (0.1, 0.08))
-    assert 0.05 < limit < 0.3
+def test_a_footprint_turned_beyond_the_box_holds_a_shrunk_box():
+    """The controller's box is world-aligned: a footprint turned so far from the x axis that its sole cannot
+    hold it holds the largest box of its shape that fits (jismpc.sole_box; more in tests/test_sole_box.py)."""
     prints = repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6)  # footprints at yaw 0, 0, 0, 0.1, 0.2, 0.3, 0.4, 0.4
-    with pytest.raises(ConfigError, match=rf"footsteps\[5\]: zmp_box \(0.1, 0.08\) does not fit .* at most {limit:.3f} rad"):
-        plan_of(prints, box=(0.1, 0.08))
-    plan_of(prints)  # the small box fits them all
-    # max_box_yaw is the first turn at which the box stops fitting
-    a, b, A, B = 0.05, 0.04, 0.1, 0.05
-    for yaw, fits in ((limit, True), (limit + 2e-4, False), (-limit, True)):
-        c, s = abs(math.cos(yaw)), abs(math.sin(yaw))
-        assert (a * c + b * s <= A and a * s + b * c <= B) == fits
-    assert max_box_yaw(SOLE, (0.3, 0.05)) == 0.0 and max_box_yaw((0.2, 0.2), (0.1, 0.1)) == pytest.approx(math.pi / 2)
+    plan = plan_of(prints, box=(0.1, 0.08))
+    fits = [sole_box.fits((0.1, 0.08), SOLE, f.yaw) for f in plan.footprints]
+    assert fits == [True] * 5 + [False] * 3  # (0.1, 0.08) fits this sole up to 0.221 rad
+    assert np.all(plan.boxes[:5] == (0.1, 0.08)) and np.all(plan.boxes[5:] < (0.1, 0.08))
+    assert np.all(plan_of(prints).boxes == BOX)  # the small box fits them all
 
 
 def test_yaws_are_unwrapped_so_a_swing_turns_the_short_way():
@@ -312,8 +307,8 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
     with pytest.raises(ConfigError, match=r"footsteps\[3\] \(step 2, left\): g1's legs cannot span its stride, 0\.800 m "
                                           r"ahead of the right sole"):
         make_plan(g1, GAITS["standard"].replace(steps=4), (0.8, 0.0, 0.0))
-    with pytest.raises(ConfigError, match=r"footsteps\[3\]: zmp_box \(0.1, 0.065\) does not fit .* at most 0.104 rad"):
-        make_plan(g1, GAITS["standard"].replace(steps=4), (0.1, 0.0, 0.15))  # G1's box fits its soles up to 0.104 rad
+    turn = make_plan(g1, GAITS["standard"].replace(steps=4), (0.1, 0.0, 0.15))  # refused before: beyond 0.104 rad
+    assert turn.zmp_margin == g1.preset.zmp_margin and turn.boxes[-1] == pytest.approx((0.0709, 0.0461), abs=1e-4)
     path = tmp_path / "moved.json"
     path.write_text(footsteps.to_json([(0.0, -0.1185, 0.0, "right"), (0.02, 0.1185, 0.0, "left")]))
     with pytest.raises(ConfigError, match=rf"{path}: footsteps\[1\]: g1's left sole stands at \(0.0000, 0.1185, 0.000\), "
@@ -384,7 +379,8 @@ def test_g1_walks_a_sidestep_and_a_backward_plan_in_the_ideal_loop(step):
 
 @pytest.mark.slow  # DART, about 15 s
 def test_g1_walks_a_small_turn_in_dart():
-    """0.05 rad a step, 0.1 rad in all: G1's world-aligned ZMP box fits its soles up to 0.104 rad. Measured:
+    """0.05 rad a step, 0.1 rad in all (measured before the box shrank on turned footprints, JIS-MPC's own box
+    is still the preset's: jismpc.mpc takes plan.box_size). Measured:
     4/4, the base 2.0 cm and -0.075 rad from where the plan leaves it (-0.073 with the standing torso reference;
     the straight 4 steps: 2.2 cm and -0.081 rad: G1's pelvis drifts so on any plan)."""
     from jismpc.run import WalkConfig, walk

@@ -84,14 +84,16 @@ def test_replace_overrides_and_rejects_unknown_fields():
 @pytest.mark.parametrize("kwargs,match", [
     (dict(box=(0.25, 0.05)), "zmp_box"),
     (dict(box=(0.1, 0.12)), "zmp_box"),
-    (dict(box=(0.1, 0.1), yaw=0.3), "zmp_box"),  # fits the sole unrotated, too wide rotated
-    (dict(box=(0.2, 0.08), yaw=0.1), "zmp_box"),  # fits the sole unrotated, too long rotated
     (dict(box=(0.1, -0.01)), "zmp_box"),
 ])
 def test_box_must_fit_the_sole(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         make_plan(GAITS["standard"], **kwargs)
     make_plan(GAITS["standard"], box=(0.2, 0.1))  # the sole itself is allowed
+    # fits the sole unrotated, too wide or too long rotated: shrunk (jismpc.sole_box, tests/test_sole_box.py)
+    for box, yaw in (((0.1, 0.1), 0.3), ((0.2, 0.08), 0.1)):
+        plan = make_plan(GAITS["standard"], box=box, yaw=yaw)
+        assert np.all(plan.boxes < np.array(box)) and np.all(plan.zmp_box_size([2.0]) < np.array(box))
 
 
 def test_plan_input_validation():
@@ -263,7 +265,7 @@ def inside_hull(points: np.ndarray, hull_points: np.ndarray, tol: float = 1e-9) 
 
 def assert_box_in_support_polygon(plan: FootstepPlan, t: np.ndarray) -> None:
     lo, hi = plan.zmp_box(t)
-    np.testing.assert_allclose(hi - lo, np.broadcast_to(plan.box_size, lo.shape), atol=1e-12)
+    np.testing.assert_allclose(hi - lo, plan.zmp_box_size(t), atol=1e-12)
     refs = {foot: plan.foot_references(foot, t) for foot in FEET}
     for i, x in enumerate(t):
         corners = box_corners(lo[i], hi[i])
@@ -278,9 +280,10 @@ def assert_box_in_support_polygon(plan: FootstepPlan, t: np.ndarray) -> None:
             assert np.all(np.abs(local) <= HALF_SOLE + 1e-12), (x, local)
 
 
+@pytest.mark.parametrize("box", [(0.06, 0.04), (0.15, 0.09)])  # the second shrinks at yaw 0.3
 @pytest.mark.parametrize("name,steps,yaw", PLANS)
-def test_box_stays_in_the_support_polygon(name, steps, yaw):
-    plan = make_plan(GAITS[name].replace(steps=steps), yaw=yaw)
+def test_box_stays_in_the_support_polygon(name, steps, yaw, box):
+    plan = make_plan(GAITS[name].replace(steps=steps), yaw=yaw, box=box)
     assert_box_in_support_polygon(plan, np.arange(-0.2, plan.duration + 0.3, 0.02))
 
 
