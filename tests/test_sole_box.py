@@ -118,3 +118,14 @@ def test_a_box_shrunk_under_a_centimeter_is_refused_naming_the_step_and_its_yaw(
     FootstepPlan(GAITS["standard"], (0.0, 0.1, 0.0), (0.0, -0.1, 0.0), *sole, zmp_box=(0.15, 0.005))  # given, unshrunk
     with pytest.raises(ConfigError, match=r"zmp_box \(0\.15, 0\.02\) does not fit .* zmp_margin=0\.006, even unturned"):
         FootstepPlan(GAITS["standard"], (0.0, 0.1, 0.0), (0.0, -0.1, 0.0), *sole, zmp_box=box, zmp_margin=0.006)
+
+
+def test_g1_walks_a_0_3_rad_turn_in_the_ideal_loop():
+    """repeat(0.1, 0, 0.1) over 5 steps, refused before this box: measured 5/5, no QP failure, the base 2.4 cm
+    and +0.042 rad from where the plan leaves it (DART: 5/5, 2.4 cm, +0.042 rad; docs/footsteps.md)."""
+    from jismpc.run import WalkConfig, walk
+
+    s = walk(WalkConfig(footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})).summary
+    assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 5
+    assert [f[2] for f in s["footsteps_planned"]] == pytest.approx([0, 0, 0, 0.1, 0.2, 0.3, 0.3])
+    assert s["final_base_pose_error"]["position_m"] < 0.05 and abs(s["final_base_pose_error"]["yaw_rad"]) < 0.1
