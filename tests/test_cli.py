@@ -40,12 +40,10 @@ BAD = [
     (["walk", "--step", "0.1,0,0.7"], "dyaw"),
     (["walk", "--step", "0,0.2,0", "--sim", "ideal"], "footsteps[4] (step 3 of 10, right): the sole overlaps"),
     (["walk", "--step", "0.9,0,0", "--sim", "ideal"], "g1's legs cannot span its stride"),
-    (["walk", "--step", "0.1,0,0.15", "--sim", "ideal"], "at most 0.104 rad from the world x axis"),
     (["walk", "--step", "0.1,0,0", "--to", "1,0,0"], "not allowed with argument --step"),
     (["walk", "--to", "1,nan,0"], "--to"),
     (["walk", "--to", "1,0,0", "--steps", "3"], "--steps: the target (--to) sets the number of steps"),
     (["walk", "--step", "0.1,0,0", "--speed", "0.2"], "--speed: --step sets the strides"),
-    (["plan", "--to", "0.5,0.2,0.1"], "zmp_box"),
     (["plan", "--footsteps", "p.json"], "unrecognized arguments"),
 ]
 

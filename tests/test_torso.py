@@ -76,7 +76,7 @@ def _torso_yaw(robot: Robot, log: dict, i: int) -> float:
 
 
 def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
-    """0.1 rad in 4 steps (G1's world-aligned box allows 0.104). Measured: the torso ends 0.006 rad off the
+    """0.1 rad in 4 steps (measured while G1's world-aligned box refused turns beyond 0.104 rad). Measured: the torso ends 0.006 rad off the
     plan's final heading (-0.095 with the standing reference). The pelvis does not follow: its
     final_base_pose_error yaw is -0.072 rad (-0.070 before; -0.063 on the straight 6 steps): the torso turns
     with the waist yaw, and the angular-momentum task (w_l z = 1, l toward 0) turns the pelvis back."""
