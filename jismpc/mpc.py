@@ -484,8 +484,7 @@ class JISMPC:
             contact[foot] = _held(self.plan.contacts(foot, nodes))
         hard = contact if p.contact_feet == "both" else {foot: _held(self.plan.supports(foot, nodes)) for foot in FEET}
         z_ref = self.plan.zmp_reference(times)
-        half = 0.5 * self.plan.box_size
-        lo, hi = z_ref - half, z_ref + half
+        lo, hi = self.plan.zmp_box(times)  # the moving box, shrunk where a turned sole needs it (jismpc.sole_box)
         if p.heel_off is not None:
             slide_boxes(self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2)
         heading = self.plan.heading_at(nodes)
