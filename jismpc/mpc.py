@@ -350,6 +350,7 @@ class JISMPC:
         self._constant_terms = constant_height_terms(p.C, self.eta, (self.g_ly, self.g_lx))
         self._M_lower = self.feas.M + np.eye(p.C) / self.eta**2  # M's strictly lower part: x_c^i from the accelerations
         self.q_ref = robot.q0[7:].copy()
+        self._data_Ig = robot.model.createData()  # jismpc.torso.momentum_references' ccrba
         self.R_torso_ref = robot.linearize(robot.q0[None], np.zeros((1, self.nv))).torso_rot[0].copy()  # R_0, standing
         wq = p.w_joints * joint_weights(robot, p.joint_weights)
         self._reg = np.flatnonzero(wq > 0)  # regulated joints
@@ -473,7 +474,7 @@ class JISMPC:
     # ------------------------------------------------------------------ assembly
     def _targets(self, t: float) -> dict:
         """Plan samples over the horizon: feet references and contacts at k+1..k+C, boxes at k..k+C+H, the torso's
-        reference R_ref,i (jismpc.torso) at k..k+C and its turns from k."""
+        reference R_ref,i (jismpc.torso) at k..k+C, its turns from k and the heading's rate at k+1..k+C."""
         p = self.params
         times = t + p.delta * np.arange(p.C + p.H + 1)  # k..k+C+H
         nodes = times[: p.C + 1]  # k..k+C
@@ -489,7 +490,8 @@ class JISMPC:
         if p.heel_off is not None:
             slide_boxes(self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2)
         heading = self.plan.heading_at(nodes)
-        torso_ref = dict(R=torso.references(self.R_torso_ref, heading), turn=torso.turns(heading))
+        torso_ref = dict(R=torso.references(self.R_torso_ref, heading), turn=torso.turns(heading),
+                         rate=torso.heading_rates(self.plan.heading_at, nodes[1:]))
         return dict(feet=feet, contact=contact, hard=hard, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
@@ -544,10 +546,11 @@ class JISMPC:
         pos, vel = k.free_evolution(q[7:][self._reg] - self.q_ref[self._reg], v[6:][self._reg], C, p.delta)
         self._lsq(H, g, self.Psi, S, zero, pos, self._W["joints"])
         self._lsq(H, g, self.Psi_v, S, zero, vel, self._W["joint_vel"])
-        # -- angular momentum (9): l^{i+1} = l^i + delta ldot^i
+        # -- angular momentum (9): l^{i+1} = l^i + delta ldot^i, about l_ref,i (the plan's turn; 0 on a straight one)
         l0 = np.tile(lin.l[0], (C, 1))
         if anchor is not None:
             l0 += anchoring.defect(self.Psi_v, lin.A_l, lin.d_l, w_bar, l0, anchor.l)
+        l0 -= torso.momentum_references(self.robot.model, self._data_Ig, q, tg["torso"]["rate"])  # l_ref,i
         self._lsq(H, g, self.Psi_v, lin.A_l, lin.d_l, l0, self._W["l"])
         errors = self._task_errors(q, lin, tg, e_t, r0)
         # -- centroidal quantities: CoM x/y state, ZMP rows (11), DCM row (15), feasibility (18)
@@ -809,6 +812,7 @@ class JISMPC:
             pose = _pose_errors(lin, tag, footprints, self._press(lin, tag))
             contacts[foot] = (tg["hard"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
         targets_pos[:, task["torso"]] = tg["torso"]["turn"]
+        targets_vel[:, task["l"]] = torso.momentum_references(self.robot.model, self._data_Ig, q, tg["torso"]["rate"])
         targets_pos[:, task["com"].start + 2] = self.z_c
         targets_pos[:, task["joints"]] = self.q_ref
         errors = self._task_errors(q, lin, tg, e_t, r0)

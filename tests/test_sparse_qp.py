@@ -101,8 +101,9 @@ def test_eliminating_the_states_gives_the_condensed_qp(recorded):
 
 
 def test_a_turning_plan_gives_the_condensed_qp_too(robot):
-    """The torso's per-node reference (jismpc.torso) while the plan turns: the lifted torso targets are the
-    condensed task's turns, at a state turned half the heading's way (so the error at k is not zero either)."""
+    """The torso's and the angular momentum's per-node references (jismpc.torso) while the plan turns: the
+    lifted torso targets are the condensed task's turns, the l targets ``(0, 0, I_zz psi_dot_i)``, at a state
+    turned half the heading's way (so the error at k is not zero either)."""
     from jismpc import footsteps, torso
 
     plan = make_plan(robot, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
@@ -117,6 +118,10 @@ def test_a_turning_plan_gives_the_condensed_qp_too(robot):
     assert out.task_errors["torso_rad"] == pytest.approx(heading[0] / 2, rel=1e-6)
     np.testing.assert_array_equal(mpc._lifted._inputs["target_pos"][:, mpc._lifted.task["torso"]],
                                   torso.turns(heading))
+    l_ref = mpc._lifted._inputs["target_vel"][:, mpc._lifted.task["l"]]  # the whole body turning at psi_dot
+    rate = torso.heading_rates(plan.heading_at, t + mpc.params.delta * np.arange(1, mpc.params.C + 1))
+    np.testing.assert_array_equal(l_ref, torso.momentum_references(robot.model, robot.model.createData(), q, rate))
+    assert l_ref[:, 2].max() > 0.01
 
 
 def test_varying_height_from_rest_is_the_condensed_qp_too(robot):

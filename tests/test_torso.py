@@ -50,6 +50,37 @@ def g1():
     return Robot("g1")
 
 
+def test_the_heading_rate_is_zero_on_a_straight_plan_and_the_heading_s_derivative_on_a_turning_one():
+    straight = FootstepPlan(GAITS["standard"].replace(steps=5), LEFT, RIGHT, *SOLE, zmp_box=BOX)
+    t = np.linspace(-1.0, straight.duration + 1.0, 2001)
+    np.testing.assert_array_equal(torso.heading_rates(straight.heading_at, t), np.zeros(t.size))
+    plan = FootstepPlan.from_footsteps(GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX)
+    t = np.arange(-0.5, plan.duration + 0.5, 1e-3)
+    rate = torso.heading_rates(plan.heading_at, t)
+    psi = plan.heading_at(t)
+    np.testing.assert_allclose(np.gradient(psi, t), rate, rtol=0, atol=2e-3 * np.abs(rate).max())
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])  # trapezoid
+    np.testing.assert_allclose(turned, psi - psi[0], rtol=0, atol=1e-5)
+    assert rate.min() >= 0.0 and rate.max() > 0.1  # a left turn's swings, still in double support
+
+
+def test_the_momentum_reference_is_the_whole_body_turning_rigidly_at_the_rate(g1):
+    """``I_zz`` (ccrba) against ``A_l`` of the rigid rotation about the vertical through the CoM, at a bent q."""
+    q = g1.q0.copy()
+    q[7:] += 0.1 * np.sin(np.arange(g1.nj))
+    q[7:] = np.clip(q[7:], g1.q_min, g1.q_max)
+    lin = g1.linearize(q[None], np.zeros((1, g1.nv)))
+    R = pin.Quaternion(*q[[6, 3, 4, 5]]).matrix()
+    spin = np.zeros(g1.nv)  # 1 rad/s about z through the CoM, in the free flyer's local coordinates
+    spin[:3] = R.T @ np.cross([0.0, 0.0, 1.0], q[:3] - lin.com[0])
+    spin[3:6] = R.T @ [0.0, 0.0, 1.0]
+    rate = np.array([0.0, 0.3, -0.2])
+    l_ref = torso.momentum_references(g1.model, g1.model.createData(), q, rate)
+    np.testing.assert_allclose(l_ref[:, 2], (lin.A_l[0] @ spin)[2] * rate, rtol=1e-12, atol=1e-12)
+    assert np.all(l_ref[:, :2] == 0.0) and l_ref[1, 2] > 0.0
+    np.testing.assert_array_equal(torso.momentum_references(g1.model, None, q, np.zeros(4)), np.zeros((4, 3)))
+
+
 def test_the_torso_error_is_zero_at_a_state_turned_by_the_heading(g1):
     from jismpc.ismpc import ISMPC
     from jismpc.mpc import JISMPC, MPCParams
