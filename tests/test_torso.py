@@ -108,9 +108,9 @@ def _torso_yaw(robot: Robot, log: dict, i: int) -> float:
 
 def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
     """0.1 rad in 4 steps (G1's world-aligned box allows 0.104). Measured: the torso ends 0.006 rad off the
-    plan's final heading (-0.095 with the standing reference). The pelvis does not follow: its
-    final_base_pose_error yaw is -0.072 rad (-0.070 before; -0.063 on the straight 6 steps): the torso turns
-    with the waist yaw, and the angular-momentum task (w_l z = 1, l toward 0) turns the pelvis back."""
+    plan's final heading (-0.095 with the standing reference). Its final_base_pose_error yaw is -0.071 rad
+    (-0.072 with l_ref = 0, -0.070 with the standing torso reference), the straight 4 steps' -0.071: G1's
+    pelvis drift, the same on every plan; the turn itself it follows."""
     from jismpc.run import WalkConfig, walk
 
     res = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), simulator="ideal", gait_overrides={"steps": 4}))
@@ -126,7 +126,8 @@ def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
 @pytest.mark.slow  # DART, about 25 s
 def test_talos_turns_its_torso_with_the_feet_in_dart():
     """0.3 rad in 5 steps. Measured: 5/5, the torso ends 0.006 rad off the plan's heading (-0.303 with the
-    standing reference); the pelvis does not follow (final_base_pose_error -0.210 rad, -0.183 before)."""
+    standing reference); the pelvis follows with the turning l_ref (final_base_pose_error yaw -0.058 rad;
+    -0.210 with l_ref = 0, -0.183 with the standing torso reference too)."""
     from jismpc.run import WalkConfig, walk
 
     res = walk(WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), gait_overrides={"steps": 5}))
@@ -135,4 +136,21 @@ def test_talos_turns_its_torso_with_the_feet_in_dart():
     robot = Robot("talos")
     error = _torso_yaw(robot, res.log, -1) - _torso_yaw(robot, res.log, 0) - 0.3
     assert abs(error) < 0.05
-    assert s["final_base_pose_error"]["position_m"] < 0.05
+    assert s["final_base_pose_error"]["position_m"] < 0.05 and abs(s["final_base_pose_error"]["yaw_rad"]) < 0.12
+
+
+def test_talos_pelvis_turns_with_the_plan_with_the_turning_momentum_reference(monkeypatch):
+    """0.3 rad in 5 steps, ideal loop: with l_ref,i = (0, 0, I_zz psi_dot_i) the base ends -0.032 rad off the
+    plan's heading, with l_ref = 0 (the paper's) -0.185 (the straight 5 steps: -0.014)."""
+    from jismpc.run import WalkConfig, walk
+
+    config = WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})
+    yaw = {}
+    for name in ("turning", "zero"):
+        if name == "zero":
+            monkeypatch.setattr(torso, "momentum_references", lambda model, data, q, rate: np.zeros((np.size(rate), 3)))
+        s = walk(config).summary
+        assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 5
+        yaw[name] = s["final_base_pose_error"]["yaw_rad"]
+    assert abs(yaw["turning"]) < 0.07 and abs(yaw["zero"]) > 0.14
+    assert abs(yaw["zero"]) - abs(yaw["turning"]) > 0.1
