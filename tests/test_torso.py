@@ -50,6 +50,37 @@ def g1():
     return Robot("g1")
 
 
+def test_the_heading_rate_is_zero_on_a_straight_plan_and_the_heading_s_derivative_on_a_turning_one():
+    straight = FootstepPlan(GAITS["standard"].replace(steps=5), LEFT, RIGHT, *SOLE, zmp_box=BOX)
+    t = np.linspace(-1.0, straight.duration + 1.0, 2001)
+    np.testing.assert_array_equal(torso.heading_rates(straight.heading_at, t), np.zeros(t.size))
+    plan = FootstepPlan.from_footsteps(GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX)
+    t = np.arange(-0.5, plan.duration + 0.5, 1e-3)
+    rate = torso.heading_rates(plan.heading_at, t)
+    psi = plan.heading_at(t)
+    np.testing.assert_allclose(np.gradient(psi, t), rate, rtol=0, atol=2e-3 * np.abs(rate).max())
+    turned = np.concatenate([[0.0], np.cumsum(0.5 * (rate[1:] + rate[:-1]) * np.diff(t))])  # trapezoid
+    np.testing.assert_allclose(turned, psi - psi[0], rtol=0, atol=1e-5)
+    assert rate.min() >= 0.0 and rate.max() > 0.1  # a left turn's swings, still in double support
+
+
+def test_the_momentum_reference_is_the_whole_body_turning_rigidly_at_the_rate(g1):
+    """``I_zz`` (ccrba) against ``A_l`` of the rigid rotation about the vertical through the CoM, at a bent q."""
+    q = g1.q0.copy()
+    q[7:] += 0.1 * np.sin(np.arange(g1.nj))
+    q[7:] = np.clip(q[7:], g1.q_min, g1.q_max)
+    lin = g1.linearize(q[None], np.zeros((1, g1.nv)))
+    R = pin.Quaternion(*q[[6, 3, 4, 5]]).matrix()
+    spin = np.zeros(g1.nv)  # 1 rad/s about z through the CoM, in the free flyer's local coordinates
+    spin[:3] = R.T @ np.cross([0.0, 0.0, 1.0], q[:3] - lin.com[0])
+    spin[3:6] = R.T @ [0.0, 0.0, 1.0]
+    rate = np.array([0.0, 0.3, -0.2])
+    l_ref = torso.momentum_references(g1.model, g1.model.createData(), q, rate)
+    np.testing.assert_allclose(l_ref[:, 2], (lin.A_l[0] @ spin)[2] * rate, rtol=1e-12, atol=1e-12)
+    assert np.all(l_ref[:, :2] == 0.0) and l_ref[1, 2] > 0.0
+    np.testing.assert_array_equal(torso.momentum_references(g1.model, None, q, np.zeros(4)), np.zeros((4, 3)))
+
+
 def test_the_torso_error_is_zero_at_a_state_turned_by_the_heading(g1):
     from jismpc.ismpc import ISMPC
     from jismpc.mpc import JISMPC, MPCParams
@@ -77,9 +108,9 @@ def _torso_yaw(robot: Robot, log: dict, i: int) -> float:
 
 def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
     """0.1 rad in 4 steps (measured while G1's world-aligned box refused turns beyond 0.104 rad). Measured: the torso ends 0.006 rad off the
-    plan's final heading (-0.095 with the standing reference). The pelvis does not follow: its
-    final_base_pose_error yaw is -0.072 rad (-0.070 before; -0.063 on the straight 6 steps): the torso turns
-    with the waist yaw, and the angular-momentum task (w_l z = 1, l toward 0) turns the pelvis back."""
+    plan's final heading (-0.095 with the standing reference). Its final_base_pose_error yaw is -0.071 rad
+    (-0.072 with l_ref = 0, -0.070 with the standing torso reference), the straight 4 steps' -0.071: G1's
+    pelvis drift, the same on every plan; the turn itself it follows."""
     from jismpc.run import WalkConfig, walk
 
     res = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), simulator="ideal", gait_overrides={"steps": 4}))
@@ -95,7 +126,8 @@ def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
 @pytest.mark.slow  # DART, about 25 s
 def test_talos_turns_its_torso_with_the_feet_in_dart():
     """0.3 rad in 5 steps. Measured: 5/5, the torso ends 0.006 rad off the plan's heading (-0.303 with the
-    standing reference); the pelvis does not follow (final_base_pose_error -0.210 rad, -0.183 before)."""
+    standing reference); the pelvis follows with the turning l_ref (final_base_pose_error yaw -0.058 rad;
+    -0.210 with l_ref = 0, -0.183 with the standing torso reference too)."""
     from jismpc.run import WalkConfig, walk
 
     res = walk(WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), gait_overrides={"steps": 5}))
@@ -104,4 +136,21 @@ def test_talos_turns_its_torso_with_the_feet_in_dart():
     robot = Robot("talos")
     error = _torso_yaw(robot, res.log, -1) - _torso_yaw(robot, res.log, 0) - 0.3
     assert abs(error) < 0.05
-    assert s["final_base_pose_error"]["position_m"] < 0.05
+    assert s["final_base_pose_error"]["position_m"] < 0.05 and abs(s["final_base_pose_error"]["yaw_rad"]) < 0.12
+
+
+def test_talos_pelvis_turns_with_the_plan_with_the_turning_momentum_reference(monkeypatch):
+    """0.3 rad in 5 steps, ideal loop: with l_ref,i = (0, 0, I_zz psi_dot_i) the base ends -0.032 rad off the
+    plan's heading, with l_ref = 0 (the paper's) -0.185 (the straight 5 steps: -0.014)."""
+    from jismpc.run import WalkConfig, walk
+
+    config = WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})
+    yaw = {}
+    for name in ("turning", "zero"):
+        if name == "zero":
+            monkeypatch.setattr(torso, "momentum_references", lambda model, data, q, rate: np.zeros((np.size(rate), 3)))
+        s = walk(config).summary
+        assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 5
+        yaw[name] = s["final_base_pose_error"]["yaw_rad"]
+    assert abs(yaw["turning"]) < 0.07 and abs(yaw["zero"]) > 0.14
+    assert abs(yaw["zero"]) - abs(yaw["turning"]) > 0.1
