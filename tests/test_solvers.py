@@ -186,3 +186,29 @@ def test_deadline_overrun_returns_the_shifted_plan_counts_it_and_recovers(robot,
     q, v = robot.integrate(q, v, late.nu_dot, DT)
     again = mpc.step(2 * DT, q, v)
     assert again.ok and (mpc.fallbacks, mpc.deadline_misses, mpc.failures) == (1, 1, 0)
+
+
+def test_a_sigint_during_an_osqp_solve_is_raised_after_it_never_lost():
+    """OSQP swaps in its own SIGINT handler while it solves; a Ctrl-C past its last check used to vanish, and the
+    walk went on. A stand-in solver that does the same (its own handler, the signal sent to the main thread during
+    the solve, a "solved" status) must still end in KeyboardInterrupt once solve_passing_interrupts returns. (The
+    command line's process has no other thread a process-directed SIGINT could go to.)"""
+    import signal
+    import threading
+    from types import SimpleNamespace
+
+    from jismpc.solvers.osqp import solve_passing_interrupts
+
+    class Swallowing:
+        def solve(self, raise_error=False):
+            previous = signal.signal(signal.SIGINT, lambda *_: None)  # as OSQP's listener does
+            try:
+                signal.pthread_kill(threading.main_thread().ident, signal.SIGINT)
+            finally:
+                signal.signal(signal.SIGINT, previous)
+            return SimpleNamespace(info=SimpleNamespace(status_val=1))  # OSQP_SOLVED
+
+    with pytest.raises(KeyboardInterrupt):
+        solve_passing_interrupts(Swallowing())
+        for _ in range(1000):  # the pending signal is handled at the next bytecodes
+            pass

@@ -9,6 +9,8 @@ a moderate ``eps`` becomes the exact optimum of its active set.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from dataclasses import asdict, dataclass
 
@@ -22,10 +24,19 @@ _SIGINT = int(osqp.SolverStatus.OSQP_SIGINT)
 
 
 def solve_passing_interrupts(solver: osqp.OSQP):
-    """``solver.solve()``, with a SIGINT that arrived during it raised as KeyboardInterrupt: OSQP listens for
-    SIGINT while it solves and returns the status "interrupted" instead, so a Ctrl-C (or the command line's
-    SIGTERM handler's) would otherwise be taken for a failed QP and the walk would go on."""
-    res = solver.solve(raise_error=False)
+    """``solver.solve()`` with SIGINT held back until it returns, then raised as KeyboardInterrupt as usual.
+    OSQP replaces the SIGINT handler while it solves: a Ctrl-C (or the command line's SIGTERM handler's)
+    arriving then was either reported as the status "interrupted" (taken for a failed QP) or, past OSQP's
+    last check (its polishing), lost, and the walk went on (1 in 4-6 interrupted walks on a loaded machine).
+    Blocked in this thread, the signal stays pending and reaches Python's handler once the solve is done."""
+    if threading.current_thread() is not threading.main_thread():  # signals go to the main thread only
+        res = solver.solve(raise_error=False)
+    else:
+        held = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            res = solver.solve(raise_error=False)
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, held)
     if int(res.info.status_val) == _SIGINT:
         raise KeyboardInterrupt
     return res
