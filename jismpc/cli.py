@@ -28,6 +28,11 @@ from .zmp_height import ZMP_HEIGHTS
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
+_ROBOT_HELP = "humanoid model (default %(default)s)"
+_WORKERS_HELP = "parallel runs (default: the cores this process may use)"
+_QUIET_HELP = "no progress lines on stderr"
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse that reports bad input as one line and exit status 2."""
 
@@ -41,11 +46,17 @@ def _robot_and_gait(parser: argparse.ArgumentParser) -> None:
     from .plan import GAITS
     from .robot import ROBOTS
 
-    parser.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    parser.add_argument("--gait", choices=list(GAITS), default="standard")
-    parser.add_argument("--speed", type=bounded(bounds.SPEED), help="m/s (overrides the gait preset)")
-    parser.add_argument("--step-duration", type=bounded(bounds.STEP_DURATION), help="s, single + double support")
-    parser.add_argument("--single-support", type=bounded(bounds.SINGLE_SUPPORT), help="s")
+    parser.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    parser.add_argument("--gait", choices=list(GAITS), default="standard",
+                        help="gait preset (docs/experiments.md): "
+                             + "; ".join(f"{name} {g.speed:g} m/s, {g.step_duration:g} s steps" for name, g in GAITS.items())
+                             + " (default %(default)s)")
+    parser.add_argument("--speed", type=bounded(bounds.SPEED),
+                        help="walking speed, m/s (default: the gait preset's)")
+    parser.add_argument("--step-duration", type=bounded(bounds.STEP_DURATION),
+                        help="s per step, single + double support (default: the gait preset's)")
+    parser.add_argument("--single-support", type=bounded(bounds.SINGLE_SUPPORT),
+                        help="s of each step on one foot, less than --step-duration (default: the gait preset's)")
 
 
 def _footstep_flags(parser: argparse.ArgumentParser, with_file: bool) -> None:
@@ -69,54 +80,68 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     w = sub.add_parser("walk", help="walk a footstep plan in DART and write summary, log and plots")
     _robot_and_gait(w)
-    w.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps")
+    w.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps (default: the gait preset's)")
     _footstep_flags(w, with_file=True)
-    w.add_argument("--com-height", type=bounded(bounds.COM_HEIGHT), help="m, desired CoM height")
+    w.add_argument("--com-height", type=bounded(bounds.COM_HEIGHT),
+                   help="desired CoM height, m (default: the gait preset's, from the robot's nominal one)")
     w.add_argument("--no-gait-tuning", action="store_true",
                    help="the gait preset as the paper gives it, without the robot's tuning of it (a GaitTuning in "
                         "jismpc.robot.ROBOTS; a tuned run prints what it applied)")
-    w.add_argument("--controller", choices=CONTROLLERS, default="jis")
+    w.add_argument("--controller", choices=CONTROLLERS, default="jis",
+                   help="jis: JIS-MPC (joint-level, the paper's); is: the IS-MPC baseline (LIP + inverse kinematics) "
+                        "(default %(default)s)")
     w.add_argument("--no-joint-limits", action="store_true", help="drop the joint-limit constraints (16)")
-    w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility")
+    w.add_argument("--track", choices=("feasibility", "zmp"), default="feasibility",
+                   help="JIS-MPC's cost: feasibility: keep the feasibility variable inside its region (the paper's); "
+                        "zmp: track the ZMP box's center (default %(default)s)")
     w.add_argument("--zmp-height", choices=ZMP_HEIGHTS,
                    help="JIS-MPC's ZMP rows: the paper's constant CoM height, or with the CoM's vertical motion "
                         "(default: the robot's gait preset, else constant)")
     w.add_argument("--qp-solver", choices=("daqp", "osqp", "proxqp", "piqp"),
                    help="QP solver of JIS-MPC (default: the robot's gait preset, else osqp; proxqp, piqp: pip install "
                         "jismpc[dense]; docs/solvers.md)")
-    w.add_argument("--push", type=push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from)")
+    w.add_argument("--push", type=push, help="ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]] (angle: where it comes from, 0 = front, "
+                        "counter-clockwise; default: no push)")
     w.add_argument("--deadline-ms", type=bounded(bounds.DEADLINE), default=0.0,
                    help="JIS-MPC's deadline per iteration, emulating a real-time loop (a late solve gives way to the "
                         "previous plan, docs/solvers.md); default 0: none, the simulator waits, so the outcome does not "
                         "depend on the machine's load. summary.json counts the iterations over 8 ms either way")
     w.add_argument("--sim", choices=SIMULATORS, default="dart",
-                   help="ideal: no simulator, the robot moves exactly as commanded (tells the controller's "
-                        "limits from DART's)")
+                   help="dart: the DART physics simulator; ideal: no simulator, the robot moves exactly as "
+                        "commanded (tells the controller's limits from DART's) (default %(default)s)")
     add_out(w, "walk")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.add_argument("--no-replay", action="store_true", help="skip replay.html and snapshots.png")
     f = sub.add_parser("plan", help="print a footstep plan file (JSON) for `jismpc walk --footsteps`")
     _robot_and_gait(f)
-    f.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps")
+    f.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps (default: the gait preset's)")
     f.add_argument("--no-gait-tuning", action="store_true", help="the gait preset without the robot's tuning of it")
     _footstep_flags(f, with_file=False)
     r = sub.add_parser("replay", help="re-create replay.html and snapshots.png from a run folder")
-    r.add_argument("run_dir", type=Path)
+    r.add_argument("run_dir", type=Path, help="a run folder of `jismpc walk` (its summary.json and log.csv)")
     d = sub.add_parser("diagnose", help="which constraints of a saved QP conflict (a run folder's qp_failure.npz)")
     d.add_argument("path", type=Path, help="a .npz written by QP.save, or a run folder holding qp_failure.npz")
     c = sub.add_parser("push-campaign", help="largest push survived per direction (the paper's Fig. 4)")
-    c.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    c.add_argument("--controllers", default="jis,is")
-    c.add_argument("--directions", type=bounded(bounds.DIRECTIONS), default=12)
-    c.add_argument("--forces", type=values(bounds.CAMPAIGN_FORCE), default="30:180:10", help="N, LO:HI:STEP or A,B,C")
-    c.add_argument("--time", type=bounded(bounds.PUSH_TIME), default=3.0)
-    c.add_argument("--duration", type=bounded(bounds.PUSH_DURATION), default=0.1)
-    c.add_argument("--speed", type=bounded(bounds.SPEED), default=0.2)
-    c.add_argument("--workers", type=bounded(bounds.WORKERS), default=None)
+    c.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    c.add_argument("--controllers", default="jis,is",
+                   help="comma-separated controllers to push, from jis (JIS-MPC) and is (IS-MPC) (default %(default)s)")
+    c.add_argument("--directions", type=bounded(bounds.DIRECTIONS), default=12,
+                   help="number of push directions, equally spaced from 0 deg = from the front, counter-clockwise "
+                        "(90 deg: from the left) (default %(default)s: every 30 deg)")
+    c.add_argument("--forces", type=values(bounds.CAMPAIGN_FORCE), default="30:180:10",
+                   help="push forces to try, N, LO:HI:STEP or A,B,C (default %(default)s)")
+    c.add_argument("--time", type=bounded(bounds.PUSH_TIME), default=3.0,
+                   help="s after the plan's start the push begins (default %(default)s)")
+    c.add_argument("--duration", type=bounded(bounds.PUSH_DURATION), default=0.1,
+                   help="s the push lasts (default %(default)s)")
+    c.add_argument("--speed", type=bounded(bounds.SPEED), default=0.2,
+                   help="walking speed of the push gait (the standard gait's timing), m/s (default %(default)s)")
+    c.add_argument("--workers", type=bounded(bounds.WORKERS), default=None, help=_WORKERS_HELP)
     c.add_argument("--mode", choices=("bisect", "grid"), default="bisect",
-                   help="bisect: binary search per direction (survival is nearly monotone in force)")
+                   help="bisect: binary search per direction (survival is nearly monotone in force); grid: every "
+                        "force (default %(default)s)")
     add_out(c, "campaign")
-    c.add_argument("--quiet", action="store_true")
+    c.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
     k = sub.add_parser("reach", help="can the legs span the gait's double support? (whole-body inverse kinematics)")
     _robot_and_gait(k)
     k.add_argument("--heights", type=values(bounds.COM_HEIGHT), help="CoM heights LO:HI:STEP in m (default: nominal -12..+2 cm)")
@@ -128,31 +153,39 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rad the rear sole may turn on its toe and the front one on its heel (default 0: flat)")
     add_out(k, None)
     e = sub.add_parser("experiment", help="reproduce an experiment of the paper's Sect. VII")
-    e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"))
-    e.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    e.add_argument("--workers", type=bounded(bounds.WORKERS), default=None)
+    e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"),
+                   help="which experiment (docs/experiments.md)")
+    e.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    e.add_argument("--workers", type=bounded(bounds.WORKERS), default=None, help=_WORKERS_HELP)
     e.add_argument("--sim", choices=SIMULATORS, default="dart",
-                   help="ideal: the runs without a simulator (jismpc walk --sim ideal); not for push-campaign")
+                   help="ideal: the runs without a simulator (jismpc walk --sim ideal); not for push-campaign "
+                        "(default %(default)s)")
     add_out(e, "experiment-<name>")
-    e.add_argument("--quiet", action="store_true")
+    e.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
     s = sub.add_parser("sweep", help="the walking region: walk a grid of gaits, write region.json and region.png")
-    s.add_argument("--robot", choices=sorted(ROBOTS), default="g1")
-    s.add_argument("--controller", choices=CONTROLLERS, default="jis")
-    s.add_argument("--speeds", type=values(bounds.SPEED), default="0:0.6:0.1", help="m/s, LO:HI:STEP or A,B,C")
+    s.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    s.add_argument("--controller", choices=CONTROLLERS, default="jis",
+                   help="jis: JIS-MPC; is: the IS-MPC baseline (default %(default)s)")
+    s.add_argument("--speeds", type=values(bounds.SPEED), default="0:0.6:0.1",
+                   help="m/s, LO:HI:STEP or A,B,C (default %(default)s)")
     s.add_argument("--step-durations", type=values(bounds.STEP_DURATION), default="0.5,0.6,0.8,1.0",
-                   help="s, LO:HI:STEP or A,B,C")
+                   help="s, LO:HI:STEP or A,B,C (default %(default)s)")
     s.add_argument("--single-support-fractions", type=values(bounds.FRACTION), default="0.6,0.7,0.8",
-                   help="single support as a fraction of the step duration, in (0, 1)")
+                   help="single support as a fraction of the step duration, in (0, 1) (default %(default)s)")
     s.add_argument("--max-stride", type=bounded(bounds.STRIDE), default=0.4,
-                   help="m: gaits whose stride speed x step duration exceeds it are skipped")
-    s.add_argument("--steps", type=bounded(bounds.STEPS), default=8, help="steps of each gait's plan")
-    s.add_argument("--sim", choices=SIMULATORS, default="dart")
+                   help="m: gaits whose stride speed x step duration exceeds it are skipped (default %(default)s)")
+    s.add_argument("--steps", type=bounded(bounds.STEPS), default=8,
+                   help="steps of each gait's plan (default %(default)s)")
+    s.add_argument("--sim", choices=SIMULATORS, default="dart",
+                   help="dart: the DART simulator; ideal: no simulator, the robot moves exactly as commanded "
+                        "(default %(default)s)")
     s.add_argument("--workers", type=bounded(bounds.WORKERS), default=None, help="parallel walks (default: the cores)")
     add_out(s, "sweep")
-    s.add_argument("--quiet", action="store_true")
+    s.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
     for sp in (c, e, s):
         sp.add_argument("--executor", choices=("process", "dask"), default="process",
-                        help="dask: run the jobs on a Dask cluster (pip install 'dask[distributed]')")
+                        help="process: a local process pool; dask: run the jobs on a Dask cluster (pip install "
+                             "'dask[distributed]') (default %(default)s)")
         sp.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")
     return p
 

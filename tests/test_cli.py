@@ -96,6 +96,57 @@ def test_help_lists_the_commands():
         assert command in proc.stdout
 
 
+def _undocumented(parser) -> list[str]:
+    """The options and arguments of every subcommand of ``parser`` without a help string, and those with a
+    default (other than off or none) whose help does not say it."""
+    import argparse
+
+    missing = []
+    commands = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for name, sub in commands[0].choices.items():
+        sub.format_help()  # every %(default)s expands
+        for action in sub._actions:
+            if isinstance(action, argparse._HelpAction):
+                continue
+            flag = f"{name} {'/'.join(action.option_strings) or action.dest}"
+            text = action.help or ""
+            if not text.strip() or text == argparse.SUPPRESS:
+                missing.append(f"{flag}: no help")
+            elif action.default not in (None, False) and "default" not in text:
+                missing.append(f"{flag}: help does not give its default {action.default!r}")
+    return missing
+
+
+def test_every_option_of_every_command_has_a_help_with_its_default():
+    from jismpc.cli import build_parser
+
+    parser = build_parser()
+    commands = {a.dest: set(a.choices) for a in parser._actions if a.dest == "command"}["command"]
+    assert commands == {"walk", "plan", "replay", "diagnose", "push-campaign", "experiment", "reach", "sweep"}
+    assert _undocumented(parser) == []
+
+
+def test_an_option_without_help_is_caught():
+    from jismpc.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command").choices["push-campaign"]
+    sub.add_argument("--undocumented", type=int)
+    sub.add_argument("--silent-default", type=int, default=3, help="a count")
+    assert _undocumented(parser) == ["push-campaign --undocumented: no help",
+                                     "push-campaign --silent-default: help does not give its default 3"]
+
+
+def test_push_campaign_help_explains_its_options():
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "push-campaign", "--help"], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    text = " ".join(proc.stdout.split())
+    for needle in ("push forces to try, N", "(default 30:180:10)", "s the push lasts (default 0.1)",
+                   "m/s (default 0.2)", "0 deg = from the front", "(default jis,is)"):
+        assert needle in text
+
+
 def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
     import numpy as np
 
