@@ -15,6 +15,9 @@ cluster (``executor="dask"``, optional ``scheduler`` address; dask is imported o
 
     result = run_campaign(CampaignConfig(robot="talos"), Path("runs/campaign"), workers=2, quiet=False)
     result["max_force_n"]["jis"]  # one value per direction, 0 if the smallest force already fails
+    result["directions"]["jis"][0]  # {"angle_deg": 0.0, "comes_from": "front", "largest_survived_n": 80.0, ...}
+
+``directions`` labels each direction's answer (:func:`direction_entry`); docs/outputs.md lists every key.
 """
 
 from __future__ import annotations
@@ -189,10 +192,73 @@ class ForceSearch:
         lo, _ = self._bracket()
         return float(self.forces[lo]) if lo >= 0 else 0.0
 
+    @property
+    def largest_survived(self) -> float | None:
+        """:attr:`max_force`, None where no force below the smallest failed one survived."""
+        lo, _ = self._bracket()
+        return float(self.forces[lo]) if lo >= 0 else None
+
+    @property
+    def smallest_failed(self) -> float | None:
+        """The smallest force tried that toppled the robot, None if none did."""
+        _, hi = self._bracket()
+        return float(self.forces[hi]) if hi < len(self.forces) else None
+
+    @property
+    def done(self) -> bool:
+        """The search has its answer (bisect: the bracket closed; grid: every force run)."""
+        if self.mode == "grid":
+            return len(self.outcomes) == len(self.forces)
+        lo, hi = self._bracket()
+        return hi - lo <= 1
+
     def _bracket(self) -> tuple[int, int]:
         hi = min((i for i, ok in self.outcomes.items() if not ok), default=len(self.forces))
         lo = max((i for i, ok in self.outcomes.items() if ok and i < hi), default=-1)
         return lo, hi
+
+
+SIDES = ("front", "front-left", "left", "rear-left", "rear", "rear-right", "right", "front-right")
+
+
+def side(angle_deg: float) -> str:
+    """Where a push from ``angle_deg`` comes from, the nearest of :data:`SIDES` (0 deg = front,
+    counter-clockwise seen from above: 90 deg = left)."""
+    return SIDES[round((angle_deg % 360.0) / 45.0) % 8]
+
+
+def direction_entry(angle_deg: float, search: ForceSearch) -> dict:
+    """One direction's answer, self-describing: the angle, the side, the largest survived force (None where
+    the robot fell already at the smallest force tried) and the smallest that toppled it (None: none did)."""
+    survived = search.largest_survived
+    return dict(angle_deg=float(angle_deg), comes_from=side(angle_deg), largest_survived_n=survived,
+                fell_at_smallest_force=survived is None and 0 in search.outcomes and not search.outcomes[0],
+                smallest_failed_n=search.smallest_failed, survived_every_force=search.smallest_failed is None
+                and search.done, runs=len(search.outcomes), searched=search.done)
+
+
+def describe_directions(result: dict) -> str:
+    """The campaign's answer as a table, a row per direction, a column per controller: the largest force
+    survived (N), "fell at F" where the smallest force F tried toppled the robot, ">= F" where it survived every
+    force and "?" where the search did not finish."""
+    def cell(e: dict) -> str:
+        if not e["searched"]:
+            return "?"
+        if e["largest_survived_n"] is None:
+            return f"fell at {e['smallest_failed_n']:g}"
+        return f"{'>= ' if e['survived_every_force'] else ''}{e['largest_survived_n']:g}"
+
+    controllers = list(result["directions"])
+    names = {"jis": "JIS-MPC", "is": "IS-MPC"}
+    columns = {c: [cell(e) for e in result["directions"][c]] for c in controllers}
+    widths = {c: max(len(names.get(c, c)), *map(len, columns[c])) for c in controllers}
+    lines = ["largest push survived (N) by the direction it comes from (0 deg = front, counter-clockwise):",
+             f"{'angle':>9s}  {'from':<11s}" + "".join(f"  {names.get(c, c):>{widths[c]}s}" for c in controllers)]
+    for d, angle in enumerate(result["directions_deg"]):
+        entry = result["directions"][controllers[0]][d]
+        lines.append(f"{angle:>5g} deg  {entry['comes_from']:<11s}"
+                     + "".join(f"  {columns[c][d]:>{widths[c]}s}" for c in controllers))
+    return "\n".join(lines)
 
 
 def max_runs(n_forces: int, mode: str) -> int:
@@ -352,6 +418,8 @@ def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = No
         return dict(
             directions_deg=config.directions_deg, forces_n=[float(f) for f in config.forces],
             max_force_n={c: [searches[(c, d)].max_force for d in range(config.directions)] for c in config.controllers},
+            directions={c: [direction_entry(config.directions_deg[d], searches[(c, d)]) for d in range(config.directions)]
+                        for c in config.controllers},
             runs=sorted(runs, key=lambda r: (r["controller"], r["angle_deg"], r["force_n"])),
             wall_time_s=time.perf_counter() - t0, interrupted=interrupted,
             config=asdict(config) | dict(steps=steps, gait=PUSH_GAIT),

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import json
 import os
 import signal
 import sys
@@ -346,7 +345,7 @@ def cmd_replay(args) -> int:
 
 
 def cmd_push_campaign(args) -> int:
-    from .campaign import CampaignConfig, run_campaign
+    from .campaign import CampaignConfig, describe_directions, run_campaign
 
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
     config = CampaignConfig(robot=args.robot, controllers=controllers, directions=args.directions,
@@ -355,7 +354,7 @@ def cmd_push_campaign(args) -> int:
     with _run_folder(args, "campaign") as folder:
         result = run_campaign(config, folder.work, workers=args.workers, quiet=args.quiet, executor=args.executor,
                               scheduler=args.scheduler)
-    print(json.dumps(result["max_force_n"]))
+    print(describe_directions(result))
     print(f"results in {folder.target}/ (campaign.json, radial.png)")
     return EXIT_OK
 

@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jismpc.campaign import (CampaignConfig, ForceSearch, PushJob, campaign_steps, job_pool, max_runs,
-                             run_campaign, run_push)
+from jismpc.campaign import (CampaignConfig, ForceSearch, PushJob, campaign_steps, describe_directions, job_pool,
+                             max_runs, run_campaign, run_push, side)
 from jismpc.errors import ConfigError
 from jismpc.experiments import arm_joints, joint_margin, run_experiment, torso_tilt
 from jismpc.robot import Robot
@@ -112,6 +112,59 @@ def test_stub_campaign_bisect_equals_grid(tmp_path):
     assert len(bisect["runs"]) <= 2 * 6 * max_runs(16, "bisect")
 
 
+def falls_from_the_left(job: PushJob) -> dict:
+    """The stub, except that every push from the left (90 deg) topples the robot."""
+    result = stub_runner(job)
+    return result | dict(fell=result["fell"] or job.angle_deg == 90.0)
+
+
+def test_every_direction_of_campaign_json_says_what_it_is(tmp_path):
+    """campaign.json's ``directions``: per controller and direction, the angle, where the push comes from and
+    the largest survived force, null (not 0) where the smallest force already toppled the robot."""
+    forces = (30.0, 60.0, 100.0, 140.0)
+    config = CampaignConfig(robot="talos", controllers=("jis", "is"), directions=4, forces=forces)
+    result = run_campaign(config, tmp_path, workers=1, quiet=True, runner=falls_from_the_left)
+    data = json.loads((tmp_path / "campaign.json").read_text())
+    assert data["directions"] == result["directions"]
+    for controller, extra in (("jis", 25.0), ("is", 0.0)):
+        entries = data["directions"][controller]
+        assert [e["angle_deg"] for e in entries] == [0.0, 90.0, 180.0, 270.0]
+        assert [e["comes_from"] for e in entries] == ["front", "left", "rear", "right"]
+        left = entries[1]
+        assert left["largest_survived_n"] is None and left["fell_at_smallest_force"] is True
+        assert left["smallest_failed_n"] == 30.0 and not left["survived_every_force"]
+        assert data["max_force_n"][controller][1] == 0.0  # the old key keeps its meaning
+        for e, old in zip(entries, data["max_force_n"][controller]):
+            assert e["searched"] and 1 <= e["runs"] <= max_runs(len(forces), "bisect")
+            assert e["largest_survived_n"] == (old or None)
+            threshold = 100.0 + 60.0 * math.cos(math.radians(e["angle_deg"])) + extra
+            if e["angle_deg"] != 90.0:
+                assert e["largest_survived_n"] == max(f for f in forces if f <= threshold)
+                assert e["survived_every_force"] == (threshold >= forces[-1]) == (e["smallest_failed_n"] is None)
+    table = describe_directions(data).splitlines()
+    assert table[1].split() == ["angle", "from", "JIS-MPC", "IS-MPC"]
+    assert table[2].split() == ["0", "deg", "front", ">=", "140", ">=", "140"]
+    assert table[3].split() == ["90", "deg", "left", "fell", "at", "30", "fell", "at", "30"]
+    assert len({len(line) for line in table[1:]}) == 1  # the columns line up
+
+
+@pytest.mark.parametrize("angle, expected", [(0.0, "front"), (30.0, "front-left"), (90.0, "left"), (150.0, "rear-left"),
+                                             (180.0, "rear"), (-90.0, "right"), (330.0, "front-right"),
+                                             (359.0, "front"), (720.0, "front")])
+def test_side_names_where_a_push_comes_from(angle, expected):
+    assert side(angle) == expected
+
+
+def test_an_unfinished_search_is_not_an_answer():
+    search = ForceSearch((30.0, 60.0, 100.0), "bisect")
+    search.next_indices()
+    assert not search.done and search.largest_survived is None and search.smallest_failed is None
+    search.report(1, False)
+    search.next_indices()
+    search.report(0, False)
+    assert search.done and search.largest_survived is None and search.smallest_failed == 30.0
+
+
 @pytest.fixture(scope="module")
 def mini_campaign(tmp_path_factory):
     out = tmp_path_factory.mktemp("mini")
@@ -121,7 +174,7 @@ def mini_campaign(tmp_path_factory):
 def test_mini_campaign_end_to_end(mini_campaign):
     out, result = mini_campaign
     data = json.loads((out / "campaign.json").read_text())
-    assert set(data) >= {"directions_deg", "forces_n", "max_force_n", "runs", "wall_time_s"}
+    assert set(data) >= {"directions_deg", "forces_n", "max_force_n", "directions", "runs", "wall_time_s"}
     assert data["directions_deg"] == [0.0, 180.0] and data["forces_n"] == list(MINI["forces"])
     assert list(data["max_force_n"]) == ["is"] and len(data["max_force_n"]["is"]) == 2
     for d, best in enumerate(data["max_force_n"]["is"]):
