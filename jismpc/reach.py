@@ -249,24 +249,39 @@ def check_strides(robot: Robot, footprints, com_height: float) -> None:
                               f"with both soles flat, the CoM midway at {com_height:.3f} m and the joints in their limits")
 
 
-HEADER = f"{'CoM height':>10s}  {'CoM window':<24s}  {'touchdown':<40s}  lift-off"
+# the table's fixed-width columns (name, width, alignment); the joints at their limits follow, free width
+COLUMNS = (("CoM height", 10, ">"), ("CoM window", 16, "<"), ("margin", 8, ">"), ("touchdown CoM", 13, ">"),
+           ("touchdown", 22, "<"), ("lift-off CoM", 12, ">"), ("lift-off", 22, "<"))
+GAP = "  "
+HEADER = GAP.join(f"{name:{align}{width}s}" for name, width, align in COLUMNS) + GAP + "at limits"
 LEGEND = ("CoM window: where a stance exists, the CoM ahead of the rear sole (traced from mid double support); "
-          "in brackets how far inside it the LIP's travel from touchdown to lift-off stays (< 0: beyond it)")
+          "margin: how far inside it the LIP's travel from touchdown to lift-off stays (< 0: beyond it); "
+          "touchdown, lift-off CoM: the CoM ahead of the rear sole at that instant; no (N mm/mrad off): the "
+          "closest stance misses by N mm and mrad")
+
+
+def _cells(cells: list[str]) -> str:
+    """``cells`` in :data:`COLUMNS`' widths (a cell that does not fit is cut, ending in "~")."""
+    out = []
+    for text, (_, width, align) in zip(cells, COLUMNS):
+        out.append(f"{text if len(text) <= width else text[:width - 1] + '~':{align}{width}s}")
+    return GAP.join(out)
 
 
 def describe_row(row: dict, target: float | None = None) -> str:
-    """One line of the table `jismpc reach` prints (:data:`HEADER`)."""
-    cells = []
+    """One line of the table `jismpc reach` prints (:data:`HEADER`): fixed-width columns, then the joints at
+    their limits and the gait's target mark."""
+    w = row["window_m"]
+    cells = [f"{row['com_height_m']:.3f} m", "none" if w is None else f"{w[0]:+.3f}..{w[1]:+.3f} m",
+             "" if w is None else f"{1e3 * row['margin_m']:+.0f} mm"]
+    limits = []
     for event in EVENTS:
         e = row[event]
-        verdict = "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)"
-        names = " ".join(n.removesuffix("_joint") for n in e["at_limits"])
-        limits = f" (at limits: {names})" if names else ""
-        cells.append(f"CoM +{e['com_ahead_m']:.3f} m: {verdict}{limits}")
-    w = row["window_m"]
-    window = "none" if w is None else f"{w[0]:+.3f}..{w[1]:+.3f} m ({1e3 * row['margin_m']:+.0f} mm)"
+        cells += [f"+{e['com_ahead_m']:.3f} m", "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)"]
+        if names := " ".join(n.removesuffix("_joint") for n in e["at_limits"]):
+            limits.append(f"{event.replace('_', '-')}: {names}")
     mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < HEIGHT_TOL else ""
-    return f"{row['com_height_m']:>8.3f} m  {window:<24s}  {cells[0]:<40s}  {cells[1]}{mark}"
+    return (_cells(cells) + GAP + ("; ".join(limits) or "-")).rstrip() + mark
 
 
 def describe_summary(rows: list[dict]) -> str:

@@ -12,7 +12,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from jismpc.errors import ConfigError
-from jismpc.reach import EVENTS, StanceProblem, lip_events, stride_reach
+from jismpc.reach import COLUMNS, EVENTS, GAP, HEADER, StanceProblem, describe_row, lip_events, stride_reach
 from jismpc.robot import Robot
 
 
@@ -113,6 +113,40 @@ def test_stance_problem_validates(g1):
         StanceProblem(g1).solve(0.3, 0.1, -0.5)
     with pytest.raises(ConfigError, match="resolution"):
         StanceProblem(g1).window(0.3, 0.6, 0.15, resolution=0.0)
+
+
+def _row(z, window=None, margin=None, touchdown=(0.137, True, 0.0, ()), lift_off=(0.363, True, 0.0, ())):
+    events = {name: dict(com_ahead_m=ahead, reachable=ok, residual=residual, at_limits=list(limits))
+              for name, (ahead, ok, residual, limits) in (("touchdown", touchdown), ("lift_off", lift_off))}
+    return dict(com_height_m=z, window_m=window, margin_m=margin, **events)
+
+
+def test_the_reach_table_columns_line_up():
+    """Every row's cells start and end where the header's columns do, whatever they hold: no window, a
+    negative margin, a far miss, many joints at their limits, the gait's target mark."""
+    rows = [_row(0.56, touchdown=(0.137, False, 0.014, ("left_ankle_pitch_joint", "right_ankle_pitch_joint",
+                                                         "right_ankle_roll_joint")), lift_off=(0.363, True, 0.0, ("waist_pitch_joint",))),
+            _row(0.6, [0.129, 0.379], 0.010),
+            _row(0.607, [-0.138, 1.368], -0.123, lift_off=(1.361, False, 12.3456, ())),
+            _row(1.2, None, None, touchdown=(0.141, False, 0.029, ("waist_pitch_joint",)), lift_off=(0.359, False, 0.031, ()))]
+    lines = [HEADER] + [describe_row(r, target=0.607) for r in rows]
+    fixed = sum(width for _, width, _ in COLUMNS) + len(GAP) * len(COLUMNS)
+    starts = [sum(w for _, w, _ in COLUMNS[:i]) + len(GAP) * i for i in range(len(COLUMNS) + 1)]
+    for line in lines:
+        assert len(line) >= fixed - len(GAP) + 1, line
+        for start in starts[1:]:
+            assert line[start - len(GAP):start] == GAP, (start, line)
+    cells = [[line[a:b - len(GAP)].strip() for a, b in zip(starts, starts[1:])] + [line[fixed:]] for line in lines]
+    assert cells[0] == ["CoM height", "CoM window", "margin", "touchdown CoM", "touchdown", "lift-off CoM", "lift-off",
+                        "at limits"]
+    assert cells[1] == ["0.560 m", "none", "", "+0.137 m", "no (14 mm/mrad off)", "+0.363 m", "reachable",
+                        "touchdown: left_ankle_pitch right_ankle_pitch right_ankle_roll; lift-off: waist_pitch"]
+    assert cells[2][1:3] == ["+0.129..+0.379 m", "+10 mm"] and cells[2][-1] == "-"
+    assert cells[3][1:3] == ["-0.138..+1.368 m", "-123 mm"] and cells[3][6] == "no (12346 mm/mrad off)"
+    assert cells[3][-1] == "-  <- the gait's target"
+    assert cells[4][0] == "1.200 m" and cells[4][-1] == "touchdown: waist_pitch"
+    for line in lines[1:]:  # right-aligned numbers end at their column's end
+        assert line[starts[1] - len(GAP) - 1] == "m" and line[starts[4] - len(GAP) - 1] == "m"
 
 
 def test_cli_reach_writes_its_table(tmp_path):
