@@ -208,7 +208,13 @@ def test_a_sigint_during_an_osqp_solve_is_raised_after_it_never_lost():
                 signal.signal(signal.SIGINT, previous)
             return SimpleNamespace(info=SimpleNamespace(status_val=1))  # OSQP_SOLVED
 
-    with pytest.raises(KeyboardInterrupt):
-        solve_passing_interrupts(Swallowing())
-        for _ in range(1000):  # the pending signal is handled at the next bytecodes
-            pass
+    outer = signal.signal(signal.SIGINT, signal.default_int_handler)  # Python's own, whatever a test left
+    mask = signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            solve_passing_interrupts(Swallowing())
+            for _ in range(1000):  # the pending signal is handled at the next bytecodes
+                pass
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        signal.signal(signal.SIGINT, outer)
