@@ -373,11 +373,8 @@ class JISMPC:
             self._setup_lifted()
             self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp)
         else:
-            mask = self._A_mask
-            if self._N is not None:  # a row touches a group where it touches one of its nodes
-                m = mask.shape[0]
-                mask = np.tensordot(mask.reshape(m, p.C, self.nv), self._N, axes=(1, 0)).transpose(0, 2, 1)
-                mask = mask.reshape(m, -1) > 0
+            # blocked: a row touches a group where it touches one of its nodes
+            mask = self._A_mask if self._N is None else self._group_columns(self._A_mask) > 0
             self._solver = make_solver(p.qp_solver, **({"A_mask": mask} if p.qp_solver == "osqp" else {}))
         self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
         self._y: np.ndarray | None = None
@@ -441,13 +438,18 @@ class JISMPC:
         Hn = np.tensordot(N, qp.H.reshape(C, nv, C, nv), axes=(0, 0))  # (nb, nv, C, nv)
         H = np.tensordot(Hn, N, axes=(2, 0)).transpose(0, 1, 3, 2).reshape(nb * nv, nb * nv)
         g = (N.T @ qp.g.reshape(C, nv)).reshape(-1)
-        A = np.tensordot(qp.A.reshape(-1, C, nv), N, axes=(1, 0)).transpose(0, 2, 1).reshape(-1, nb * nv)
+        A = self._group_columns(qp.A)
         lo, hi = qp.lo.copy(), qp.hi.copy()
         for foot in FEET:
             a, _ = self._blocks[f"contact_{foot}"]
             rows = (a + 6 * self._inner[:, None] + np.arange(6)).reshape(-1)
             lo[rows], hi[rows] = -np.inf, np.inf
         return QP(H, g, A, lo, hi, qp.row_names, qp.blocks)
+
+    def _group_columns(self, A: np.ndarray) -> np.ndarray:
+        """``A B`` (m, groups nv) of rows ``A`` (m, C nv): each group's columns the sum of its nodes'."""
+        m, C, nv = A.shape[0], self.params.C, self.nv
+        return np.tensordot(A.reshape(m, C, nv), self._N, axes=(1, 0)).transpose(0, 2, 1).reshape(m, -1)
 
     def blocked_qp(self) -> QP | None:
         """The last iteration's QP as solved with ``blocking`` (over the groups' accelerations), else None."""
