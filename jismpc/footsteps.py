@@ -77,8 +77,14 @@ class Footprint:
         return np.array([self.x, self.y])
 
 
-def _rotation(yaw: float) -> np.ndarray:
+def rotation(yaw: float) -> np.ndarray:
+    """The planar rotation (2, 2) by ``yaw``."""
     return np.array([[math.cos(yaw), -math.sin(yaw)], [math.sin(yaw), math.cos(yaw)]])
+
+
+def mean_yaw(a: float, b: float) -> float:
+    """The circular mean of two yaws (rad): ``atan2(sin a + sin b, cos a + cos b)``."""
+    return math.atan2(math.sin(a) + math.sin(b), math.cos(a) + math.cos(b))
 
 
 def _wrap(angle: float) -> float:
@@ -89,7 +95,7 @@ def _wrap(angle: float) -> float:
 def corners(xy: np.ndarray, yaw: float, half: np.ndarray) -> np.ndarray:
     """The four corners (4, 2) of a sole of half-size ``half`` centered at ``xy``, turned by ``yaw``."""
     signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
-    return xy[:2] + (signs * half) @ _rotation(yaw).T
+    return xy[:2] + (signs * half) @ rotation(yaw).T
 
 
 def overlap(a: np.ndarray, b: np.ndarray) -> bool:
@@ -129,7 +135,7 @@ def check(footprints, sole_length: float, sole_width: float) -> list[Footprint]:
         yaw = f.yaw + 2.0 * math.pi * round((prev.yaw - f.yaw) / (2.0 * math.pi))
         if yaw != f.yaw:
             prints[i] = f = Footprint(f.x, f.y, yaw, f.side)
-        local = _rotation(prev.yaw).T @ (f.xy - prev.xy)  # in the frame of the foot it lands beside
+        local = rotation(prev.yaw).T @ (f.xy - prev.xy)  # in the frame of the foot it lands beside
         if (local[1] <= 0.0) if f.side == "left" else (local[1] >= 0.0):
             away = "right" if f.side == "left" else "left"
             raise ConfigError(f"{where}: lands {abs(local[1]):.3f} m to the {away} of the {prev.side} sole "
@@ -170,7 +176,7 @@ def _poses(left, right) -> dict[str, np.ndarray]:
 def heading(left, right) -> float:
     """The feet's mean yaw (rad)."""
     p = _poses(left, right)
-    return math.atan2(math.sin(p["left"][2]) + math.sin(p["right"][2]), math.cos(p["left"][2]) + math.cos(p["right"][2]))
+    return mean_yaw(p["left"][2], p["right"][2])
 
 
 def _other(foot: str) -> str:
@@ -205,7 +211,7 @@ def _frame(poses: dict[str, np.ndarray], first_swing: str) -> tuple[np.ndarray, 
     if first_swing not in FEET:
         raise ConfigError(f"first_swing must be one of {list(FEET)}, got {first_swing!r}")
     theta0 = heading(poses["left"], poses["right"])
-    d = _rotation(theta0)[:, 0]
+    d = rotation(theta0)[:, 0]
     mid = (poses["left"][:2] + poses["right"][:2]) / 2
     return mid + ((poses[_other(first_swing)][:2] - mid) @ d) * d, theta0
 
@@ -221,21 +227,21 @@ def _walk(left, right, first_swing: str, moves: list[tuple[float, float, float]]
     origin, theta0 = _frame(poses, first_swing)
     support = _other(first_swing)
     mid = (poses["left"][:2] + poses["right"][:2]) / 2
-    offset = {foot: float((poses[foot][:2] - mid) @ _rotation(theta0)[:, 1]) for foot in FEET}
+    offset = {foot: float((poses[foot][:2] - mid) @ rotation(theta0)[:, 1]) for foot in FEET}
     turn = {foot: float(poses[foot][2]) - theta0 for foot in FEET}
     prints = [Footprint(*poses[foot][:2], float(poses[foot][2]), foot) for foot in (first_swing, support)]
     frames = [(origin, theta0)] if len(moves) == 1 else []
     if len(moves) > 1:
         dx, dy, dyaw = moves[0]
-        xy, theta = origin + first * (_rotation(theta0) @ (dx, dy)), theta0 + first * dyaw
+        xy, theta = origin + first * (rotation(theta0) @ (dx, dy)), theta0 + first * dyaw
         frames.append((xy, theta))
         for dx, dy, dyaw in moves[1:-1]:
-            xy, theta = xy + _rotation(theta) @ (dx, dy), theta + dyaw
+            xy, theta = xy + rotation(theta) @ (dx, dy), theta + dyaw
             frames.append((xy, theta))
         frames.append(frames[-1])  # the last step closes beside the previous
     for k, (xy, theta) in enumerate(frames):
         foot = first_swing if k % 2 == 0 else support
-        place = xy + _rotation(theta) @ (0.0, offset[foot])
+        place = xy + rotation(theta) @ (0.0, offset[foot])
         prints.append(Footprint(*place, theta + turn[foot], foot))
     return prints
 

@@ -214,7 +214,7 @@ class FootstepPlan:
         self.gait = gait
         self.footprints = prints
         first = self.footprints[:2]
-        self.heading = math.atan2(sum(math.sin(f.yaw) for f in first), sum(math.cos(f.yaw) for f in first))
+        self.heading = footsteps.mean_yaw(first[0].yaw, first[1].yaw)
         self.footsteps = [Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, -math.inf, -math.inf) for f in first]
         for k, f in enumerate(self.footprints[2:]):
             t_lift = gait.initial_double_support + k * gait.step_duration
@@ -223,6 +223,7 @@ class FootstepPlan:
         walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
         self.duration = gait.initial_double_support + walking + gait.final_double_support
         self._tracks = {foot: self._foot_track(foot) for foot in FEET}
+        self._turns = any(np.any(self._tracks[foot][1] != self._tracks[foot][1][0]) for foot in FEET)
         self.boxes = self._fit_boxes()
         self._knot_t, self._knot_c, self._knot_s = self._box_knots()
         self._box_constant = bool(np.all(self._knot_s == self.box_size))
@@ -396,6 +397,8 @@ class FootstepPlan:
         feet's reference yaws a, b, relative to the initial heading. The yaws are unwrapped and less than pi
         apart (each footprint turns at most MAX_STEP_YAW from its neighbour), so it is their mean's turn
         ``((a - a0) + (b - b0)) / 2``: continuous, and exactly 0 while the feet keep their initial yaws."""
+        if not self._turns:  # no footprint turns: 0 without sampling the feet's references
+            return np.zeros(self._times(times).size)
         a, b = (self.foot_references(foot, times)[3] - self._track(foot)[1][0] for foot in FEET)
         return 0.5 * (a + b)
 

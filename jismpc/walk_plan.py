@@ -80,13 +80,12 @@ def final_base_pose_error(plan: FootstepPlan, q_start: np.ndarray, q_end: np.nda
     of the initial footprints, carried to those of the last two. ``position_m`` (xy distance), ``x_m``,
     ``y_m`` (world frame) and ``yaw_rad`` (wrapped to [-pi, pi))."""
     def feet(a, b):
-        return (a.xy + b.xy) / 2, math.atan2(math.sin(a.yaw) + math.sin(b.yaw), math.cos(a.yaw) + math.cos(b.yaw))
+        return (a.xy + b.xy) / 2, fsteps.mean_yaw(a.yaw, b.yaw)
 
     (m0, h0), (m1, h1) = feet(*plan.footprints[:2]), feet(*plan.footprints[-2:])
     (p0, yaw0), (p1, yaw1) = _base_xy_yaw(q_start), _base_xy_yaw(q_end)
     rot = h1 - h0
-    c, s = math.cos(rot), math.sin(rot)
-    expected = m1 + np.array([[c, -s], [s, c]]) @ (p0 - m0)
+    expected = m1 + fsteps.rotation(rot) @ (p0 - m0)
     err = p1 - expected
     yaw_err = (yaw1 - (yaw0 + rot) + math.pi) % (2.0 * math.pi) - math.pi
     return dict(position_m=float(np.hypot(*err)), x_m=float(err[0]), y_m=float(err[1]), yaw_rad=float(yaw_err))
