@@ -56,7 +56,6 @@ class LiftedSpec:
     contact_gains: np.ndarray  # (6,) the feedback gains of (17)
     track: str  # "feasibility" or "zmp"
     q_limits: tuple[np.ndarray, np.ndarray] | None  # (q_min, q_max), None: no joint-limit rows
-    w_trust: float = 0.0  # on nu_dot - w, w the warm start of fill (the shifted previous plan)
     zmp_height: str = "constant"  # "varying": (11)'s values per iteration, with the CoM height's terms
 
 
@@ -231,7 +230,7 @@ class LiftedQP:
         """The constant Hessian (upper triangle): weights on nu_dot, V, P, Z; the f term couples (x, xdot)."""
         s, C = self.spec, self.spec.C
         diag = np.zeros(self.n)
-        diag[: self.n_nu] = s.w_acc + s.w_trust
+        diag[: self.n_nu] = s.w_acc
         diag[self.off_V : self.off_P] = s.W_vel.reshape(-1)
         diag[self.off_P : self.off_Z] = s.W_pos.reshape(-1)
         rows, cols, vals = [np.arange(self.n)], [np.arange(self.n)], [diag]
@@ -290,7 +289,7 @@ class LiftedQP:
             on6 = np.repeat(on, 6)
             lo[a:b] = np.where(on6, rhs.reshape(-1), -np.inf)
             hi[a:b] = np.where(on6, rhs.reshape(-1), np.inf)
-        q[: self.n_nu] = -s.w_trust * x0[: self.n_nu]
+        q[: self.n_nu] = 0.0
         q[self.off_Z :] = 0.0
         nodes, com = np.arange(s.C), self.task["com"].start
         if f_center is not None:

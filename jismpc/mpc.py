@@ -32,6 +32,7 @@ from .zmp_height import ZMP_HEIGHTS, constant_height_terms, varying_height_terms
 
 FEET = ("left", "right")
 _LANDED = 2e-4  # m, a sole planned in contact this low has landed, for landing_speed
+_DOWN = 2e-3  # m, a sole planned in contact this low is down: where it is, is its footprint (heel-off's toe edge)
 QP_SOLVERS = tuple(SOLVERS)  # jismpc.solvers' adapters
 FORMULATIONS = ("condensed", "sparse")
 PREDICTIONS = ("paper", "anchored")
@@ -46,10 +47,6 @@ class MPCParams:
     H: int = 20  # preview steps of the anticipative tail (T_H = 2 s)
     control_dt: float = 0.01  # s, how often step() is called (for shifting the solution)
     w_acc: float = 1e-4  # W_nu_dot
-    # on nu_dot minus the shifted previous plan the horizon is linearized about (0: the paper's cost): a
-    # trust region that keeps each QP near its linearization point (without it G1 diverges in a
-    # kinematic rollout at the first 0.6 m stride)
-    w_trust: float = 0.0
     w_f: float = 0.5  # W_f, feasibility-center (or ZMP-center) tracking
     w_l: tuple[float, float, float] = (1e-4, 1e-4, 1.0)  # W_l, angular momentum
     w_torso: float = 1e-2  # W_theta_t
@@ -61,11 +58,6 @@ class MPCParams:
     joint_weights: dict = field(default_factory=dict)
     w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
     contact_gain: float = 10.0  # 1/s, feedback of the sole's height, roll, pitch error in (17)
-    # 1/s, feedback of the sole's x, y, yaw error to its touchdown pose in (17); 0: the paper's (17). On the
-    # ground a foot cannot follow that feedback (friction holds it), so the base accelerates otherwise than
-    # planned and the ZMP with it: with 10, a sole anchored 5 mm off put the measured ZMP 4 cm from the
-    # planned one on HRP-4's short-step gait in DART, and G1's short-step fell in its first steps
-    anchor_gain: float = 0.0
     # m, the height (17) feeds back is measured to this depth below the ground: a sole planned in contact
     # reaches the ground in finite time (at contact_gain * contact_press) instead of approaching it
     # exponentially and hovering, unloaded, a fraction of a millimetre above it
@@ -74,22 +66,10 @@ class MPCParams:
     # deeper so that (17) brings it down at least this fast; 0: contact_press alone, whose exponential
     # approach takes ~0.4 s from 4 mm up (Talos's closing step of the long-step)
     landing_speed: float = 0.0
-    # m, with anchor_gain > 0: a sole planned in contact is anchored where it is once it is this low; until
-    # then it is re-anchored at every iteration, so a late touchdown is not pulled back to where the sole
-    # was, still in the air, at the planned contact time
-    anchor_height: float = 2e-3
-    # s, the swing reference ends this long before its contact starts (FootstepPlan.foot_references'
-    # lead; 0: the paper's swing). Tracked at delta-spaced nodes the descent lags and the sole lands
-    # 0.1-0.2 s late (G1); a lead of 0.1 lands it sooner but, in DART, G1's short-step gait falls with it
-    touchdown_lead: float = 0.0
     # move blocking: the C accelerations in groups of these sizes (sum C), each group held over its nodes; a
     # group's inner nodes keep their costs and inequalities, and (17) only at its last node. (): none
     blocking: tuple = ()
     joint_limits: bool = True
-    # which feet (17) holds still: "both" feet in contact, or "support": one support foot per node (the
-    # paper's wording; in double support the foot that was already down, the landing foot then held by its
-    # task only), which walks HRP-4 but makes G1 fall in the first steps (DART, measured)
-    contact_feet: str = "both"
     track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
     # how the tasks' motion over the horizon is predicted: "paper", the double integrator (8) in task space from
     # the measured state, whose free response drifts centimetres from the auxiliary trajectory it is linearized
@@ -132,16 +112,10 @@ class MPCParams:
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"{name}: expected a positive number, got {value!r}")
         checks.horizon(self.C, self.H, self.delta, self.control_dt)
-        if not (np.isfinite(self.touchdown_lead) and 0.0 <= self.touchdown_lead < 1.0):
-            raise ConfigError(f"touchdown_lead: expected a time in [0, 1) s, got {self.touchdown_lead!r}")
         if not (np.isfinite(self.contact_press) and 0.0 <= self.contact_press <= 0.005):
             raise ConfigError(f"contact_press: expected a depth in [0, 0.005] m, got {self.contact_press!r}")
         if not (np.isfinite(self.landing_speed) and 0.0 <= self.landing_speed <= 0.1):
             raise ConfigError(f"landing_speed: expected a speed in [0, 0.1] m/s, got {self.landing_speed!r}")
-        if not (np.isfinite(self.anchor_height) and self.anchor_height >= 0.0):
-            raise ConfigError(f"anchor_height: expected a height >= 0 m, got {self.anchor_height!r}")
-        if not (np.isfinite(self.w_trust) and self.w_trust >= 0):
-            raise ConfigError(f"w_trust: expected a nonnegative number, got {self.w_trust!r}")
         if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
             raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
         if not isinstance(self.joint_weights, dict) or not all(
@@ -149,8 +123,6 @@ class MPCParams:
             raise ConfigError(f"joint_weights: expected a dict of joint names to weights >= 0, got {self.joint_weights!r}")
         if len(self.w_l) != 3 or min(self.w_l) < 0:
             raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
-        if self.contact_feet not in ("support", "both"):
-            raise ConfigError(f"contact_feet: expected 'support' or 'both', got {self.contact_feet!r}")
         if self.prediction not in PREDICTIONS:
             raise ConfigError(f"prediction: expected one of {list(PREDICTIONS)}, got {self.prediction!r}")
         if self.track not in ("feasibility", "zmp"):
@@ -343,8 +315,9 @@ class JISMPC:
         self.eta = self.feas.eta
         self.Psi, self.Psi_v = self.k.prediction_matrices(p.C, p.delta)
         self.K_f = np.asfortranarray(self.feas.a * self.Psi + self.feas.b * self.Psi_v)
-        gains = np.array([params.anchor_gain, params.anchor_gain, params.contact_gain,
-                          params.contact_gain, params.contact_gain, params.anchor_gain])
+        # (17)'s feedback: the sole's height, roll and pitch to the ground plane; not its x, y, yaw (a sole
+        # held by friction cannot follow that feedback, and the base would accelerate otherwise than planned)
+        gains = np.array([0.0, 0.0, params.contact_gain, params.contact_gain, params.contact_gain, 0.0])
         self._contact_gains = np.tile(gains, params.C)
         self.g_lx, self.g_ly = angular_momentum_zmp_gains(robot.mass)
         self._constant_terms = constant_height_terms(p.C, self.eta, (self.g_ly, self.g_lx))
@@ -482,10 +455,9 @@ class JISMPC:
         nodes = times[: p.C + 1]  # k..k+C
         feet, contact = {}, {}
         for foot in FEET:
-            pos, vel, _, yaw = self.plan.foot_references(foot, nodes, p.touchdown_lead)
+            pos, vel, _, yaw = self.plan.foot_references(foot, nodes)
             feet[foot] = dict(now=pos[0], pos=pos[1:], vel=vel[1:], yaw=yaw)  # yaw: at k..k+C
             contact[foot] = _held(self.plan.contacts(foot, nodes))
-        hard = contact if p.contact_feet == "both" else {foot: _held(self.plan.supports(foot, nodes)) for foot in FEET}
         z_ref = self.plan.zmp_reference(times)
         lo, hi = self.plan.zmp_box(times)  # the moving box, shrunk where a turned sole needs it (jismpc.sole_box)
         if p.heel_off is not None:
@@ -493,7 +465,7 @@ class JISMPC:
         heading = self.plan.heading_at(nodes)
         torso_ref = dict(R=torso.references(self.R_torso_ref, heading), turn=torso.turns(heading),
                          rate=torso.heading_rates(self.plan.heading_at, nodes[1:]))
-        return dict(feet=feet, contact=contact, hard=hard, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
+        return dict(feet=feet, contact=contact, hard=contact, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
         self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
@@ -574,8 +546,7 @@ class JISMPC:
             r = p_z - center.T.reshape(-1)
             H += p.w_f * P_z.T @ P_z
             g += p.w_f * P_z.T @ r
-        H[np.diag_indices(self.n)] += p.w_acc + p.w_trust
-        g -= p.w_trust * self._w_shift.reshape(-1)
+        H[np.diag_indices(self.n)] += p.w_acc
         # -- constraints
         A = np.zeros((self.m, self.n))
         lo = np.full(self.m, -np.inf)
@@ -667,9 +638,9 @@ class JISMPC:
 
     def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
         """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
-        first was down (within ``anchor_height``); the planned footprint for a later one. Also notes
+        first was down (within ``_DOWN``); the planned footprint for a later one. Also notes
         whether the sole has landed in its current contact (within ``_LANDED``), which :meth:`_press` reads
-        (a lower bar than ``anchor_height``'s: a sole 1 mm up is still landing)."""
+        (a lower bar than ``_DOWN``'s: a sole 1 mm up is still landing)."""
         h = getattr(lin, f"{tag}_pos")[0, 2]
         self._landed[tag] = bool(contact[0]) and (self._landed[tag] or h <= _LANDED)
         if not contact[0]:
@@ -678,7 +649,7 @@ class JISMPC:
             # anchored where it first is down: a sole still in the air (landing late) is not pulled back
             pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
             self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
-            self._down[foot] = bool(pos[2] <= self.params.anchor_height)
+            self._down[foot] = bool(pos[2] <= _DOWN)
         targets = np.column_stack([ref["pos"][:, :2], ref["yaw"][1:]])
         if self._anchors[foot] is not None:
             targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
@@ -784,7 +755,7 @@ class JISMPC:
         W_vel[:, m_pos:] = W["l"]
         spec = LiftedSpec(
             C=C, nv=nv, nj=nj, delta=p.delta, eta=self.eta, masks=masks, W_pos=W_pos, W_vel=W_vel,
-            w_acc=p.w_acc, w_trust=p.w_trust, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
+            w_acc=p.w_acc, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
             contact_gains=self._contact_gains[:6].copy(), track=p.track, zmp_height=p.zmp_height,
             q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None)
         self._lifted = L = LiftedQP(spec)
@@ -851,7 +822,7 @@ class JISMPC:
 
     @property
     def anchors(self) -> dict[str, np.ndarray | None]:
-        """(x, y, yaw) where (17) holds each sole in contact with ``anchor_gain`` > 0 (None while it swings)."""
+        """(x, y, yaw) where each sole in contact first was down (None while it swings): heel-off's toe edges."""
         return {foot: None if a is None else a.copy() for foot, a in self._anchors.items()}
 
     def row_groups(self) -> dict[str, np.ndarray]:

@@ -190,11 +190,10 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     log = {k: [] for k in LOG_BASE + [f"q_{n}" for n in robot.joint_names]}
     n_steps = int(round(plan.duration / dt))
     iter_ms, zmp_violation, margins = [], [], []
-    lead = float(getattr(getattr(ctrl, "params", None), "touchdown_lead", 0.0))  # the swing the controller tracks
     wall0 = time.perf_counter()
     interrupted = False
     try:
-        fell = _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, lead,
+        fell = _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins,
                          progress, failures := [])
     except KeyboardInterrupt:  # SIGINT/SIGTERM: write what was run (summary "interrupted"), then pass it on
         interrupted, fell = True, False
@@ -229,7 +228,7 @@ def _trim(log: dict[str, list], *lists: list) -> None:
         del column[rows:]
 
 
-def _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, lead, progress,
+def _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, progress,
               failures) -> bool:
     """The closed loop of :func:`walk`, appending to its lists; True if the robot fell (or the simulator's
     state stopped being finite: a blow-up is a fall)."""
@@ -262,7 +261,7 @@ def _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_vio
         # not at the step that falls: its state can be anything (G1 without joint limits: the base 22 km down)
         zmp_violation.append(0.0 if fell else _box_violation(m, soles, robot))
         _log_row(log, m, out, robot, sim, q_next, iter_ms[-1])
-        _log_soles(log, soles, plan, sim.time, lead)
+        _log_soles(log, soles, plan, sim.time)
         if progress is not None:
             progress(sim.time, plan.duration)
         if fell:
@@ -379,12 +378,12 @@ def _log_row(log, m, out, robot, sim, q, ms) -> None:
         log[key].append(float(value) if isinstance(value, (np.floating, np.integer)) else value)
 
 
-def _log_soles(log, soles: dict, plan: FootstepPlan, t: float, lead: float) -> None:
+def _log_soles(log, soles: dict, plan: FootstepPlan, t: float) -> None:
     """The measured sole positions and the height of the swing reference the controller tracks, at ``t``."""
     for side, tag in (("left", "lf"), ("right", "rf")):
         for axis, value in zip("xyz", soles[tag][0]):
             log[f"{side}_sole_{axis}"].append(float(value))
-        log[f"{side}_sole_z_ref"].append(float(plan.foot_references(side, np.array([t]), lead)[0][0, 2]))
+        log[f"{side}_sole_z_ref"].append(float(plan.foot_references(side, np.array([t]))[0][0, 2]))
 
 
 def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,

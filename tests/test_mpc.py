@@ -174,7 +174,7 @@ def test_failed_qp_falls_back_to_the_shifted_plan(robot):
     assert np.all(np.isfinite(out.joint_acc))
 
 
-def _swing_velocity_error(robot, plan, t, q, v, w, delta, t_land, lead) -> float:
+def _swing_velocity_error(robot, plan, t, q, v, w, delta, t_land) -> float:
     """RMS error of the right sole's linear velocity to the plan's at the nodes before touchdown,
     the state integrated exactly (piecewise-constant accelerations ``w``) from ``(q, v)``."""
     errs = []
@@ -183,7 +183,7 @@ def _swing_velocity_error(robot, plan, t, q, v, w, delta, t_land, lead) -> float
         if t + (i + 1) * delta >= t_land:
             break
         lin = robot.linearize(q[None], v[None])
-        ref_vel = plan.foot_references("right", np.array([t + (i + 1) * delta]), lead)[1][0]
+        ref_vel = plan.foot_references("right", np.array([t + (i + 1) * delta]))[1][0]
         errs.append(lin.rf_J[0, :3] @ v - ref_vel)
     return float(np.sqrt(np.mean(np.square(errs))))
 
@@ -201,27 +201,9 @@ def test_swing_velocity_task_tracks_the_plan_velocity(robot, rollout):
         mpc._w = guess.copy()  # the same auxiliary trajectory for both
         out = mpc.step(t, q, v)
         assert out.ok
-        errors[w_fv] = _swing_velocity_error(robot, plan, t, q, v, out.w, mpc.params.delta, swing.t_land,
-                                             mpc.params.touchdown_lead)
+        errors[w_fv] = _swing_velocity_error(robot, plan, t, q, v, out.w, mpc.params.delta, swing.t_land)
     assert errors[50.0] < 0.9 * errors[0.0], errors
     with pytest.raises(ValueError, match="w_feet_vel"):
         MPCParams(w_feet_vel=-1.0)
 
 
-def test_trust_region_keeps_the_plan_near_its_linearization_point(robot, rollout):
-    """W_trust > 0 penalizes nu_dot minus the shifted previous plan (w_trust = 0 is the paper's cost):
-    from the same state and guess, the solution moves toward the guess as the weight grows."""
-    plan, times = rollout["plan"], np.array(rollout["t"])
-    k = int(np.searchsorted(times, 1.2))  # single support
-    t, q, v = times[k], rollout["q"][k], rollout["v"][k]
-    guess = rollout["out"][k - 1].w + 0.5  # a guess away from the optimum
-    distance = {}
-    for w_trust in (0.0, 1e-2, 1.0):
-        mpc = JISMPC(robot, plan, MPCParams(w_trust=w_trust))
-        mpc._w = guess.copy()
-        out = mpc.step(t, q, v)
-        assert out.ok
-        distance[w_trust] = np.linalg.norm(out.w - mpc._w_shift)
-    assert distance[1.0] < distance[1e-2] < distance[0.0], distance
-    with pytest.raises(ValueError, match="w_trust"):
-        MPCParams(w_trust=-1.0)

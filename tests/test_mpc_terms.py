@@ -157,44 +157,18 @@ def test_landing_speed_lands_a_hovering_sole_sooner():
         MPCParams(landing_speed=-0.01)
 
 
-def test_contact_press_and_touchdown_lead_are_validated():
-    for name, bad in (("contact_press", -1e-4), ("contact_press", 0.01), ("touchdown_lead", -0.1),
-                      ("touchdown_lead", 1.0), ("touchdown_lead", float("nan"))):
-        with pytest.raises(ValueError, match=name):
-            MPCParams(**{name: bad})
-
-
-def test_support_contact_holds_only_the_support_foot(setup):
-    """``contact_feet="support"``: in the initial double support (17) binds the initial stance foot
-    (the left: the right swings first) at every node, and the right foot only at the nodes where it
-    is the support foot (none: it lifts at 1 s, the end of the horizon); "both" binds both feet."""
-    robot, plan, base, _, _, _, _, _, _, qp = setup
-    both, _ = qp(dataclasses.replace(base, contact_feet="both"))
-    support, _ = qp(dataclasses.replace(base, contact_feet="support"))
-    t_nodes = base.delta * np.arange(1, base.C + 1)
-    for foot in ("left", "right"):
-        a, b = both.blocks[both.row_names.index(f"contact_{foot}")]
-        bound = {name: np.isfinite(q.lo[a:b]).reshape(base.C, 6).all(axis=1) for name, q in
-                 (("both", both), ("support", support))}
-        np.testing.assert_array_equal(bound["both"], plan.contacts(foot, t_nodes) | (np.arange(base.C) == 0))
-        np.testing.assert_array_equal(bound["support"], plan.supports(foot, t_nodes) | (np.arange(base.C) == 0)
-                                      & plan.supports(foot, [0.0]))
-    assert plan.supports("left", t_nodes).all() and not plan.supports("right", t_nodes).any()
-    np.testing.assert_allclose(support.H, both.H, atol=1e-9)  # the costs are the same
-
-
-def test_contact_options_are_validated():
-    for name, bad in (("contact_feet", "one"), ("anchor_height", -1e-3), ("anchor_height", float("nan"))):
+def test_contact_press_is_validated():
+    for name, bad in (("contact_press", -1e-4), ("contact_press", 0.01), ("contact_press", float("nan"))):
         with pytest.raises(ValueError, match=name):
             MPCParams(**{name: bad})
 
 
 def test_anchor_is_where_the_sole_first_is_down(setup):
-    """With ``anchor_gain`` > 0, (17) holds a sole in contact at its anchor: while it is still 5 mm up
+    """A sole in contact is anchored (heel-off's toe edge is measured from there): while it is still 5 mm up
     the anchor follows it (no pull toward where it was at the planned contact time), then stays at its
-    first pose on the ground, so a later 2 mm slide is fed back."""
+    first pose on the ground, through a later 2 mm slide."""
     robot, plan, base, _, _, _, _, _, _, _ = setup
-    mpc = JISMPC(robot, plan, dataclasses.replace(base, anchor_gain=10.0, formulation="condensed"))
+    mpc = JISMPC(robot, plan, dataclasses.replace(base, formulation="condensed"))
     sole_x0 = robot.sole_placements(robot.q0)["lf"][0][0]
 
     def step(dx, dz, t):

@@ -42,7 +42,7 @@ def _recorded(robot, params: MPCParams, steps: int = 120, every: int = 20):
     return mpc, out_list
 
 
-@pytest.fixture(scope="module", params=[dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False, w_trust=1e-2),
+@pytest.fixture(scope="module", params=[dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False),
                                         dict(zmp_height="varying")],
                 ids=["paper", "zmp-tracking", "varying-height"])
 def recorded(robot, request):

@@ -124,7 +124,7 @@ def test_g1_walks_the_default_10_step_standard_gait():
 def test_walks_the_short_step_gait(robot, steps):
     """Issue #5: the short-step gait (0.3 m/s, 0.6 s steps, 0.4 s single support) in DART. G1 falls after
     4 steps with (17)'s x/y/yaw feedback to the pose a late sole had at its planned contact time
-    (``anchor_gain=10``), Talos at 3.05 s with its earlier preset (measured; docs/limitations.md)."""
+    (an option since removed), Talos at 3.05 s with its earlier preset (measured; docs/limitations.md)."""
     result = walk(WalkConfig(robot=robot, gait="short-step", gait_overrides={"steps": steps}))
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0
