@@ -31,6 +31,7 @@ import pinocchio as pin
 import scipy.linalg
 
 from . import checks, torso
+from .controller import ControllerStatus
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, FeasibilityRegion
 from .mpc import FEET, MPCOutput
@@ -397,6 +398,15 @@ class ISMPC:
         self._nu_dot = np.zeros(robot.nv)
         self.failures = 0
         self.iterations = 0
+
+    def status(self) -> ControllerStatus:
+        """The counters so far (jismpc.controller.Controller): no deadline, no fallback plan, flat soles."""
+        return ControllerStatus(iterations=self.iterations, qp_failures=self.failures,
+                                settings=dict(qp_solver="osqp", zmp_height="constant", heel_off=None))
+
+    def row_groups(self) -> None:
+        """No finer row groups than the QP's named blocks."""
+        return None
 
     def _check_state(self, t, q, v, com_xy, com_vel_xy):
         checks.time("t", t)

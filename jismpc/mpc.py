@@ -14,12 +14,13 @@ from __future__ import annotations
 import numbers
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from . import anchoring, checks, torso
+from .controller import ControllerStatus
 from .errors import ConfigError
 from .feasibility import CentroidalFeasibility, kernels
 from .heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
@@ -824,6 +825,15 @@ class JISMPC:
     def anchors(self) -> dict[str, np.ndarray | None]:
         """(x, y, yaw) where each sole in contact first was down (None while it swings): heel-off's toe edges."""
         return {foot: None if a is None else a.copy() for foot, a in self._anchors.items()}
+
+    def status(self) -> ControllerStatus:
+        """The counters so far and the settings a run report names (jismpc.controller.Controller)."""
+        p = self.params
+        return ControllerStatus(
+            iterations=self.iterations, qp_failures=self.failures, deadline_misses=self.deadline_misses,
+            fallbacks=self.fallbacks, pivot_nodes=self.pivot_nodes,
+            settings=dict(qp_solver=p.qp_solver, zmp_height=p.zmp_height,
+                          heel_off=None if p.heel_off is None else asdict(p.heel_off)))
 
     def row_groups(self) -> dict[str, np.ndarray]:
         """Finer row groups of :meth:`condensed_qp`, for :func:`jismpc.diagnosis.diagnose`: each

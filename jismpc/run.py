@@ -301,8 +301,7 @@ def _failure_report(failure, ctrl, diagnose_it: bool) -> dict | None:
     if diagnose_it and out.qp is not None and out.qp.row_names:
         from .diagnosis import diagnose
 
-        groups = ctrl.row_groups() if hasattr(ctrl, "row_groups") else None
-        conflict = diagnose(out.qp, groups)
+        conflict = diagnose(out.qp, ctrl.row_groups())
         report["conflict"] = dict(conflict.as_dict(), text=conflict.describe())
     return report
 
@@ -393,7 +392,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
     ms = np.array(iter_ms)
     completed = _steps_taken(plan, log)
-    params = getattr(ctrl, "params", None)
+    status = ctrl.status()
     return dict(
         robot=robot.name, controller=config.controller, simulator=config.simulator,
         gait=dict(speed=gait.speed if config.footsteps is None or config.footsteps.uses_speed else None,
@@ -401,19 +400,18 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
                   steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
         footsteps=footsteps_report(config.footsteps, gait),
         joint_limits=config.joint_limits, track=config.track,
-        zmp_height=str(getattr(params, "zmp_height", "constant")), qp_solver=str(getattr(params, "qp_solver", "osqp")),
-        heel_off=asdict(params.heel_off) if getattr(params, "heel_off", None) is not None else None,
+        **status.settings,
         gait_tuning=applied_tuning(config), fell=bool(fell),
         steps_planned=plan.footstep_count if hasattr(plan, "footstep_count") else gait.steps,
         steps_completed=completed, sim_time_s=float(sim.time), wall_time_s=float(wall),
         real_time_factor=float(sim.time / wall) if wall > 0 else math.nan,
-        iterations=int(ctrl.iterations),
+        iterations=status.iterations,
         iter_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), max=float(ms.max())),
         iter_parts_ms=_part_medians(log),
         over_budget_steps=int(np.count_nonzero(ms[1:] > REAL_TIME_BUDGET_MS)),  # the first: the solver's setup
-        qp_failures=int(ctrl.failures), deadline_misses=int(getattr(ctrl, "deadline_misses", 0)),
-        fallbacks=int(getattr(ctrl, "fallbacks", 0)), max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
-        pivot_nodes=int(getattr(ctrl, "pivot_nodes", 0)),  # (17) node blocks held at a sole's edge (heel_off)
+        qp_failures=status.qp_failures, deadline_misses=status.deadline_misses,
+        fallbacks=status.fallbacks, max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
+        pivot_nodes=status.pivot_nodes,  # (17) node blocks held at a sole's edge (heel_off)
         joint_limit_violation_rad=float(viol.max(initial=0.0)),
         feasibility_margin_min_m=float(min(margins, default=math.nan)),
         final_base_position=[float(x) for x in q[:3]],
