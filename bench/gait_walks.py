@@ -3,7 +3,7 @@
     python bench/gait_walks.py                                    # every walk of WALKS (~10 min)
     python bench/gait_walks.py --walks g1:standard,talos:long-step --steps 4 --json /tmp/walks.json
 
-A walk is ``ROBOT:GAIT`` (a gait preset of ``jismpc.plan.GAITS``) or ``ROBOT:GAIT:push`` (the push campaign's
+A walk is ``ROBOT:GAIT`` (a gait preset of ``jismpc.plan.footstep_plan.GAITS``) or ``ROBOT:GAIT:push`` (the push campaign's
 40 N from 225 deg at 3 s for 0.1 s). Per walk: outcome, steps, QP failures, deadline misses and fallbacks, the
 controller's step time (median / p95 / max), the median of its parts, and the real-time factor (simulated over
 wall time, the simulator's own time included), and how many steps took longer than a 100 Hz loop's 8 ms. The
@@ -19,11 +19,11 @@ import json
 import sys
 from dataclasses import dataclass
 
+from jismpc.app.run import TIMING_PARTS, WalkConfig, outcome, walk
 from jismpc.errors import ConfigError
-from jismpc.plan import GAITS
-from jismpc.robot import ROBOTS
-from jismpc.run import TIMING_PARTS, WalkConfig, outcome, walk
-from jismpc.sim import Push
+from jismpc.model.robot import ROBOTS
+from jismpc.plan.footstep_plan import GAITS
+from jismpc.sim.dart import Push
 
 WALKS = ("g1:standard", "g1:short-step", "g1:long-step", "talos:standard", "talos:short-step", "talos:long-step",
          "g1:standard:push", "talos:standard:push")

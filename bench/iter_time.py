@@ -55,14 +55,14 @@ if importlib.util.find_spec("jismpc") is None:  # run from a source checkout wit
 
 import numpy as np
 
-import jismpc.run as run
+import jismpc.app.run as run
+from jismpc.control.mpc import MPCParams
+from jismpc.control.qp import QP, OSQPSettings, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
+from jismpc.control.solvers import SOLVERS as ADAPTERS
+from jismpc.control.solvers import available, make_solver
 from jismpc.errors import ConfigError
-from jismpc.mpc import MPCParams
-from jismpc.plan import GAITS
-from jismpc.qp import QP, OSQPSettings, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
-from jismpc.robot import ROBOTS, Robot
-from jismpc.solvers import SOLVERS as ADAPTERS
-from jismpc.solvers import available, make_solver
+from jismpc.model.robot import ROBOTS, Robot
+from jismpc.plan.footstep_plan import GAITS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/gait_walks.py, its neighbour
 from gait_walks import WALKS, format_table, parse_walks, walk_table  # noqa: E402

@@ -7,9 +7,9 @@ docs/investigations.md ("G1's long-step gait"), with any of the robot's tuning o
     python bench/long_step.py --sim ideal                      # without a simulator
     python bench/long_step.py --heel-off null --mpc '{"zmp_height": "constant"}'   # flat soles: falls
 
-The preset (jismpc.robot.ROBOTS["g1"].gaits["long-step"]) lowers the CoM 5 cm, lets the rear sole rise on
-its toe once the ZMP box is on its toe strip (jismpc.heel_off: the condensed QP, solved by DAQP), writes the
-ZMP rows with the CoM's vertical motion (jismpc.zmp_height) and swings 4 cm on a cubic time law with the
+The preset (jismpc.model.robot.ROBOTS["g1"].gaits["long-step"]) lowers the CoM 5 cm, lets the rear sole rise on
+its toe once the ZMP box is on its toe strip (jismpc.control.heel_off: the condensed QP, solved by DAQP), writes the
+ZMP rows with the CoM's vertical motion (jismpc.control.zmp_height) and swings 4 cm on a cubic time law with the
 feet's weight 3e4.
 """
 
@@ -18,8 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from jismpc.cli import _fresh_dir
-from jismpc.run import WalkConfig, outcome, walk
+from jismpc.app.cli import _fresh_dir
+from jismpc.app.run import WalkConfig, outcome, walk
 
 
 def main() -> None:

@@ -22,10 +22,10 @@ import numpy as np
 import pinocchio as pin
 from swing_probe import paper_weights
 
-from jismpc.ideal import IdealLoop
+from jismpc.app.run import WalkConfig, make_controller, make_plan
+from jismpc.model.robot import ROBOTS, Robot
 from jismpc.reference import prediction_matrices
-from jismpc.robot import ROBOTS, Robot
-from jismpc.run import WalkConfig, make_controller, make_plan
+from jismpc.sim.ideal import IdealLoop
 
 
 def rollout(robot: Robot, q, v, w: np.ndarray, delta: float, substeps: int = 100) -> tuple[np.ndarray, np.ndarray]:

@@ -16,10 +16,10 @@ import dataclasses
 import numpy as np
 from swing_probe import paper_weights
 
-from jismpc.ideal import IdealLoop
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, make_controller, make_plan
-from jismpc.solvers import make_solver
+from jismpc.app.run import WalkConfig, make_controller, make_plan
+from jismpc.control.solvers import make_solver
+from jismpc.model.robot import Robot
+from jismpc.sim.ideal import IdealLoop
 
 COSTS = {"torso": ("torso",), "angular momentum": ("l",), "CoM height": ("com_z",),
          "joint regulation": ("joints", "joint_vel"), "feasibility": ("f",)}

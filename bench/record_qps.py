@@ -2,7 +2,7 @@
 
     python bench/record_qps.py --robot g1 --gait standard --iterations 300 --out /tmp/qps/g1_standard.npz
 
-The walk is ``jismpc.run.walk`` as the user runs it (the robot's and gait's settings, the default
+The walk is ``jismpc.app.run.walk`` as the user runs it (the robot's and gait's settings, the default
 formulation); the controller is wrapped so that ``--iterations`` consecutive steps after ``--skip``
 keep the condensed QP of the iteration (the QP every adapter solves) and, when the loop solves the
 lifted form (the project's ActiveSetRefinement path), that lifted QP too. The walk stops there.
@@ -23,8 +23,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np
 import scipy.sparse as sp
 
-import jismpc.run as run
-from jismpc.qp import QP, SparseQP
+import jismpc.app.run as run
+from jismpc.control.qp import QP, SparseQP
 
 
 class _Enough(Exception):

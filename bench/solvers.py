@@ -4,7 +4,7 @@
     python bench/solvers.py /tmp/qps/*.npz [--json FILE] [--solvers osqp,daqp,...]
 
 Each recording (``robot_gait.npz``, see record_qps.py) is replayed in order through every adapter of
-``jismpc.solvers`` on the condensed QP, and through OSQP on the lifted form (``qp.SparseOSQPSolver``,
+``jismpc.control.solvers`` on the condensed QP, and through OSQP on the lifted form (``qp.SparseOSQPSolver``,
 its answer polished) when the recording has the lifted QPs. Each solver is warm/hot-started
 from its own previous answer: the primal shifted by one control step (as ``JISMPC._auxiliary`` shifts
 it), the multipliers as they were. The solvers take turns on each QP (the order rotating), so that the
@@ -34,10 +34,10 @@ import scipy.sparse as sp
 from iter_time import exact_solution, machine, stats
 from record_qps import load
 
-from jismpc.mpc import MPCParams
-from jismpc.qp import OSQPSettings, SparseOSQPSolver
-from jismpc.run import GAIT_SAMPLING
-from jismpc.solvers import available, make_solver
+from jismpc.app.run import GAIT_SAMPLING
+from jismpc.control.mpc import MPCParams
+from jismpc.control.qp import OSQPSettings, SparseOSQPSolver
+from jismpc.control.solvers import available, make_solver
 
 LIFTED = "osqp (lifted)"
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 import argparse
 import json
 
-from jismpc.mpc import MPCParams
-from jismpc.robot import ROBOTS
-from jismpc.run import WalkConfig, walk
+from jismpc.app.run import WalkConfig, walk
+from jismpc.control.mpc import MPCParams
+from jismpc.model.robot import ROBOTS
 
 BOUNDS = {"apex_error_m": 0.01, "touchdown_delay_s": 0.05, "height_at_land_m": 0.003, "landing_error_m": 0.01}
 

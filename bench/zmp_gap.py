@@ -26,9 +26,9 @@ import argparse
 import numpy as np
 from swing_probe import add_walk_arguments, walk_settings
 
-from jismpc.ideal import motion_zmp
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, _make_loop, make_controller, make_plan
+from jismpc.app.run import WalkConfig, _make_loop, make_controller, make_plan
+from jismpc.model.robot import Robot
+from jismpc.sim.ideal import motion_zmp
 
 GRAVITY = 9.81
 COLUMNS = ("model gap", "base gap", "sensor gap", "base lin. acc. error", "base ang. acc. error",

@@ -10,10 +10,10 @@ import argparse
 
 import numpy as np
 
-from jismpc.mpc import JISMPC
-from jismpc.plan import GAITS
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.app.run import make_plan
+from jismpc.control.mpc import JISMPC
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--steps", type=int, default=6, help="footsteps to walk (default 6)")

@@ -1,4 +1,4 @@
-"""A DART walk with a push, through jismpc.run.walk (the loop `jismpc walk` runs: Kalman-filtered CoM,
+"""A DART walk with a push, through jismpc.app.run.walk (the loop `jismpc walk` runs: Kalman-filtered CoM,
 fall test, log and summary).
 
     python examples/push.py [--steps N] [--angle DEG] [--force N] [--time S] [--out DIR]
@@ -9,8 +9,8 @@ seen from above. Exit status 0 if the robot walked every planned step.
 
 import argparse
 
-from jismpc.run import WalkConfig, outcome, walk
-from jismpc.sim import Push
+from jismpc.app.run import WalkConfig, outcome, walk
+from jismpc.sim.dart import Push
 
 ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("--steps", type=int, default=6, help="footsteps to walk (default 6)")

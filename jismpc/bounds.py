@@ -12,7 +12,7 @@ import math
 import numbers
 from dataclasses import dataclass
 
-from .errors import ConfigError
+from jismpc.errors import ConfigError
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class Bound:
                 and (value < self.hi if self.hi_open else value <= self.hi))
 
 
-# the gait (jismpc.plan.GaitParams)
+# the gait (jismpc.plan.footstep_plan.GaitParams)
 SPEED = Bound(0.0, 2.0, "m/s")
 STEP_DURATION = Bound(0.2, 5.0, "s")
 SINGLE_SUPPORT = Bound(0.1, 5.0, "s")  # and < step_duration
@@ -60,12 +60,12 @@ DEADLINE = Bound(0.0, 1000.0, "ms")  # a simulated loop's controller deadline (0
 COM_HEIGHT = Bound(0.2, 2.0, "m")
 SWING_HEIGHT = Bound(0.005, 0.5, "m")
 STANCE_TIME = Bound(0.0, 10.0, "s", lo_open=True)  # the initial and final double supports (a plan file's)
-# footstep sources (jismpc.footsteps): a repeated step's displacement and turn, a target pose
+# footstep sources (jismpc.plan.footsteps): a repeated step's displacement and turn, a target pose
 STEP_OFFSET = Bound(-2.0, 2.0, "m")
-STEP_TURN = Bound(-0.5, 0.5, "rad")  # jismpc.footsteps.MAX_STEP_YAW
+STEP_TURN = Bound(-0.5, 0.5, "rad")  # jismpc.plan.footsteps.MAX_STEP_YAW
 TARGET = Bound(-100.0, 100.0, "m")  # with strides >= 0.01 m: at most ~14,000 steps, refused beyond STEPS
 TARGET_YAW = Bound(-math.pi, math.pi, "rad")
-# a push (jismpc.sim.Push)
+# a push (jismpc.sim.dart.Push)
 PUSH_FORCE = Bound(0.0, 5000.0, "N")
 PUSH_ANGLE = Bound(-3600.0, 3600.0, "deg")
 CAMPAIGN_FORCE = Bound(1.0, 5000.0, "N")  # a push campaign's forces (a radial plot of 1e-311 N fails)
@@ -78,7 +78,7 @@ FRACTION = Bound(0.0, 1.0, lo_open=True, hi_open=True)  # single support / step 
 STRIDE = Bound(0.0, 2.0, "m", lo_open=True)  # a sweep's largest stride
 GRID_POINTS = 500  # values one LO:HI:STEP range may expand to
 SWEEP_GAITS = 500  # gaits one sweep may walk
-# the controllers (jismpc.mpc.MPCParams, jismpc.ismpc.ISMPCParams) and their step()
+# the controllers (jismpc.control.mpc.MPCParams, jismpc.control.ismpc.ISMPCParams) and their step()
 HORIZON_NODES = Bound(2, 1000, "nodes", integer=True)  # C and H
 TIME = Bound(-1e6, 1e6, "s")  # a controller's clock
 ANGLE = Bound(-1e4, 1e4, "rad")  # a joint angle or a base angle
@@ -102,14 +102,14 @@ def check_gait(speed: float, step_duration: float, single_support: float, steps:
 
 
 def plan_duration(gait) -> float:
-    """How long a GaitParams' plan lasts (s), as jismpc.plan.FootstepPlan times it."""
+    """How long a GaitParams' plan lasts (s), as jismpc.plan.footstep_plan.FootstepPlan times it."""
     n = gait.steps
     walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
     return gait.initial_double_support + walking + gait.final_double_support
 
 
 def check_walk(gait, push=None) -> None:
-    """A walk's gait (a jismpc.plan.GaitParams) inside the bounds; its push (jismpc.sim.Push) inside the plan."""
+    """A walk's gait (a jismpc.plan.footstep_plan.GaitParams) inside the bounds; its push (jismpc.sim.dart.Push) inside the plan."""
     com_height = gait.com_height
     check_gait(gait.speed, gait.step_duration, gait.single_support, gait.steps, com_height)
     SWING_HEIGHT.check("swing_height", gait.swing_height)
@@ -125,7 +125,7 @@ def check_walk(gait, push=None) -> None:
 
 def check_options(controller: str, track: str, mpc_overrides: dict, settings: set[str]) -> None:
     """Options a controller would ignore or not know: IS-MPC tracks no feasibility region; ``mpc_overrides``
-    must name its settings (``settings``: the fields of jismpc.mpc.MPCParams or jismpc.ismpc.ISMPCParams)."""
+    must name its settings (``settings``: the fields of jismpc.control.mpc.MPCParams or jismpc.control.ismpc.ISMPCParams)."""
     if controller == "is" and track != "feasibility":
         raise ConfigError(f"track: {track!r} is JIS-MPC's option; the IS-MPC baseline tracks the ZMP box's center")
     if not isinstance(mpc_overrides, dict):

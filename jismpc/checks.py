@@ -7,8 +7,8 @@ import numbers
 
 import numpy as np
 
-from . import bounds
-from .errors import ConfigError
+from jismpc import bounds
+from jismpc.errors import ConfigError
 
 
 def real_array(name: str, x) -> np.ndarray:
@@ -63,3 +63,14 @@ def positive(name: str, value: object) -> float:
     if real(name, value) <= 0.0:
         raise ConfigError(f"{name} must be > 0, got {value!r}")
     return float(value)
+
+
+def fields_of(what: str, overrides: object, cls: type) -> None:
+    """``overrides`` is a dict of ``cls``'s dataclass fields, or a ConfigError naming ``what``, the unknown keys and
+    the valid ones."""
+    from dataclasses import fields
+
+    valid = [f.name for f in fields(cls)]
+    if not isinstance(overrides, dict) or set(overrides) - set(valid):
+        unknown = sorted(set(overrides) - set(valid)) if isinstance(overrides, dict) else overrides
+        raise ConfigError(f"{what} must map {cls.__name__} fields to values; unknown {unknown!r}; valid: {valid}")

@@ -18,8 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bounds
-from .errors import ConfigError
+from jismpc import bounds
+from jismpc.errors import ConfigError
 
 LOG_COLUMNS = ("t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw",
                "com_x", "com_y", "com_z", "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y",
@@ -29,7 +29,7 @@ NAN_ALLOWED = frozenset({"zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y"
 TEXT_COLUMNS = frozenset({"qp_status"})
 SIDES = ("left", "right")
 PUSH_KEYS = ("angle_deg", "force_n", "time_s", "duration_s")
-CONTROLLERS = ("jis", "is")  # jismpc.run.CONTROLLERS (not imported: files sit below the runs)
+CONTROLLERS = ("jis", "is")  # jismpc.app.run.CONTROLLERS (not imported: files sit below the runs)
 MAX_BYTES = 512 * 2**20  # a log of 2,000 s at 100 Hz on Talos is ~60 MB
 MAX_LOG_SECONDS = 3600.0  # what a replay animates (25 frames a second)
 MAX_QP_SIZE = 20_000  # variables or constraint rows of a saved QP
@@ -65,15 +65,12 @@ def read_json_object(file: Path, what: str) -> dict:
 
 
 def read_summary(file: Path) -> dict:
-    """A run's summary.json: an object with robot, controller, gait, footsteps_planned and push checked."""
-    from .robot import ROBOTS
-
+    """A run's summary.json: an object with robot, controller, gait, footsteps_planned and push checked (the robot's
+    name is a string here; the model layer says whether it names a preset)."""
     summary = read_json_object(file, "")
     for key, kind in (("robot", str), ("controller", str), ("gait", dict), ("footsteps_planned", list)):
         if not isinstance(summary.get(key), kind):
             raise ConfigError(f"{file}: key {key!r} must be a {kind.__name__}, got {summary.get(key)!r}")
-    if summary["robot"] not in ROBOTS:
-        raise ConfigError(f"{file}: robot: unknown {summary['robot']!r}; valid robots: {sorted(ROBOTS)}")
     if summary["controller"] not in CONTROLLERS:
         raise ConfigError(f"{file}: controller: unknown {summary['controller']!r}; valid: {list(CONTROLLERS)}")
     for key, value in summary["gait"].items():
@@ -141,14 +138,14 @@ def _column(file: Path, name: str, cells: list[str]) -> np.ndarray:
 
 
 FOOTSTEP_KEYS = ("x", "y", "yaw", "side")
-# a plan file's optional timing fields (jismpc.plan.GaitParams'), each inside its bound
+# a plan file's optional timing fields (jismpc.plan.footstep_plan.GaitParams'), each inside its bound
 TIMING_BOUNDS = {"step_duration": bounds.STEP_DURATION, "single_support": bounds.SINGLE_SUPPORT,
                  "initial_double_support": bounds.STANCE_TIME, "final_double_support": bounds.STANCE_TIME,
                  "swing_height": bounds.SWING_HEIGHT}
 
 
 def read_footsteps(file: Path) -> dict:
-    """A footstep plan (jismpc.footsteps): a JSON object with ``footsteps``, a list of 2 to
+    """A footstep plan (jismpc.plan.footsteps): a JSON object with ``footsteps``, a list of 2 to
     ``bounds.STEPS.hi + 2`` objects ``{"x": m, "y": m, "yaw": rad, "side": "left"|"right"}``, and optional
     timing fields (:data:`TIMING_BOUNDS`). Returns ``{"footsteps": [(x, y, yaw, side), ...], "timing":
     {...}}``; the first bad field is a ConfigError naming the file and the field."""
@@ -195,7 +192,7 @@ QP_KEYS = ("H", "g", "A", "lo", "hi", "row_names", "blocks")
 
 
 def read_qp_arrays(file: Path) -> dict[str, np.ndarray]:
-    """The arrays of a QP saved by jismpc.qp.QP.save (an .npz), checked: H (n, n) and g (n,) finite, A (m, n)
+    """The arrays of a QP saved by jismpc.control.qp.QP.save (an .npz), checked: H (n, n) and g (n,) finite, A (m, n)
     finite, lo and hi (m,) not NaN with lo <= hi, row_names (k,) strings, blocks (k, 2) rows in [0, m]."""
     file = Path(file)
     if not file.is_file():
@@ -236,13 +233,3 @@ def read_qp_arrays(file: Path) -> dict[str, np.ndarray]:
     if blocks.size and not (np.all(blocks >= 0) and np.all(blocks <= m) and np.all(blocks[:, 0] <= blocks[:, 1])):
         raise ConfigError(f"{file}: blocks must be (start, stop) row ranges within 0..{m}")
     return arrays
-
-
-def read_qp(file: Path):
-    """A jismpc.qp.QP from an .npz written by QP.save, through :func:`read_qp_arrays`."""
-    from .qp import QP
-
-    a = read_qp_arrays(file)
-    return QP(a["H"].astype(np.float64), a["g"].astype(np.float64), a["A"].astype(np.float64),
-              a["lo"].astype(np.float64), a["hi"].astype(np.float64), tuple(str(s) for s in a["row_names"]),
-              tuple((int(b[0]), int(b[1])) for b in a["blocks"]))

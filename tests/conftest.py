@@ -15,9 +15,9 @@ os.environ.setdefault("JISMPC_DEADLINE_MS", "0")
 def shoved_run(tmp_path_factory):
     """One DART run in which the QPs fail: G1 shoved with 300 N from behind for 0.1 s at t = 0.2 s,
     walked through the experiments' worker (``run_walk``): its table row and its run folder."""
-    from jismpc.experiments import WalkJob, run_walk
-    from jismpc.run import WalkConfig
-    from jismpc.sim import Push
+    from jismpc.app.experiments import WalkJob, run_walk
+    from jismpc.app.run import WalkConfig
+    from jismpc.sim.dart import Push
 
     run_dir = tmp_path_factory.mktemp("shove")
     config = WalkConfig(gait_overrides={"steps": 1}, push=Push(180.0, 300.0, 0.2, 0.1))

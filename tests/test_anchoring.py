@@ -10,13 +10,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from jismpc import anchoring
+from jismpc.app.run import WalkConfig, make_controller, make_plan, walk
+from jismpc.control import anchoring
+from jismpc.control.mpc import MPCParams
 from jismpc.errors import ConfigError
-from jismpc.ideal import IdealLoop
-from jismpc.mpc import MPCParams
-from jismpc.plan import GAITS
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, make_controller, make_plan, walk
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
+from jismpc.sim.ideal import IdealLoop
 
 PAPER = {"w_acc": 1e-4, "w_feet": 500.0, "w_feet_vel": 0.0, "w_torso": 1e-2, "w_com_height": 1.0,
          "w_l": (1e-4, 1e-4, 1.0)}  # MPCParams' defaults: the paper's weights in place of G1's preset
@@ -132,7 +132,7 @@ def test_anchored_standard_gait_from_rest(robot):
     """The standard gait's first second from rest: anchoring changes nothing at rest (the aux is exact there)
     and the QPs stay solvable; the feet stay put in the initial double support."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))
-    from jismpc.mpc import JISMPC
+    from jismpc.control.mpc import JISMPC
 
     ctrl = JISMPC(robot, plan, MPCParams(prediction="anchored", qp_solver="daqp"))
     sim = IdealLoop(robot)

@@ -19,12 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.qp import QP, OSQPSolver, solve_active_set
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, make_controller, make_plan
-from jismpc.solvers import available
+from jismpc.app.run import WalkConfig, make_controller, make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.qp import QP, OSQPSolver, solve_active_set
+from jismpc.control.solvers import available
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 ROOT = Path(__file__).resolve().parents[1]
 BENCH = ROOT / "bench" / "iter_time.py"

@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from jismpc.app.run import WalkConfig, make_controller, make_plan
+from jismpc.control.mpc import MPCParams
+from jismpc.control.qp import QP
+from jismpc.control.solvers import make_solver
 from jismpc.errors import ConfigError
-from jismpc.ideal import IdealLoop
-from jismpc.mpc import MPCParams
-from jismpc.qp import QP
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, make_controller, make_plan
-from jismpc.solvers import make_solver
+from jismpc.model.robot import Robot
+from jismpc.sim.ideal import IdealLoop
 
 GROUPS = (1, 1, 1, 1, 2, 2, 2)  # C = 10
 MPC = {"qp_solver": "daqp", "prediction": "anchored", "blocking": GROUPS}

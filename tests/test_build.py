@@ -62,7 +62,7 @@ def test_header_declarations_match_the_cdef():
     header = HEADER.read_text()
     declared = c_declarations(header)
     assert declared == c_declarations(_core.CDEF)
-    assert len(declared) == 17  # the working-set KKT solver (5 functions) went with jismpc.solvers
+    assert len(declared) == 17  # the working-set KKT solver (5 functions) went with jismpc.control.solvers
     typedefs = c_typedefs(header)
     assert typedefs == c_typedefs(_core.CDEF) and "jismpc_lifted_fill_args" in typedefs  # same struct layout
     assert c_constants(header) == c_constants(_core.CDEF) and len(c_constants(header)) == 8

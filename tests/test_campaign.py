@@ -16,12 +16,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jismpc.campaign import (CampaignConfig, ForceSearch, PushJob, campaign_steps, describe_directions, job_pool,
+from jismpc.app.campaign import (CampaignConfig, ForceSearch, PushJob, campaign_steps, describe_directions, job_pool,
                              max_runs, run_campaign, run_push, side)
 from jismpc.errors import ConfigError
-from jismpc.experiments import arm_joints, joint_margin, run_experiment, torso_tilt
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.app.experiments import arm_joints, joint_margin, run_experiment, torso_tilt
+from jismpc.model.robot import Robot
+from jismpc.app.run import make_plan
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # the end-to-end campaign: Talos + IS-MPC walks its plan unpushed; 3000 N for 0.1 s (~3 m/s on 90 kg)
@@ -222,10 +222,10 @@ def test_dask_own_local_cluster():
 
 
 def test_default_executor_does_not_import_dask():
-    code = ("import sys\nfrom jismpc.campaign import job_pool\n"
+    code = ("import sys\nfrom jismpc.app.campaign import job_pool\n"
             "with job_pool('process', workers=1) as (submit, wait_first):\n"
             "    f = submit(abs, -3); wait_first({f}); assert f.result() == 3\n"
-            "import jismpc.experiments\nassert 'dask' not in sys.modules, 'dask imported'\n")
+            "import jismpc.app.experiments\nassert 'dask' not in sys.modules, 'dask imported'\n")
     env = os.environ | dict(PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
 
@@ -268,7 +268,7 @@ def test_bad_experiment_arguments(tmp_path):
 
 def test_an_experiment_row_says_when_and_why_a_run_failed(shoved_run, tmp_path):
     """An experiment's table row carries the run's first QP failure (time, status, conflict), or None."""
-    from jismpc.run import write_json
+    from jismpc.app.run import write_json
 
     row, run_dir = shoved_run
     assert row["fell"] and row["qp_failures"] > 0

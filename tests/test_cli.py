@@ -118,7 +118,7 @@ def _undocumented(parser) -> list[str]:
 
 
 def test_every_option_of_every_command_has_a_help_with_its_default():
-    from jismpc.cli import build_parser
+    from jismpc.app.cli import build_parser
 
     parser = build_parser()
     commands = {a.dest: set(a.choices) for a in parser._actions if a.dest == "command"}["command"]
@@ -127,7 +127,7 @@ def test_every_option_of_every_command_has_a_help_with_its_default():
 
 
 def test_an_option_without_help_is_caught():
-    from jismpc.cli import build_parser
+    from jismpc.app.cli import build_parser
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.dest == "command").choices["push-campaign"]
@@ -150,7 +150,7 @@ def test_push_campaign_help_explains_its_options():
 def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
     import numpy as np
 
-    from jismpc.qp import QP
+    from jismpc.control.qp import QP
 
     # push: x0 >= 1 against limit: x0 <= 0; box: 0 <= x1 <= 1 is not part of it
     qp = QP(np.eye(2), np.zeros(2), np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.array([1.0, -np.inf, 0.0]),
@@ -171,12 +171,12 @@ def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
 @pytest.mark.slow  # a walk of more than 20 s
 def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
     """G1's long-step from the CLI: the robot's GaitTuning (heel-off, varying-height rows, DAQP, the CoM 5 cm low);
-    an explicit flag wins over it; --no-gait-tuning walks the preset as jismpc.plan has it. Zero steps: the
+    an explicit flag wins over it; --no-gait-tuning walks the preset as jismpc.plan.footstep_plan has it. Zero steps: the
     initial and final double supports only (2 s)."""
     import json
 
-    from jismpc.mpc import MPCParams
-    from jismpc.robot import Robot
+    from jismpc.control.mpc import MPCParams
+    from jismpc.model.robot import Robot
 
     def summary(*flags):
         out = tmp_path / "-".join(flags or ("tuned",))
@@ -216,7 +216,7 @@ def test_a_closed_pipe_is_not_a_traceback(tmp_path):
     (False, 8, 2, 1),  # every step, but QPs failed
 ])
 def test_walk_exit_status_is_0_only_when_every_step_landed(fell, completed, failures, status):
-    from jismpc.cli import walk_exit_status
+    from jismpc.app.cli import walk_exit_status
 
     summary = dict(fell=fell, steps_completed=completed, steps_planned=8, qp_failures=failures)
     assert walk_exit_status(summary) == status

@@ -1,16 +1,16 @@
-"""Both controllers implement jismpc.controller.Controller, and status() counts what their steps did."""
+"""Both controllers implement jismpc.control.controller.Controller, and status() counts what their steps did."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from jismpc.controller import Controller, ControllerStatus
-from jismpc.ismpc import ISMPC
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.robot import Robot
-from jismpc.walk_plan import make_plan
+from jismpc.app.walk_plan import make_plan
+from jismpc.control.controller import Controller, ControllerStatus
+from jismpc.control.ismpc import ISMPC
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 
 @pytest.fixture(scope="module")

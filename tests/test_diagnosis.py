@@ -5,12 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jismpc.diagnosis import FEASIBLE, INFEASIBLE, INVALID, LP_METHODS, UNDECIDED, diagnose, feasibility
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.qp import QP
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.app.run import make_plan
+from jismpc.control.diagnosis import FEASIBLE, INFEASIBLE, INVALID, LP_METHODS, UNDECIDED, diagnose, feasibility
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.qp import QP
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 
 def _qp(rows, lo, hi, names, blocks) -> QP:
@@ -105,7 +105,7 @@ def test_a_com_state_far_outside_the_feasibility_region_is_a_conflict_of_the_zmp
 def test_an_lp_method_that_fails_numerically_hands_over_to_the_next(monkeypatch):
     """HiGHS's simplex can stop numerically on the controller's QPs (G1's long-step) where its interior
     point decides: each of LP_METHODS is tried in turn, and only if all fail is the verdict undecided."""
-    import jismpc.diagnosis as diagnosis
+    import jismpc.control.diagnosis as diagnosis
 
     real, tried = diagnosis.linprog, []
 

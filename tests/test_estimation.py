@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from jismpc.errors import ConfigError
-from jismpc.estimation import CoMKalmanFilter, KalmanConfig
+from jismpc.sim.estimation import CoMKalmanFilter, KalmanConfig
 
 DT = 0.01
 

@@ -7,8 +7,8 @@ import osqp
 import pytest
 import scipy.sparse as sp
 
-from jismpc.feasibility import CentroidalFeasibility, FeasibilityRegion
-from jismpc.plan import GAITS, FootstepPlan
+from jismpc.control.feasibility import CentroidalFeasibility, FeasibilityRegion
+from jismpc.plan.footstep_plan import GAITS, FootstepPlan
 
 C, H, DELTA, ZC = 10, 20, 0.1, 0.66
 
@@ -89,7 +89,7 @@ def test_convex_combination_is_feasible(feas, plan):
 
 def test_region_matches_whole_body_qp_on_g1(feas, plan):
     """Proposition 1 with the robot's own CoM Jacobians: the verdict over nu_dot is the region's."""
-    from jismpc.robot import Robot
+    from jismpc.model.robot import Robot
 
     robot = Robot("g1")
     rng = np.random.default_rng(3)

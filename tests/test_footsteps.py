@@ -1,4 +1,4 @@
-"""Footsteps as data (jismpc.footsteps): the checks name the bad entry, the generators, the plan file, and
+"""Footsteps as data (jismpc.plan.footsteps): the checks name the bad entry, the generators, the plan file, and
 FootstepPlan.from_footsteps against the straight plan it generalizes."""
 
 from __future__ import annotations
@@ -9,10 +9,11 @@ import math
 import numpy as np
 import pytest
 
-from jismpc import bounds, footsteps, sole_box
+from jismpc import bounds
 from jismpc.errors import ConfigError
-from jismpc.footsteps import Footprint, repeat, straight, to_pose
-from jismpc.plan import FEET, GAITS, FootstepPlan
+from jismpc.plan import footsteps, sole_box
+from jismpc.plan.footstep_plan import FEET, GAITS, FootstepPlan
+from jismpc.plan.footsteps import Footprint, repeat, straight, to_pose
 
 SOLE = (0.2, 0.1)
 BOX = (0.06, 0.04)  # fits the sole up to +-0.67 rad from the world x axis
@@ -80,7 +81,7 @@ def test_a_bad_footstep_list_is_refused_naming_the_entry_and_why(prints, match):
 
 def test_a_footprint_turned_beyond_the_box_holds_a_shrunk_box():
     """The controller's box is world-aligned: a footprint turned so far from the x axis that its sole cannot
-    hold it holds the largest box of its shape that fits (jismpc.sole_box; more in tests/test_sole_box.py)."""
+    hold it holds the largest box of its shape that fits (jismpc.plan.sole_box; more in tests/test_sole_box.py)."""
     prints = repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6)  # footprints at yaw 0, 0, 0, 0.1, 0.2, 0.3, 0.4, 0.4
     plan = plan_of(prints, box=(0.1, 0.08))
     fits = [sole_box.fits((0.1, 0.08), SOLE, f.yaw) for f in plan.footprints]
@@ -290,17 +291,17 @@ def test_sources_and_their_checks(tmp_path):
         footsteps.ToPose(1.0, 0.0, 0.0, turn=0.6)
 
 
-# --- with the robot: jismpc.run ---------------------------------------------------------------------------
+# --- with the robot: jismpc.app.run ---------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
 def g1():
-    from jismpc.robot import Robot
+    from jismpc.model.robot import Robot
 
     return Robot("g1")
 
 
 def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
-    from jismpc.run import WalkConfig, make_plan
+    from jismpc.app.run import WalkConfig, make_plan
 
     side = make_plan(g1, GAITS["standard"].replace(steps=4), (0.0, 0.05, 0.0))
     assert side.footstep_count == 4 and [round(f.y, 4) for f in side.footprints[2:]] == [-0.1185, 0.1685, -0.0185, 0.2185]
@@ -335,13 +336,13 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
 
 
 def _push(time_s: float):
-    from jismpc.sim import Push
+    from jismpc.sim.dart import Push
 
     return Push(0.0, 20.0, time_s, 0.1)
 
 
 def test_the_final_base_pose_error_is_against_where_the_plan_leaves_the_base():
-    from jismpc.run import final_base_pose_error, footsteps_report
+    from jismpc.app.run import final_base_pose_error, footsteps_report
 
     plan = plan_of(repeat(LEFT, RIGHT, 0.1, 0.05, 0.1, steps=6))
     start = np.array([0.25, -0.2, 0.7, 0.0, 0.0, 0.0, 1.0])  # standing 5 cm behind the feet's midpoint, yaw 0
@@ -362,10 +363,10 @@ def test_the_final_base_pose_error_is_against_where_the_plan_leaves_the_base():
 
 @pytest.mark.parametrize("step", [(0.0, 0.05, 0.0), (-0.1, 0.0, 0.0)], ids=["sidestep", "backward"])
 def test_g1_walks_a_sidestep_and_a_backward_plan_in_the_ideal_loop(step):
-    """Closed loop without a simulator (jismpc.ideal): every step taken, upright, the base where the plan
+    """Closed loop without a simulator (jismpc.sim.ideal): every step taken, upright, the base where the plan
     leaves it within 5 cm (measured: 2.1 cm both, and -0.06 rad of yaw: the pelvis drifts as on the
     straight walk, -0.08 rad over its 6 steps)."""
-    from jismpc.run import WalkConfig, walk
+    from jismpc.app.run import WalkConfig, walk
 
     s = walk(WalkConfig(footsteps=step, simulator="ideal", gait_overrides={"steps": 6})).summary
     assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 6
@@ -380,10 +381,10 @@ def test_g1_walks_a_sidestep_and_a_backward_plan_in_the_ideal_loop(step):
 @pytest.mark.slow  # DART, about 15 s
 def test_g1_walks_a_small_turn_in_dart():
     """0.05 rad a step, 0.1 rad in all (measured before the box shrank on turned footprints, JIS-MPC's own box
-    is still the preset's: jismpc.mpc takes plan.box_size). Measured:
+    is still the preset's: jismpc.control.mpc takes plan.box_size). Measured:
     4/4, the base 2.0 cm and -0.075 rad from where the plan leaves it (-0.073 with the standing torso reference;
     the straight 4 steps: 2.2 cm and -0.081 rad: G1's pelvis drifts so on any plan)."""
-    from jismpc.run import WalkConfig, walk
+    from jismpc.app.run import WalkConfig, walk
 
     s = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), gait_overrides={"steps": 4})).summary
     assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 4

@@ -23,7 +23,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from jismpc.cli import main
+from jismpc.app.cli import main
 
 EXAMPLES = int(os.environ.get("JISMPC_FUZZ_EXAMPLES", "12"))
 FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=EXAMPLES <= 50,
@@ -146,7 +146,7 @@ def check(argv: list[str]) -> int:
 
 @contextlib.contextmanager
 def _serial_pool(executor="process", workers=None, scheduler=None):
-    from jismpc.campaign import _check_executor
+    from jismpc.app.campaign import _check_executor
 
     _check_executor(executor, workers, scheduler)
 
@@ -184,10 +184,10 @@ def _stride_reach_stand_in(robot, step_length, step_duration, single_support, he
 
 @pytest.fixture
 def stand_ins(monkeypatch):
-    import jismpc.campaign as campaign
-    import jismpc.experiments as experiments
-    import jismpc.reach as reach
-    import jismpc.sweep as sweep
+    import jismpc.app.campaign as campaign
+    import jismpc.app.experiments as experiments
+    import jismpc.app.sweep as sweep
+    import jismpc.control.reach as reach
 
     monkeypatch.setattr(campaign, "job_pool", _serial_pool)
     monkeypatch.setattr(campaign, "walk", _walk_stand_in)

@@ -8,12 +8,12 @@ import pinocchio as pin
 import pytest
 
 from jismpc.errors import ConfigError
-from jismpc.heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
-from jismpc.ideal import IdealLoop
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.control.heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
+from jismpc.sim.ideal import IdealLoop
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.plan.footstep_plan import GAITS
+from jismpc.model.robot import Robot
+from jismpc.app.run import make_plan
 
 CFG = HeelOff(theta=0.5)
 

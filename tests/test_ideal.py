@@ -6,10 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from jismpc.app.run import WalkConfig, walk
 from jismpc.errors import ConfigError
-from jismpc.ideal import IdealConfig, IdealLoop, motion_zmp
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, walk
+from jismpc.model.robot import Robot
+from jismpc.sim.ideal import IdealConfig, IdealLoop, motion_zmp
 
 G = 9.81
 
@@ -88,7 +88,7 @@ def test_fall_and_bad_input(robot):
     with pytest.raises(ConfigError, match="contact_height"):
         IdealConfig(contact_height=0.0)
     with pytest.raises(ConfigError, match="push"):
-        from jismpc.sim import Push
+        from jismpc.sim.dart import Push
 
         WalkConfig(simulator="ideal", push=Push(0.0, 40.0))
     with pytest.raises(ConfigError, match="simulator"):
@@ -109,7 +109,7 @@ def test_the_standard_gait_walks_in_the_ideal_loop():
 
 
 def test_an_experiment_runs_in_the_ideal_loop_and_the_push_campaign_does_not(tmp_path):
-    from jismpc.experiments import run_experiment
+    from jismpc.app.experiments import run_experiment
 
     with pytest.raises(ConfigError, match="push campaign needs DART"):
         run_experiment("push-campaign", tmp_path / "campaign", simulator="ideal")
@@ -119,7 +119,7 @@ def test_an_experiment_runs_in_the_ideal_loop_and_the_push_campaign_does_not(tmp
 
 
 def test_outcome_words():
-    from jismpc.run import outcome
+    from jismpc.app.run import outcome
 
     assert outcome(dict(fell=True, steps_completed=0, steps_planned=4)) == "FELL"
     assert outcome(dict(fell=False, steps_completed=4, steps_planned=4)) == "walked"

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
+from jismpc.control.ismpc import ISMPC, LIPMPC, CoMReference, ISMPCParams, TaskGains, lip_discretization
+from jismpc.control.qp import solve_active_set
 from jismpc.errors import ConfigError
-from jismpc.ideal import motion_zmp
-from jismpc.ismpc import ISMPC, LIPMPC, CoMReference, ISMPCParams, TaskGains, lip_discretization
-from jismpc.plan import GAITS, FootstepPlan
-from jismpc.qp import solve_active_set
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS, FootstepPlan
 from jismpc.reference import GRAVITY, anticipative_tail
-from jismpc.robot import Robot
+from jismpc.sim.ideal import motion_zmp
 
 try:
     from jismpc import _core  # noqa: F401

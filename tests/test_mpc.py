@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.qp import solve_active_set
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.app.run import make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.qp import solve_active_set
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 DT = 0.01
 

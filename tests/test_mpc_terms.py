@@ -14,10 +14,10 @@ import numpy as np
 import pytest
 
 from jismpc import reference as ref
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.app.run import make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 
 @pytest.fixture(scope="module")
@@ -138,7 +138,7 @@ def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
 def test_landing_speed_lands_a_hovering_sole_sooner():
     """In the ideal loop, from rest with both soles 1.5 mm up, landing_speed 2 cm/s brings them to
     0.25 mm in 0.2 s; contact_press's exponential alone (10/s), to 0.65 mm."""
-    from jismpc.ideal import IdealLoop
+    from jismpc.sim.ideal import IdealLoop
 
     robot = Robot("g1")
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))

@@ -2,11 +2,11 @@
 
 import pytest
 
+from jismpc.app.run import make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
 from jismpc.errors import ConfigError
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.robot import ROBOTS, Robot
-from jismpc.run import make_plan
+from jismpc.model.robot import ROBOTS, Robot
+from jismpc.plan.footstep_plan import GAITS
 
 
 @pytest.fixture(scope="module")
@@ -46,7 +46,7 @@ def test_controller_default_is_the_robots_preset(g1):
 def test_a_simulated_walk_has_no_deadline_unless_asked(g1, monkeypatch):
     """run.walk's loop waits for the controller (WalkConfig.deadline_ms = 0), whatever MPCParams' default is;
     a deadline is asked for by WalkConfig (or overridden by the caller's MPCParams fields)."""
-    from jismpc.run import WalkConfig, make_controller, make_plan
+    from jismpc.app.run import WalkConfig, make_controller, make_plan
 
     monkeypatch.setenv("JISMPC_DEADLINE_MS", "8")
     assert MPCParams().deadline_ms == 8.0  # the API's default: a real-time loop's

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy.spatial import ConvexHull
 
 from jismpc.errors import ConfigError
-from jismpc.plan import FEET, GAITS, FootstepPlan, GaitParams
+from jismpc.plan.footstep_plan import FEET, GAITS, FootstepPlan, GaitParams
 
 SOLE = (0.2, 0.1)
 HALF_SOLE = np.array(SOLE) / 2
@@ -90,7 +90,7 @@ def test_box_must_fit_the_sole(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         make_plan(GAITS["standard"], **kwargs)
     make_plan(GAITS["standard"], box=(0.2, 0.1))  # the sole itself is allowed
-    # fits the sole unrotated, too wide or too long rotated: shrunk (jismpc.sole_box, tests/test_sole_box.py)
+    # fits the sole unrotated, too wide or too long rotated: shrunk (jismpc.plan.sole_box, tests/test_sole_box.py)
     for box, yaw in (((0.1, 0.1), 0.3), ((0.2, 0.08), 0.1)):
         plan = make_plan(GAITS["standard"], box=box, yaw=yaw)
         assert np.all(plan.boxes < np.array(box)) and np.all(plan.zmp_box_size([2.0]) < np.array(box))

@@ -1,4 +1,4 @@
-"""The walk's figures (jismpc.plots): legends outside the data, a top view shaped to the walk, a feasibility
+"""The walk's figures (jismpc.app.plots): legends outside the data, a top view shaped to the walk, a feasibility
 plot that says what a negative margin means."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ import matplotlib.figure
 import numpy as np
 import pytest
 
-from jismpc import plots
-from jismpc.run import WalkConfig, walk
+from jismpc.app import plots
+from jismpc.app.run import WalkConfig, walk
 
 
 @pytest.fixture(scope="module")

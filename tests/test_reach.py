@@ -11,9 +11,9 @@ import pinocchio as pin
 import pytest
 from scipy.integrate import solve_ivp
 
+from jismpc.control.reach import COLUMNS, EVENTS, GAP, HEADER, StanceProblem, describe_row, lip_events, stride_reach
 from jismpc.errors import ConfigError
-from jismpc.reach import COLUMNS, EVENTS, GAP, HEADER, StanceProblem, describe_row, lip_events, stride_reach
-from jismpc.robot import Robot
+from jismpc.model.robot import Robot
 
 
 @pytest.fixture(scope="module")

@@ -13,7 +13,7 @@ import sys
 import numpy as np
 import pytest
 
-from jismpc.cli import main
+from jismpc.app.cli import main
 from jismpc.errors import ConfigError
 
 WALK0 = ["walk", "--sim", "ideal", "--steps", "0", "--quiet", "--no-replay"]
@@ -71,7 +71,7 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, monkeypatch, argv, need
 
 def test_a_simulator_blow_up_is_a_fall_with_its_files(tmp_path, monkeypatch):
     """Issue 29, 5: a state that stops being finite (DART blown up) is a fall: exit 1, summary and log written."""
-    from jismpc.ideal import IdealLoop
+    from jismpc.sim.ideal import IdealLoop
 
     state = IdealLoop.state
 
@@ -88,7 +88,7 @@ def test_a_simulator_blow_up_is_a_fall_with_its_files(tmp_path, monkeypatch):
 
 def test_what_a_library_prints_goes_to_stderr(tmp_path):
     """Issue 29, 5: C-level output (OSQP's 'ERROR in validate_data' was ~800 lines on stdout) never reaches stdout."""
-    code = ("import os, sys, jismpc.run as r, jismpc.cli as c\n"
+    code = ("import os, sys, jismpc.app.run as r, jismpc.app.cli as c\n"
             "walk = r.walk\n"
             "def noisy(*a, **k):\n"
             "    os.write(1, b'ERROR in validate_data\\n')\n"
@@ -103,7 +103,7 @@ def test_what_a_library_prints_goes_to_stderr(tmp_path):
 
 def test_bounds_beyond_osqps_infinity_are_clipped_silently(capfd):
     """Issue 29, 5: a lower bound of 1e300 passed invalid_data and made OSQP print on stdout."""
-    from jismpc.qp import QP, OSQPSolver, clip_to_infinity
+    from jismpc.control.qp import QP, OSQPSolver, clip_to_infinity
 
     A = np.eye(2)
     qp = QP(np.eye(2), np.zeros(2), A, np.array([1e300, -np.inf]), np.array([np.inf, 1e300]))
@@ -228,11 +228,11 @@ def test_a_well_formed_qp_file_is_diagnosed(tmp_path):
 
 @pytest.fixture(scope="module")
 def controllers():
-    from jismpc.ismpc import ISMPC
-    from jismpc.mpc import JISMPC
-    from jismpc.plan import GAITS
-    from jismpc.robot import Robot
-    from jismpc.run import make_plan
+    from jismpc.app.run import make_plan
+    from jismpc.control.ismpc import ISMPC
+    from jismpc.control.mpc import JISMPC
+    from jismpc.model.robot import Robot
+    from jismpc.plan.footstep_plan import GAITS
 
     robot = Robot("g1")
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
@@ -241,9 +241,9 @@ def controllers():
 
 def test_the_api_raises_config_error_for_bad_types_values_and_sizes(controllers):
     """Issue 29, 7: each was a TypeError, an OverflowError, a MemoryError, accepted or silently truncated."""
-    from jismpc.feasibility import CentroidalFeasibility, FeasibilityRegion
-    from jismpc.ismpc import ISMPCParams
-    from jismpc.mpc import JISMPC, MPCParams
+    from jismpc.control.feasibility import CentroidalFeasibility, FeasibilityRegion
+    from jismpc.control.ismpc import ISMPCParams
+    from jismpc.control.mpc import JISMPC, MPCParams
 
     robot, plan, jis, ism = controllers
     q, v = robot.q0, np.zeros(robot.nv)
@@ -296,8 +296,8 @@ def test_the_cores_wrappers_refuse_aliased_output_buffers():
 def test_an_unbounded_qp_is_a_failure_not_a_huge_solution(name):
     """Issue 29, 7: with P = 0 and one active row of three variables the project's KKT solve reported x = -4e8 as
     a solution; that solver is gone (docs/solvers.md), and each adapter in its place reports the QP as failed."""
-    from jismpc.qp import QP
-    from jismpc.solvers import make_solver
+    from jismpc.control.qp import QP
+    from jismpc.control.solvers import make_solver
 
     A = np.array([[1.0, 0.0, 0.0]])
     qp = QP(np.zeros((3, 3)), np.array([1.0, 2.0, 3.0]), A, np.array([1.0]), np.array([1.0]), ("row",), ((0, 1),))

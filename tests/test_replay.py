@@ -19,10 +19,10 @@ import pytest
 from PIL import Image
 
 from jismpc.errors import ConfigError
-from jismpc.render import (LOG_COLUMNS, Mesh, SnapshotStyle, frame_rows, load_run, simplify, visual_scene,
+from jismpc.app.render import (LOG_COLUMNS, Mesh, SnapshotStyle, frame_rows, load_run, simplify, visual_scene,
                            write_snapshots)
-from jismpc.replay import ReplayStyle, write_replay
-from jismpc.robot import Robot
+from jismpc.app.replay import ReplayStyle, write_replay
+from jismpc.model.robot import Robot
 
 DURATION, SPEED = 1.5, 0.2
 PUSH = {"angle_deg": 225.0, "force_n": 140.0, "time_s": 0.8, "duration_s": 0.1}

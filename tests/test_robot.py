@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from jismpc.errors import ConfigError
-from jismpc.robot import ROBOTS, GaitTuning, Robot
+from jismpc.model.robot import ROBOTS, GaitTuning, Robot
 
 NAMES = sorted(ROBOTS)
 COM_HEIGHT = {"g1": (0.6, 0.7), "talos": (0.85, 1.0)}
@@ -296,21 +296,27 @@ def test_invalid_presets_are_rejected():
         dataclasses.replace(g1, joint_regulation={"left_wrist_roll_joint": 1.0})
     with pytest.raises(ConfigError, match="valid"):
         Robot(dataclasses.replace(g1, posture={"no_such_joint": 0.1}))
-    with pytest.raises(ConfigError, match="valid gaits: .*long-step"):
-        dataclasses.replace(g1, gaits={"sprint": GaitTuning()})
     with pytest.raises(ConfigError, match="must be a GaitTuning"):
         dataclasses.replace(g1, gaits={"long-step": {"gait": {}}})
+    # the keys are checked by the layers that read them: the walk's config (GaitTuning) and MPCParams.for_robot
+    from jismpc.app.run import check_tuning
+    from jismpc.control.mpc import MPCParams
+
+    with pytest.raises(ConfigError, match="valid gaits: .*long-step"):
+        check_tuning(dataclasses.replace(g1, gaits={"sprint": GaitTuning()}))
     with pytest.raises(ConfigError, match=r"gaits\['long-step'\].gait .*'com_offset'.*valid: .*com_height_offset"):
-        dataclasses.replace(g1, gaits={"long-step": GaitTuning(gait={"com_offset": -0.05})})
+        check_tuning(dataclasses.replace(g1, gaits={"long-step": GaitTuning(gait={"com_offset": -0.05})}))
     with pytest.raises(ConfigError, match=r"gaits\['standard'\].mpc .*'w_foot'.*valid: .*w_feet"):
-        dataclasses.replace(g1, gaits={"standard": GaitTuning(mpc={"w_foot": 1.0})})
+        check_tuning(dataclasses.replace(g1, gaits={"standard": GaitTuning(mpc={"w_foot": 1.0})}))
+    with pytest.raises(ConfigError, match=r"g1: mpc .*'w_foot'.*valid: .*w_feet"):
+        MPCParams.for_robot(Robot(dataclasses.replace(g1, mpc={"w_foot": 1.0})))
 
 
 def test_gait_tuning_sits_between_the_presets_and_explicit_overrides():
     """A robot's GaitTuning changes its gait preset (data, not branches); explicit overrides still win; JIS-MPC
-    gets its MPC settings, the IS-MPC baseline the gait's only; gait_tuning=False gives jismpc.plan.GAITS's."""
-    from jismpc.plan import GAITS
-    from jismpc.run import WalkConfig, gait_preset, make_controller, make_plan
+    gets its MPC settings, the IS-MPC baseline the gait's only; gait_tuning=False gives jismpc.plan.footstep_plan.GAITS's."""
+    from jismpc.app.run import WalkConfig, gait_preset, make_controller, make_plan
+    from jismpc.plan.footstep_plan import GAITS
 
     tuning = ROBOTS["g1"].gaits["long-step"]
     tuned = WalkConfig(robot="g1", gait="long-step")

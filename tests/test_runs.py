@@ -1,4 +1,4 @@
-"""Run folders as a transaction (jismpc.runs, docs/runs.md): fresh, atomic, never mixed, never through a link;
+"""Run folders as a transaction (jismpc.app.runs, docs/runs.md): fresh, atomic, never mixed, never through a link;
 the output path checked before any work; SIGINT/SIGTERM end a command with 130 and consistent files."""
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 
+from jismpc.app.runs import RunFolder, check_target, fresh_name, write_text
 from jismpc.errors import ConfigError
-from jismpc.runs import RunFolder, check_target, fresh_name, write_text
 
 WALK0 = ["walk", "--sim", "ideal", "--steps", "0", "--quiet", "--no-replay"]
 

@@ -8,8 +8,8 @@ import pytest
 from scipy.spatial import ConvexHull
 
 from jismpc.errors import ConfigError
-from jismpc.robot import Robot
-from jismpc.sim import Push, SimConfig, Simulation, dart_contact_parameters
+from jismpc.model.robot import Robot
+from jismpc.sim.dart import Push, SimConfig, Simulation, dart_contact_parameters
 
 G = 9.81
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED

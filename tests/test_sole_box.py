@@ -1,4 +1,4 @@
-"""The ZMP box of a turned footprint (jismpc.sole_box) and the plan's moving box built from it (jismpc.plan):
+"""The ZMP box of a turned footprint (jismpc.plan.sole_box) and the plan's moving box built from it (jismpc.plan.footstep_plan):
 inside the rotated sole with the margin, the largest of its shape, continuous, unchanged on straight plans."""
 
 from __future__ import annotations
@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from jismpc import sole_box
 from jismpc.errors import ConfigError
-from jismpc.footsteps import repeat
-from jismpc.plan import FEET, GAITS, FootstepPlan
-from jismpc.robot import ROBOTS
+from jismpc.model.robot import ROBOTS
+from jismpc.plan import sole_box
+from jismpc.plan.footstep_plan import FEET, GAITS, FootstepPlan
+from jismpc.plan.footsteps import repeat
 
 PRESET_SIZES = {name: ((p.sole_length, p.sole_width), p.zmp_box, p.zmp_margin) for name, p in ROBOTS.items()}
 
@@ -123,7 +123,7 @@ def test_a_box_shrunk_under_a_centimeter_is_refused_naming_the_step_and_its_yaw(
 def test_g1_walks_a_0_3_rad_turn_in_the_ideal_loop():
     """repeat(0.1, 0, 0.1) over 5 steps, refused before this box: measured 5/5, no QP failure, the base 2.4 cm
     and +0.042 rad from where the plan leaves it (DART: 5/5, 2.4 cm, +0.042 rad; docs/footsteps.md)."""
-    from jismpc.run import WalkConfig, walk
+    from jismpc.app.run import WalkConfig, walk
 
     s = walk(WalkConfig(footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})).summary
     assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 5

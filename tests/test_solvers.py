@@ -1,4 +1,4 @@
-"""jismpc.solvers: every adapter against an exact KKT-certified optimum on JIS-MPC QPs, its status on an
+"""jismpc.control.solvers: every adapter against an exact KKT-certified optimum on JIS-MPC QPs, its status on an
 infeasible QP, warm/hot-start reuse, the registry's errors, and the controller's deadline fallback."""
 
 from __future__ import annotations
@@ -8,13 +8,13 @@ import dataclasses
 import numpy as np
 import pytest
 
+from jismpc.app.run import make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.qp import QP, solve_active_set
+from jismpc.control.solvers import available, make_solver, residuals
 from jismpc.errors import ConfigError
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.qp import QP, solve_active_set
-from jismpc.robot import Robot
-from jismpc.run import make_plan
-from jismpc.solvers import available, make_solver, residuals
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 ADAPTERS = available()
 # error allowed on the first-node accelerations (relative): PIQP, an interior-point method, stops 1e-6..1e-4
@@ -131,8 +131,8 @@ def test_registry_and_settings_errors_list_the_valid_names():
         make_solver("gurobi")
     with pytest.raises(ConfigError, match="qp_solver: unknown 'cplex'; valid"):
         MPCParams(qp_solver="cplex")
-    from jismpc.solvers.daqp import DAQPSettings
-    from jismpc.solvers.osqp import OSQPSettings
+    from jismpc.control.solvers.daqp import DAQPSettings
+    from jismpc.control.solvers.osqp import OSQPSettings
 
     with pytest.raises(ConfigError, match="iter_limit"):
         DAQPSettings(iter_limit=0)
@@ -146,7 +146,7 @@ def test_registry_and_settings_errors_list_the_valid_names():
 def test_missing_package_is_a_config_error_naming_it(name, monkeypatch):
     import sys
 
-    from jismpc.solvers import SOLVERS
+    from jismpc.control.solvers import SOLVERS
 
     package = SOLVERS[name][2]
     monkeypatch.setitem(sys.modules, package, None)  # makes `import package` raise ImportError
@@ -197,7 +197,7 @@ def test_a_sigint_during_an_osqp_solve_is_raised_after_it_never_lost():
     import threading
     from types import SimpleNamespace
 
-    from jismpc.solvers.osqp import solve_passing_interrupts
+    from jismpc.control.solvers.osqp import solve_passing_interrupts
 
     class Swallowing:
         def solve(self, raise_error=False):

@@ -11,12 +11,12 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from jismpc.app.run import make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.qp import solve_active_set
 from jismpc.errors import ConfigError
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
-from jismpc.qp import solve_active_set
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 
 DT = 0.01
 DEFINITIONS = ("velocity", "position", "zmp_definition")  # rows that define the states from nu_dot
@@ -101,10 +101,11 @@ def test_eliminating_the_states_gives_the_condensed_qp(recorded):
 
 
 def test_a_turning_plan_gives_the_condensed_qp_too(robot):
-    """The torso's and the angular momentum's per-node references (jismpc.torso) while the plan turns: the
+    """The torso's and the angular momentum's per-node references (jismpc.control.torso) while the plan turns: the
     lifted torso targets are the condensed task's turns, the l targets ``(0, 0, I_zz psi_dot_i)``, at a state
     turned half the heading's way (so the error at k is not zero either)."""
-    from jismpc import footsteps, torso
+    from jismpc.control import torso
+    from jismpc.plan import footsteps
 
     plan = make_plan(robot, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
     t = plan.footsteps[3].t_lift + 0.3  # a swing turning 0.05 rad, the next one starting in the horizon
@@ -230,7 +231,7 @@ def test_invalid_data_is_a_reported_failure_never_the_previous_problem_solved(ro
     solver reports the rejection instead, and the next valid QP is solved as if set up anew."""
     import dataclasses
 
-    from jismpc.qp import OSQPSolver, SparseOSQPSolver
+    from jismpc.control.qp import OSQPSolver, SparseOSQPSolver
 
     mpc, records = recorded
     (sqp0, qp0, _), (sqp1, qp1, _) = records[0], records[-1]
@@ -258,7 +259,7 @@ def test_invalid_data_is_a_reported_failure_never_the_previous_problem_solved(ro
 def test_a_rejected_osqp_update_is_reported_and_the_solver_set_up_anew(recorded, monkeypatch):
     """OSQP's own rejection of an update (e.g. a KKT matrix that is not quasi-definite, which no check before it
     can foresee) is read from its exit code, reported, and the next solve starts from a fresh setup."""
-    from jismpc.qp import SparseOSQPSolver
+    from jismpc.control.qp import SparseOSQPSolver
 
     mpc, records = recorded
     (sqp0, _, _), (sqp1, _, _) = records[0], records[-1]
@@ -278,7 +279,7 @@ def test_a_first_setup_osqp_cannot_factor_is_a_reported_failure(recorded):
     report that as a failed QP instead of raising, and the dense one sets up anew on the next valid QP."""
     import dataclasses
 
-    from jismpc.qp import OSQPSolver, SparseOSQPSolver
+    from jismpc.control.qp import OSQPSolver, SparseOSQPSolver
 
     mpc, records = recorded
     sqp, qp, _ = records[0]

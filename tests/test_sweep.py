@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
+from jismpc.app.sweep import SweepConfig, _record, worst_swing
 from jismpc.errors import ConfigError
-from jismpc.sweep import SweepConfig, _record, worst_swing
 
 
 def _sweep(tmp_path, *flags, out="region"):

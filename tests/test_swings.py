@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from jismpc.plan import GAITS, FootstepPlan
-from jismpc.swings import describe, swing_report
+from jismpc.app.swings import describe, swing_report
+from jismpc.plan.footstep_plan import GAITS, FootstepPlan
 
 DT, DELAY, SCALE = 0.01, 0.05, 0.5
 

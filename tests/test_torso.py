@@ -1,4 +1,4 @@
-"""The torso's reference follows the plan's heading (FootstepPlan.heading_at, jismpc.torso): the heading of a
+"""The torso's reference follows the plan's heading (FootstepPlan.heading_at, jismpc.control.torso): the heading of a
 straight plan is exactly 0, a turning plan's rises with its steps between the feet's yaws; both controllers
 report no torso error at a state turned by it, and the torso turns with the feet in the ideal loop."""
 
@@ -10,12 +10,13 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from jismpc import footsteps, torso
+from jismpc.app.run import make_plan
+from jismpc.control import torso
 from jismpc.errors import ConfigError
-from jismpc.footsteps import repeat
-from jismpc.plan import GAITS, FootstepPlan
-from jismpc.robot import Robot
-from jismpc.run import make_plan
+from jismpc.model.robot import Robot
+from jismpc.plan import footsteps
+from jismpc.plan.footstep_plan import GAITS, FootstepPlan
+from jismpc.plan.footsteps import repeat
 
 SOLE, BOX = (0.2, 0.1), (0.06, 0.04)  # the box fits the sole up to 0.67 rad
 LEFT, RIGHT = (0.3, -0.1, 0.04), (0.3, -0.3, -0.02)  # toed out: the initial heading is 0.01 rad
@@ -82,8 +83,8 @@ def test_the_momentum_reference_is_the_whole_body_turning_rigidly_at_the_rate(g1
 
 
 def test_the_torso_error_is_zero_at_a_state_turned_by_the_heading(g1):
-    from jismpc.ismpc import ISMPC
-    from jismpc.mpc import JISMPC, MPCParams
+    from jismpc.control.ismpc import ISMPC
+    from jismpc.control.mpc import JISMPC, MPCParams
 
     plan = make_plan(g1, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
     t = plan.footsteps[3].t_lift + 0.35  # mid-swing, turning
@@ -111,7 +112,7 @@ def test_g1_turns_its_torso_with_the_feet_in_the_ideal_loop(g1):
     plan's final heading (-0.095 with the standing reference). Its final_base_pose_error yaw is -0.071 rad
     (-0.072 with l_ref = 0, -0.070 with the standing torso reference), the straight 4 steps' -0.071: G1's
     pelvis drift, the same on every plan; the turn itself it follows."""
-    from jismpc.run import WalkConfig, walk
+    from jismpc.app.run import WalkConfig, walk
 
     res = walk(WalkConfig(footsteps=(0.1, 0.0, 0.05), simulator="ideal", gait_overrides={"steps": 4}))
     s = res.summary
@@ -128,7 +129,7 @@ def test_talos_turns_its_torso_with_the_feet_in_dart():
     """0.3 rad in 5 steps. Measured: 5/5, the torso ends 0.006 rad off the plan's heading (-0.303 with the
     standing reference); the pelvis follows with the turning l_ref (final_base_pose_error yaw -0.058 rad;
     -0.210 with l_ref = 0, -0.183 with the standing torso reference too)."""
-    from jismpc.run import WalkConfig, walk
+    from jismpc.app.run import WalkConfig, walk
 
     res = walk(WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), gait_overrides={"steps": 5}))
     s = res.summary
@@ -142,7 +143,7 @@ def test_talos_turns_its_torso_with_the_feet_in_dart():
 def test_talos_pelvis_turns_with_the_plan_with_the_turning_momentum_reference(monkeypatch):
     """0.3 rad in 5 steps, ideal loop: with l_ref,i = (0, 0, I_zz psi_dot_i) the base ends -0.032 rad off the
     plan's heading, with l_ref = 0 (the paper's) -0.185 (the straight 5 steps: -0.014)."""
-    from jismpc.run import WalkConfig, walk
+    from jismpc.app.run import WalkConfig, walk
 
     config = WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})
     yaw = {}

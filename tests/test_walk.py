@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from jismpc.plots import write_walk_plots
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, walk
+from jismpc.app.plots import write_walk_plots
+from jismpc.app.run import WalkConfig, walk
+from jismpc.model.robot import Robot
 
 
 @pytest.mark.parametrize("robot", ["talos", "g1"])
@@ -69,9 +69,9 @@ def test_the_first_failed_qp_is_saved_and_diagnosed(shoved_run):
     (replayable .npz) and says whether its constraints conflict, which an exact solver confirms."""
     import csv
 
-    from jismpc.diagnosis import FEASIBLE, INFEASIBLE
-    from jismpc.qp import QP
-    from jismpc.solvers import make_solver
+    from jismpc.control.diagnosis import FEASIBLE, INFEASIBLE
+    from jismpc.control.qp import QP
+    from jismpc.control.solvers import make_solver
 
     _, run_dir = shoved_run
     s = json.loads((run_dir / "summary.json").read_text())
@@ -93,7 +93,7 @@ def test_the_first_failed_qp_is_saved_and_diagnosed(shoved_run):
 
 def test_g1_survives_a_40_n_push_from_225_deg_during_the_0_2_m_s_gait():
     """Issue #5's push: 40 N from 225 deg (rear right) at t = 3 s for 0.1 s, at the torso."""
-    from jismpc.sim import Push
+    from jismpc.sim.dart import Push
 
     result = walk(WalkConfig(robot="g1", gait_overrides={"speed": 0.2, "steps": 6}, push=Push(225.0, 40.0, 3.0, 0.1)))
     s, log = result.summary, result.log
@@ -140,7 +140,7 @@ def test_talos_walks_the_long_step_gait_only_sampled_finely():
     """Issue #5's long-step (0.5 m steps, 1 s each) on Talos in DART, through the first full 1.0 m swing:
     with the horizon sampled every 0.05 s (the gait's preset, run.GAIT_SAMPLING) it walks; every 0.1 s
     (three nodes in the 0.3 s double support) it falls in that swing (measured: 3.5 s)."""
-    from jismpc.run import GAIT_SAMPLING
+    from jismpc.app.run import GAIT_SAMPLING
 
     assert GAIT_SAMPLING["long-step"]["delta"] == 0.05
     config = WalkConfig(robot="talos", gait="long-step", gait_overrides={"steps": 4})
@@ -208,7 +208,7 @@ def test_is_mpc_baseline_walks_the_standard_gait_in_dart(robot, steps):
 def test_result_files_are_strict_json(tmp_path):
     """A metric a run could not measure (NaN, inf) is written as null: summary.json, campaign.json and the
     experiment tables load in any JSON reader, not only Python's (which alone accepts NaN)."""
-    from jismpc.run import write_json
+    from jismpc.app.run import write_json
 
     def refuse(constant):
         raise AssertionError(f"non-standard JSON constant {constant}")

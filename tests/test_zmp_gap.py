@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig
+from jismpc.app.run import WalkConfig
+from jismpc.model.robot import Robot
 
 BENCH = Path(__file__).resolve().parents[1] / "bench"
 

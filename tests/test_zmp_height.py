@@ -1,4 +1,4 @@
-"""The ZMP rows (11) with the CoM's vertical motion (jismpc.zmp_height): the motion's ZMP on the
+"""The ZMP rows (11) with the CoM's vertical motion (jismpc.control.zmp_height): the motion's ZMP on the
 auxiliary trajectory, to second order off it, where the paper's constant-height rows are off by mm."""
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from jismpc.app.run import WalkConfig, make_plan, walk
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.zmp_height import constant_height_terms, varying_height_terms
 from jismpc.errors import ConfigError
-from jismpc.ideal import motion_zmp
-from jismpc.mpc import JISMPC, MPCParams
-from jismpc.plan import GAITS
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS
 from jismpc.reference import GRAVITY, angular_momentum_zmp_gains
-from jismpc.robot import Robot
-from jismpc.run import WalkConfig, make_plan, walk
-from jismpc.zmp_height import constant_height_terms, varying_height_terms
+from jismpc.sim.ideal import motion_zmp
 
 C, DELTA = 10, 0.1
 
@@ -107,7 +107,7 @@ def test_the_controllers_zmp_at_k_is_the_motion_zmp_of_its_auxiliary_acceleratio
 
 
 def test_varying_height_predicts_the_ideal_loops_zmp_where_the_papers_rows_miss_it(tmp_path):
-    """G1's long-step as jismpc.plan.GAITS has it (flat soles), two steps without a simulator (the motion's
+    """G1's long-step as jismpc.plan.footstep_plan.GAITS has it (flat soles), two steps without a simulator (the motion's
     ZMP measured exactly): the predicted ZMP within 1.5 mm of the motion's with a varying height; the paper's
     rows miss it by more than 3 mm."""
     worst = {}

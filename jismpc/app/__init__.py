@@ -1,0 +1,1 @@
+"""The application: the walk loop, CLI, campaigns, sweeps, experiments, plots and the replay."""

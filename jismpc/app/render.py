@@ -1,0 +1,406 @@
+"""Seeing a logged run: its folder (summary.json + log.csv), the robot's visual meshes posed along it,
+and a headless strip of side-view snapshots like the paper's Figs. 1-3."""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import coal
+import numpy as np
+import pinocchio as pin
+from matplotlib.collections import PolyCollection
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import FancyArrowPatch, Polygon
+
+from jismpc.app.runs import save_figure
+from jismpc.errors import ConfigError
+from jismpc.files import LOG_COLUMNS, is_number, read_log, read_summary  # noqa: F401 (LOG_COLUMNS: the format)
+from jismpc.model.robot import Robot
+
+CONTROLLER_LABELS = {"jis": "JIS-MPC", "is": "IS-MPC"}
+GAIT_UNITS = {"speed": " m/s", "step_duration": " s", "single_support": " s", "com_height": " m"}
+
+
+# ----------------------------------------------------------------------------------------------- run folder
+
+@dataclass(frozen=True)
+class RunLog:
+    """A `jismpc walk` run folder: its summary, the numeric columns of its log, and its robot."""
+
+    path: Path
+    summary: dict
+    columns: dict[str, np.ndarray]
+    robot: Robot
+
+    @property
+    def t(self) -> np.ndarray:
+        return self.columns["t"]
+
+    def configurations(self, rows: np.ndarray) -> np.ndarray:
+        """q = [base position, base quaternion (xyzw) from roll/pitch/yaw, joint angles] at the given rows."""
+        c = self.columns
+        qs = np.empty((len(rows), self.robot.nq))
+        for k, i in enumerate(rows):
+            rotation = pin.rpy.rpyToMatrix(c["base_roll"][i], c["base_pitch"][i], c["base_yaw"][i])
+            qs[k, :3] = c["base_x"][i], c["base_y"][i], c["base_z"][i]
+            qs[k, 3:7] = pin.Quaternion(rotation).coeffs()
+        qs[:, 7:] = np.stack([c[f"q_{n}"][rows] for n in self.robot.joint_names], axis=1)
+        return qs
+
+    def title(self) -> str:
+        """One line naming robot, controller and gait (and a footstep list's source)."""
+        s = self.summary
+        gait = " · ".join(f"{k.replace('_', ' ')} {v:.3g}{GAIT_UNITS.get(k, '')}" if is_number(v) else f"{v}"
+                          for k, v in s["gait"].items() if v is not None)
+        robot = s["robot"].upper() if len(s["robot"]) <= 3 else s["robot"].capitalize()
+        plan = s.get("footsteps")
+        if isinstance(plan, dict) and plan.get("kind") not in (None, "straight") and isinstance(plan.get("text"), str):
+            gait = f"{plan['text']} · {gait}"
+        return f"{robot} · {CONTROLLER_LABELS.get(s['controller'], s['controller'])} · {gait}"
+
+
+def load_run(run_dir: str | Path) -> RunLog:
+    """Read and validate a run folder written by `jismpc walk`."""
+    path = Path(run_dir)
+    if not path.is_dir():
+        raise ConfigError(f"run_dir {str(path)!r} is not a folder; expected a `jismpc walk --out` folder "
+                          f"holding log.csv and summary.json")
+    summary = read_summary(path / "summary.json")
+    robot = Robot(summary["robot"])
+    return RunLog(path, summary, read_log(path / "log.csv", robot.joint_names), robot)
+
+
+def frame_rows(t: np.ndarray, fps: float) -> np.ndarray:
+    """Log rows nearest to the instants t_0 + k/fps, k = 0..floor((t_end - t_0) fps): the decimated frames."""
+    times = t[0] + np.arange(int(math.floor((t[-1] - t[0]) * fps + 1e-9)) + 1) / fps
+    right = np.searchsorted(t, times).clip(0, len(t) - 1)
+    left = (right - 1).clip(0)
+    return np.where(np.abs(t[left] - times) <= np.abs(t[right] - times), left, right)
+
+
+# ---------------------------------------------------------------------------------------------- visual scene
+
+@dataclass(frozen=True)
+class Mesh:
+    """A triangle mesh in its own frame: vertices (n, 3) and triangles (m, 3) indexing them."""
+
+    vertices: np.ndarray
+    triangles: np.ndarray
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One mesh on one body: its placement in the body frame (URDF scale folded in) and its color."""
+
+    name: str
+    mesh: int
+    body: int
+    placement: np.ndarray
+    color: np.ndarray
+
+
+@dataclass(frozen=True)
+class VisualScene:
+    """The robot's visual geometry: each mesh stored once, placed on the joints of the reduced model."""
+
+    meshes: tuple[Mesh, ...]
+    visuals: tuple[Visual, ...]
+    joints: tuple[int, ...]  # reduced-model joint index of each body
+
+    def body_poses(self, robot: Robot, qs: np.ndarray) -> np.ndarray:
+        """World placements oMi (N, B, 4, 4) of the bodies at configurations qs (N, nq)."""
+        data = robot.model.createData()
+        poses = np.empty((len(qs), len(self.joints), 4, 4))
+        for k, q in enumerate(qs):
+            pin.forwardKinematics(robot.model, data, q)
+            poses[k] = [data.oMi[j].homogeneous for j in self.joints]
+        return poses
+
+    def standing_height(self, robot: Robot) -> float:
+        """Height of the highest visual vertex when the robot stands at robot.q0."""
+        poses = self.body_poses(robot, robot.q0[None])[0]
+        return float(max(v[:, 2].max() for v in self.world_vertices(poses)))
+
+    def world_vertices(self, poses: np.ndarray) -> list[np.ndarray]:
+        """Vertices of every visual in the world, for one frame of body poses (B, 4, 4)."""
+        out = []
+        for v in self.visuals:
+            M = poses[v.body] @ v.placement
+            out.append(self.meshes[v.mesh].vertices @ M[:3, :3].T + M[:3, 3])
+        return out
+
+
+def simplify(mesh: Mesh, cell: float) -> Mesh:
+    """Vertex clustering (Rossignac-Borrel): merge the vertices of each grid cell of side `cell` into
+    their mean, drop the triangles that collapse or repeat; windings are kept. A mesh that would
+    vanish (smaller than a cell) is returned unchanged."""
+    keys = np.floor(mesh.vertices / cell).astype(np.int64)
+    _, cluster, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    cluster = cluster.ravel()
+    vertices = np.zeros((counts.size, 3))
+    np.add.at(vertices, cluster, mesh.vertices)
+    vertices /= counts[:, None]
+    tris = cluster[mesh.triangles]
+    tris = tris[(tris[:, 0] != tris[:, 1]) & (tris[:, 1] != tris[:, 2]) & (tris[:, 0] != tris[:, 2])]
+    tris = tris[np.sort(np.unique(np.sort(tris, axis=1), axis=0, return_index=True)[1])]
+    if not len(tris):
+        return mesh
+    used, tris = np.unique(tris, return_inverse=True)
+    return Mesh(vertices[used], tris.reshape(-1, 3))
+
+
+def visual_scene(robot_name: str, cell: float) -> VisualScene:
+    """The visual geometry of Robot(robot_name), each mesh simplified at `cell` (m); visuals are shared
+    with a per-robot cache: do not modify them."""
+    scene = _full_visual_scene(robot_name)
+    return VisualScene(tuple(simplify(m, cell) for m in scene.meshes), scene.visuals, scene.joints)
+
+
+@functools.cache
+def _full_visual_scene(robot_name: str) -> VisualScene:
+    """The URDF's visual geometry, reduced like Robot(robot_name): locked joints fold into their parents."""
+    robot = Robot(robot_name)
+    full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
+    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.VISUAL, package_dirs=[str(robot.package_dir)])
+    q_lock = pin.neutral(full)
+    for name, value in robot.locked_joints.items():
+        q_lock[full.joints[full.getJointId(name)].idx_q] = value
+    _, geom = pin.buildReducedModel(full, geom, [full.getJointId(n) for n in robot.locked_joints], q_lock)
+    keys: dict[tuple, int] = {}
+    meshes: list[Mesh] = []
+    joints = sorted({g.parentJoint for g in geom.geometryObjects})
+    visuals = []
+    for g in geom.geometryObjects:
+        key = _shape_key(g)
+        if key not in keys:
+            keys[key] = len(meshes)
+            meshes.append(_outward(_triangles(g)))
+        placement = g.placement.homogeneous @ np.diag(np.append(g.meshScale, 1.0))
+        visuals.append(Visual(g.name, keys[key], joints.index(g.parentJoint), placement,
+                              np.asarray(g.meshColor[:3], dtype=np.float64)))
+    return VisualScene(tuple(meshes), tuple(visuals), tuple(joints))
+
+
+def _shape_key(g: pin.GeometryObject) -> tuple:
+    shape = g.geometry
+    if isinstance(shape, coal.Box):
+        return ("box", *np.round(shape.halfSide, 9))
+    if isinstance(shape, coal.Cylinder):
+        return ("cylinder", round(shape.radius, 9), round(shape.halfLength, 9))
+    return ("mesh", g.meshPath)
+
+
+def _triangles(g: pin.GeometryObject) -> Mesh:
+    """Triangles of a mesh, box or cylinder visual."""
+    shape = g.geometry
+    if isinstance(shape, coal.Box):
+        return _box(shape.halfSide)
+    if isinstance(shape, coal.Cylinder):
+        return _cylinder(shape.radius, shape.halfLength)
+    if isinstance(shape, coal.BVHModelBase):
+        tri = shape.tri_indices
+        flat = np.fromiter((tri(i)[k] for i in range(shape.num_tris) for k in range(3)),
+                           dtype=np.int64, count=3 * shape.num_tris)
+        return Mesh(np.array(shape.vertices(), dtype=np.float64), flat.reshape(-1, 3))
+    raise ConfigError(f"visual {g.name!r}: geometry type {type(shape).__name__} is not supported; "
+                      f"supported: meshes, Box, Cylinder")
+
+
+def _outward(mesh: Mesh) -> Mesh:
+    """The mesh wound so that its signed volume (divergence theorem) is positive: normals point out."""
+    a, b, c = (mesh.vertices[mesh.triangles[:, k]] for k in range(3))
+    if np.einsum("ij,ij->", a, np.cross(b, c)) >= 0:
+        return mesh
+    return Mesh(mesh.vertices, mesh.triangles[:, ::-1].copy())
+
+
+def _box(half: np.ndarray) -> Mesh:
+    corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64) * half
+    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return Mesh(corners, faces)
+
+
+def _cylinder(radius: float, half_length: float, segments: int = 24) -> Mesh:
+    a = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(segments)], axis=1)
+    vertices = np.vstack([ring - [0, 0, half_length], ring + [0, 0, half_length],
+                          [[0, 0, -half_length], [0, 0, half_length]]])
+    i, j = np.arange(segments), (np.arange(segments) + 1) % segments
+    n = segments
+    faces = np.vstack([np.stack([i, j, n + j], 1), np.stack([i, n + j, n + i], 1),
+                       np.stack([np.full(n, 2 * n), j, i], 1), np.stack([np.full(n, 2 * n + 1), n + i, n + j], 1)])
+    return Mesh(vertices, faces)
+
+
+# ------------------------------------------------------------------------------------------------ snapshots
+
+@dataclass(frozen=True)
+class SnapshotStyle:
+    """Layout of the snapshot strip: panels side by side, each centered on the robot."""
+
+    panels: int = 7
+    panel_width_px: int = 300
+    height_px: int = 600
+    dpi: int = 100
+    cell: float = 0.008  # mesh simplification grid (m)
+    elevation_deg: float = 10.0  # camera above the horizon, looking at the robot's right side
+
+    def __post_init__(self):
+        if not (isinstance(self.panels, int) and self.panels >= 1):
+            raise ConfigError(f"SnapshotStyle.panels must be an int >= 1, got {self.panels!r}")
+        for name in ("panel_width_px", "height_px", "dpi"):
+            if not (isinstance(getattr(self, name), int) and getattr(self, name) >= 50):
+                raise ConfigError(f"SnapshotStyle.{name} must be an int >= 50, got {getattr(self, name)!r}")
+        if not (self.cell > 0 and 0 <= self.elevation_deg < 60):
+            raise ConfigError("SnapshotStyle: cell must be > 0 and elevation_deg in [0, 60)")
+
+    @property
+    def size_px(self) -> tuple[int, int]:
+        """(width, height) of the PNG in pixels."""
+        return self.panels * self.panel_width_px, self.height_px
+
+
+LIGHT = np.array([-0.45, -0.75, 0.85]) / np.linalg.norm([-0.45, -0.75, 0.85])  # toward the key light
+GROUND = np.array([0.90, 0.91, 0.93])
+SHADOW = np.array([0.74, 0.75, 0.78])
+FOOT_COLORS = {"left": "#2a6fdb", "right": "#e0457b"}
+COM_COLOR, PUSH_COLOR = "#f28e2b", "#d62728"
+
+
+def write_snapshots(run_dir: str | Path, style: SnapshotStyle = SnapshotStyle()) -> Path:
+    """Render `run_dir/snapshots.png`: side views of the robot at evenly spaced instants of the run."""
+    run = load_run(run_dir)
+    scene = visual_scene(run.robot.name, style.cell)
+    rows = _snapshot_rows(run, style.panels)
+    poses = scene.body_poses(run.robot, run.configurations(rows))
+    height = scene.standing_height(run.robot)
+    width_px, height_px = style.size_px
+    fig = Figure(figsize=(width_px / style.dpi, height_px / style.dpi), dpi=style.dpi)
+    top = 1 - 30 / height_px
+    fig.text(0.008, 1 - 15 / height_px, run.title(), ha="left", va="center", fontsize=10, color="#333333")
+    view = _View(np.radians(style.elevation_deg))
+    span_v = 1.22 * height
+    span_u = span_v * (style.panel_width_px / (height_px * top))
+    for p, i in enumerate(rows):
+        ax = fig.add_axes((p / style.panels, 0, 1 / style.panels, top))
+        center = run.columns["base_x"][i]
+        ax.set_xlim(center - span_u / 2, center + span_u / 2)
+        ax.set_ylim(-0.12 * height, span_v - 0.12 * height)
+        ax.set_axis_off()
+        _draw_panel(ax, run, scene, view, poses[p], i, height)
+        if p:
+            fig.add_artist(Line2D([p / style.panels] * 2, [0.03, top - 0.02], color="#e3e5e8", lw=1.0))
+    out = run.path / "snapshots.png"
+    save_figure(fig, out, dpi=style.dpi, facecolor="white")
+    return out
+
+
+def _snapshot_rows(run: RunLog, panels: int) -> np.ndarray:
+    """Rows at evenly spaced instants; the interior instant nearest the push (if any) moves onto it."""
+    t = run.t
+    times = np.linspace(t[0], t[-1], panels)
+    push = run.summary.get("push")
+    if push is not None and panels >= 3 and t[0] <= push["time_s"] <= t[-1]:
+        times[1 + np.argmin(np.abs(times[1:-1] - push["time_s"]))] = push["time_s"] + push["duration_s"] / 2
+    return np.array([np.argmin(np.abs(t - s)) for s in times])
+
+
+class _View:
+    """Orthographic camera on the robot's right side (-y), `elevation` above the horizon: x to the right."""
+
+    def __init__(self, elevation: float):
+        self.depth = np.array([0.0, np.cos(elevation), -np.sin(elevation)])
+        self.up = np.array([0.0, np.sin(elevation), np.cos(elevation)])
+
+    def project(self, p: np.ndarray) -> np.ndarray:
+        return np.stack([p[..., 0], p @ self.up], axis=-1)
+
+
+def _draw_panel(ax, run: RunLog, scene: VisualScene, view: _View, poses: np.ndarray, row: int,
+                height: float) -> None:
+    vertices = scene.world_vertices(poses)
+    _draw_ground(ax, run, view)
+    ax.add_collection(PolyCollection(_shadow(scene, vertices, view), facecolors=SHADOW, edgecolors="none",
+                                     antialiaseds=False), autolim=False)
+    polygons, colors = _shaded_triangles(scene, vertices, view)
+    ax.add_collection(PolyCollection(polygons, facecolors=colors, edgecolors=colors, linewidths=0.25),
+                      autolim=False)
+    com = np.stack([run.columns[f"com_{a}"][: row + 1] for a in "xyz"], axis=1)
+    trace = view.project(com)
+    ax.plot(trace[:, 0], trace[:, 1], color=COM_COLOR, lw=1.4, alpha=0.9, solid_capstyle="round")
+    ax.plot(*trace[-1], "o", ms=5, mfc=COM_COLOR, mec="white", mew=1.0)
+    _draw_push(ax, run, view, row, height)
+    ax.text(0.05, 0.975, f"t = {run.t[row]:.1f} s", transform=ax.transAxes, ha="left", va="top",
+            fontsize=11, color="#222222")
+
+
+def _draw_ground(ax, run: RunLog, view: _View) -> None:
+    """The floor, fading into the background with distance, and the planned footsteps on it."""
+    edges = np.concatenate([[-5.0], np.linspace(0.4, 2.5, 16)])
+    for k, (near, far) in enumerate(zip(edges[:-1], edges[1:])):
+        floor = np.array([[-1e3, near, 0.0], [1e3, near, 0.0], [1e3, far, 0.0], [-1e3, far, 0.0]])
+        color = GROUND + (1.0 - GROUND) * k / (len(edges) - 2)
+        ax.add_patch(Polygon(view.project(floor), closed=True, facecolor=color, edgecolor=color, lw=0.5))
+    length, width = run.robot.sole_length, run.robot.sole_width
+    corners = np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]]) * [length / 2, width / 2]
+    for x, y, yaw, side in run.summary["footsteps_planned"]:
+        c, s = np.cos(yaw), np.sin(yaw)
+        xy = corners @ np.array([[c, s], [-s, c]]) + [x, y]
+        ax.add_patch(Polygon(view.project(np.column_stack([xy, np.zeros(4)])), closed=True,
+                             facecolor=FOOT_COLORS[side], alpha=0.35, edgecolor=FOOT_COLORS[side], lw=0.8))
+
+
+def _shadow(scene: VisualScene, vertices: list[np.ndarray], view: _View) -> np.ndarray:
+    """Robot triangles facing the key light, projected onto z = 0 along it."""
+    polygons = []
+    for v, vis in zip(vertices, scene.visuals):
+        tri = v[scene.meshes[vis.mesh].triangles]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        lit = normal @ LIGHT * np.sign(np.linalg.det(vis.placement[:3, :3])) > 0
+        flat = tri[lit] - tri[lit][..., 2:] * (LIGHT / LIGHT[2])
+        polygons.append(view.project(flat))
+    return np.concatenate(polygons)
+
+
+def _shaded_triangles(scene: VisualScene, vertices: list[np.ndarray], view: _View):
+    """Front-facing triangles, far to near (painter's order), Lambert-shaded under the key light."""
+    polygons, colors, depths = [], [], []
+    for v, vis in zip(vertices, scene.visuals):
+        tri = v[scene.meshes[vis.mesh].triangles]
+        normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+        normal *= np.sign(np.linalg.det(vis.placement[:3, :3]))
+        area = np.linalg.norm(normal, axis=1)
+        front = (normal @ view.depth < 0) & (area > 0)
+        n = normal[front] / area[front, None]
+        light = 0.38 + 0.62 * np.clip(n @ LIGHT, 0, None) + 0.18 * np.clip(-(n @ view.depth), 0, None)
+        colors.append(np.clip(vis.color * light[:, None], 0, 1))
+        polygons.append(view.project(tri[front]))
+        depths.append(tri[front].mean(axis=1) @ view.depth)
+    order = np.argsort(-np.concatenate(depths), kind="stable")
+    return np.concatenate(polygons)[order], np.concatenate(colors)[order]
+
+
+def _draw_push(ax, run: RunLog, view: _View, row: int, height: float) -> None:
+    """A red arrow into the torso while the push acts, from the side the force comes from."""
+    force = np.array([run.columns[f"push_f{a}"][row] for a in "xyz"])
+    if np.linalg.norm(force) == 0:
+        return
+    torso = _torso_position(run.robot, run.configurations(np.array([row]))[0])
+    direction = force / np.linalg.norm(force)
+    tip = torso - 0.1 * height * direction
+    tail = tip - 0.004 * np.linalg.norm(force) * direction
+    ax.add_patch(FancyArrowPatch(view.project(tail), view.project(tip), arrowstyle="-|>", mutation_scale=18,
+                                 lw=2.5, color=PUSH_COLOR, zorder=5))
+    ax.text(0.05, 0.92, f"push {np.linalg.norm(force):.0f} N", transform=ax.transAxes, ha="left", va="top",
+            fontsize=10, color=PUSH_COLOR)
+
+
+def _torso_position(robot: Robot, q: np.ndarray) -> np.ndarray:
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, q)
+    return data.oMf[robot.frame_id(robot.torso)].translation.copy()

@@ -1,0 +1,91 @@
+"""The plan a walk takes (jismpc.app.run): from the robot's standing soles, the gait's straight walk or a footstep
+source (jismpc.plan.footsteps), checked against the robot; and how far the walk's base ended from it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from jismpc import bounds
+from jismpc.errors import ConfigError
+from jismpc.model.robot import Robot
+from jismpc.plan import footsteps as fsteps
+from jismpc.plan.footstep_plan import FootstepPlan, GaitParams
+
+START_TOLERANCE = (0.005, 0.01)  # m, rad: how far a plan file's initial soles may be from the robot's
+
+
+def make_plan(robot: Robot, gait: GaitParams, footsteps=None) -> FootstepPlan:
+    """The footstep plan that starts from the robot's standing posture ``q0``: the straight walk of ``gait``,
+    or the footprints of ``footsteps`` (a source of :func:`jismpc.plan.footsteps.source`) with the gait's timing. A
+    plan file's initial soles must be the robot's (within :data:`START_TOLERANCE`); every step's stride within
+    the legs' reach (:func:`jismpc.control.reach.check_strides`)."""
+    lin = robot.linearize(robot.q0[None], np.zeros((1, robot.nv)))
+    yaw = [float(np.arctan2(R[1, 0], R[0, 0])) for R in (lin.lf_rot[0], lin.rf_rot[0])]
+    left, right = (*lin.lf_pos[0, :2], yaw[0]), (*lin.rf_pos[0, :2], yaw[1])
+    src = fsteps.source(footsteps)
+    if src is None:
+        return FootstepPlan(gait, left, right, robot.sole_length, robot.sole_width, tuple(robot.zmp_box),
+                            robot.preset.zmp_margin)
+    prints = src.build(gait, left, right)
+    if isinstance(src, fsteps.PlanFile):
+        _check_start(robot, src, {"left": left, "right": right})
+    from jismpc.control.reach import check_strides
+
+    try:
+        plan = FootstepPlan.from_footsteps(gait, prints, robot.sole_length, robot.sole_width,
+                                           tuple(robot.zmp_box), robot.preset.zmp_margin)
+        check_strides(robot, plan.footprints, gait.target_com_height(robot.com_height))
+    except ConfigError as exc:
+        raise ConfigError(f"{src.path}: {exc}" if isinstance(src, fsteps.PlanFile) else str(exc)) from None
+    return plan
+
+
+def check_footsteps(config) -> None:
+    """A jismpc.app.run.WalkConfig's footstep source against its robot (make_plan's checks), its push inside the
+    plan, and heel-off (it plans along the x axis) not with turned footprints."""
+    plan = make_plan(Robot(config.robot), config.gait_params(), config.footsteps)
+    bounds.check_walk(plan.gait, config.push)
+    heel_off = {**config.tuning().mpc, **config.mpc_overrides}.get("heel_off") if config.controller == "jis" else None
+    if heel_off is not None and any(abs(f.yaw) > 1e-9 for f in plan.footprints):
+        raise ConfigError("footsteps: heel_off (the robot's tuning of this gait, or mpc_overrides) needs every "
+                          "footprint at yaw 0; turn without it (--no-gait-tuning, gait_tuning=False)")
+
+
+def _check_start(robot: Robot, src, soles: dict) -> None:
+    for i, f in enumerate(src.prints[:2]):
+        x, y, yaw = soles[f.side]
+        if max(abs(f.x - x), abs(f.y - y)) > START_TOLERANCE[0] or abs(f.yaw - yaw) > START_TOLERANCE[1]:
+            raise ConfigError(f"{src.path}: footsteps[{i}]: {robot.name}'s {f.side} sole stands at ({x:.4f}, {y:.4f}, "
+                              f"{yaw:.3f}), the file has ({f.x:.4f}, {f.y:.4f}, {f.yaw:.3f}); the first two entries are "
+                              f"the robot's standing soles (`jismpc plan` writes them)")
+
+
+def footsteps_report(src, gait: GaitParams) -> dict:
+    """Where the plan's footprints came from (``kind``: straight, repeat, to_pose or file, with its parameters)
+    and ``text``, the words a title gives it."""
+    if src is None:
+        return dict(kind="straight", text=f"{gait.speed} m/s, {gait.step_duration} s steps")
+    return dict(src.as_dict(), text=f"{src.describe(gait.steps)}, {gait.step_duration} s each")
+
+
+def _base_xy_yaw(q: np.ndarray) -> tuple[np.ndarray, float]:
+    x, y, z, w = q[3:7]  # Pinocchio's base quaternion (x, y, z, w)
+    return np.array(q[:2], dtype=float), math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def final_base_pose_error(plan: FootstepPlan, q_start: np.ndarray, q_end: np.ndarray) -> dict:
+    """The final base against where the plan leaves it: its standing pose relative to the midpoint and heading
+    of the initial footprints, carried to those of the last two. ``position_m`` (xy distance), ``x_m``,
+    ``y_m`` (world frame) and ``yaw_rad`` (wrapped to [-pi, pi))."""
+    def feet(a, b):
+        return (a.xy + b.xy) / 2, fsteps.mean_yaw(a.yaw, b.yaw)
+
+    (m0, h0), (m1, h1) = feet(*plan.footprints[:2]), feet(*plan.footprints[-2:])
+    (p0, yaw0), (p1, yaw1) = _base_xy_yaw(q_start), _base_xy_yaw(q_end)
+    rot = h1 - h0
+    expected = m1 + fsteps.rotation(rot) @ (p0 - m0)
+    err = p1 - expected
+    yaw_err = (yaw1 - (yaw0 + rot) + math.pi) % (2.0 * math.pi) - math.pi
+    return dict(position_m=float(np.hypot(*err)), x_m=float(err[0]), y_m=float(err[1]), yaw_rad=float(yaw_err))

@@ -1,0 +1,1 @@
+"""The controllers: JIS-MPC (the paper's QP, its blocks, feasibility, solvers) and the IS-MPC baseline."""

@@ -1,0 +1,1 @@
+"""Footstep plans: footprints as data, their generators and checks, the plan's references in time."""

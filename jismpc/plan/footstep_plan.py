@@ -1,0 +1,439 @@
+"""Footstep plan and reference trajectories the MPC tracks (paper Sect. IV-A and VII).
+
+A straight walk along the feet's initial heading at an average speed, or any footstep list
+(:meth:`FootstepPlan.from_footsteps`, jismpc.plan.footsteps: the straight walk is one of its generators),
+with the paper's reference profiles: swing feet linear in x/y (the yaw turning from lift-off to
+landing on the same time law) and parabolic in z, and the *moving box* ZMP region (IV-A), world-aligned,
+whose center is also the ZMP approximation x̃_z of the anticipative tail (14). Each footprint holds the given
+box where it fits its turned sole with the margin, else the largest box of its shape that does
+(jismpc.plan.sole_box); in double support the box's size slides between the two footprints' as its center does. Independent of the robot
+model: feet are given as sole poses and sizes.
+
+Timeline (s, from t = 0):
+  [0, initial_double_support)          double support, box: held at the feet midpoint, then sliding
+                                       to the first support foot during the last double_support seconds
+  per step k: [t_lift, t_land)         single support, box on the support sole
+              [t_land, next t_lift)    double support, box slides to the foot that just landed
+  after the last touchdown             final double support, box slides to the feet midpoint
+                                       and stays there forever.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from dataclasses import dataclass
+
+import numpy as np
+
+from jismpc import bounds, checks
+from jismpc.errors import ConfigError
+from jismpc.plan import footsteps, sole_box
+
+FEET = ("left", "right")
+
+
+def _other(foot: str) -> str:
+    return "right" if foot == "left" else "left"
+
+
+def _quintic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time law s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 and its time derivatives."""
+    s = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    ds = 30.0 * tau**2 * (1.0 - tau) ** 2 / T
+    dds = 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / T**2
+    return s, ds, dds
+
+
+def _cubic(tau: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rest-to-rest time law s(tau) = 3 tau^2 - 2 tau^3 (peak speed 1.5x the mean, the quintic's 1.875x;
+    the acceleration jumps at lift-off and touchdown) and its time derivatives."""
+    return tau**2 * (3.0 - 2.0 * tau), 6.0 * tau * (1.0 - tau) / T, (6.0 - 12.0 * tau) / T**2
+
+
+SWING_TIME_LAWS = {"quintic": _quintic, "cubic": _cubic}
+
+
+@dataclass(frozen=True)
+class GaitParams:
+    """Timing and shape of a straight walk (paper Sect. VII, "Reference trajectories").
+
+    ``first_swing`` defaults to "right": the left foot is the first support, so the box
+    first moves left. ``com_height`` None means the robot's nominal CoM height plus
+    ``com_height_offset``; an explicit ``com_height`` is used as is.
+    """
+
+    speed: float
+    step_duration: float
+    single_support: float
+    steps: int = 10
+    com_height: float | None = None
+    com_height_offset: float = 0.0
+    swing_height: float = 0.06
+    swing_time_law: str = "quintic"  # s(tau) of the swing's path: "quintic" (the paper's) or "cubic"
+    first_swing: str = "right"
+    initial_double_support: float = 1.0
+    final_double_support: float = 1.0
+    # the first step's advance, in step lengths: 0 (in place, as the paper's code plans it) gives the CoM a
+    # step to start moving; with 1 G1's short-step gait falls after 5 steps in DART
+    first_step: float = 0.0
+
+    def __post_init__(self) -> None:
+        if checks.real("speed", self.speed) < 0.0:
+            raise ConfigError(f"speed must be >= 0, got {self.speed!r}")
+        for name in ("step_duration", "single_support", "initial_double_support",
+                     "final_double_support", "swing_height"):
+            checks.positive(name, getattr(self, name))
+        if self.single_support >= self.step_duration:
+            raise ConfigError(
+                f"single_support must be inside (0, step_duration={self.step_duration}), "
+                f"got {self.single_support!r}")
+        if isinstance(self.steps, bool) or not isinstance(self.steps, numbers.Integral) or self.steps < 0:
+            raise ConfigError(f"steps must be an integer >= 0, got {self.steps!r}")
+        if self.com_height is not None:
+            checks.positive("com_height", self.com_height)
+        checks.real("com_height_offset", self.com_height_offset)
+        if not 0.0 <= checks.real("first_step", self.first_step) <= 1.0:
+            raise ConfigError(f"first_step must be in [0, 1] step lengths, got {self.first_step!r}")
+        if self.swing_time_law not in SWING_TIME_LAWS:
+            raise ConfigError(f"swing_time_law must be one of {list(SWING_TIME_LAWS)}, got {self.swing_time_law!r}")
+        if self.first_swing not in FEET:
+            raise ConfigError(f"first_swing must be one of {FEET}, got {self.first_swing!r}")
+        bounds.check_walk(self)  # the physical bounds the command line checks too (jismpc.bounds)
+
+    @property
+    def double_support(self) -> float:
+        """Double-support time of each step (s)."""
+        return self.step_duration - self.single_support
+
+    @property
+    def step_length(self) -> float:
+        """Distance between consecutive footprints along the heading (m)."""
+        return self.speed * self.step_duration
+
+    def target_com_height(self, nominal: float) -> float:
+        """Desired CoM height z_{c,d}: explicit ``com_height``, else nominal + offset."""
+        if self.com_height is not None:
+            return float(self.com_height)
+        return checks.positive("nominal", nominal) + self.com_height_offset
+
+    def replace(self, **overrides: object) -> GaitParams:
+        """A copy with some fields overridden (validated again)."""
+        names = [f.name for f in dataclasses.fields(self)]
+        unknown = sorted(set(overrides) - set(names))
+        if unknown:
+            raise ConfigError(f"unknown gait parameter(s) {unknown}; valid: {names}")
+        return dataclasses.replace(self, **overrides)
+
+
+GAITS: dict[str, GaitParams] = {
+    "standard": GaitParams(speed=0.3, step_duration=1.0, single_support=0.7),
+    "long-step": GaitParams(speed=0.5, step_duration=1.0, single_support=0.7, com_height_offset=-0.01),
+    "short-step": GaitParams(speed=0.3, step_duration=0.6, single_support=0.4),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class Footstep:
+    """A footprint: sole center (z = 0, read-only) and yaw, occupied from ``t_land``
+    after a swing from ``t_lift`` (both -inf for the feet's initial footprints)."""
+
+    foot: str
+    position: np.ndarray
+    yaw: float
+    t_lift: float
+    t_land: float
+
+    def __post_init__(self) -> None:
+        self.position.setflags(write=False)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """Gait phase at a time; ``step`` is -1 in the initial double support, else the step
+    whose single support is running or has just ended."""
+
+    support: str
+    swing_foot: str | None
+    step: int
+    progress: float
+    t_phase_end: float
+
+
+def _pose(name: str, value: object) -> np.ndarray:
+    pose = np.asarray(value, dtype=np.float64)
+    if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+        raise ConfigError(f"{name} must be a finite (x, y, yaw), got {value!r}")
+    return pose
+
+
+class FootstepPlan:
+    """Footsteps, swing-foot references and the moving ZMP box of a walk: the straight walk of ``gait`` from
+    the two initial soles, or (:meth:`from_footsteps`) a list of footprints (jismpc.plan.footsteps)."""
+
+    def __init__(self, gait: GaitParams, left_sole: tuple[float, float, float],
+                 right_sole: tuple[float, float, float], sole_length: float, sole_width: float,
+                 zmp_box: tuple[float, float] = (0.1, 0.1), zmp_margin: float = 0.0):
+        self._sizes(gait, sole_length, sole_width, zmp_box, zmp_margin)
+        poses = {"left": _pose("left_sole", left_sole), "right": _pose("right_sole", right_sole)}
+        self._build(gait, footsteps.check(footsteps.straight(gait, poses["left"], poses["right"]), *self.sole_size))
+
+    @classmethod
+    def from_footsteps(cls, gait: GaitParams, prints, sole_length: float, sole_width: float,
+                       zmp_box: tuple[float, float] = (0.1, 0.1), zmp_margin: float = 0.0) -> FootstepPlan:
+        """The plan of a footstep list: the two initial soles (the first entry's foot swings first), then one
+        footprint per step, sides alternating; each a jismpc.plan.footsteps.Footprint or ``(x, y, yaw, side)``.
+        The gait gives the timing and the swing; its ``steps`` and ``first_swing`` become the list's, its
+        ``speed`` and ``first_step`` are unused. Checked by :func:`jismpc.plan.footsteps.check`, and each footprint's
+        ZMP box (jismpc.plan.sole_box) must keep both sides >= MIN_BOX_SIDE: ConfigError naming the entry."""
+        plan = cls.__new__(cls)
+        plan._sizes(gait, sole_length, sole_width, zmp_box, zmp_margin)
+        prints = footsteps.check(prints, sole_length, sole_width)
+        plan._build(gait.replace(steps=len(prints) - 2, first_swing=prints[0].side), prints)
+        return plan
+
+    def _sizes(self, gait: GaitParams, sole_length: float, sole_width: float, zmp_box, zmp_margin: float) -> None:
+        """Sole and box sizes and the margin, checked: the box must fit the unturned sole with the margin."""
+        if not isinstance(gait, GaitParams):
+            raise ConfigError(f"gait must be a GaitParams, got {type(gait).__name__}")
+        self.sole_size = np.array([checks.positive("sole_length", sole_length),
+                                   checks.positive("sole_width", sole_width)])
+        box = np.asarray(zmp_box, dtype=np.float64)
+        if box.shape != (2,) or not np.all(np.isfinite(box)) or np.any(box <= 0.0):
+            raise ConfigError(f"zmp_box must be two positive sizes (bx, by), got {zmp_box!r}")
+        if checks.real("zmp_margin", zmp_margin) < 0.0:
+            raise ConfigError(f"zmp_margin must be >= 0, got {zmp_margin!r}")
+        if not sole_box.fits(box, self.sole_size, 0.0, zmp_margin):
+            raise ConfigError(f"zmp_box {tuple(float(x) for x in box)} does not fit inside the sole (sole_length="
+                              f"{sole_length}, sole_width={sole_width}) with zmp_margin={zmp_margin}, even unturned")
+        self.box_size = box  # the preset's box: every footprint's where it fits (at yaw 0 at least)
+        self.zmp_margin = float(zmp_margin)
+
+    def _build(self, gait: GaitParams, prints: list[footsteps.Footprint]) -> None:
+        """Timed footsteps, tracks, box knots and phases of checked footprints (both constructors)."""
+        self.gait = gait
+        self.footprints = prints
+        first = self.footprints[:2]
+        self.heading = footsteps.mean_yaw(first[0].yaw, first[1].yaw)
+        self.footsteps = [Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, -math.inf, -math.inf) for f in first]
+        for k, f in enumerate(self.footprints[2:]):
+            t_lift = gait.initial_double_support + k * gait.step_duration
+            self.footsteps.append(Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + gait.single_support))
+        n = gait.steps
+        walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
+        self.duration = gait.initial_double_support + walking + gait.final_double_support
+        self._tracks = {foot: self._foot_track(foot) for foot in FEET}
+        self._turns = any(np.any(self._tracks[foot][1] != self._tracks[foot][1][0]) for foot in FEET)
+        self.boxes = self._fit_boxes()
+        self._knot_t, self._knot_c, self._knot_s = self._box_knots()
+        self._box_constant = bool(np.all(self._knot_s == self.box_size))
+        self._lands = np.array([f.t_land for f in self.footsteps[2:]])
+        self._segments = self._build_segments()
+        self._seg_start = np.array([s[0] for s in self._segments])
+
+    def to_json(self) -> str:
+        """The plan as a footstep file (jismpc.plan.footsteps): its footprints and the gait's timing."""
+        return footsteps.to_json(self.footprints, {k: getattr(self.gait, k) for k in footsteps.TIMING_FIELDS})
+
+    @property
+    def footstep_count(self) -> int:
+        """Number of planned steps (the initial footprints excluded)."""
+        return self.gait.steps
+
+    # --- construction -------------------------------------------------------------
+    def _fit_boxes(self) -> np.ndarray:
+        """The ZMP box (steps + 2, 2) of each footprint (jismpc.plan.sole_box.fitted_box): the preset's where it fits the
+        turned sole with the margin, else shrunk; ConfigError naming the footprint if a side is under MIN_BOX_SIDE."""
+        n = len(self.footprints) - 2
+        boxes = np.array([sole_box.fitted_box(self.box_size, self.sole_size, f.yaw, self.zmp_margin)
+                          for f in self.footprints])
+        for i, (f, box) in enumerate(zip(self.footprints, boxes)):
+            if box.min() < sole_box.MIN_BOX_SIDE and np.any(box != self.box_size):  # a given small box stands
+                raise ConfigError(
+                    f"{footsteps.entry(i, n, f.side)}: at yaw {f.yaw:.3f} rad the world-aligned ZMP box "
+                    f"{tuple(float(x) for x in self.box_size)} shrinks to ({box[0]:.4f}, {box[1]:.4f}) m to fit inside "
+                    f"the {f.side} sole (sole_length={self.sole_size[0]}, sole_width={self.sole_size[1]}, "
+                    f"zmp_margin={self.zmp_margin}), under MIN_BOX_SIDE = {sole_box.MIN_BOX_SIDE} m")
+        return boxes
+
+    def _foot_track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        prints = [f for f in self.footsteps if f.foot == foot]
+        return (np.array([f.position for f in prints]), np.array([f.yaw for f in prints]),
+                np.array([f.t_lift for f in prints[1:]]), np.array([f.t_land for f in prints[1:]]))
+
+    def _box_knots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Knots (times, centers, sizes) of the piecewise-linear moving box (paper IV-A): on the support footprint,
+        its box (:meth:`_fit_boxes`), in single support; center and size sliding to the next one's in double
+        support; at the feet's midpoint, the mean of their two boxes, before the first step and after the last."""
+        f, boxes = self.footsteps, self.boxes
+        start = (f[0].position[:2] + f[1].position[:2]) / 2
+        end = (f[-1].position[:2] + f[-2].position[:2]) / 2
+        start_size, end_size = (boxes[0] + boxes[1]) / 2, (boxes[-1] + boxes[-2]) / 2
+        times, centers, sizes = [0.0], [start], [start_size]
+        if self.gait.steps:
+            # hold at the midpoint, then slide to the first support foot in one double-support
+            # time: a box leaving at t = 0 would leave a robot at rest outside its feasibility region
+            times.append(max(0.0, f[2].t_lift - self.gait.double_support))
+            centers.append(start)
+            sizes.append(start_size)
+        for k, step in enumerate(f[2:]):
+            support = f[k + 1].position[:2]
+            times += [step.t_lift, step.t_land]
+            centers += [support, support]
+            sizes += [boxes[k + 1], boxes[k + 1]]
+        if not self.gait.steps:
+            times.append(self.gait.initial_double_support)
+            centers.append(start)
+            sizes.append(start_size)
+        times.append(self.duration)
+        centers.append(end)
+        sizes.append(end_size)
+        return np.array(times), np.array(centers), np.array(sizes)
+
+    def _build_segments(self) -> list[tuple[float, float, str, str | None, int]]:
+        """(start, end, support, swing foot, step) of every phase, in time order."""
+        g = self.gait
+        steps = self.footsteps[2:]
+        first_end = steps[0].t_lift if steps else g.initial_double_support
+        segments = [(0.0, first_end, "double", None, -1)]
+        if not steps:
+            segments.append((first_end, self.duration, "double", None, -1))
+        for k, step in enumerate(steps):
+            end = steps[k + 1].t_lift if k + 1 < len(steps) else self.duration
+            segments.append((step.t_lift, step.t_land, _other(step.foot), step.foot, k))
+            segments.append((step.t_land, end, "double", None, k))
+        return segments
+
+    # --- queries ------------------------------------------------------------------
+    @staticmethod
+    def sample(t0: float, dt: float, n: int) -> np.ndarray:
+        """Times t0 + dt * (0..n-1), e.g. the MPC's control or preview instants."""
+        return t0 + dt * np.arange(n, dtype=np.float64)
+
+    def phase(self, t: float) -> Phase:
+        """The gait phase at time t (clamped to [0, duration])."""
+        i = int(np.clip(np.searchsorted(self._seg_start, t, side="right") - 1, 0, len(self._segments) - 1))
+        start, end, support, swing, step = self._segments[i]
+        progress = float(np.clip((t - start) / (end - start), 0.0, 1.0))
+        return Phase(support, swing, step, progress, end)
+
+    def in_contact(self, foot: str, t: float) -> bool:
+        """False only while ``foot`` swings, t in [t_lift, t_land)."""
+        return bool(self.contacts(foot, np.array([t], dtype=np.float64))[0])
+
+    def contacts(self, foot: str, times: np.ndarray) -> np.ndarray:
+        """:meth:`in_contact` at N times (bool array)."""
+        return ~np.isnan(self._contact_span(foot, self._times(times))[0])
+
+    def supports(self, foot: str, times: np.ndarray) -> np.ndarray:
+        """Whether ``foot`` is the support foot of (17) at N times: the stance foot in single
+        support; in double support the foot that was already down (its contact began first; for
+        the initial stance, the one that lifts last), until it lifts."""
+        t = self._times(times)
+        (s_me, e_me), (s_ot, e_ot) = self._contact_span(foot, t), self._contact_span(_other(foot), t)
+        first = (s_me < s_ot) | ((s_me == s_ot) & (e_me >= e_ot))
+        return ~np.isnan(s_me) & (np.isnan(s_ot) | first)
+
+    def _contact_span(self, foot: str, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(start, end) of the contact ``foot`` is in at each time (NaN while it swings)."""
+        _, _, lifts, lands = self._track(foot)
+        j = np.searchsorted(lifts, t, side="right") - 1  # the last lift at or before t
+        start, end = np.full(t.size, -np.inf), np.full(t.size, np.inf)
+        start[j >= 0] = lands[j[j >= 0]]
+        later = j + 1 < lifts.size
+        end[later] = lifts[j[later] + 1]
+        swinging = t < start
+        return np.where(swinging, np.nan, start), np.where(swinging, np.nan, end)
+
+    def steps_completed(self, t: float) -> int:
+        """Number of planned steps whose touchdown time is <= t."""
+        return int(np.searchsorted(self._lands, t, side="right"))
+
+    def foot_reference(self, foot: str, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """Sole reference (pos, vel, acc, yaw) at time t; see :meth:`foot_references`."""
+        p, v, a, yaw = self.foot_references(foot, np.array([t], dtype=np.float64))
+        return p[0], v[0], a[0], float(yaw[0])
+
+    def foot_references(self, foot: str, times: np.ndarray, lead: float = 0.0
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Swing profile of Sect. VII at N times: a straight x/y segment and a parabola in z,
+        ``z = 4 h s (1 - s)``, both as functions of the path parameter ``s(tau)``, the quintic
+        ``10 tau^3 - 15 tau^4 + 6 tau^5`` of the swing's time fraction ``tau`` (or the gait's
+        ``swing_time_law``). The path is the
+        paper's; the time law starts and ends with zero velocity and acceleration, matching
+        the contact constraint (17) that holds the foot still right before lift-off and after
+        touchdown (a linear-in-time profile would land at 0.9 m/s on the standard gait). The
+        footprint (zero velocity) while in contact. With ``lead`` > 0 the time law spans the
+        single support minus ``lead`` and the sole then rests on its next footprint until its
+        contact starts (JIS-MPC's ``touchdown_lead``)."""
+        if not (np.isfinite(lead) and 0.0 <= lead < self.gait.single_support):
+            raise ConfigError(f"lead: expected a time in [0, single_support={self.gait.single_support}), got {lead!r}")
+        t = self._times(times)
+        prints, yaws, lifts, lands = self._track(foot)
+        j = np.searchsorted(lifts, t, side="right") - 1
+        jc = np.clip(j, 0, None)
+        T = self.gait.single_support - lead
+        swinging = (j >= 0) & (t < lands[jc]) if lands.size else np.zeros(t.size, dtype=bool)
+        landed = np.where(swinging, jc, j + 1)
+        pos, vel, acc = prints[landed].copy(), np.zeros((t.size, 3)), np.zeros((t.size, 3))
+        yaw = yaws[landed]
+        if np.any(swinging):
+            k = jc[swinging]
+            s, ds, dds = SWING_TIME_LAWS[self.gait.swing_time_law](np.minimum((t[swinging] - lifts[k]) / T, 1.0), T)
+            p0, p1 = prints[k], prints[k + 1]
+            h = self.gait.swing_height
+            step = p1[:, :2] - p0[:, :2]
+            pos[swinging, :2] = p0[:, :2] + s[:, None] * step
+            vel[swinging, :2] = ds[:, None] * step
+            acc[swinging, :2] = dds[:, None] * step
+            pos[swinging, 2] = 4.0 * h * s * np.maximum(0.0, 1.0 - s)
+            vel[swinging, 2] = 4.0 * h * (1.0 - 2.0 * s) * ds
+            acc[swinging, 2] = 4.0 * h * ((1.0 - 2.0 * s) * dds - 2.0 * ds**2)
+            yaw[swinging] = yaws[k] + s * (yaws[k + 1] - yaws[k])
+        return pos, vel, acc, yaw
+
+    def heading_at(self, times: np.ndarray) -> np.ndarray:
+        """The plan's heading psi (N,) at N times: the circular mean ``atan2(sin a + sin b, cos a + cos b)`` of the
+        feet's reference yaws a, b, relative to the initial heading. The yaws are unwrapped and less than pi
+        apart (each footprint turns at most MAX_STEP_YAW from its neighbour), so it is their mean's turn
+        ``((a - a0) + (b - b0)) / 2``: continuous, and exactly 0 while the feet keep their initial yaws."""
+        if not self._turns:  # no footprint turns: 0 without sampling the feet's references
+            return np.zeros(self._times(times).size)
+        a, b = (self.foot_references(foot, times)[3] - self._track(foot)[1][0] for foot in FEET)
+        return 0.5 * (a + b)
+
+    def zmp_reference(self, times: np.ndarray) -> np.ndarray:
+        """Moving-box center (N, 2): the ZMP approximation x̃_z of the anticipative tail (14)."""
+        t = self._times(times)
+        return np.stack([np.interp(t, self._knot_t, self._knot_c[:, i]) for i in (0, 1)], axis=1)
+
+    def zmp_box_size(self, times: np.ndarray) -> np.ndarray:
+        """The moving box's size (N, 2) at N times: ``box_size`` throughout unless a footprint's box shrinks
+        (jismpc.plan.sole_box), then interpolated between the footprints' boxes as the center is."""
+        t = self._times(times)
+        if self._box_constant:
+            return np.broadcast_to(self.box_size, (t.size, 2))
+        return np.stack([np.interp(t, self._knot_t, self._knot_s[:, i]) for i in (0, 1)], axis=1)
+
+    def zmp_box(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Moving box of paper IV-A: bounds (lo, hi), each (N, 2), of X_z^min/X_z^max (center
+        :meth:`zmp_reference`, size :meth:`zmp_box_size`); clamped to the initial box for t < 0 and to
+        the final one for t > duration."""
+        center = self.zmp_reference(times)
+        if self._box_constant:
+            return center - self.box_size / 2.0, center + self.box_size / 2.0
+        half = self.zmp_box_size(times) / 2.0
+        return center - half, center + half
+
+    def _track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        if foot not in self._tracks:
+            raise ConfigError(f"foot must be one of {FEET}, got {foot!r}")
+        return self._tracks[foot]
+
+    @staticmethod
+    def _times(times: np.ndarray) -> np.ndarray:
+        t = np.asarray(times, dtype=np.float64)
+        if t.ndim > 1 or np.isnan(t).any():
+            raise ConfigError(f"times must be a 1-D array of numbers, got shape {t.shape}")
+        return t.reshape(-1)
