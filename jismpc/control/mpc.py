@@ -11,300 +11,41 @@ the C++ core. The controller never touches a simulator: state in, joint accelera
 
 from __future__ import annotations
 
-import numbers
-import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 
 import numpy as np
 import pinocchio as pin
 
 from jismpc import checks
 from jismpc.control import anchoring, torso
+from jismpc.control.blocking import MoveBlocking
+from jismpc.control.contacts import ContactRows, _held, _sole_pose, _strike_reference, _without
 from jismpc.control.controller import ControllerStatus
 from jismpc.control.feasibility import CentroidalFeasibility, kernels
-from jismpc.control.heel_off import (
-    HeelOff,
-    edge_linearization,
-    long_strides,
-    pivot_offset,
-    planned_pitch,
-    slide_boxes,
-    strike_pitch,
+from jismpc.control.heel_off import long_strides, slide_boxes
+from jismpc.control.lifted import LiftedQP
+from jismpc.control.lifted_form import LiftedForm
+from jismpc.control.params import (  # noqa: F401  (re-exported: jismpc.control.mpc is where users find them)
+    FEET,
+    FORMULATIONS,
+    PREDICTIONS,
+    QP_SOLVERS,
+    MPCOutput,
+    MPCParams,
+    joint_weights,
 )
-from jismpc.control.lifted import LiftedQP, LiftedSpec, support_mask
-from jismpc.control.qp import QP, OSQPSettings, QPSolution, SparseOSQPSolver, SparseQP
-from jismpc.control.solvers import SOLVERS, check_name, make_solver
-from jismpc.control.zmp_height import ZMP_HEIGHTS, constant_height_terms, varying_height_terms
+from jismpc.control.qp import QP, QPSolution, SparseOSQPSolver
+from jismpc.control.solvers import make_solver
+from jismpc.control.timed_kernels import TimedKernels
+from jismpc.control.zmp_height import constant_height_terms
+from jismpc.control.zmp_rows import ZMPRows
 from jismpc.errors import ConfigError
 from jismpc.plan.footstep_plan import FootstepPlan
 from jismpc.reference import angular_momentum_zmp_gains
 
-FEET = ("left", "right")
-_LANDED = 2e-4  # m, a sole planned in contact this low has landed, for landing_speed
-_DOWN = 2e-3  # m, a sole planned in contact this low is down: where it is, is its footprint (heel-off's toe edge)
-QP_SOLVERS = tuple(SOLVERS)  # jismpc.control.solvers' adapters
-FORMULATIONS = ("condensed", "sparse")
-PREDICTIONS = ("paper", "anchored")
 
-
-@dataclass(frozen=True)
-class MPCParams:
-    """Horizon, weights (paper Sect. VII) and options; validated on construction."""
-
-    delta: float = 0.1  # s, prediction step
-    C: int = 10  # control horizon steps (T_C = 1 s)
-    H: int = 20  # preview steps of the anticipative tail (T_H = 2 s)
-    control_dt: float = 0.01  # s, how often step() is called (for shifting the solution)
-    w_acc: float = 1e-4  # W_nu_dot
-    w_f: float = 0.5  # W_f, feasibility-center (or ZMP-center) tracking
-    w_l: tuple[float, float, float] = (1e-4, 1e-4, 1.0)  # W_l, angular momentum
-    w_torso: float = 1e-2  # W_theta_t
-    w_feet: float = 500.0  # W_lf = W_rf
-    w_feet_vel: float = 0.0  # on the sole's velocity error to the plan's at the nodes (0: the paper's task)
-    w_com_height: float = 1.0  # W_zc
-    w_joints: float = 1.0  # scale on the robot preset's W_qj
-    # W_qj of named joints in place of the robot preset's (before the w_joints scale), e.g. {"left_hip_yaw_joint": 0.5}
-    joint_weights: dict = field(default_factory=dict)
-    w_qdot_ratio: float = 1e-2  # W_qdot = ratio * W_qj
-    contact_gain: float = 10.0  # 1/s, feedback of the sole's height, roll, pitch error in (17)
-    # m, the height (17) feeds back is measured to this depth below the ground: a sole planned in contact
-    # reaches the ground in finite time (at contact_gain * contact_press) instead of approaching it
-    # exponentially and hovering, unloaded, a fraction of a millimetre above it
-    contact_press: float = 1e-4
-    # m/s, a landing sole (planned in contact, not yet down in this contact, more than 0.2 mm up) is pressed
-    # deeper so that (17) brings it down at least this fast; 0: contact_press alone, whose exponential
-    # approach takes ~0.4 s from 4 mm up (Talos's closing step of the long-step)
-    landing_speed: float = 0.0
-    # move blocking: the C accelerations in groups of these sizes (sum C), each group held over its nodes; a
-    # group's inner nodes keep their costs and inequalities, and (17) only at its last node. (): none
-    blocking: tuple = ()
-    joint_limits: bool = True
-    track: str = "feasibility"  # or "zmp": the ZMP tracks the moving-box center instead
-    # how the tasks' motion over the horizon is predicted: "paper", the double integrator (8) in task space from
-    # the measured state, whose free response drifts centimetres from the auxiliary trajectory it is linearized
-    # about at the horizon's far nodes (docs/walking-region.md); "anchored", the same sensitivities (8) about
-    # the auxiliary trajectory's exact task values at the nodes, so the prediction is exact at the linearization
-    # point (jismpc.control.anchoring)
-    prediction: str = "paper"
-    # the ZMP rows (11): "constant", the paper's (10) at the CoM height target; "varying": with the CoM's
-    # vertical motion, to first order about the auxiliary trajectory (jismpc.control.zmp_height). The feasibility
-    # region and (15) stay the paper's
-    zmp_height: str = "constant"
-    # heel-off for long strides (jismpc.control.heel_off; a HeelOff or a dict of its fields): the rear sole turns
-    # about its toe edge. None: flat soles, the paper's (17). Condensed formulation only
-    heel_off: HeelOff | None = None
-    backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
-    # an adapter of jismpc.control.solvers: "osqp", "daqp", "proxqp", "piqp". OSQP ("auto": on the lifted form) is the
-    # one that walks every gait tested; DAQP and ProxQP are faster on the condensed QP, which G1's short-step
-    # falls with in DART (docs/solvers.md)
-    qp_solver: str = "osqp"
-    # "sparse": the lifted twin of the paper's condensed QP (jismpc.control.lifted; OSQP only, its answer polished),
-    # "condensed": the paper's QP itself; "auto": sparse for OSQP, condensed for the others (docs/solvers.md)
-    formulation: str = "auto"
-    osqp: OSQPSettings = field(default_factory=OSQPSettings)
-    # ms per step() (0: none). The solver gets what is left of it as its time limit (OSQP, DAQP) or iteration
-    # cap (ProxQP, PIQP); a solve that fails, is stopped, or has no time left gives way to the previous plan
-    # shifted by one control step (JISMPC.fallbacks), a step longer than this is counted (JISMPC.deadline_misses).
-    # The first step (the solver's setup) has none. Default: $JISMPC_DEADLINE_MS if set (the tests set 0: they
-    # check math, and a shared machine's load would change their answers), else 8
-    deadline_ms: float = field(default_factory=lambda: float(os.environ.get("JISMPC_DEADLINE_MS", "8")))
-
-    @classmethod
-    def for_robot(cls, robot, **overrides) -> MPCParams:
-        """The controller's parameters for ``robot``: its preset's ``mpc`` weights (``robot.preset.mpc``)
-        with ``overrides`` (MPCParams fields) on top. ``MPCParams()`` alone is the paper's weights."""
-        checks.fields_of(f"RobotPreset {robot.preset.name}: mpc", robot.preset.mpc, cls)
-        checks.fields_of("MPCParams overrides", overrides, cls)
-        return cls(**{**robot.preset.mpc, **overrides})
-
-    def __post_init__(self):
-        for name in ("delta", "control_dt", "w_f", "w_acc", "w_torso", "w_feet", "w_com_height"):
-            value = getattr(self, name)
-            if not (np.isfinite(value) and value > 0):
-                raise ConfigError(f"{name}: expected a positive number, got {value!r}")
-        checks.horizon(self.C, self.H, self.delta, self.control_dt)
-        if not (np.isfinite(self.contact_press) and 0.0 <= self.contact_press <= 0.005):
-            raise ConfigError(f"contact_press: expected a depth in [0, 0.005] m, got {self.contact_press!r}")
-        if not (np.isfinite(self.landing_speed) and 0.0 <= self.landing_speed <= 0.1):
-            raise ConfigError(f"landing_speed: expected a speed in [0, 0.1] m/s, got {self.landing_speed!r}")
-        if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
-            raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
-        if not isinstance(self.joint_weights, dict) or not all(
-                isinstance(w, (int, float)) and np.isfinite(w) and w >= 0 for w in self.joint_weights.values()):
-            raise ConfigError(f"joint_weights: expected a dict of joint names to weights >= 0, got {self.joint_weights!r}")
-        if len(self.w_l) != 3 or min(self.w_l) < 0:
-            raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
-        if self.prediction not in PREDICTIONS:
-            raise ConfigError(f"prediction: expected one of {list(PREDICTIONS)}, got {self.prediction!r}")
-        if self.track not in ("feasibility", "zmp"):
-            raise ConfigError(f"track: expected 'feasibility' or 'zmp', got {self.track!r}")
-        if self.zmp_height not in ZMP_HEIGHTS:
-            raise ConfigError(f"zmp_height: expected one of {list(ZMP_HEIGHTS)}, got {self.zmp_height!r}")
-        if self.backend not in ("core", "numpy"):
-            raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
-        check_name(self.qp_solver)
-        try:
-            groups = tuple(self.blocking)
-        except TypeError:
-            groups = None
-        if groups is None or not all(isinstance(b, numbers.Integral) and not isinstance(b, bool) and b > 0
-                                     for b in groups) or (groups and sum(groups) != self.C):
-            raise ConfigError(f"blocking: expected positive whole group sizes summing to C={self.C} (or ()), "
-                              f"got {self.blocking!r}")
-        object.__setattr__(self, "blocking", tuple(int(b) for b in groups))
-        if not (np.isfinite(self.deadline_ms) and self.deadline_ms >= 0):
-            raise ConfigError(f"deadline_ms: expected a time >= 0 ms (0: none), got {self.deadline_ms!r}")
-        object.__setattr__(self, "heel_off", HeelOff.of(self.heel_off))
-        if self.formulation == "auto":
-            sparse = (self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper"
-                      and not self.blocking)
-            object.__setattr__(self, "formulation", "sparse" if sparse else "condensed")
-        if self.formulation not in FORMULATIONS:
-            raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
-        if self.formulation == "sparse" and self.qp_solver != "osqp":
-            raise ConfigError(f"formulation: 'sparse' is solved by OSQP only; qp_solver {self.qp_solver!r} "
-                              "needs formulation='condensed'")
-        if self.formulation == "sparse" and self.prediction != "paper":
-            raise ConfigError("formulation: prediction='anchored' is written in the condensed QP only; use "
-                              "formulation='condensed' (or 'auto')")
-        if self.formulation == "sparse" and self.blocking:
-            raise ConfigError("formulation: blocking groups the condensed QP's accelerations; use "
-                              "formulation='condensed' (or 'auto')")
-        if self.formulation == "sparse" and self.heel_off is not None:
-            raise ConfigError("formulation: heel_off has pivot rows in the condensed QP only; use "
-                              "formulation='condensed' (or 'auto')")
-
-
-@dataclass
-class MPCOutput:
-    """What one iteration returns: the command and a readable account of how it was found."""
-
-    joint_acc: np.ndarray  # (nj,) u^{*,k}, to apply now
-    nu_dot: np.ndarray  # (nv,) first optimal generalized acceleration (base + joints)
-    status: str  # OSQP status, or "fallback:<status>" when the previous plan was reused
-    ok: bool
-    iterations: int
-    feasibility_margin: float  # m, distance of f^k to the border of F^k over a (CoM units; < 0 outside)
-    f: np.ndarray  # (2,) f^k
-    f_min: np.ndarray
-    f_max: np.ndarray
-    zmp_pred: np.ndarray  # (2,) predicted ZMP at k
-    zmp_box: tuple[np.ndarray, np.ndarray]  # (lo, hi) at k
-    timings_ms: dict[str, float]  # linearize (Pinocchio), assemble (condensing kernels), solve, other (glue)
-    task_errors: dict[str, float]
-    active: dict[str, int]
-    qp: QP | None = None
-    l: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # centroidal angular momentum now
-    w: np.ndarray | None = None  # (C, nv) the whole optimal sequence (or the fallback plan)
-    polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
-    refined_by: str = ""  # "core" (jismpc.control.qp.ActiveSetRefinement), "osqp" (its polishing) or ""
-    sparse_qp: SparseQP | None = None  # with formulation="sparse" and keep_qp: the lifted QP OSQP solved
-
-    def summary(self) -> str:
-        """A status dump a person can read."""
-        lines = [f"QP {self.status} in {self.iterations} it ({'ok' if self.ok else 'FAILED'})"]
-        lines.append(f"feasibility margin {self.feasibility_margin * 100:+.2f} cm (CoM units)  f = {np.round(self.f, 4)}")
-        lines.append(
-            f"ZMP pred ({self.zmp_pred[0]:+.3f}, {self.zmp_pred[1]:+.3f}) m in box "
-            f"[{self.zmp_box[0][0]:+.3f}, {self.zmp_box[1][0]:+.3f}] x [{self.zmp_box[0][1]:+.3f}, {self.zmp_box[1][1]:+.3f}]"
-        )
-        lines += [f"  {k:<22s} {v:.4g}" for k, v in self.task_errors.items()]
-        lines.append("  active: " + ", ".join(f"{k} {v}" for k, v in self.active.items()))
-        lines.append("  timings: " + ", ".join(f"{k} {v:.2f} ms" for k, v in self.timings_ms.items()))
-        return "\n".join(lines)
-
-
-class _TimedKernels:
-    """The condensing kernels (C++ core or NumPy twin), with the time spent in them accumulated."""
-
-    def __init__(self, module):
-        self._module, self.seconds = module, 0.0
-
-    def __getattr__(self, name):
-        return self._timed(getattr(self._module, name))
-
-    def _timed(self, fn):
-        def timed(*args, **kwargs):
-            t0 = time.perf_counter()
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                self.seconds += time.perf_counter() - t0
-
-        return timed
-
-    def bind(self, name: str, *args, **kwargs):
-        """A kernel bound once to fixed buffers (``module.<name>(...)``), each of its calls timed."""
-        return self._timed(getattr(self._module, name)(*args, **kwargs))
-
-
-def _held(mask: np.ndarray) -> np.ndarray:
-    """A foot in contact (or support) now stays held down until node k+1 (``mask`` at k..k+C): the nodes
-    are delta apart, so a contact ending before k+1 would otherwise free the foot up to delta early."""
-    mask[1] |= mask[0]
-    return mask
-
-
-def _without(W: np.ndarray, nodes: list[int]) -> np.ndarray:
-    """Task weights ``W`` (C, rows) with the rows of ``nodes`` zeroed (a copy if any)."""
-    if not nodes:
-        return W
-    W = W.copy()
-    W[nodes] = 0.0
-    return W
-
-
-def _strike_reference(theta: np.ndarray, rate: np.ndarray, hard: np.ndarray, half_sole: float,
-                      pos: np.ndarray, vel: np.ndarray) -> None:
-    """The swing's pose errors ``pos``, ``vel`` (C, 6) against a reference that ends toe-up on its heel edge
-    (heel-strike): pitched by ``theta`` (rate ``rate``, per node) about the heel edge, which stays on the
-    nominal path; nothing where the sole is held down (``hard``)."""
-    theta, rate = np.where(hard, 0.0, theta), np.where(hard, 0.0, rate)
-    (dx, dz), (dx_dot, dz_dot) = pivot_offset(theta, rate, half_sole)
-    pos[:, 0] -= dx
-    pos[:, 2] -= dz
-    pos[:, 4] -= theta
-    vel[:, 0] -= dx_dot
-    vel[:, 2] -= dz_dot
-    vel[:, 4] -= rate
-
-
-def _sole_pose(lin, tag: str, yaw: float) -> np.ndarray:
-    """6-D sole task r of (8) now: its position, and its orientation error to a flat sole at ``yaw``."""
-    pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
-    return np.concatenate([pos, pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, yaw).T)])
-
-
-def _pose_error(lin, tag: str, target: np.ndarray, depth: float = 0.0) -> np.ndarray:
-    """6-D sole error to a flat footprint at ``target = (x, y, yaw)``, ``depth`` below the ground z = 0."""
-    error = _sole_pose(lin, tag, target[2])
-    error[:3] -= (target[0], target[1], -depth)
-    return error
-
-
-def _pose_errors(lin, tag: str, targets: np.ndarray, depth: float = 0.0) -> np.ndarray:
-    """:func:`_pose_error` for each row of ``targets`` (C, 3), computed once per run of equal targets."""
-    out, last = np.empty((len(targets), 6)), None
-    for i, target in enumerate(targets.tolist()):
-        if target != last:
-            error, last = _pose_error(lin, tag, np.array(target), depth), target
-        out[i] = error
-    return out
-
-
-def joint_weights(robot, overrides: dict) -> np.ndarray:
-    """W_qj per actuated joint: the robot preset's, with ``overrides`` (MPCParams.joint_weights) by name."""
-    unknown = sorted(set(overrides) - set(robot.joint_names))
-    if unknown:
-        raise ConfigError(f"joint_weights: unknown joint(s) {unknown}; valid: {list(robot.joint_names)}")
-    w = np.asarray(robot.joint_regulation_weights, dtype=float).copy()
-    for name, weight in overrides.items():
-        w[robot.joint_index(name)] = weight
-    return w
-
-
-class JISMPC:
+class JISMPC(ContactRows, ZMPRows, MoveBlocking, LiftedForm):
     """Joint-Level IS-MPC for a :class:`~jismpc.model.robot.Robot` walking a :class:`~jismpc.plan.footstep_plan.FootstepPlan`."""
 
     def __init__(self, robot, plan, params: MPCParams | None = None, com_height: float | None = None):
@@ -320,7 +61,7 @@ class JISMPC:
         if not (np.isfinite(self.z_c) and 0.1 < self.z_c < 3.0):
             raise ConfigError(f"com_height: expected a height in (0.1, 3) m, got {com_height!r}")
         p = params
-        self.k = _TimedKernels(kernels(p.backend))
+        self.k = TimedKernels(kernels(p.backend))
         self.nv, self.nj = robot.nv, robot.nj
         self.n = p.C * self.nv
         self.feas = CentroidalFeasibility(p.C, p.H, p.delta, self.z_c, backend=p.backend)
@@ -402,43 +143,6 @@ class JISMPC:
             mask[a:b] = self._P_q != 0
         self._A_mask = mask
 
-    def _blocking(self) -> None:
-        """Move blocking: ``w = B w_b``, ``B = N kron I_nv`` with ``N`` (C, groups) summing a group's nodes."""
-        groups = self.params.blocking
-        self._N, self._inner, self._first = None, np.zeros(0, dtype=int), np.zeros(0, dtype=int)
-        if not groups:
-            return
-        starts = np.cumsum((0,) + groups)
-        self._N = np.zeros((self.params.C, len(groups)))
-        for b, (a, e) in enumerate(zip(starts[:-1], starts[1:])):
-            self._N[a:e, b] = 1.0
-        self._first = starts[:-1]
-        self._inner = np.array([i for a, e in zip(starts[:-1], starts[1:]) for i in range(a, e - 1)], dtype=int)
-
-    def _blocked(self, qp: QP) -> QP:
-        """The QP over the blocked accelerations, ``B^T H B``, ``B^T g``, ``A B``, with (17) freed at the groups'
-        inner nodes: a group's acceleration is held over its nodes, so its sole can be held still at one of them."""
-        C, nv, N = self.params.C, self.nv, self._N
-        nb = N.shape[1]
-        Hn = np.tensordot(N, qp.H.reshape(C, nv, C, nv), axes=(0, 0))  # (nb, nv, C, nv)
-        H = np.tensordot(Hn, N, axes=(2, 0)).transpose(0, 1, 3, 2).reshape(nb * nv, nb * nv)
-        g = (N.T @ qp.g.reshape(C, nv)).reshape(-1)
-        A = self._group_columns(qp.A)
-        lo, hi = qp.lo.copy(), qp.hi.copy()
-        for foot in FEET:
-            a, _ = self._blocks[f"contact_{foot}"]
-            rows = (a + 6 * self._inner[:, None] + np.arange(6)).reshape(-1)
-            lo[rows], hi[rows] = -np.inf, np.inf
-        return QP(H, g, A, lo, hi, qp.row_names, qp.blocks)
-
-    def _group_columns(self, A: np.ndarray) -> np.ndarray:
-        """``A B`` (m, groups nv) of rows ``A`` (m, C nv): each group's columns the sum of its nodes'."""
-        m, C, nv = A.shape[0], self.params.C, self.nv
-        return np.tensordot(A.reshape(m, C, nv), self._N, axes=(1, 0)).transpose(0, 2, 1).reshape(m, -1)
-
-    def blocked_qp(self) -> QP | None:
-        """The last iteration's QP as solved with ``blocking`` (over the groups' accelerations), else None."""
-        return None if self._N is None or self._last_qp is None else self._blocked(self._last_qp)
 
     # ------------------------------------------------------------------ auxiliary trajectory
     def _auxiliary(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -613,214 +317,6 @@ class JISMPC:
         margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
         return f_min, f_max, f_now, margin
 
-    def _contact_rows(self, lin, v, tag: str, targets: np.ndarray, nodes=None) -> tuple[np.ndarray, np.ndarray]:
-        """(17) for one foot at k+1..k+C as ``A w = rhs``: zero sole velocity, with the pose error
-        to its footprint fed back, ``v + lambda e = 0`` (``e``: height, roll, pitch to the ground
-        plane; x, y, yaw to ``targets[a]``). A foot landing late settles onto the ground instead of
-        freezing above it, and a landing velocity does not leave a drift."""
-        p, C = self.params, self.params.C
-        J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
-        P_v, p_v = self.k.condense(self.Psi_v, J, d)
-        P_p, p_p = self.k.condense(self.Psi, J, d)
-        pos, vel = self.k.free_evolution(np.zeros(6), J[0] @ v, C, p.delta)
-        depth = self._press(lin, tag)
-        pos += _pose_errors(lin, tag, targets, depth)
-        if nodes is not None:  # anchored: the sole's velocity and pose error at the auxiliary nodes
-            self._anchor_sole(nodes, tag, J, d, targets[:, 2], np.column_stack([targets[:, :2], np.full(C, -depth)]),
-                              pos, vel)
-        gain = self._contact_gains
-        return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
-
-    def _anchor_sole(self, nodes, tag: str, J, d, yaw, origin, pos, vel) -> None:
-        """Anchor (8)'s prediction of sole ``tag`` (``pos``, ``vel``: (C, 6), in place) to the auxiliary ``nodes``:
-        its pose there (position less ``origin`` (C, 3), orientation error to a flat sole at ``yaw``) and velocity."""
-        exact = anchoring.sole_poses(getattr(nodes, f"{tag}_pos"), getattr(nodes, f"{tag}_rot"), yaw)
-        exact[:, :3] -= origin
-        pos += anchoring.defect(self.Psi, J, d, self._w_shift, pos, exact)
-        vel += anchoring.defect(self.Psi_v, J, d, self._w_shift, vel, anchoring.velocities(getattr(nodes, f"{tag}_J"), nodes.v))
-
-    def _press(self, lin, tag: str) -> float:
-        """The depth (17)'s height is fed back to: contact_press, or deeper for a landing sole (planned in
-        contact, not yet down in this contact) so that it comes down at landing_speed at least
-        (``gain (h + depth) >= landing_speed``). A sole that was down and rocks up on an edge is not pressed."""
-        p, h = self.params, float(getattr(lin, f"{tag}_pos")[0, 2])
-        if p.landing_speed > 0 and not self._landed[tag] and h > _LANDED:
-            return max(p.contact_press, p.landing_speed / p.contact_gain - h)
-        return p.contact_press
-
-    def _footprints(self, foot: str, lin, tag: str, ref: dict, contact: np.ndarray) -> np.ndarray:
-        """(x, y, yaw) that ``foot`` is held at, per node k+1..k+C: for its current contact, where it
-        first was down (within ``_DOWN``); the planned footprint for a later one. Also notes
-        whether the sole has landed in its current contact (within ``_LANDED``), which :meth:`_press` reads
-        (a lower bar than ``_DOWN``'s: a sole 1 mm up is still landing)."""
-        h = getattr(lin, f"{tag}_pos")[0, 2]
-        self._landed[tag] = bool(contact[0]) and (self._landed[tag] or h <= _LANDED)
-        if not contact[0]:
-            self._anchors[foot], self._down[foot] = None, False
-        elif not self._down[foot]:
-            # anchored where it first is down: a sole still in the air (landing late) is not pulled back
-            pos, R = getattr(lin, f"{tag}_pos")[0], getattr(lin, f"{tag}_rot")[0]
-            self._anchors[foot] = np.array([pos[0], pos[1], np.arctan2(R[1, 0], R[0, 0])])
-            self._down[foot] = bool(pos[2] <= _DOWN)
-        targets = np.column_stack([ref["pos"][:, :2], ref["yaw"][1:]])
-        if self._anchors[foot] is not None:
-            targets[np.cumprod(contact[1:]).astype(bool)] = self._anchors[foot]
-        return targets
-
-    def _edge_pitches(self, t: float) -> dict[str, dict[str, np.ndarray]]:
-        """Planned pitch and its rate, (2, C) at the nodes k+1..k+C, of each sole's toe edge
-        (:func:`heel_off.planned_pitch`) and heel edge (:func:`heel_off.strike_pitch`)."""
-        p = self.params
-        times = t + p.delta * np.arange(1, p.C + 1)
-        return {foot: {edge: np.array([pitch(self._strides, p.heel_off, foot, ti) for ti in times]).T
-                       for edge, pitch in (("toe", planned_pitch), ("heel", strike_pitch))} for foot in FEET}
-
-    def _pivot_nodes(self, tg: dict, prints: dict, edges: dict | None) -> dict[str, dict[str, list[int]]]:
-        """Nodes (0 = k+1) where (17) holds a sole's edge (heel_off), per foot: "toe" where the sole is held
-        down and the ZMP box lies within ``pivot_tolerance`` of its toe edge or beyond, "heel" where a
-        landing sole rolls flat on its heel edge (heel-strike)."""
-        ho, C = self.params.heel_off, self.params.C
-        if ho is None:
-            return {foot: {"toe": [], "heel": []} for foot in FEET}
-        toe = self.robot.sole_length / 2 - ho.pivot_tolerance
-        out = {}
-        for foot in FEET:
-            hard = tg["hard"][foot][1:]
-            toes = [i for i in range(C) if hard[i] and tg["lo"][i + 1, 0] >= prints[foot][i, 0] + toe]
-            heels = [i for i in range(C) if hard[i] and i not in toes and edges[foot]["heel"][0, i] < 0]
-            out[foot] = {"toe": toes, "heel": heels}
-        return out
-
-    def _pivot_rows(self, lin, v, tag, prints, edge, nodes, pitch, A, lo, hi) -> None:
-        """(17) on the sole's ``edge`` ("toe" or "heel") at ``nodes``, written into the foot's rows ``A``, ``lo``,
-        ``hi``: the edge point, roll and yaw held. On the toe the pitch goes heel-up only, by at least the
-        planned ``pitch`` (theta, theta_dot per node: ``omega_pitch + lambda (e_pitch - theta) >= theta_dot``);
-        on the heel it follows it (the same row, an equality)."""
-        p, half = self.params, self.robot.sole_length / 2
-        sign = 1.0 if edge == "toe" else -1.0
-        points = prints.copy()
-        points[:, 0] += sign * half
-        lin_e = edge_linearization(lin, tag, np.array([sign * half, 0.0, 0.0]))
-        A6, rhs = self._contact_rows(lin_e, v, tag, points)
-        for i in nodes:
-            rows = slice(6 * i, 6 * i + 6)
-            A[rows], lo[rows], hi[rows] = A6[rows], rhs[rows], rhs[rows]
-            lo[6 * i + 4] += p.contact_gain * pitch[0, i] + pitch[1, i]
-            hi[6 * i + 4] = np.inf if edge == "toe" else lo[6 * i + 4]
-        self.pivot_nodes += len(nodes)
-
-    def _zmp_terms(self, lin):
-        """The ZMP's terms in (11) this iteration (:mod:`jismpc.control.zmp_height`)."""
-        if self.params.zmp_height == "varying":
-            return varying_height_terms(lin, self._w_shift, (self.g_ly, self.g_lx))
-        return self._constant_terms
-
-    def _zmp_rows(self, lin, com_xy, com_vel_xy, defects=None) -> tuple[np.ndarray, np.ndarray]:
-        """(11) for x then y: ``X_z = M Xddot_c + M_l Ldot + mu`` as ``P_z w + p_z`` (2C rows); with
-        ``zmp_height="varying"`` M's diagonal, M_l and mu per node, and the CoM height's terms. ``defects``:
-        the anchored prediction's CoM (position, velocity, height) defects at the nodes (jismpc.control.anchoring)."""
-        p, C = self.params, self.params.C
-        k, terms, varying = self.k, self._zmp_terms(lin), self.params.zmp_height == "varying"
-        if varying:
-            S = self._M_lower
-            Jz, dz = np.ascontiguousarray(lin.J_com[:, 2:3]), np.ascontiguousarray(lin.d_com[:, 2:3])
-            mu_z = k.zmp_free(lin.com[0, 2], lin.com_vel[0, 2], C, p.delta)
-        Ps, ps = [], []
-        for axis, l_row in enumerate((1, 0)):
-            M = np.asfortranarray(S + np.diag(terms.k_acc[axis])) if varying else self.feas.M
-            P, pc = k.condense(M, np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
-                               np.ascontiguousarray(lin.d_com[:, axis : axis + 1]))
-            pc = pc + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta) + terms.k_0[axis]
-            if varying:  # k_z z_c + k_zdd zddot_c, z_c^i = mu_z^i + (S Zddot_c)^i
-                Pz, pz = k.condense(np.asfortranarray(terms.k_z[axis][:, None] * S + np.diag(terms.k_zdd[axis])), Jz, dz)
-                P += Pz
-                pc += pz + terms.k_z[axis] * mu_z
-            A_l = lin.A_l[:, l_row]  # (C, nv): block-diagonal term M_l Ldot
-            for i in range(C):
-                P[i, i * self.nv : (i + 1) * self.nv] += terms.k_l[axis, i] * A_l[i]
-            if defects is not None:  # anchored: the CoM at k+1..k+C-1 as the auxiliary trajectory has it
-                pc[1:] += defects[0][:-1, axis]
-                if varying:
-                    pc[1:] += terms.k_z[axis][1:] * defects[2][:-1]
-            Ps.append(P)
-            ps.append(pc + terms.k_l[axis] * lin.d_l[:, l_row])
-        return np.vstack(Ps), np.concatenate(ps)
-
-    # ------------------------------------------------------------------ lifted (sparse) form
-    def _setup_lifted(self) -> None:
-        """Pattern and constant values of the lifted QP (jismpc.control.lifted) for this robot and options."""
-        p, C, nv, nj, W = self.params, self.params.C, self.nv, self.nj, self._W
-        model, robot = self.robot.model, self.robot
-        joints = np.zeros((nj, nv), dtype=bool)
-        joints[:, 6:] = np.eye(nj, dtype=bool)
-        masks = dict(torso=support_mask(model, robot._torso_id, 3), lf=support_mask(model, robot._lf_id, 6),
-                     rf=support_mask(model, robot._rf_id, 6), com=np.ones((3, nv), dtype=bool), joints=joints,
-                     l=np.ones((3, nv), dtype=bool))
-        m_pos = 18 + nj
-        W_pos, W_vel = np.zeros((C, m_pos)), np.zeros((C, m_pos + 3))
-        W_pos[:, 0:3] = W["torso"]
-        W_pos[:, 3:9] = W_pos[:, 9:15] = W["foot"]
-        W_pos[:, 17:18] = W["com_z"]
-        W_pos[:, 18 + self._reg] = W["joints"]
-        W_vel[:, 3:9] = W_vel[:, 9:15] = W["foot_vel"]
-        W_vel[:, 18 + self._reg] = W["joint_vel"]
-        W_vel[:, m_pos:] = W["l"]
-        spec = LiftedSpec(
-            C=C, nv=nv, nj=nj, delta=p.delta, eta=self.eta, masks=masks, W_pos=W_pos, W_vel=W_vel,
-            w_acc=p.w_acc, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
-            contact_gains=self._contact_gains[:6].copy(), track=p.track, zmp_height=p.zmp_height,
-            q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None)
-        self._lifted = L = LiftedQP(spec)
-        self._J_all = np.zeros((C, L.m_all, nv))
-        self._J_all[:, L.task["joints"]] = self._S
-        self._d_all = np.zeros((C, L.m_all))
-
-    def _assemble_lifted(self, q, v, lin, com_xy, com_vel_xy, tg) -> dict:
-        """This iteration's values of the lifted QP (same tasks and constraints as :meth:`_assemble`)."""
-        p, C, L = self.params, self.params.C, self._lifted
-        task, J, d = L.task, self._J_all, self._d_all
-        for name, Jt, dt in (("torso", lin.J_torso, lin.d_torso), ("lf", lin.lf_J, lin.lf_d),
-                             ("rf", lin.rf_J, lin.rf_d), ("com", lin.J_com, lin.d_com), ("l", lin.A_l, lin.d_l)):
-            J[:, task[name]] = Jt
-            d[:, task[name]] = dt
-        e_t = pin.log3(lin.torso_rot[0] @ tg["torso"]["R"][0].T)
-        z0, zd0 = lin.com[0, 2], lin.com_vel[0, 2]
-        r0, contacts = {}, {}
-        targets_pos, targets_vel = np.zeros((C, L.m_pos)), np.zeros((C, L.m_all))
-        for foot, tag in zip(FEET, ("lf", "rf")):
-            ref = tg["feet"][foot]
-            r0[tag] = _sole_pose(lin, tag, ref["yaw"][0])
-            targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
-            targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
-            footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
-            pose = _pose_errors(lin, tag, footprints, self._press(lin, tag))
-            contacts[foot] = (tg["hard"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
-        targets_pos[:, task["torso"]] = tg["torso"]["turn"]
-        targets_vel[:, task["l"]] = torso.momentum_references(self.robot.model, self._data_Ig, q, tg["torso"]["rate"])
-        targets_pos[:, task["com"].start + 2] = self.z_c
-        targets_pos[:, task["joints"]] = self.q_ref
-        errors = self._task_errors(q, lin, tg, e_t, r0)
-        l0 = lin.l[0]
-        rd0 = np.concatenate([lin.J_torso[0] @ v, lin.lf_J[0] @ v, lin.rf_J[0] @ v, com_vel_xy, [zd0], v[6:], l0])
-        p0 = np.concatenate([e_t, r0["lf"], r0["rf"], com_xy, [z0], q[7:]])
-        if p.zmp_height == "varying":
-            L.set_zmp_terms(self._zmp_terms(lin))
-        zmp0 = L.zmp_rhs0(rd0, p0)
-        f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
-        centers = dict(f_center=0.5 * (f_min[1:] + f_max[1:])) if p.track == "feasibility" else \
-            dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))
-        L.fill(self.k, J, d, rd0, p0, self._w_shift, zmp0=zmp0, tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
-               box=(tg["lo"][:C], tg["hi"][:C]), contacts=contacts, targets_pos=targets_pos,
-               targets_vel=targets_vel, **centers)
-        x0 = L.x0.copy()
-        return dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, errors=errors, x0=x0)
-
-    def sparse_qp(self) -> SparseQP:
-        """A copy of the lifted QP of the last iteration (formulation="sparse")."""
-        L = self._lifted
-        if L is None or self._last is None:
-            raise ConfigError("sparse_qp: needs formulation='sparse' and one iteration run")
-        return SparseQP(L.P_matrix, L.q.copy(), L.A.copy(), L.lo.copy(), L.hi.copy())
 
     def condensed_qp(self) -> QP:
         """The paper's condensed QP of the last iteration (built on demand under formulation="sparse")."""
@@ -832,10 +328,6 @@ class JISMPC:
             self.k.seconds = seconds
         return self._last_qp
 
-    @property
-    def anchors(self) -> dict[str, np.ndarray | None]:
-        """(x, y, yaw) where each sole in contact first was down (None while it swings): heel-off's toe edges."""
-        return {foot: None if a is None else a.copy() for foot, a in self._anchors.items()}
 
     def status(self) -> ControllerStatus:
         """The counters so far and the settings a run report names (jismpc.control.controller.Controller)."""
@@ -988,3 +480,4 @@ class JISMPC:
         act = (lo < hi) & ((Ax - lo < tol) | (hi - Ax < tol))
         return {name: int(act[a:b].sum()) for name, (a, b) in blocks.items()
                 if name in ("zmp", "contact_left", "contact_right", "joint_limits")}
+
