@@ -53,29 +53,38 @@ class _Keeper:
 
 
 @contextmanager
-def keeping(qps: list, limit: int, skip: int):
+def keeping(qps: list, limit: int, skip: int, params: list | None = None):
+    """Walks inside it record their QPs into ``qps`` (and their controller's params into ``params``)."""
     original = run.make_controller
-    run.make_controller = lambda *args: _Keeper(original(*args), qps, limit, skip)
+
+    def make(*args):
+        ctrl = original(*args)
+        if params is not None:
+            params.append(ctrl.params)
+        return _Keeper(ctrl, qps, limit, skip)
+
+    run.make_controller = make
     try:
         yield
     finally:
         run.make_controller = original
 
 
-def record(robot: str, gait: str, iterations: int, skip: int = 0, mpc: dict | None = None) -> list:
+def record(robot: str, gait: str, iterations: int, skip: int = 0, mpc: dict | None = None) -> tuple[list, tuple]:
     """``(condensed QP, lifted QP or None)`` of ``iterations`` consecutive steps after ``skip`` (fewer if
-    the plan ends or the robot falls first)."""
+    the plan ends or the robot falls first), and the horizon's sampling ``(C, delta)`` they were built with."""
     qps: list = []
+    params: list = []
     config = run.WalkConfig(robot=robot, gait=gait, diagnose_failure=False, mpc_overrides=mpc or {})
-    with keeping(qps, iterations, skip):
+    with keeping(qps, iterations, skip, params):
         try:
             run.walk(config)
         except _Enough:
             pass
-    return qps
+    return qps, (params[0].C, params[0].delta)
 
 
-def save(path: Path, qps: list) -> None:
+def save(path: Path, qps: list, sampling: tuple[int, float]) -> None:
     """The QPs stacked into one .npz (``QP.save``'s fields with a leading iteration axis; the lifted QPs
     as their fixed P and A pattern plus the values of each iteration, prefixed ``s_``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -84,7 +93,8 @@ def save(path: Path, qps: list) -> None:
     arrays = dict(H=np.stack([q.H for q in dense]), g=np.stack([q.g for q in dense]),
                   A=np.stack([q.A for q in dense]), lo=np.stack([q.lo for q in dense]),
                   hi=np.stack([q.hi for q in dense]), row_names=np.array(first.row_names),
-                  blocks=np.array(first.blocks, dtype=int).reshape(-1, 2))
+                  blocks=np.array(first.blocks, dtype=int).reshape(-1, 2),
+                  C=np.array(sampling[0]), delta=np.array(sampling[1]))
     lifted = [s for _, s in qps]
     if lifted[0] is not None:
         P, A = lifted[0].P.tocsc(), lifted[0].A.tocsc()
@@ -120,8 +130,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--qp-solver", default=None, help="the solver the recorded walk runs with (default: the robot's)")
     ap.add_argument("--out", required=True)
     a = ap.parse_args(argv)
-    qps = record(a.robot, a.gait, a.iterations, a.skip, {"qp_solver": a.qp_solver} if a.qp_solver else None)
-    save(Path(a.out), qps)
+    qps, sampling = record(a.robot, a.gait, a.iterations, a.skip, {"qp_solver": a.qp_solver} if a.qp_solver else None)
+    save(Path(a.out), qps, sampling)
     lifted = "with" if qps[0][1] is not None else "without"
     print(f"{a.robot} {a.gait}: {len(qps)} QPs (n={qps[0][0].n}, m={qps[0][0].A.shape[0]}, {lifted} the lifted form) "
           f"-> {a.out}")

@@ -34,7 +34,6 @@ import scipy.sparse as sp
 from iter_time import exact_solution, machine, stats
 from record_qps import load
 
-from jismpc.app.run import GAIT_SAMPLING
 from jismpc.control.mpc import MPCParams
 from jismpc.control.qp import OSQPSettings, SparseOSQPSolver
 from jismpc.control.solvers import available, make_solver
@@ -80,9 +79,11 @@ class Lifted:
 
 
 def sampling(path: Path) -> tuple[int, float]:
-    gait = path.stem.split("_", 1)[1]
-    p = {"C": MPCParams.C, "delta": MPCParams.delta, **GAIT_SAMPLING.get(gait, {})}
-    return int(p["C"]), float(p["delta"])
+    """The horizon's (C, delta) a recording was made with (bench/record_qps.py stores them)."""
+    with np.load(path) as z:
+        if "C" in z.files:
+            return int(z["C"]), float(z["delta"])
+    return MPCParams.C, MPCParams.delta  # a recording from before they were stored: the defaults
 
 
 def replay(path: Path, names: list[str]) -> dict:

@@ -16,7 +16,7 @@ import pinocchio as pin
 from scipy.optimize import least_squares
 
 from jismpc import checks
-from jismpc.control.ismpc import lip_discretization
+from jismpc.control.lip import lip_discretization
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
 
