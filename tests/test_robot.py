@@ -332,7 +332,7 @@ def test_gait_tuning_sits_between_the_presets_and_explicit_overrides():
     plan = make_plan(robot, GAITS["long-step"].replace(steps=2))
     params = make_controller(tuned, robot, plan).params
     assert params.heel_off is not None and params.zmp_height == "varying" and params.qp_solver == "daqp"
-    assert params.w_feet == tuning.mpc["w_feet"] and params.w_torso == ROBOTS["g1"].mpc["w_torso"]
+    assert params.delta == tuning.mpc["delta"] == 0.05 and params.w_feet == ROBOTS["g1"].mpc["w_feet"]
     mine = dataclasses.replace(tuned, mpc_overrides={"zmp_height": "constant", "heel_off": None, "qp_solver": "osqp"})
     params = make_controller(mine, robot, plan).params
     assert params.heel_off is None and params.zmp_height == "constant" and params.formulation == "sparse"

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from jismpc.app.plots import write_walk_plots
-from jismpc.app.run import WalkConfig, walk
+from jismpc.app.run import WalkConfig, make_controller, walk
+from jismpc.app.walk_plan import make_plan
 from jismpc.model.robot import Robot
 
 
@@ -136,16 +137,15 @@ def test_walks_the_short_step_gait(robot, steps):
 
 
 @pytest.mark.slow  # a walk of more than 20 s
-def test_talos_walks_the_long_step_gait_only_sampled_finely():
-    """Issue #5's long-step (0.5 m steps, 1 s each) on Talos in DART, through the first full 1.0 m swing:
-    with the horizon sampled every 0.05 s (the gait's preset, run.GAIT_SAMPLING) it walks; every 0.1 s
-    (three nodes in the 0.3 s double support) it falls in that swing (measured: 3.5 s)."""
-    from jismpc.app.run import GAIT_SAMPLING
-
-    assert GAIT_SAMPLING["long-step"]["delta"] == 0.05
+def test_talos_walks_the_long_step_gait_with_the_anchored_prediction():
+    """Issue #5's long-step (0.5 m steps, 1 s each) on Talos in DART at the paper's sampling (0.1 s), through the
+    first full 1.0 m swing: with its preset's anchored (8) it walks; with the paper's (8), whose free response
+    drifts from the trajectory it is linearized about, it falls in that swing (measured: 2 steps, 44 failed QPs;
+    before anchoring it needed the horizon sampled every 0.05 s)."""
     config = WalkConfig(robot="talos", gait="long-step", gait_overrides={"steps": 4})
-    coarse = walk(dataclasses.replace(config, mpc_overrides={"delta": 0.1, "C": 10, "H": 20})).summary
-    assert coarse["fell"] and coarse["steps_completed"] <= 2
+    assert make_controller(config, Robot("talos"), make_plan(Robot("talos"), config.gait_params())).params.delta == 0.1
+    paper = walk(dataclasses.replace(config, mpc_overrides={"prediction": "paper"})).summary
+    assert paper["fell"] and paper["steps_completed"] <= 2
     result = walk(config)
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0

@@ -137,34 +137,20 @@ def gait_preset(robot: str, gait: str) -> GaitParams:
     return WalkConfig(robot=robot, gait=gait).gait_params()
 
 
-# How finely a gait preset needs its horizon sampled (the same T_C = 1 s and T_H = 2 s), for both
-# controllers. The long-step's 0.3 s double support slides the ZMP box 0.5 m: sampled every 0.1 s
-# (three nodes) Talos falls in its first full stride (3.8 s), every 0.05 s it walks the plan (DART,
-# docs/limitations.md); G1 falls either way. The IS-MPC baseline falls either way.
-GAIT_SAMPLING: dict[str, dict] = {"long-step": {"delta": 0.05, "C": 20, "H": 40}}
-# JIS-MPC settings a gait preset adds to the robot's. The long-step's soles land 0.2-0.26 s late and a
-# few mm up, from where contact_press's exponential approach takes ~0.4 s: Talos's closing step stayed
-# unloaded past the count (9/10). With landing_speed 0.03-0.05 m/s it walks 10/10, with 0.02 it falls at
-# 9.6 s (DART): the walk is on an edge (docs/limitations.md).
-GAIT_MPC: dict[str, dict] = {"long-step": {"landing_speed": 0.05}}
-
-
 def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
     """JIS-MPC or the IS-MPC baseline, both with the same ``step`` API."""
     gait = config.gait_params()
     z_c = gait.target_com_height(robot.com_height)
-    sampling = GAIT_SAMPLING.get(config.gait, {})
     if config.controller == "jis":
         from jismpc.control.mpc import JISMPC, MPCParams
 
-        # the robot preset's weights, the gait's sampling and settings (data), then the caller's overrides
+        # the robot preset's weights, its tuning of this gait (data), then the caller's overrides
         params = MPCParams.for_robot(robot, joint_limits=config.joint_limits, track=config.track,
-                                     **{**sampling, **GAIT_MPC.get(config.gait, {}), "deadline_ms": config.deadline_ms,
-                                        **config.tuning().mpc, **config.mpc_overrides})
+                                     **{"deadline_ms": config.deadline_ms, **config.tuning().mpc, **config.mpc_overrides})
         return JISMPC(robot, plan, params, com_height=z_c)
     from jismpc.control.ismpc import ISMPC, ISMPCParams
 
-    params = ISMPCParams(joint_limits=config.joint_limits, **{**sampling, **config.mpc_overrides})
+    params = ISMPCParams(joint_limits=config.joint_limits, **config.mpc_overrides)
     return ISMPC(robot, plan, params, com_height=z_c)
 
 

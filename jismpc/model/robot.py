@@ -154,13 +154,15 @@ ROBOTS: dict[str, RobotPreset] = {
         mpc={**_WALK_WEIGHTS, "joint_weights": {"left_hip_yaw_joint": 0.5, "right_hip_yaw_joint": 0.5}},
         gaits={"long-step": GaitTuning(
             gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
-            mpc={"heel_off": {"theta": 0.5, "pivot_tolerance": 0.005}, "zmp_height": "varying", "w_feet": 3e4,
-                 "w_l": (1e-2, 1e-2, 1.0), "qp_solver": "daqp"},
+            mpc={"heel_off": {"theta": 0.5, "pivot_tolerance": 0.005}, "zmp_height": "varying", "qp_solver": "daqp",
+                 "delta": 0.05, "C": 20, "H": 40, "landing_speed": 0.05},
             why="G1's flat soles barely span a 0.5 m stride, and only with the CoM 4-6 cm low (jismpc reach): "
                 "the CoM 5 cm low (0.607 m) and the rear sole rising on its toe once the ZMP box is on its "
                 "toe strip (heel_off) with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it "
-                "in DART, with a margin since the hip yaws are regulated (docs/investigations.md); DAQP "
-                "finishes the heel-off QPs, OSQP does not",
+                "in DART, with the horizon sampled every 0.05 s (docs/walking-region.md, section 9: without "
+                "the swing's lower cubic apex, the varying height or these heel-off settings it falls; G1's own "
+                "weights do as well as the 3e4 feet and W_l 1e-2 this tuning had); DAQP finishes the heel-off "
+                "QPs, OSQP does not",
         )},
     ),
     "talos": RobotPreset(
@@ -193,8 +195,11 @@ ROBOTS: dict[str, RobotPreset] = {
         elbows=("arm_left_4_joint", "arm_right_4_joint"),
         # measured in DART, 10 steps: with _WALK_WEIGHTS the standard and short-step gaits walk with the torso
         # within 0.12 rad; with the paper's weights they walk leaning up to 0.59 rad (standard), and with the
-        # paper's plus w_feet_vel 50 (an earlier release's preset) the short-step falls at 3.05 s
-        mpc=dict(_WALK_WEIGHTS),
+        # paper's plus w_feet_vel 50 (an earlier release's preset) the short-step falls at 3.05 s. The anchored
+        # prediction (8) and the landing press walk 19 of the 23 gaits of docs/walking-region.md's grid (stride
+        # <= 0.5 m) against 16 with the paper's (8), and the long-step at the paper's 0.1 s sampling (with the
+        # paper's (8) it falls in its first full stride there and needed 0.05 s)
+        mpc={**_WALK_WEIGHTS, "prediction": "anchored", "landing_speed": 0.05},
     ),
 }
 
