@@ -31,7 +31,7 @@ def test_overrides_win_over_the_preset(g1):
 
 
 def test_unknown_override_is_an_error(g1):
-    with pytest.raises(TypeError):
+    with pytest.raises(ConfigError, match=r"unknown \['no_such_weight'\]; valid: .*'w_acc'"):
         MPCParams.for_robot(g1, no_such_weight=1.0)
     with pytest.raises(ConfigError):
         MPCParams.for_robot(g1, w_acc=-1.0)
