@@ -62,7 +62,21 @@ BAD = [
     (["--speeds", "0.5,0.6", "--step-durations", "1.0", "--max-stride", "0.1"], "nothing to walk"),
     (["--single-support-fractions", "0.99", "--step-durations", "0.5"], "double support"),
     (["--controller", "lqr"], "--controller"),
+    (["--mpc", "{bad"], "--mpc"),
+    (["--mpc", "[1]"], "JSON object"),
+    (["--mpc", '{"w_acc": NaN}'], "NaN is not JSON"),
+    (["--mpc", '{"w_nope": 1}'], "valid: ['C'"),
+    (["--mpc", '{"w_acc": -1}'], "w_acc"),
 ]
+
+
+def test_the_sweeps_settings_reach_every_gait():
+    config = SweepConfig(speeds=(0.1, 0.2), step_durations=(1.0,), single_support_fractions=(0.7,),
+                         mpc={"prediction": "anchored", "w_feet": 1e3})
+    walks = [config.walk_config(g) for g in config.gaits()]
+    assert all(w.mpc_overrides == {"prediction": "anchored", "w_feet": 1e3} for w in walks) and len(walks) == 2
+    with pytest.raises(ConfigError, match="mpc"):
+        SweepConfig(mpc=[("w_acc", 1.0)])
 
 
 @pytest.mark.parametrize("flags,needle", BAD)

@@ -45,6 +45,19 @@ def push(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def json_object(text: str) -> dict:
+    """A JSON object (settings overrides: names to values); its names are checked by the config that takes it."""
+    import json
+
+    try:
+        value = json.loads(text, parse_constant=lambda name: (_ for _ in ()).throw(ValueError(f"{name} is not JSON")))
+    except (ValueError, RecursionError) as exc:
+        raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r} ({exc})") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"expected a JSON object {{\"name\": value, ...}}, got {text!r}")
+    return value
+
+
 def bounded(bound):
     """One number inside ``bound`` (jismpc.bounds), as an argparse type."""
 

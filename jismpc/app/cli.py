@@ -20,7 +20,7 @@ from pathlib import Path
 # OpenBLAS threads made a 260x260 factorization 2x slower at the median and 300x at p95.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from jismpc.app.arguments import add_out, bounded, file_path, number, push, step, target, values
+from jismpc.app.arguments import add_out, bounded, file_path, json_object, number, push, step, target, values
 from jismpc.control.zmp_height import ZMP_HEIGHTS
 from jismpc.errors import ConfigError, JisMpcError
 
@@ -178,6 +178,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sim", choices=SIMULATORS, default="dart",
                    help="dart: the DART simulator; ideal: no simulator, the robot moves exactly as commanded "
                         "(default %(default)s)")
+    s.add_argument("--mpc", type=json_object, default={},
+                   help="the controller's parameters for every gait, a JSON object of MPCParams (or, with --controller "
+                        "is, ISMPCParams) fields, e.g. '{\"prediction\": \"paper\"}' (default: the robot preset's)")
     s.add_argument("--workers", type=bounded(bounds.WORKERS), default=None, help="parallel walks (default: the cores)")
     add_out(s, "sweep")
     s.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
@@ -420,7 +423,7 @@ def cmd_sweep(args) -> int:
 
     config = SweepConfig(robot=args.robot, controller=args.controller, speeds=args.speeds,
                          step_durations=args.step_durations, single_support_fractions=args.single_support_fractions,
-                         max_stride=args.max_stride, steps=args.steps, simulator=args.sim)
+                         max_stride=args.max_stride, steps=args.steps, simulator=args.sim, mpc=args.mpc)
     command = " ".join(["jismpc", *(sys.argv[1:] if args.argv is None else args.argv)])
     with _run_folder(args, "sweep") as folder:
         region = run_sweep(config, folder.work, workers=args.workers, quiet=args.quiet, executor=args.executor,

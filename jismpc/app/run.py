@@ -84,6 +84,7 @@ class WalkConfig:
         # validates the overrides, then their bounds (the push against the plan's duration below, for a footstep list)
         bounds.check_walk(self.gait_params(), self.push if src is None else None)
         bounds.check_options(self.controller, self.track, self.mpc_overrides, _settings(self.controller))
+        self.controller_params()  # their values: the params are built (and checked) now, not when the walk starts
         if src is not None:
             check_footsteps(self)
 
@@ -96,9 +97,26 @@ class WalkConfig:
             gait = gait.replace(steps=len(src.prints) - 2, first_swing=src.prints[0].side)
         return gait
 
+    def controller_params(self):
+        """The controller's params (MPCParams or ISMPCParams) this walk runs with."""
+        return controller_params(self)
+
     def tuning(self) -> GaitTuning:
         """What the robot preset changes in this gait preset (none with ``gait_tuning=False``)."""
         return ROBOTS[self.robot].gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
+
+
+def controller_params(config: WalkConfig):
+    """The controller's params this walk runs with: JIS-MPC's the robot preset's, its tuning of the gait, then the
+    overrides (MPCParams.for_robot); the IS-MPC baseline's its defaults with the overrides."""
+    if config.controller == "jis":
+        from jismpc.control.mpc import MPCParams
+
+        return MPCParams.for_preset(ROBOTS[config.robot], joint_limits=config.joint_limits, track=config.track,
+                                    **{"deadline_ms": config.deadline_ms, **config.tuning().mpc, **config.mpc_overrides})
+    from jismpc.control.ismpc import ISMPCParams
+
+    return ISMPCParams(joint_limits=config.joint_limits, **config.mpc_overrides)
 
 
 def check_tuning(preset) -> None:
@@ -138,20 +156,15 @@ def gait_preset(robot: str, gait: str) -> GaitParams:
 
 
 def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
-    """JIS-MPC or the IS-MPC baseline, both with the same ``step`` API."""
-    gait = config.gait_params()
-    z_c = gait.target_com_height(robot.com_height)
+    """JIS-MPC or the IS-MPC baseline (jismpc.control.controller.Controller) with :func:`controller_params`."""
+    z_c = config.gait_params().target_com_height(robot.com_height)
     if config.controller == "jis":
-        from jismpc.control.mpc import JISMPC, MPCParams
+        from jismpc.control.mpc import JISMPC
 
-        # the robot preset's weights, its tuning of this gait (data), then the caller's overrides
-        params = MPCParams.for_robot(robot, joint_limits=config.joint_limits, track=config.track,
-                                     **{"deadline_ms": config.deadline_ms, **config.tuning().mpc, **config.mpc_overrides})
-        return JISMPC(robot, plan, params, com_height=z_c)
-    from jismpc.control.ismpc import ISMPC, ISMPCParams
+        return JISMPC(robot, plan, controller_params(config), com_height=z_c)
+    from jismpc.control.ismpc import ISMPC
 
-    params = ISMPCParams(joint_limits=config.joint_limits, **config.mpc_overrides)
-    return ISMPC(robot, plan, params, com_height=z_c)
+    return ISMPC(robot, plan, controller_params(config), com_height=z_c)
 
 
 @dataclass

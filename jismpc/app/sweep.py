@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 from jismpc import bounds
@@ -45,6 +45,7 @@ class SweepConfig:
     max_stride: float = 0.4
     steps: int = 8
     simulator: str = "dart"
+    mpc: dict = field(default_factory=dict)  # the controller's params overrides for every gait (MPCParams / ISMPCParams)
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -53,6 +54,8 @@ class SweepConfig:
             raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
         if self.simulator not in SIMULATORS:
             raise ConfigError(f"simulator: unknown {self.simulator!r}; valid: {list(SIMULATORS)}")
+        if not isinstance(self.mpc, dict):
+            raise ConfigError(f"mpc: expected a dict of the controller's params, got {self.mpc!r}")
         for name, bound in (("speeds", bounds.SPEED), ("step_durations", bounds.STEP_DURATION),
                             ("single_support_fractions", bounds.FRACTION)):
             values = getattr(self, name)
@@ -89,7 +92,7 @@ class SweepConfig:
         overrides = dict(speed=gait["speed"], step_duration=gait["step_duration"],
                          single_support=gait["single_support"], steps=self.steps)
         return WalkConfig(robot=self.robot, gait=SWEEP_GAIT, gait_overrides=overrides, controller=self.controller,
-                          simulator=self.simulator)
+                          simulator=self.simulator, mpc_overrides=dict(self.mpc))
 
 
 def _skipped(stride: float, max_stride: float) -> bool:

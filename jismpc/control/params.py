@@ -90,9 +90,14 @@ class MPCParams:
     def for_robot(cls, robot, **overrides) -> MPCParams:
         """The controller's parameters for ``robot``: its preset's ``mpc`` weights (``robot.preset.mpc``)
         with ``overrides`` (MPCParams fields) on top. ``MPCParams()`` alone is the paper's weights."""
-        checks.fields_of(f"RobotPreset {robot.preset.name}: mpc", robot.preset.mpc, cls)
+        return cls.for_preset(robot.preset, **overrides)
+
+    @classmethod
+    def for_preset(cls, preset, **overrides) -> MPCParams:
+        """:meth:`for_robot` from the robot's preset (jismpc.model.robot.RobotPreset), without loading its model."""
+        checks.fields_of(f"RobotPreset {preset.name}: mpc", preset.mpc, cls)
         checks.fields_of("MPCParams overrides", overrides, cls)
-        return cls(**{**robot.preset.mpc, **overrides})
+        return cls(**{**preset.mpc, **overrides})
 
     def __post_init__(self):
         for name in ("delta", "control_dt", "w_f", "w_acc", "w_torso", "w_feet", "w_com_height"):
