@@ -38,6 +38,7 @@ from .plan import FootstepPlan
 from .qp import QP, OSQPSettings, OSQPSolver, QPSolution
 from .reference import GRAVITY
 from .robot import Robot
+from .velocity import VelocityControl
 
 
 def _check(name: str, value, low: float = 0.0, strict: bool = True) -> None:
@@ -370,7 +371,7 @@ class KinematicTracker:
         return TrackerSolution(nu_dot, sol, qp, errors)
 
 
-class ISMPC:
+class ISMPC(VelocityControl):
     """The IS-MPC baseline for a :class:`~jismpc.robot.Robot` walking a :class:`~jismpc.plan.FootstepPlan`.
 
     Same ``step`` API and :class:`~jismpc.mpc.MPCOutput` as :class:`~jismpc.mpc.JISMPC`; there
@@ -421,6 +422,7 @@ class ISMPC:
         default the model's CoM at ``(q, v)``. ``keep_qp`` returns the LIP QP in the output.
         """
         q, v, com_xy, com_vel_xy = self._check_state(t, q, v, com_xy, com_vel_xy)
+        self._follow_velocity(t)  # a velocity command (set_velocity) tops the plan up
         p = self.params
         t0 = time.perf_counter()
         lin = self.robot.linearize(q[None], v[None])

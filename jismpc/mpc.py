@@ -28,6 +28,7 @@ from .plan import FootstepPlan
 from .qp import QP, OSQPSettings, QPSolution, SparseOSQPSolver, SparseQP
 from .reference import angular_momentum_zmp_gains
 from .solvers import SOLVERS, check_name, make_solver
+from .velocity import VelocityControl
 from .zmp_height import ZMP_HEIGHTS, constant_height_terms, varying_height_terms
 
 FEET = ("left", "right")
@@ -320,7 +321,7 @@ def joint_weights(robot, overrides: dict) -> np.ndarray:
     return w
 
 
-class JISMPC:
+class JISMPC(VelocityControl):
     """Joint-Level IS-MPC for a :class:`~jismpc.robot.Robot` walking a :class:`~jismpc.plan.FootstepPlan`."""
 
     def __init__(self, robot, plan, params: MPCParams | None = None, com_height: float | None = None):
@@ -389,8 +390,13 @@ class JISMPC:
         self._down: dict[str, bool] = {foot: False for foot in FEET}  # the anchored sole was down
         self._landed: dict[str, bool] = {"lf": False, "rf": False}  # the sole touched in its current contact
         self.iterations = 0
-        self._strides = long_strides(plan, p.heel_off) if p.heel_off is not None else ()
+        self._plan_changed()  # heel-off's strides
         self.pivot_nodes = 0  # (17) rows held at a toe edge so far (heel_off)
+
+    def _plan_changed(self) -> None:
+        """What is computed from the plan's footsteps (at construction, and after a re-plan: set_velocity)."""
+        heel_off = self.params.heel_off
+        self._strides = long_strides(self.plan, heel_off) if heel_off is not None else ()
 
     # ------------------------------------------------------------------ layout
     def _layout(self) -> None:
@@ -894,6 +900,7 @@ class JISMPC:
         t = checks.time("t", t)
         p = self.params
         q, v, com_xy, com_vel_xy = self._check_state(q, v, com_xy, com_vel_xy)
+        self._follow_velocity(t)  # a velocity command (set_velocity) tops the plan up
         t0 = time.perf_counter()
         qs, vs, w_shift = self._auxiliary(q, v)
         lin = self.robot.linearize(qs, vs)

@@ -231,6 +231,40 @@ class FootstepPlan:
         self._segments = self._build_segments()
         self._seg_start = np.array([s[0] for s in self._segments])
 
+    def steps_lifted(self, t: float) -> int:
+        """Number of planned steps whose lift-off time is <= t (the swing in progress included)."""
+        return int(np.searchsorted(self._lands - self.gait.single_support, t, side="right"))
+
+    def replan(self, t: float, prints) -> None:
+        """Replace, in place, the footprints of the steps that lift off after ``t`` (jismpc.velocity): ``prints``
+        is the whole new list, the initial soles and the steps lifted by ``t`` unchanged; the timing is the
+        gait's. Checked as :meth:`from_footsteps` checks, and the references at ``t`` (feet, contacts, ZMP box,
+        heading) must not move: a ConfigError otherwise, the plan unchanged."""
+        t = checks.time("t", t)
+        kept = 2 + self.steps_lifted(t)
+        prints = [footsteps.Footprint.of(f, f"footsteps[{i}]") for i, f in enumerate(prints)]
+        if len(prints) < kept or prints[:kept] != self.footprints[:kept]:
+            raise ConfigError(f"replan at t = {t:g} s: the first {kept} footprints (the initial soles and the steps "
+                              f"lifted off by then) must stay as they are")
+        new = FootstepPlan.from_footsteps(self.gait, prints, *self.sole_size, tuple(self.box_size), self.zmp_margin)
+        now = np.array([t], dtype=np.float64)
+        before = self._references(now)
+        after = new._references(now)
+        for name in before:
+            if not np.allclose(before[name], after[name], rtol=0.0, atol=1e-9):
+                raise ConfigError(f"replan at t = {t:g} s: the {name} reference would jump from "
+                                  f"{np.round(before[name], 4).tolist()} to {np.round(after[name], 4).tolist()} "
+                                  f"(a walk whose stop is under way cannot restart)")
+        self.__dict__.update(new.__dict__)
+
+    def _references(self, times: np.ndarray) -> dict[str, np.ndarray]:
+        out = {"ZMP box": np.concatenate(self.zmp_box(times), axis=1), "heading": self.heading_at(times)}
+        for foot in FEET:
+            pos, vel, acc, yaw = self.foot_references(foot, times)
+            out[f"{foot} sole"] = np.concatenate([pos, vel, acc, yaw[:, None]], axis=1)
+            out[f"{foot} contact"] = self.contacts(foot, times).astype(float)
+        return out
+
     def to_json(self) -> str:
         """The plan as a footstep file (jismpc.footsteps): its footprints and the gait's timing."""
         return footsteps.to_json(self.footprints, {k: getattr(self.gait, k) for k in footsteps.TIMING_FIELDS})

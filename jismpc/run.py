@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import bounds
+from . import bounds, velocity
 from . import footsteps as fsteps
 from .errors import ConfigError
 from .estimation import CoMKalmanFilter, KalmanConfig
@@ -25,7 +25,14 @@ from .plan import GAITS, FootstepPlan, GaitParams
 from .robot import ROBOTS, GaitTuning, Robot
 from .runs import write_json, write_log
 from .swings import swing_report
-from .walk_plan import check_footsteps, final_base_pose_error, footsteps_report, make_plan
+from .walk_plan import (
+    check_footsteps,
+    check_velocity,
+    final_base_pose_error,
+    footsteps_report,
+    make_plan,
+    velocity_plan,
+)
 
 CONTROLLERS = ("jis", "is")
 SIMULATORS = ("dart", "ideal")  # jismpc.sim.Simulation, jismpc.ideal.IdealLoop
@@ -57,6 +64,10 @@ class WalkConfig:
     # simulator waits for the controller, so a run's outcome does not depend on the machine's load; > 0 emulates
     # a real-time loop. Either way summary.json counts the steps over REAL_TIME_BUDGET_MS (over_budget_steps)
     deadline_ms: float = 0.0
+    # velocity commands (jismpc.velocity.Schedule, a schedule file's path, or rows (time, vx, vy, wz)): the walk
+    # starts standing and calls the controller's set_velocity at each row's time; None: no commands. Instead of
+    # ``footsteps``; checked when the config is made (a dry run of the plan: its strides, the push inside it)
+    velocity_schedule: object = None
 
     def __post_init__(self):
         if self.robot not in ROBOTS:
@@ -74,6 +85,13 @@ class WalkConfig:
             raise ConfigError("deadline_ms: JIS-MPC's option; the IS-MPC baseline has no deadline")
         object.__setattr__(self, "footsteps", fsteps.source(self.footsteps))
         src = self.footsteps
+        if self.velocity_schedule is not None:
+            object.__setattr__(self, "velocity_schedule", velocity.Schedule.of(self.velocity_schedule))
+            if src is not None:
+                raise ConfigError("velocity_schedule: the commands place the footprints; drop footsteps")
+            for name in ("steps", "speed"):
+                if name in self.gait_overrides:
+                    raise ConfigError(f"{name}: the velocity schedule sets the steps and strides; drop the override")
         if src is not None:
             if "steps" in self.gait_overrides and not isinstance(src, fsteps.Repeat):
                 raise ConfigError(f"steps: the footstep {'file' if isinstance(src, fsteps.PlanFile) else 'target'} "
@@ -81,10 +99,13 @@ class WalkConfig:
             if "speed" in self.gait_overrides and not src.uses_speed:
                 raise ConfigError("speed: a footstep file or repeat sets the strides itself; drop the override")
         # validates the overrides, then their bounds (the push against the plan's duration below, for a footstep list)
-        bounds.check_walk(self.gait_params(), self.push if src is None else None)
+        steered = self.velocity_schedule is not None
+        bounds.check_walk(self.gait_params(), self.push if src is None and not steered else None)
         bounds.check_options(self.controller, self.track, self.mpc_overrides, _settings(self.controller))
         if src is not None:
             check_footsteps(self)
+        if steered:
+            check_velocity(self)
 
     def gait_params(self) -> GaitParams:
         """The gait preset with the robot's tuning, a plan file's timing (and step count) and the overrides."""
@@ -176,7 +197,10 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     """Simulate ``config`` (in DART, or the ideal loop) until the plan ends or the robot falls; write
     results to ``out_dir``. ``sim_config``: a SimConfig (DART) or IdealConfig (ideal loop)."""
     robot = Robot(config.robot)
-    plan = make_plan(robot, config.gait_params(), config.footsteps)
+    if config.velocity_schedule is None:
+        plan = make_plan(robot, config.gait_params(), config.footsteps)
+    else:  # standing; the schedule's first row (t = 0) starts the walk (set_velocity re-plans it in place)
+        plan = velocity_plan(robot, config.gait_params())
     gait = plan.gait  # a footstep list's: its steps
     ctrl = make_controller(config, robot, plan)
     sim = _make_loop(config, robot, sim_config)
@@ -188,18 +212,18 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     lin = robot.linearize(q[None], v[None])
     kf.reset(lin.com[0], lin.com_vel[0])
     log = {k: [] for k in LOG_BASE + [f"q_{n}" for n in robot.joint_names]}
-    n_steps = int(round(plan.duration / dt))
     iter_ms, zmp_violation, margins = [], [], []
     lead = float(getattr(getattr(ctrl, "params", None), "touchdown_lead", 0.0))  # the swing the controller tracks
     wall0 = time.perf_counter()
     interrupted = False
     try:
-        fell = _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, lead,
+        fell = _run_loop(config, robot, plan, ctrl, sim, kf, log, iter_ms, zmp_violation, margins, lead,
                          progress, failures := [])
     except KeyboardInterrupt:  # SIGINT/SIGTERM: write what was run (summary "interrupted"), then pass it on
         interrupted, fell = True, False
         _trim(log, iter_ms, zmp_violation, margins)
     first_failure = failures[0] if failures else None
+    gait = plan.gait  # re-planned by velocity commands: the steps walked
     wall = time.perf_counter() - wall0
     if interrupted and not iter_ms:  # nothing ran: what the run was, and that it was interrupted
         summary = dict(robot=robot.name, controller=config.controller, simulator=config.simulator, fell=False,
@@ -229,13 +253,19 @@ def _trim(log: dict[str, list], *lists: list) -> None:
         del column[rows:]
 
 
-def _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, lead, progress,
+def _run_loop(config, robot, plan, ctrl, sim, kf, log, iter_ms, zmp_violation, margins, lead, progress,
               failures) -> bool:
-    """The closed loop of :func:`walk`, appending to its lists; True if the robot fell (or the simulator's
-    state stopped being finite: a blow-up is a fall)."""
+    """The closed loop of :func:`walk` until the plan ends (a velocity command moves its end), appending to its
+    lists; True if the robot fell (or the simulator's state stopped being finite: a blow-up is a fall)."""
     fell, com_acc = False, np.zeros(3)
-    for k in range(n_steps):
+    rows = config.velocity_schedule.rows if config.velocity_schedule is not None else ()
+    row, k = 0, 0
+    while k < int(round(plan.duration / sim.config.dt)):
+        k += 1
         t = sim.time
+        while row < len(rows) and rows[row][0] <= t + velocity.LIFT_TOLERANCE:  # the schedule's next command
+            ctrl.set_velocity(*rows[row][1].as_list(), t=t)
+            row += 1
         q, v = sim.state()
         if not (np.all(np.isfinite(q)) and np.all(np.isfinite(v))):
             return True
@@ -397,10 +427,11 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     params = getattr(ctrl, "params", None)
     return dict(
         robot=robot.name, controller=config.controller, simulator=config.simulator,
-        gait=dict(speed=gait.speed if config.footsteps is None or config.footsteps.uses_speed else None,
+        gait=dict(speed=gait.speed if config.velocity_schedule is None and (config.footsteps is None
+                                                                            or config.footsteps.uses_speed) else None,
                   step_duration=gait.step_duration, single_support=gait.single_support,
                   steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
-        footsteps=footsteps_report(config.footsteps, gait),
+        footsteps=footsteps_report(config.footsteps, gait, config.velocity_schedule),
         joint_limits=config.joint_limits, track=config.track,
         zmp_height=str(getattr(params, "zmp_height", "constant")), qp_solver=str(getattr(params, "qp_solver", "osqp")),
         heel_off=asdict(params.heel_off) if getattr(params, "heel_off", None) is not None else None,
@@ -422,6 +453,7 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
         arm_swing_opposition=arm_swing_opposition(robot, log),
         footsteps_planned=[[float(f.position[0]), float(f.position[1]), float(f.yaw), f.foot] for f in plan.footsteps],
         push=None if config.push is None else asdict(config.push),
+        velocity_schedule=None if config.velocity_schedule is None else config.velocity_schedule.as_list(),
         zmp_box_size=[float(x) for x in robot.zmp_box],
         swings=swing_report(plan, log),
         posture=posture_report(log, gait.target_com_height(robot.com_height)),

@@ -42,6 +42,34 @@ def make_plan(robot: Robot, gait: GaitParams, footsteps=None) -> FootstepPlan:
     return plan
 
 
+def velocity_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
+    """The plan a velocity walk starts from: the robot standing on its soles, no step yet (a command, the
+    controller's set_velocity, re-plans it in place: jismpc.velocity)."""
+    return make_plan(robot, gait.replace(steps=0), fsteps.Repeat(0.0))
+
+
+def check_velocity(config) -> None:
+    """A jismpc.run.WalkConfig's velocity schedule against its robot: every row within the planner's limits at the
+    gait's step duration, then the footprints a walk following it plans (jismpc.velocity.dry_run) within the legs'
+    reach, the push inside that plan, heel-off not with a turn."""
+    from .reach import check_strides
+    from .velocity import dry_run
+
+    robot, gait, schedule = Robot(config.robot), config.gait_params(), config.velocity_schedule
+    schedule.check(gait.step_duration)
+    plan = dry_run(schedule, velocity_plan(robot, gait), 0.01)
+    try:
+        check_strides(robot, plan.footprints, gait.target_com_height(robot.com_height))
+    except ConfigError as exc:
+        raise ConfigError(f"{schedule.source}: {exc}") from None
+    bounds.check_walk(plan.gait, config.push)
+    heel_off = {**config.tuning().mpc, **config.mpc_overrides}.get("heel_off") if config.controller == "jis" else None
+    if heel_off is not None and any(abs(f.yaw) > 1e-9 for f in plan.footprints):
+        raise ConfigError(f"{schedule.source}: heel_off (the robot's tuning of this gait, or mpc_overrides) needs "
+                          f"every footprint at yaw 0, the schedule turns; turn without it (--no-gait-tuning, "
+                          f"gait_tuning=False)")
+
+
 def check_footsteps(config) -> None:
     """A jismpc.run.WalkConfig's footstep source against its robot (make_plan's checks), its push inside the
     plan, and heel-off (it plans along the x axis) not with turned footprints."""
@@ -62,9 +90,13 @@ def _check_start(robot: Robot, src, soles: dict) -> None:
                               f"the robot's standing soles (`jismpc plan` writes them)")
 
 
-def footsteps_report(src, gait: GaitParams) -> dict:
-    """Where the plan's footprints came from (``kind``: straight, repeat, to_pose or file, with its parameters)
-    and ``text``, the words a title gives it."""
+def footsteps_report(src, gait: GaitParams, schedule=None) -> dict:
+    """Where the plan's footprints came from (``kind``: straight, repeat, to_pose, file or velocity, with its
+    parameters) and ``text``, the words a title gives it."""
+    if schedule is not None:
+        return dict(kind="velocity", source=schedule.source, rows=len(schedule.rows),
+                    text=f"{gait.steps} steps steered by {len(schedule.rows)} velocity commands, "
+                         f"{gait.step_duration} s each")
     if src is None:
         return dict(kind="straight", text=f"{gait.speed} m/s, {gait.step_duration} s steps")
     return dict(src.as_dict(), text=f"{src.describe(gait.steps)}, {gait.step_duration} s each")
