@@ -64,6 +64,10 @@ def _footstep_flags(parser: argparse.ArgumentParser, with_file: bool) -> None:
     if with_file:
         group.add_argument("--footsteps", type=file_path, metavar="PLAN.json",
                            help="walk a footstep plan file (docs/footsteps.md; `jismpc plan` writes one)")
+        group.add_argument("--velocity-schedule", type=file_path, metavar="FILE",
+                           help="steer the walk with velocity commands: rows `time vx vy wz` (s, m/s, rad/s in the "
+                                "heading frame), piecewise constant, the first at 0, the last the stop 0 0 0 "
+                                "(docs/footsteps.md)")
     group.add_argument("--step", type=step, metavar="DX,DY,DYAW",
                        help="--steps steps, each footprint DX, DY m from the previous in its heading frame, turned DYAW rad")
     group.add_argument("--to", type=target, metavar="X,Y,YAW",
@@ -201,6 +205,10 @@ def _footsteps(args):
     path, src = getattr(args, "footsteps", None), args.step or args.to
     if path is not None:
         src = path
+    if getattr(args, "velocity_schedule", None) is not None:
+        for flag, value in (("--steps", args.steps), ("--speed", args.speed)):
+            if value is not None:
+                raise ConfigError(f"{flag}: the velocity schedule (--velocity-schedule) sets the steps and strides")
     if args.steps is not None and (path is not None or args.to is not None):
         raise ConfigError(f"--steps: {'the plan file (--footsteps)' if path is not None else 'the target (--to)'} "
                           f"sets the number of steps")
@@ -257,7 +265,7 @@ def cmd_walk(args) -> int:
                         controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
                         push=args.push, mpc_overrides=mpc, simulator=args.sim, gait_tuning=not args.no_gait_tuning,
                         footsteps=_footsteps(args),  # a footstep list checked against the robot here, before any file
-                        deadline_ms=args.deadline_ms)
+                        deadline_ms=args.deadline_ms, velocity_schedule=args.velocity_schedule)
     with _run_folder(args, "walk") as folder:
         bar = Progress(not args.quiet, f"{config.robot} {config.gait}")
         result = walk(config, out_dir=folder.work, progress=bar)

@@ -312,10 +312,9 @@ def read_schedule(path: str | os.PathLike) -> Schedule:
     from .files import read_text
 
     path = Path(path)
-    try:
-        text = read_text(path)
-    except ConfigError as exc:
-        raise ConfigError(str(exc).split(";")[0]) from None
+    if not path.is_file():
+        raise ConfigError(f"no velocity schedule at {path}")
+    text = read_text(path)
     rows, where = [], []
     for n, line in enumerate(text.splitlines(), 1):
         fields = line.split("#", 1)[0].replace(",", " ").split()
