@@ -246,7 +246,14 @@ class FootstepPlan:
         if len(prints) < kept or prints[:kept] != self.footprints[:kept]:
             raise ConfigError(f"replan at t = {t:g} s: the first {kept} footprints (the initial soles and the steps "
                               f"lifted off by then) must stay as they are")
-        new = FootstepPlan.from_footsteps(self.gait, prints, *self.sole_size, tuple(self.box_size), self.zmp_margin)
+        try:  # the steps from the last two kept on (the kept ones were checked): a re-plan a step, at any length
+            prints = prints[: kept - 2] + footsteps.check(prints[kept - 2:], *self.sole_size)
+        except ConfigError:
+            footsteps.check(prints, *self.sole_size)  # the error, naming the entry in the whole list
+            raise
+        new = FootstepPlan.__new__(FootstepPlan)
+        new._sizes(self.gait, *self.sole_size, self.box_size, self.zmp_margin)
+        new._build(self.gait.replace(steps=len(prints) - 2), prints)
         now = np.array([t], dtype=np.float64)
         before = self._references(now)
         after = new._references(now)

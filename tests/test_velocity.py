@@ -136,6 +136,21 @@ def test_a_stop_closes_the_feet_and_a_stopped_walk_cannot_restart():
     assert plan.duration == end and plan.footprints[-1] == close
 
 
+def test_a_replanned_plan_is_the_plan_of_its_footprints_bit_for_bit():
+    """replan checks only the steps from the last two kept on: the plan is from_footsteps' of the whole list."""
+    plan = standing_plan()
+    planner = VelocityPlanner(plan, preview=3.0)
+    planner.set(Command(0.2, 0.0, 0.1), 0.0)
+    for tk in np.arange(0.0, 12.0, 0.01):
+        planner.update(tk)
+    planner.set(Command(-0.1, 0.03, -0.2), 12.0)
+    ref = FootstepPlan.from_footsteps(plan.gait, plan.footprints, *SOLE, zmp_box=BOX)
+    assert ref.footprints == plan.footprints and ref.duration == plan.duration
+    t = np.linspace(0.0, plan.duration, 3001)
+    for name, value in references(ref, t).items():
+        np.testing.assert_array_equal(references(plan, t)[name], value, err_msg=name)
+
+
 def test_replan_refuses_to_move_a_step_that_lifted():
     plan = standing_plan()
     VelocityPlanner(plan, preview=3.0).set(Command(0.2), 0.0)
