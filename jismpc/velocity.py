@@ -4,7 +4,8 @@ A command is a velocity of the robot's walking frame in its own heading frame: v
 (m/s), wz counter-clockwise (rad/s). Each step moves the walking frame by the command over one step duration
 (the exact motion of a frame moving at that constant velocity, an arc when wz != 0), turns it by ``wz T``, and
 lands the next foot at its lateral offset in the frame (the feet keep their standing separation and their yaw in
-the frame; the sides alternate). A zero command closes the feet: the next step lands beside the other foot and
+the frame; the sides alternate; sideways, the foot on the side of the motion leads and the other closes to the
+standing separation). A zero command closes the feet: the next step lands beside the other foot and
 the walk stops there, in double support. :func:`footprints` is that planner, as a function of the last two
 footprints.
 
@@ -135,8 +136,10 @@ def footprints(support: Footprint, last: Footprint, command: Command, step_durat
                steps: int, first: float = 1.0) -> list[Footprint]:
     """The footprints after ``support`` then ``last`` (the last two of a list, of both sides): ``steps`` steps each
     moving the walking frame (:class:`Stance`, from ``last``) by ``command`` over ``step_duration`` (the first
-    one ``first`` times that: 0 steps in place), then a step closing beside the previous. A zero command: only
-    the closing step beside ``last`` (none if ``support`` is already there)."""
+    one ``first`` times that: 0 steps in place), then a step closing beside the previous (none if that foot is
+    there already). Sideways, the foot on the side of ``vy`` leads: its steps move the frame ``2 vy`` sideways,
+    the other foot's 0, so the trailing foot closes to the standing width and the stance never narrows. A
+    zero command: only the closing step beside ``last``."""
     if support.side == last.side:
         raise ConfigError(f"footprints: support and last must be of both sides, got two {last.side}")
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 0:
@@ -144,14 +147,19 @@ def footprints(support: Footprint, last: Footprint, command: Command, step_durat
     origin, theta = stance.frame(last)
     out, side = [], support.side
     if not command.zero:
-        dx, dy, dyaw = command.move(checks.positive("step_duration", step_duration))
+        T = checks.positive("step_duration", step_duration)
+        lead = "left" if command.vy > 0 else "right"
+        moves = {foot: Command(command.vx, 2.0 * command.vy if foot == lead else 0.0, command.wz).move(T)
+                 for foot in FEET}
         for k in range(steps):
             s = first if k == 0 else 1.0
+            dx, dy, dyaw = moves[side]
             origin, theta = origin + s * (rotation(theta) @ (dx, dy)), theta + s * dyaw
             out.append(stance.place(origin, theta, side))
             side = last.side if side == support.side else support.side
     close = stance.place(*stance.frame(out[-1] if out else last), side)
-    if out or np.hypot(*(close.xy - support.xy)) > _SAME[0] or abs(close.yaw - support.yaw) > _SAME[1]:
+    was = out[-2] if len(out) >= 2 else (last if out else support)  # where the closing foot stands
+    if np.hypot(*(close.xy - was.xy)) > _SAME[0] or abs(close.yaw - was.yaw) > _SAME[1]:
         out.append(close)
     return out
 
@@ -171,6 +179,7 @@ class VelocityPlanner:
         self.stance = Stance.of(*plan.footprints[:2])
         self.ahead = lookahead(preview, plan.gait.step_duration)
         self.command: Command | None = None
+        self._lifted = -1  # steps lifted off at the last re-plan
 
     def set(self, command: Command, t: float, clamp: bool = False) -> Command:
         """Follow ``command`` from ``t``: the steps lifting off after ``t`` re-planned. Returns the command
@@ -184,10 +193,10 @@ class VelocityPlanner:
         return command
 
     def update(self, t: float) -> bool:
-        """Top the plan up at ``t`` (a non-zero command, fewer steps than :attr:`ahead` left): True if re-planned."""
+        """Top the plan up at ``t`` (a non-zero command, a step lifted off since the last re-plan): True if re-planned."""
         if self.command is None or self.command.zero:
             return False
-        if self.plan.footstep_count - self.plan.steps_lifted(t + LIFT_TOLERANCE) > self.ahead:
+        if self.plan.steps_lifted(t + LIFT_TOLERANCE) == self._lifted:
             return False
         self._replan(self.command, t)
         return True
@@ -203,6 +212,7 @@ class VelocityPlanner:
             raise ConfigError(f"velocity: the walk would plan {len(prints) - 2} steps, more than a plan's "
                               f"{bounds.STEPS.hi} (bounds.STEPS)")
         plan.replan(t, prints)
+        self._lifted = kept - 2
 
 
 class VelocityControl:
@@ -346,10 +356,16 @@ def dry_run(schedule: Schedule, plan, dt: float, preview: float = 3.0, limits: V
     rows, i, k = schedule.rows, 0, 0
     while True:
         t = k * dt
-        while i < len(rows) and rows[i][0] <= t + LIFT_TOLERANCE:
-            planner.set(rows[i][1], t)
-            i += 1
-        planner.update(t)
+        try:
+            while i < len(rows) and rows[i][0] <= t + LIFT_TOLERANCE:
+                planner.set(rows[i][1], t)
+                i += 1
+            i_row = i - 1  # a failure now: topping the plan up with the last row's command
+            planner.update(t)
+        except ConfigError as exc:
+            row = schedule.rows[i if i < len(rows) and rows[i][0] <= t + LIFT_TOLERANCE else i_row]
+            raise ConfigError(f"{schedule.source}: at t = {t:g} s, following the row ({row[0]:g}, "
+                              f"{', '.join(f'{v:g}' for v in row[1].as_list())}): {exc}") from None
         if i == len(rows) and t >= plan.duration:
             return plan
         k += 1

@@ -42,11 +42,17 @@ def test_a_forward_command_walks_strides_of_vx_times_the_step_then_closes():
     np.testing.assert_allclose(xyyaw(first), [[0.0, -W, 0], [0.2, W, 0], [0.2, -W, 0]], atol=1e-12)
 
 
-def test_a_sidestep_moves_the_frame_vy_times_the_step_the_feet_alternating_their_gap():
-    prints = velocity.footprints(RIGHT, LEFT, Command(0.0, 0.05), 1.0, STANCE, 3)
-    np.testing.assert_allclose(xyyaw(prints), [[0, 0.05 - W, 0], [0, 0.10 + W, 0], [0, 0.15 - W, 0], [0, 0.15 + W, 0]],
+def test_a_sidestep_leads_with_the_foot_on_its_side_the_other_closing_to_the_standing_width():
+    """vy 0.05 m/s, 1 s steps: the left foot's steps move the frame 0.1 m left, the right foot's 0 (it closes)."""
+    prints = velocity.footprints(LEFT, RIGHT, Command(0.0, 0.05), 1.0, STANCE, 3)  # the left foot first
+    np.testing.assert_allclose(xyyaw(prints), [[0, 0.1 + W, 0], [0, 0.1 - W, 0], [0, 0.2 + W, 0], [0, 0.2 - W, 0]],
                                atol=1e-12)
-    footsteps.check([RIGHT, LEFT, *prints], *SOLE)  # no crossing, no overlap
+    footsteps.check([LEFT, RIGHT, *prints], *SOLE)  # no crossing, no overlap: never narrower than standing
+    prints = velocity.footprints(RIGHT, LEFT, Command(0.0, 0.05), 1.0, STANCE, 3)  # the trailing foot first
+    np.testing.assert_allclose(xyyaw(prints), [[0, -W, 0], [0, 0.1 + W, 0], [0, 0.1 - W, 0]], atol=1e-12)
+    # (its first step stays in place; no closing step: the right foot is already beside the left)
+    right = velocity.footprints(LEFT, RIGHT, Command(0.0, -0.05), 1.0, STANCE, 2)  # to the right: the right leads
+    np.testing.assert_allclose(xyyaw(right), [[0, W, 0], [0, -0.1 - W, 0], [0, -0.1 + W, 0]], atol=1e-12)
 
 
 def test_a_turn_in_place_turns_the_frame_wz_times_the_step_about_the_feet_midpoint():
