@@ -201,6 +201,20 @@ def test_set_velocity_on_jis_mpc_replans_its_plan_and_keeps_its_targets_now(g1):
     assert ctrl.velocity == Command(0.1, 0.0, 0.2)
 
 
+def test_set_velocity_on_is_mpc_steers_its_plan_between_steps(g1):
+    from jismpc.ismpc import ISMPC
+    from jismpc.walk_plan import velocity_plan
+
+    ctrl = ISMPC(g1, velocity_plan(g1, GAIT))
+    q, v = g1.q0.copy(), np.zeros(g1.nv)
+    assert ctrl.step(0.0, q, v).ok and ctrl.plan.footstep_count == 0  # standing: no command, no step
+    ctrl.set_velocity(0.0, 0.0, 0.2)  # at the last step's time, 0 s
+    assert ctrl.plan.footstep_count == ctrl._velocity.ahead + 1 and ctrl.plan.footprints[3].yaw == pytest.approx(0.2)
+    assert ctrl.step(0.01, q, v).ok
+    ctrl.set_velocity(0.0, 0.0, 0.0)
+    assert ctrl.plan.footstep_count == 0  # stopped before the first lift-off: nothing to close
+
+
 # --- the schedule ---------------------------------------------------------------------------------------
 
 GOOD = "# a comment\ntime,vx,vy,wz\n0, 0.2, 0, 0\n2.5 0.1 0.0 0.2  # turn\n\n4.5 0 0 0\n"
@@ -230,6 +244,15 @@ def test_a_bad_schedule_file_is_one_error_naming_the_file_and_line(tmp_path, tex
     with pytest.raises(ConfigError) as exc:
         read_schedule(tmp_path / "s.csv")
     assert needle in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_a_schedule_whose_footprints_the_checks_refuse_names_the_time_and_the_row():
+    """Soles 0.19 m wide 0.2 m apart: turning in place 0.4 rad a step makes them overlap; the plan is unchanged."""
+    plan = FootstepPlan.from_footsteps(GAIT.replace(steps=0), [RIGHT, LEFT], 0.2, 0.19, zmp_box=(0.1, 0.1))
+    with pytest.raises(ConfigError, match=r"^velocity_schedule: at t = 0 s, following the row \(0, 0, 0, 0.4\): "
+                                          r"footsteps\[3\] \(step 2 of 5, left\): the sole overlaps"):
+        velocity.dry_run(Schedule.of([(0, 0, 0, 0.4), (3, 0, 0, 0)]), plan, 0.01)
+    assert plan.footstep_count == 0
 
 
 def test_a_walk_config_checks_its_schedule_against_the_limits_and_other_sources():
