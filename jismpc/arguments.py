@@ -105,6 +105,16 @@ def target(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def robot(text: str):
+    """A built-in preset's name, a Python file defining a RobotPreset or package.module:NAME (jismpc.presets)."""
+    from .presets import load_preset
+
+    try:
+        return load_preset(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def file_path(text: str) -> Path:
     if not text.strip() or "\x00" in text:
         raise argparse.ArgumentTypeError(f"expected a file path, got {text!r}")

@@ -44,7 +44,8 @@ import numpy as np
 from . import bounds
 from .errors import ConfigError, JisMpcError
 from .plan import GAITS, GaitParams
-from .robot import ROBOTS
+from .presets import canonical, preset_of, preset_record, robot_name
+from .robot import RobotPreset
 from .run import CONTROLLERS, WalkConfig, walk, write_json
 
 MODES = ("bisect", "grid")
@@ -61,7 +62,7 @@ def _is_real(value: object) -> bool:
 class CampaignConfig:
     """Which pushes to try on which controllers; the defaults are the paper's (Sect. VII-C)."""
 
-    robot: str = "g1"
+    robot: str | RobotPreset = "g1"
     controllers: tuple[str, ...] = CONTROLLERS
     directions: int = 12
     forces: tuple[float, ...] = PAPER_FORCES
@@ -72,8 +73,7 @@ class CampaignConfig:
     after_push_s: float = 4.0  # the plan lasts at least time_s + after_push_s
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"robot: unknown {self.robot!r}; valid: {sorted(ROBOTS)}")
+        object.__setattr__(self, "robot", canonical(self.robot))  # a name, or a custom RobotPreset (jismpc.presets)
         if not isinstance(self.controllers, tuple) or not self.controllers:
             raise ConfigError(f"controllers: expected a non-empty tuple from {list(CONTROLLERS)}, got {self.controllers!r}")
         bad = [c for c in self.controllers if c not in CONTROLLERS]
@@ -126,7 +126,7 @@ def campaign_steps(gait: GaitParams, min_duration_s: float) -> int:
 class PushJob:
     """One campaign run: a walk of ``steps`` steps with one push."""
 
-    robot: str
+    robot: str | RobotPreset
     controller: str
     angle_deg: float
     force_n: float
@@ -407,7 +407,7 @@ def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = No
         searches[key].report(i, survived)
         t_end = result["sim_time_s"]
         before = bool(result["fell"] and t_end is not None and t_end <= job.time_s + 1e-9)
-        runs.append(asdict(job) | result | dict(survived=survived, fell_before_push=before))
+        runs.append(asdict(job) | dict(robot=robot_name(job.robot)) | result | dict(survived=survived, fell_before_push=before))
         progress.tick(f"{job.controller} from {job.angle_deg:g} deg, {job.force_n:g} N: "
                       f"{'survived' if survived else 'fell'}")
         return jobs_of(key)
@@ -422,7 +422,8 @@ def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = No
                         for c in config.controllers},
             runs=sorted(runs, key=lambda r: (r["controller"], r["angle_deg"], r["force_n"])),
             wall_time_s=time.perf_counter() - t0, interrupted=interrupted,
-            config=asdict(config) | dict(steps=steps, gait=PUSH_GAIT),
+            config=asdict(config) | dict(robot=robot_name(config.robot), steps=steps, gait=PUSH_GAIT),
+            robot_preset=preset_record(preset_of(config.robot)),
         )
 
     out_dir.mkdir(parents=True, exist_ok=True)

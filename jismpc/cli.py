@@ -20,14 +20,15 @@ from pathlib import Path
 # OpenBLAS threads made a 260x260 factorization 2x slower at the median and 300x at p95.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from .arguments import add_out, bounded, file_path, number, push, step, target, values
+from .arguments import add_out, bounded, file_path, number, push, robot, step, target, values
 from .errors import ConfigError, JisMpcError
 from .zmp_height import ZMP_HEIGHTS
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
-_ROBOT_HELP = "humanoid model (default %(default)s)"
+_ROBOT_HELP = ("humanoid: a preset ({}), a Python file defining a RobotPreset, or package.module:NAME "
+               "(docs/your-robot.md; default %(default)s)")
 _WORKERS_HELP = "parallel runs (default: the cores this process may use)"
 _QUIET_HELP = "no progress lines on stderr"
 
@@ -45,7 +46,7 @@ def _robot_and_gait(parser: argparse.ArgumentParser) -> None:
     from .plan import GAITS
     from .robot import ROBOTS
 
-    parser.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    parser.add_argument("--robot", type=robot, default="g1", metavar="ROBOT", help=_ROBOT_HELP.format(", ".join(sorted(ROBOTS))))
     parser.add_argument("--gait", choices=list(GAITS), default="standard",
                         help="gait preset (docs/experiments.md): "
                              + "; ".join(f"{name} {g.speed:g} m/s, {g.step_duration:g} s steps" for name, g in GAITS.items())
@@ -121,7 +122,7 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("diagnose", help="which constraints of a saved QP conflict (a run folder's qp_failure.npz)")
     d.add_argument("path", type=Path, help="a .npz written by QP.save, or a run folder holding qp_failure.npz")
     c = sub.add_parser("push-campaign", help="largest push survived per direction (the paper's Fig. 4)")
-    c.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    c.add_argument("--robot", type=robot, default="g1", metavar="ROBOT", help=_ROBOT_HELP.format(", ".join(sorted(ROBOTS))))
     c.add_argument("--controllers", default="jis,is",
                    help="comma-separated controllers to push, from jis (JIS-MPC) and is (IS-MPC) (default %(default)s)")
     c.add_argument("--directions", type=bounded(bounds.DIRECTIONS), default=12,
@@ -154,7 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("experiment", help="reproduce an experiment of the paper's Sect. VII")
     e.add_argument("name", choices=("gaits", "joint-limits", "tracking", "push-campaign"),
                    help="which experiment (docs/experiments.md)")
-    e.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    e.add_argument("--robot", type=robot, default="g1", metavar="ROBOT", help=_ROBOT_HELP.format(", ".join(sorted(ROBOTS))))
     e.add_argument("--workers", type=bounded(bounds.WORKERS), default=None, help=_WORKERS_HELP)
     e.add_argument("--sim", choices=SIMULATORS, default="dart",
                    help="ideal: the runs without a simulator (jismpc walk --sim ideal); not for push-campaign "
@@ -162,7 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_out(e, "experiment-<name>")
     e.add_argument("--quiet", action="store_true", help=_QUIET_HELP)
     s = sub.add_parser("sweep", help="the walking region: walk a grid of gaits, write region.json and region.png")
-    s.add_argument("--robot", choices=sorted(ROBOTS), default="g1", help=_ROBOT_HELP)
+    s.add_argument("--robot", type=robot, default="g1", metavar="ROBOT", help=_ROBOT_HELP.format(", ".join(sorted(ROBOTS))))
     s.add_argument("--controller", choices=CONTROLLERS, default="jis",
                    help="jis: JIS-MPC; is: the IS-MPC baseline (default %(default)s)")
     s.add_argument("--speeds", type=values(bounds.SPEED), default="0:0.6:0.1",

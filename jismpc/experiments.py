@@ -21,7 +21,8 @@ import pinocchio as pin
 
 from .campaign import CampaignConfig, Progress, run_campaign, run_jobs
 from .errors import ConfigError, JisMpcError
-from .robot import ROBOTS, Robot
+from .presets import canonical
+from .robot import Robot, RobotPreset
 from .run import WalkConfig, outcome, walk, write_json
 
 # metric(robot, log) -> (numbers for the table row, (t, y, y label) to plot)
@@ -161,14 +162,13 @@ def run_walk(job: WalkJob) -> dict:
     return dict(row=row, trace=trace, summary=s)
 
 
-def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: bool = False, robot: str = "g1",
+def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: bool = False, robot: str | RobotPreset = "g1",
                    executor: str = "process", scheduler: str | None = None, simulator: str = "dart") -> dict:
     """Run experiment ``name`` (one of NAMES) on ``robot``, in DART or the ideal loop (``simulator``, see
     jismpc.ideal); write its json and png into ``out_dir``."""
     if name not in NAMES:
         raise ConfigError(f"name: unknown experiment {name!r}; valid: {list(NAMES)}")
-    if robot not in ROBOTS:
-        raise ConfigError(f"robot: unknown {robot!r}; valid: {sorted(ROBOTS)}")
+    robot = canonical(robot)  # a name, or a custom RobotPreset (jismpc.presets)
     if name == "push-campaign" and simulator != "dart":
         raise ConfigError("simulator: the push campaign needs DART (the ideal loop applies no forces)")
     out_dir = Path(out_dir)
@@ -197,11 +197,11 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
     try:
         run_jobs(run_walk, jobs, on_result, executor=executor, workers=workers, scheduler=scheduler)
     except KeyboardInterrupt:  # the rows of the runs done, then pass it on
-        write_json(out_dir / f"{name}.json", dict(experiment=name, robot=robot, simulator=simulator, interrupted=True,
+        write_json(out_dir / f"{name}.json", dict(experiment=name, robot=str(robot), simulator=simulator, interrupted=True,
                                                   rows=[results[label]["row"] for label in exp.runs if label in results]))
         raise
     rows = [results[label]["row"] for label in exp.runs]
-    table = dict(experiment=name, description=exp.description, robot=robot, simulator=simulator, rows=rows,
+    table = dict(experiment=name, description=exp.description, robot=str(robot), simulator=simulator, rows=rows,
                  difference=_difference(exp, {r["label"]: r for r in rows}), wall_time_s=time.perf_counter() - t0)
     write_json(out_dir / f"{name}.json", table)
     plot_traces({label: results[label]["trace"] for label in exp.runs}, {r["label"]: r for r in rows},

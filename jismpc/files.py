@@ -72,7 +72,10 @@ def read_summary(file: Path) -> dict:
     for key, kind in (("robot", str), ("controller", str), ("gait", dict), ("footsteps_planned", list)):
         if not isinstance(summary.get(key), kind):
             raise ConfigError(f"{file}: key {key!r} must be a {kind.__name__}, got {summary.get(key)!r}")
-    if summary["robot"] not in ROBOTS:
+    if "robot_preset" in summary:  # how the run's robot is rebuilt (jismpc.presets)
+        if not (isinstance(summary["robot_preset"], dict) and summary["robot_preset"].get("name") == summary["robot"]):
+            raise ConfigError(f"{file}: robot_preset must be an object naming the robot {summary['robot']!r}")
+    elif summary["robot"] not in ROBOTS:  # a run folder of an earlier release: built-in robots only
         raise ConfigError(f"{file}: robot: unknown {summary['robot']!r}; valid robots: {sorted(ROBOTS)}")
     if summary["controller"] not in CONTROLLERS:
         raise ConfigError(f"{file}: controller: unknown {summary['controller']!r}; valid: {list(CONTROLLERS)}")

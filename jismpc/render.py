@@ -3,7 +3,7 @@ and a headless strip of side-view snapshots like the paper's Figs. 1-3."""
 
 from __future__ import annotations
 
-import functools
+import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +18,8 @@ from matplotlib.patches import FancyArrowPatch, Polygon
 
 from jismpc.errors import ConfigError
 from jismpc.files import LOG_COLUMNS, is_number, read_log, read_summary  # noqa: F401 (LOG_COLUMNS: the format)
-from jismpc.robot import Robot
+from jismpc.presets import preset_from_record, preset_of, preset_record
+from jismpc.robot import Robot, RobotPreset
 from jismpc.runs import save_figure
 
 CONTROLLER_LABELS = {"jis": "JIS-MPC", "is": "IS-MPC"}
@@ -70,8 +71,15 @@ def load_run(run_dir: str | Path) -> RunLog:
         raise ConfigError(f"run_dir {str(path)!r} is not a folder; expected a `jismpc walk --out` folder "
                           f"holding log.csv and summary.json")
     summary = read_summary(path / "summary.json")
-    robot = Robot(summary["robot"])
+    robot = Robot(run_preset(summary, path / "summary.json"))
     return RunLog(path, summary, read_log(path / "log.csv", robot.joint_names), robot)
+
+
+def run_preset(summary: dict, where: Path) -> RobotPreset | str:
+    """The robot preset a run's summary records (its robot_preset; an earlier release's run: its robot's name)."""
+    if "robot_preset" not in summary:
+        return summary["robot"]
+    return preset_from_record(summary["robot_preset"], str(where))
 
 
 def frame_rows(t: np.ndarray, fps: float) -> np.ndarray:
@@ -153,19 +161,28 @@ def simplify(mesh: Mesh, cell: float) -> Mesh:
     return Mesh(vertices[used], tris.reshape(-1, 3))
 
 
-def visual_scene(robot_name: str, cell: float) -> VisualScene:
-    """The visual geometry of Robot(robot_name), each mesh simplified at `cell` (m); visuals are shared
-    with a per-robot cache: do not modify them."""
-    scene = _full_visual_scene(robot_name)
+def visual_scene(robot: RobotPreset | str, cell: float) -> VisualScene:
+    """The visual geometry of Robot(robot), each mesh simplified at `cell` (m); visuals are shared
+    with a per-model cache: do not modify them."""
+    preset = preset_of(robot)
+    scene = _full_visual_scene(json.dumps(preset_record(preset)["model"], sort_keys=True), preset)
     return VisualScene(tuple(simplify(m, cell) for m in scene.meshes), scene.visuals, scene.joints)
 
 
-@functools.cache
-def _full_visual_scene(robot_name: str) -> VisualScene:
-    """The URDF's visual geometry, reduced like Robot(robot_name): locked joints fold into their parents."""
-    robot = Robot(robot_name)
+_SCENES: dict[str, VisualScene] = {}
+
+
+def _full_visual_scene(key: str, preset: RobotPreset) -> VisualScene:
+    """The URDF's visual geometry, reduced like Robot(preset): locked joints fold into their parents; cached
+    by ``key``, the preset's model fields."""
+    if key not in _SCENES:
+        _SCENES[key] = _build_visual_scene(Robot(preset))
+    return _SCENES[key]
+
+
+def _build_visual_scene(robot: Robot) -> VisualScene:
     full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
-    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.VISUAL, package_dirs=[str(robot.package_dir)])
+    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.VISUAL, package_dirs=robot.package_dirs)
     q_lock = pin.neutral(full)
     for name, value in robot.locked_joints.items():
         q_lock[full.joints[full.getJointId(name)].idx_q] = value

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.metadata
 import pathlib
+import re
 from dataclasses import dataclass, field, fields
 
 import numpy as np
@@ -16,9 +17,20 @@ from jismpc.errors import ConfigError
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
 
+_SEQUENCES = ("actuated_joints", "sole_offset", "right_sole_offset", "zmp_box", "balance_joints", "elbows",
+              "package_dirs")  # fields stored as tuples (a list given is converted)
+_NAMES = ("name", "urdf", "left_foot", "right_foot", "torso")  # fields that are non-empty strings
+
+
 @dataclass(frozen=True)
 class RobotPreset:
-    """Everything robot-specific: which URDF, which joints stay actuated, feet, posture, weights."""
+    """Everything robot-specific: which URDF, which joints stay actuated, feet, posture, weights.
+
+    ``urdf``: a path relative to example-robot-data's ``robots/`` folder, or the absolute path of a URDF of
+    your own, whose ``package://NAME/...`` meshes are looked up as ``DIR/NAME/...`` for DIR in
+    ``package_dirs`` (then example-robot-data's). ``sole_offset``: the left sole's center in the left foot
+    frame; the right's is ``right_sole_offset``, by default its mirror image (y negated). ``str(preset)``
+    is its name. docs/your-robot.md writes one."""
 
     name: str
     urdf: str
@@ -37,24 +49,54 @@ class RobotPreset:
     elbows: tuple[str, str] = ()  # (left, right) elbow joints: where the arm swing is measured
     mpc: dict = field(default_factory=dict)  # MPCParams overrides for this robot (e.g. weights); {}: the paper's
     gaits: dict = field(default_factory=dict)  # gait name -> GaitTuning: what this robot changes in that preset
+    package_dirs: tuple[str, ...] = ()  # folders holding the packages of an own URDF's package:// meshes
+    right_sole_offset: tuple[float, float, float] | None = None  # None: sole_offset with y negated
+
+    def __str__(self) -> str:
+        return self.name
 
     def __post_init__(self):
-        if not self.name or not self.urdf:
-            raise ConfigError("RobotPreset: name and urdf must be non-empty")
+        for name in _SEQUENCES:
+            value = getattr(self, name)
+            if isinstance(value, (list, tuple, np.ndarray)):
+                object.__setattr__(self, name, tuple(v.item() if isinstance(v, np.generic) else v for v in value))
+            elif not (name == "right_sole_offset" and value is None):
+                raise ConfigError(f"RobotPreset {getattr(self, 'name', '?')}: {name} must be a tuple, got {value!r}")
+        for name in _NAMES:
+            if not isinstance(getattr(self, name), str) or not getattr(self, name):
+                raise ConfigError(f"RobotPreset {self.name!r}: {name} must be a non-empty string, "
+                                  f"got {getattr(self, name)!r}")
+        strings = (("actuated_joints", self.actuated_joints), ("balance_joints", self.balance_joints),
+                   ("elbows", self.elbows), ("package_dirs", self.package_dirs))
+        for what, names in strings:
+            if not all(isinstance(n, str) and n for n in names):
+                raise ConfigError(f"RobotPreset {self.name}: {what} must hold non-empty strings, got {names!r}")
+        for what, values in (("posture", self.posture), ("joint_regulation", self.joint_regulation)):
+            if not isinstance(values, dict) or not all(
+                    isinstance(k, str) and isinstance(v, (int, float)) and np.isfinite(v) for k, v in values.items()):
+                raise ConfigError(f"RobotPreset {self.name}: {what} must map joint names to finite numbers, "
+                                  f"got {values!r}")
+        if len(self.elbows) not in (0, 2):
+            raise ConfigError(f"RobotPreset {self.name}: elbows must be () or (left, right), got {self.elbows!r}")
         if len(set(self.actuated_joints)) != len(self.actuated_joints) or not self.actuated_joints:
             raise ConfigError(f"RobotPreset {self.name}: actuated_joints must be non-empty and unique")
         if not (self.sole_length > 0 and self.sole_width > 0):
             raise ConfigError(f"RobotPreset {self.name}: sole_length and sole_width must be > 0")
-        if len(self.sole_offset) != 3 or not np.all(np.isfinite(self.sole_offset)):
-            raise ConfigError(f"RobotPreset {self.name}: sole_offset must be a finite 3-vector")
-        if len(self.zmp_box) != 2 or min(self.zmp_box) <= 0:
+        for what in ("sole_offset", "right_sole_offset"):
+            offset = getattr(self, what)
+            if offset is not None and not (len(offset) == 3 and all(isinstance(x, (int, float)) for x in offset)
+                                           and np.all(np.isfinite(offset))):
+                raise ConfigError(f"RobotPreset {self.name}: {what} must be a finite 3-vector (m), got {offset!r}")
+        if (len(self.zmp_box) != 2 or not all(isinstance(x, (int, float)) and np.isfinite(x) for x in self.zmp_box)
+                or min(self.zmp_box) <= 0):
             raise ConfigError(f"RobotPreset {self.name}: zmp_box must be two positive sizes (x, y)")
         if (self.zmp_box[0] + 2 * self.zmp_margin > self.sole_length + 1e-12
                 or self.zmp_box[1] + 2 * self.zmp_margin > self.sole_width + 1e-12):
             raise ConfigError(
                 f"RobotPreset {self.name}: zmp_box {self.zmp_box} does not fit in the sole "
                 f"({self.sole_length} x {self.sole_width}) with margin {self.zmp_margin}")
-        for what, names in (("joint_regulation", self.joint_regulation), ("balance_joints", self.balance_joints)):
+        for what, names in (("joint_regulation", self.joint_regulation), ("balance_joints", self.balance_joints),
+                            ("elbows", self.elbows)):
             unknown = sorted(set(names) - set(self.actuated_joints))
             if unknown:
                 raise ConfigError(f"RobotPreset {self.name}: {what} names non-actuated joints {unknown}; "
@@ -73,6 +115,12 @@ class RobotPreset:
                 raise ConfigError(f"RobotPreset {self.name}: gaits[{gait!r}] must be a GaitTuning")
             _check_fields(f"RobotPreset {self.name}: gaits[{gait!r}].gait", tuning.gait, GaitParams)
             _check_fields(f"RobotPreset {self.name}: gaits[{gait!r}].mpc", tuning.mpc, MPCParams)
+
+    def sole_offsets(self) -> dict[str, np.ndarray]:
+        """Each sole's center in its foot frame ("left", "right"): the right one mirrored unless given."""
+        left = np.asarray(self.sole_offset, dtype=np.float64)
+        right = left * [1.0, -1.0, 1.0] if self.right_sole_offset is None else np.asarray(self.right_sole_offset, float)
+        return {"left": left, "right": right}
 
 
 @dataclass(frozen=True)
@@ -93,11 +141,13 @@ def _check_fields(what: str, overrides: object, cls: type) -> None:
         raise ConfigError(f"{what} must map {cls.__name__} fields to values; unknown {unknown!r}; valid: {valid}")
 
 
-def _paper_regulation(chest_pitch: str, chest_yaw: str, shoulder_pitch: tuple[str, str],
+def _paper_regulation(chest_pitch: str | None, chest_yaw: str, shoulder_pitch: tuple[str, str],
                       shoulder_roll: tuple[str, str], elbow: tuple[str, str],
                       hip_yaw: tuple[str, str]) -> dict[str, float]:
-    """W_qj of paper Sect. VII: 1e-3 x {chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5}."""
+    """W_qj of paper Sect. VII: 1e-3 x {chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5}
+    (``chest_pitch`` None: a robot without one)."""
     weights = {chest_pitch: 10.0, chest_yaw: 5.0}
+    weights.pop(None, None)
     for names, w in ((shoulder_pitch, 10.0), (shoulder_roll, 50.0), (elbow, 5.0), (hip_yaw, 5.0)):
         weights.update({n: w for n in names})
     return {n: 1e-3 * w for n, w in weights.items()}
@@ -219,11 +269,39 @@ def package_share_dir() -> pathlib.Path:
 
 
 def _preset(preset: RobotPreset | str) -> RobotPreset:
-    if isinstance(preset, RobotPreset):
-        return preset
-    if preset not in ROBOTS:
-        raise ConfigError(f"unknown robot {preset!r}; valid robots: {sorted(ROBOTS)}")
-    return ROBOTS[preset]
+    from .presets import preset_of  # names: the built-in presets, then those this process has met
+
+    return preset_of(preset)
+
+
+def urdf_path(preset: RobotPreset) -> pathlib.Path:
+    """The preset's URDF file: its own absolute path, or example-robot-data's ``robots/`` folder's."""
+    path = pathlib.Path(preset.urdf).expanduser()
+    if path.is_absolute():
+        if not path.is_file():
+            raise ConfigError(f"preset {preset.name}: URDF {path} not found")
+        return path
+    robots = package_share_dir() / "example-robot-data" / "robots"
+    if not (robots / path).is_file():
+        raise ConfigError(f"preset {preset.name}: URDF {preset.urdf!r} not found in example-robot-data's "
+                          f"{robots}; a URDF of your own: give its absolute path")
+    return robots / path
+
+
+_PACKAGE_URI = re.compile(r"package://([^/\"'\s]+)/")
+
+
+def package_folders(preset: RobotPreset, urdf: pathlib.Path) -> dict[str, pathlib.Path]:
+    """Each ``package://NAME/`` of the URDF -> the folder DIR/NAME, DIR from the preset's package_dirs, then
+    example-robot-data's; a package found nowhere is left out (its meshes are visuals only: the simulator's
+    contacts are the sole boxes)."""
+    dirs = [pathlib.Path(d).expanduser() for d in preset.package_dirs] + [package_share_dir()]
+    found = {}
+    for name in sorted(set(_PACKAGE_URI.findall(urdf.read_text(errors="replace")))):
+        folder = next((d / name for d in dirs if (d / name).is_dir()), None)
+        if folder is not None:
+            found[name] = folder
+    return found
 
 
 def _full_configuration(model: pin.Model, posture: dict[str, float]) -> np.ndarray:
@@ -241,8 +319,9 @@ def _full_configuration(model: pin.Model, posture: dict[str, float]) -> np.ndarr
 
 def _sole_frames(model: pin.Model, preset: RobotPreset) -> None:
     """Add the `left_sole`/`right_sole` operational frames at the sole centers."""
-    offset = pin.SE3(np.eye(3), np.asarray(preset.sole_offset, dtype=np.float64))
-    for sole, foot in (("left_sole", preset.left_foot), ("right_sole", preset.right_foot)):
+    offsets = preset.sole_offsets()
+    for side, foot in (("left", preset.left_foot), ("right", preset.right_foot)):
+        sole, offset = f"{side}_sole", pin.SE3(np.eye(3), offsets[side])
         if not model.existFrame(foot):
             raise ConfigError(f"foot frame {foot!r} not in the model; valid: {[f.name for f in model.frames]}")
         parent = model.getFrameId(foot)
@@ -286,10 +365,15 @@ class Robot:
         self.preset = _preset(preset)
         self.name = self.preset.name
         self.package_dir = package_share_dir()
-        self.urdf_path = self.package_dir / "example-robot-data" / "robots" / self.preset.urdf
-        if not self.urdf_path.is_file():
-            raise ConfigError(f"preset {self.name}: URDF {self.urdf_path} not found")
-        full = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
+        self.urdf_path = urdf_path(self.preset)
+        # package name -> folder, for the URDF's package:// meshes; package_dirs: their parents (Pinocchio's)
+        self.packages = package_folders(self.preset, self.urdf_path)
+        self.package_dirs = [str(pathlib.Path(d).expanduser()) for d in self.preset.package_dirs] + [str(self.package_dir)]
+        try:
+            full = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
+        except (RuntimeError, ValueError) as exc:
+            raise ConfigError(f"preset {self.name}: Pinocchio cannot read the URDF {self.urdf_path}: "
+                              f"{str(exc).strip()}") from None
         self.model, self.locked_joints = self._reduce(full)
         _sole_frames(self.model, self.preset)
         self.data = self.model.createData()

@@ -22,7 +22,8 @@ from . import footsteps as fsteps
 from .errors import ConfigError
 from .estimation import CoMKalmanFilter, KalmanConfig
 from .plan import GAITS, FootstepPlan, GaitParams
-from .robot import ROBOTS, GaitTuning, Robot
+from .presets import canonical, preset_of, preset_record
+from .robot import GaitTuning, Robot, RobotPreset
 from .runs import write_json, write_log
 from .swings import swing_report
 from .walk_plan import check_footsteps, final_base_pose_error, footsteps_report, make_plan
@@ -35,7 +36,7 @@ SIMULATORS = ("dart", "ideal")  # jismpc.sim.Simulation, jismpc.ideal.IdealLoop
 class WalkConfig:
     """One run: which robot, gait (preset + explicit overrides), controller and disturbance."""
 
-    robot: str = "g1"
+    robot: str | RobotPreset = "g1"  # a built-in preset's name or a RobotPreset (jismpc.presets)
     gait: str = "standard"
     gait_overrides: dict = field(default_factory=dict)  # GaitParams fields, e.g. {"speed": 0.2}
     controller: str = "jis"
@@ -59,8 +60,7 @@ class WalkConfig:
     deadline_ms: float = 0.0
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"robot: unknown {self.robot!r}; valid: {sorted(ROBOTS)}")
+        object.__setattr__(self, "robot", canonical(self.robot))  # a built-in preset as its name
         if self.gait not in GAITS:
             raise ConfigError(f"gait: unknown {self.gait!r}; valid: {sorted(GAITS)}")
         if self.controller not in CONTROLLERS:
@@ -97,7 +97,7 @@ class WalkConfig:
 
     def tuning(self) -> GaitTuning:
         """What the robot preset changes in this gait preset (none with ``gait_tuning=False``)."""
-        return ROBOTS[self.robot].gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
+        return preset_of(self.robot).gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
 
 
 def _settings(controller: str) -> set[str]:
@@ -208,6 +208,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,
                            q_start)
     summary["interrupted"] = interrupted
+    summary["robot_preset"] = preset_record(robot.preset)  # how to rebuild the robot (jismpc.render.load_run)
     summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure and not interrupted)
     if out_dir is not None:
         out_dir = Path(out_dir)

@@ -187,7 +187,8 @@ def _load_skeleton(robot: Robot) -> dart.dynamics.Skeleton:
     """The robot's URDF in DART, collision shapes dropped; massless links (no inertial tag, or
     mass 0) get a negligible inertia instead of DART's default 1 kg or a singular one."""
     loader = dart.utils.DartLoader()
-    loader.addPackageDirectory("example-robot-data", str(robot.package_dir / "example-robot-data"))
+    for package, folder in robot.packages.items():  # the URDF's package:// meshes (jismpc.robot.package_folders)
+        loader.addPackageDirectory(package, str(folder))
     options = dart.utils.DartLoader.Options()
     options.mDefaultInertia = _negligible_inertia()
     loader.setOptions(options)

@@ -26,7 +26,8 @@ from . import bounds
 from .campaign import Progress, run_jobs
 from .errors import ConfigError
 from .experiments import WalkJob, run_walk
-from .robot import ROBOTS
+from .presets import canonical, preset_of, preset_record, robot_name
+from .robot import RobotPreset
 from .run import CONTROLLERS, SIMULATORS, WalkConfig, write_json
 
 SWEEP_GAIT = "standard"  # the preset whose timing the grid overrides (its other settings stay)
@@ -37,7 +38,7 @@ STATUSES = ("walked", "fell", "not walked", "skipped")  # "not walked": standing
 class SweepConfig:
     """The grid and how each of its gaits is walked."""
 
-    robot: str = "g1"
+    robot: str | RobotPreset = "g1"
     controller: str = "jis"
     speeds: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
     step_durations: tuple[float, ...] = (0.5, 0.6, 0.8, 1.0)
@@ -47,8 +48,7 @@ class SweepConfig:
     simulator: str = "dart"
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"robot: unknown {self.robot!r}; valid: {sorted(ROBOTS)}")
+        object.__setattr__(self, "robot", canonical(self.robot))  # a name, or a custom RobotPreset (jismpc.presets)
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
         if self.simulator not in SIMULATORS:
@@ -119,8 +119,9 @@ def run_sweep(config: SweepConfig, out_dir: Path, workers: int | None = None, qu
     t0 = time.perf_counter()
 
     def table(interrupted: bool) -> dict:
-        return dict(robot=config.robot, controller=config.controller, simulator=config.simulator,
-                    grid=asdict(config) | dict(gait_preset=SWEEP_GAIT), command=command,
+        return dict(robot=robot_name(config.robot), controller=config.controller, simulator=config.simulator,
+                    robot_preset=preset_record(preset_of(config.robot)),
+                    grid=asdict(config) | dict(robot=robot_name(config.robot), gait_preset=SWEEP_GAIT), command=command,
                     walked=sum(r["walked"] for r in records.values()), gaits_run=len(jobs),
                     wall_time_s=time.perf_counter() - t0, interrupted=interrupted,
                     gaits=[records[g["label"]] for g in gaits])
