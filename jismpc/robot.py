@@ -162,6 +162,16 @@ _G1_ARMS = _legs("{side}_{joint}_joint", ("shoulder_pitch", "shoulder_roll", "el
 _TALOS_LEGS = _legs("leg_{side}_{joint}_joint", tuple(str(i) for i in range(1, 7)))
 _TALOS_ARMS = _legs("arm_{side}_{joint}_joint", ("1", "2", "4"))
 
+
+def _sides(joints: tuple[str, ...]) -> tuple[str, ...]:
+    return tuple(f"{side}{j}" for side in "LR" for j in joints)
+
+
+_ROMEO_LEGS = _sides(("HipYaw", "HipRoll", "HipPitch", "KneePitch", "AnklePitch", "AnkleRoll"))
+# Aldebaran's names: with the arm hanging, ShoulderYaw swings it sideways (the others' shoulder roll) and
+# ElbowYaw bends the elbow (ElbowRoll turns the forearm about the upper arm: locked)
+_ROMEO_ARMS = _sides(("ShoulderPitch", "ShoulderYaw", "ElbowYaw"))
+
 # MPCParams overrides both presets share (measured in DART, docs/limitations.md). On G1, standard
 # gait: with the paper's weights the QP sequence diverges at the first full stride even in a kinematic
 # rollout; the acceleration weight (1e-2) keeps it bounded, the CoM-height weight (100) keeps the height
@@ -254,6 +264,37 @@ ROBOTS: dict[str, RobotPreset] = {
         # measured in DART, 10 steps: with _WALK_WEIGHTS the standard and short-step gaits walk with the torso
         # within 0.12 rad; with the paper's weights they walk leaning up to 0.59 rad (standard), and with the
         # paper's plus w_feet_vel 50 (an earlier release's preset) the short-step falls at 3.05 s
+        mpc=dict(_WALK_WEIGHTS),
+    ),
+    "romeo": RobotPreset(
+        name="romeo",
+        urdf="romeo_description/urdf/romeo_small.urdf",  # romeo.urdf: the same robot with finger joints
+        actuated_joints=_ROMEO_LEGS + ("TrunkYaw",) + _ROMEO_ARMS,
+        left_foot="l_ankle",
+        right_foot="r_ankle",
+        # the foot's collision mesh is flat underneath, 1-4 mm above the URDF's l_sole frame (0.0684 m below
+        # the ankle): x in [-0.0735, 0.1206], y in [-0.0488, 0.0618] on the left foot (the outer side wider),
+        # mirrored on the right (docs/robots.md). The sole is that rectangle, trimmed to whole millimetres
+        sole_length=0.19,
+        sole_width=0.11,
+        sole_offset=(0.0235, 0.0065, -0.0675),
+        torso="torso",
+        posture={
+            # knees 0.85 rad (the SRDF's half_sitting: 0.70), the SRDF's arms (wrists, forearm turns locked there)
+            "LHipPitch": -0.425, "RHipPitch": -0.425, "LKneePitch": 0.85, "RKneePitch": 0.85,
+            "LAnklePitch": -0.425, "RAnklePitch": -0.425,
+            "LShoulderPitch": 1.5, "RShoulderPitch": 1.5, "LShoulderYaw": 0.6, "RShoulderYaw": -0.6,
+            "LElbowRoll": -0.5, "RElbowRoll": 0.5, "LElbowYaw": -1.05, "RElbowYaw": 1.05,
+            "LWristRoll": -0.4, "RWristRoll": -0.4, "LWristYaw": -0.3, "RWristYaw": -0.3,
+            "LWristPitch": -0.2, "RWristPitch": -0.2,
+        },
+        # the paper's W_qj; Romeo's trunk turns about its yaw axis only (no chest pitch joint)
+        joint_regulation=_paper_regulation(
+            None, "TrunkYaw", ("LShoulderPitch", "RShoulderPitch"), ("LShoulderYaw", "RShoulderYaw"),
+            ("LElbowYaw", "RElbowYaw"), ("LHipYaw", "RHipYaw")),
+        zmp_box=(0.1, 0.08),
+        balance_joints=("LHipPitch", "RHipPitch", "LAnklePitch", "RAnklePitch"),
+        elbows=("LElbowYaw", "RElbowYaw"),
         mpc=dict(_WALK_WEIGHTS),
     ),
 }
