@@ -2,8 +2,8 @@
 
 A robot is a built-in preset's name (jismpc.robot.ROBOTS) or a :class:`~jismpc.robot.RobotPreset` object; the
 command line's ``--robot`` also takes a Python file defining one (its ``PRESET``, or its only RobotPreset) or
-``package.module:NAME`` (:func:`load_preset`). A custom preset's name must not be a built-in one's unless it is
-that preset. Names of custom presets this process has met (``Robot(preset)``, a run folder read back) resolve
+``package.module:NAME`` (:func:`load_preset`). A run's preset (WalkConfig.robot) must not take a built-in
+preset's name unless it is that preset: its run folder names its robot. Names of custom presets this process has met (``Robot(preset)``, a run folder read back) resolve
 to them too, so that what gets a robot's name (the replay's scene) finds it.
 
 Every run's summary.json holds :func:`preset_record`: the preset's name, where it came from (built-in, a file
@@ -57,9 +57,11 @@ def canonical(robot: RobotPreset | str) -> RobotPreset | str:
 
 
 def preset_of(robot: RobotPreset | str) -> RobotPreset:
-    """The RobotPreset of a name (built-in, or a custom preset met in this process) or of a preset."""
+    """The RobotPreset of a name (built-in, or a custom preset met in this process) or of a preset (Robot()
+    takes any; one named like a built-in preset is not remembered by name)."""
     if isinstance(robot, RobotPreset):
-        canonical(robot)
+        if robot.name not in ROBOTS:
+            _MET[robot.name] = robot
         return robot
     if isinstance(robot, str):
         if robot in ROBOTS:

@@ -295,7 +295,11 @@ ROBOTS: dict[str, RobotPreset] = {
         zmp_box=(0.1, 0.08),
         balance_joints=("LHipPitch", "RHipPitch", "LAnklePitch", "RAnklePitch"),
         elbows=("LElbowYaw", "RElbowYaw"),
-        mpc=dict(_WALK_WEIGHTS),
+        # the shared weights; the hip yaws regulated as G1's, for the same reason (the trunk yaw turns between
+        # pelvis and torso): with the paper's 5e-3 the pelvis yaw wandered +-0.2 rad of the hip yaws' +-0.26 in
+        # the 0.2 m/s gait and 0.23 in the standard one before its fall; with 0.5, +-0.05 (ideal loop, 8 steps,
+        # docs/robots.md)
+        mpc={**_WALK_WEIGHTS, "joint_weights": {"LHipYaw": 0.5, "RHipYaw": 0.5}},
     ),
 }
 

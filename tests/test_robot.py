@@ -14,7 +14,7 @@ from jismpc.errors import ConfigError
 from jismpc.robot import ROBOTS, GaitTuning, Robot
 
 NAMES = sorted(ROBOTS)
-COM_HEIGHT = {"g1": (0.6, 0.7), "talos": (0.85, 1.0)}
+COM_HEIGHT = {"g1": (0.6, 0.7), "talos": (0.85, 1.0), "romeo": (0.6, 0.7)}
 
 
 @pytest.fixture(scope="module", params=NAMES)
@@ -56,13 +56,14 @@ def test_reduced_to_paper_joints(robot: Robot):
 
 
 # the paper's W_qj x 1e3 (chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5); G1 holds its
-# waist pitch 50x stronger (its preset says why)
-PAPER_W_QJ = {"talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50], "g1": [5, 5, 5, 5, 5, 10, 10, 50, 50, 500]}
+# waist pitch 50x stronger (its preset says why); Romeo has no chest pitch joint
+PAPER_W_QJ = {"talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50], "g1": [5, 5, 5, 5, 5, 10, 10, 50, 50, 500],
+              "romeo": [5, 5, 5, 5, 5, 10, 10, 50, 50]}
 
 
 def test_joint_regulation_weights_match_paper(robot: Robot):
     w = robot.joint_regulation_weights
-    assert np.count_nonzero(w) == 10
+    assert np.count_nonzero(w) == len(PAPER_W_QJ[robot.name])
     assert sorted(w[w > 0] * 1e3) == pytest.approx(PAPER_W_QJ[robot.name])
     for name, weight in robot.preset.joint_regulation.items():
         assert w[robot.joint_index(name)] == weight
@@ -219,11 +220,35 @@ def _rectangle(center, length: float, width: float) -> np.ndarray:
     return np.array(center) + np.array([[sx * length / 2, sy * width / 2] for sx in (-1, 1) for sy in (-1, 1)])
 
 
+def foot_collision_mesh_points(robot: Robot, foot: str) -> np.ndarray:
+    """Vertices of the foot link's collision mesh, in the foot frame (Pinocchio's geometry of the URDF)."""
+    from jismpc.render import _triangles
+
+    full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
+    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION, package_dirs=robot.package_dirs)
+    (g,) = [g for g in geom.geometryObjects if full.frames[g.parentFrame].name == foot]
+    vertices = _triangles(g).vertices * g.meshScale
+    return vertices @ g.placement.rotation.T + g.placement.translation
+
+
 def test_sole_rectangle_is_the_foot_footprint(robot: Robot):
     """Talos: the sole is its foot's collision box. G1: the bounding rectangle of its foot mesh's flat
     bottom (the URDF's four contact spheres are MuJoCo's simplification); that footprint is rounded, so
-    the rectangle's corners overhang it, but the ZMP box lies inside it."""
+    the rectangle's corners overhang it, but the ZMP box lies inside it. Romeo: inside the flat bottom of its
+    foot's collision mesh (wider on the outer side: the right sole's offset is the left's mirror image)."""
     p = robot.preset
+    if robot.name == "romeo":
+        for side, foot in (("left", p.left_foot), ("right", p.right_foot)):
+            offset = p.sole_offsets()[side]
+            points = foot_collision_mesh_points(robot, foot)
+            low = points[points[:, 2] < points[:, 2].min() + 3e-3]
+            assert offset[2] == pytest.approx(low[:, 2].min(), abs=1e-4)
+            lo, hi = low[:, :2].min(axis=0), low[:, :2].max(axis=0)
+            assert np.all(offset[:2] - [p.sole_length / 2, p.sole_width / 2] >= lo)
+            assert np.all(offset[:2] + [p.sole_length / 2, p.sole_width / 2] <= hi)
+            np.testing.assert_allclose([p.sole_length, p.sole_width], hi - lo, atol=5e-3)
+            assert _inside(_rectangle(offset[:2], *p.zmp_box), ConvexHull(low[:, :2]), 0.0)
+        return
     for foot in (p.left_foot, p.right_foot):
         if robot.name == "g1":
             points = foot_mesh_points(robot, foot)
