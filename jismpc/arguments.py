@@ -108,9 +108,13 @@ def target(text: str):
 def robot(text: str):
     """A built-in preset's name, a Python file defining a RobotPreset or package.module:NAME (jismpc.presets)."""
     from .presets import load_preset
+    from .robot import Robot
 
     try:
-        return load_preset(text)
+        preset = load_preset(text)
+        if not isinstance(preset, str):
+            Robot(preset)  # its model against its URDF: a bad joint or frame is bad input, before any file is written
+        return preset
     except ConfigError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
 
