@@ -4,6 +4,7 @@ the quantities the MPC linearizes along its trajectory (paper Sect. III)."""
 from __future__ import annotations
 
 import importlib.metadata
+import numbers
 import pathlib
 import re
 from dataclasses import dataclass, field, fields
@@ -73,7 +74,7 @@ class RobotPreset:
                 raise ConfigError(f"RobotPreset {self.name}: {what} must hold non-empty strings, got {names!r}")
         for what, values in (("posture", self.posture), ("joint_regulation", self.joint_regulation)):
             if not isinstance(values, dict) or not all(
-                    isinstance(k, str) and isinstance(v, (int, float)) and np.isfinite(v) for k, v in values.items()):
+                    isinstance(k, str) and isinstance(v, numbers.Real) and np.isfinite(v) for k, v in values.items()):
                 raise ConfigError(f"RobotPreset {self.name}: {what} must map joint names to finite numbers, "
                                   f"got {values!r}")
         if len(self.elbows) not in (0, 2):
@@ -84,10 +85,10 @@ class RobotPreset:
             raise ConfigError(f"RobotPreset {self.name}: sole_length and sole_width must be > 0")
         for what in ("sole_offset", "right_sole_offset"):
             offset = getattr(self, what)
-            if offset is not None and not (len(offset) == 3 and all(isinstance(x, (int, float)) for x in offset)
+            if offset is not None and not (len(offset) == 3 and all(isinstance(x, numbers.Real) for x in offset)
                                            and np.all(np.isfinite(offset))):
                 raise ConfigError(f"RobotPreset {self.name}: {what} must be a finite 3-vector (m), got {offset!r}")
-        if (len(self.zmp_box) != 2 or not all(isinstance(x, (int, float)) and np.isfinite(x) for x in self.zmp_box)
+        if (len(self.zmp_box) != 2 or not all(isinstance(x, numbers.Real) and np.isfinite(x) for x in self.zmp_box)
                 or min(self.zmp_box) <= 0):
             raise ConfigError(f"RobotPreset {self.name}: zmp_box must be two positive sizes (x, y)")
         if (self.zmp_box[0] + 2 * self.zmp_margin > self.sole_length + 1e-12

@@ -203,3 +203,15 @@ def test_a_custom_preset_run_replays_without_its_file(tmp_path):
     (run / "summary.json").write_text(json.dumps(summary))
     code, _, err = run_cli("replay", str(run))
     assert code == 2 and "gone.urdf not found" in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.slow
+def test_romeo_walks_at_0_2_m_s_in_dart():
+    """Romeo's preset walks the standard gait's steps at 0.2 m/s in DART (at the gait's 0.3 m/s it falls in its
+    first full stride, in the ideal loop as in DART: docs/robots.md)."""
+    pytest.importorskip("dartpy")
+    from jismpc.run import walk
+
+    s = walk(WalkConfig(robot="romeo", gait_overrides={"steps": 4, "speed": 0.2})).summary
+    assert not s["fell"] and s["steps_completed"] == s["steps_planned"] == 4 and s["qp_failures"] == 0, s
+    assert s["robot_preset"]["source"] == "builtin" and s["posture"]["torso_error_rad"]["max"] < 0.3
