@@ -39,13 +39,13 @@ def test_the_fitted_box_is_inside_the_rotated_sole_and_the_largest_of_its_shape(
 
 def test_the_presets_boxes_shrink_as_the_sole_turns():
     """G1's box fills its sole's width less the margin: it shrinks from the first turn, to 0.709 of itself at
-    0.3 rad; never under 1 cm on either preset (the worst yaw keeps G1 at 0.545 of its box, Talos at 0.849)."""
+    0.3 rad; never under 1 cm on any preset (the worst yaw keeps G1 at 0.545 of its box, Talos at 0.849, Romeo at 0.781)."""
     sole, box, margin = PRESET_SIZES["g1"]
     assert np.all(sole_box.fitted_box(box, sole, 0.01, margin) < np.array(box))
     assert sole_box.fitted_box(box, sole, 0.3, margin)[0] / box[0] == pytest.approx(0.709, abs=1e-3)
     for name, (sole, box, margin) in PRESET_SIZES.items():
         worst = min(sole_box.fitted_box(box, sole, y, margin)[0] / box[0] for y in np.linspace(0, math.pi, 3001))
-        assert worst == pytest.approx({"g1": 0.545, "talos": 0.849}[name], abs=1e-3)
+        assert worst == pytest.approx({"g1": 0.545, "talos": 0.849, "romeo": 0.781}[name], abs=1e-3)
 
 
 LEFT, RIGHT = (0.0, 0.1185, 0.0), (0.0, -0.1185, 0.0)
