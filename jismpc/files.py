@@ -71,6 +71,9 @@ def read_summary(file: Path) -> dict:
     for key, kind in (("robot", str), ("controller", str), ("gait", dict), ("footsteps_planned", list)):
         if not isinstance(summary.get(key), kind):
             raise ConfigError(f"{file}: key {key!r} must be a {kind.__name__}, got {summary.get(key)!r}")
+    if "robot_preset" in summary:  # how the run's robot is rebuilt (jismpc.model.presets)
+        if not (isinstance(summary["robot_preset"], dict) and summary["robot_preset"].get("name") == summary["robot"]):
+            raise ConfigError(f"{file}: robot_preset must be an object naming the robot {summary['robot']!r}")
     if summary["controller"] not in CONTROLLERS:
         raise ConfigError(f"{file}: controller: unknown {summary['controller']!r}; valid: {list(CONTROLLERS)}")
     for key, value in summary["gait"].items():

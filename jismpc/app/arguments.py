@@ -118,6 +118,20 @@ def target(text: str):
         raise argparse.ArgumentTypeError(str(exc)) from None
 
 
+def robot(text: str):
+    """A built-in preset's name, a Python file defining a RobotPreset or package.module:NAME (jismpc.model.presets)."""
+    from jismpc.model.presets import load_preset
+    from jismpc.model.robot import Robot
+
+    try:
+        preset = load_preset(text)
+        if not isinstance(preset, str):
+            Robot(preset)  # its model against its URDF: a bad joint or frame is bad input, before any file is written
+        return preset
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def file_path(text: str) -> Path:
     if not text.strip() or "\x00" in text:
         raise argparse.ArgumentTypeError(f"expected a file path, got {text!r}")

@@ -29,7 +29,8 @@ from jismpc.app.walk_plan import (
     velocity_plan,
 )
 from jismpc.errors import ConfigError
-from jismpc.model.robot import ROBOTS, GaitTuning, Robot
+from jismpc.model.presets import canonical, preset_of, preset_record
+from jismpc.model.robot import GaitTuning, Robot, RobotPreset
 from jismpc.plan import footsteps as fsteps
 from jismpc.plan import velocity
 from jismpc.plan.footstep_plan import GAITS, FootstepPlan, GaitParams
@@ -43,7 +44,7 @@ SIMULATORS = ("dart", "ideal")  # jismpc.sim.dart.Simulation, jismpc.sim.ideal.I
 class WalkConfig:
     """One run: which robot, gait (preset + explicit overrides), controller and disturbance."""
 
-    robot: str = "g1"
+    robot: str | RobotPreset = "g1"  # a built-in preset's name or a RobotPreset (jismpc.model.presets)
     gait: str = "standard"
     gait_overrides: dict = field(default_factory=dict)  # GaitParams fields, e.g. {"speed": 0.2}
     controller: str = "jis"
@@ -71,11 +72,10 @@ class WalkConfig:
     velocity_schedule: object = None
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"robot: unknown {self.robot!r}; valid: {sorted(ROBOTS)}")
+        object.__setattr__(self, "robot", canonical(self.robot))  # a built-in preset as its name
         if self.gait not in GAITS:
             raise ConfigError(f"gait: unknown {self.gait!r}; valid: {sorted(GAITS)}")
-        check_tuning(ROBOTS[self.robot])
+        check_tuning(preset_of(self.robot))
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
         if self.simulator not in SIMULATORS:
@@ -125,7 +125,7 @@ class WalkConfig:
 
     def tuning(self) -> GaitTuning:
         """What the robot preset changes in this gait preset (none with ``gait_tuning=False``)."""
-        return ROBOTS[self.robot].gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
+        return preset_of(self.robot).gaits.get(self.gait, GaitTuning()) if self.gait_tuning else GaitTuning()
 
 
 def controller_params(config: WalkConfig):
@@ -134,7 +134,7 @@ def controller_params(config: WalkConfig):
     if config.controller == "jis":
         from jismpc.control.mpc import MPCParams
 
-        return MPCParams.for_preset(ROBOTS[config.robot], joint_limits=config.joint_limits, track=config.track,
+        return MPCParams.for_preset(preset_of(config.robot), joint_limits=config.joint_limits, track=config.track,
                                     **{"deadline_ms": config.deadline_ms, **config.tuning().mpc, **config.mpc_overrides})
     from jismpc.control.ismpc import ISMPCParams
 
@@ -245,6 +245,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
         summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,
                            q_start)
     summary["interrupted"] = interrupted
+    summary["robot_preset"] = preset_record(robot.preset)  # how to rebuild the robot (jismpc.app.render.load_run)
     summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure and not interrupted)
     if out_dir is not None:
         out_dir = Path(out_dir)

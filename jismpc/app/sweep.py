@@ -27,7 +27,8 @@ from jismpc.app.campaign import Progress, run_jobs
 from jismpc.app.experiments import WalkJob, run_walk
 from jismpc.app.run import CONTROLLERS, SIMULATORS, WalkConfig, write_json
 from jismpc.errors import ConfigError
-from jismpc.model.robot import ROBOTS
+from jismpc.model.presets import canonical, preset_of, preset_record, robot_name
+from jismpc.model.robot import RobotPreset
 
 SWEEP_GAIT = "standard"  # the preset whose timing the grid overrides (its other settings stay)
 STATUSES = ("walked", "fell", "not walked", "skipped")  # "not walked": standing, with QP failures or steps missing
@@ -37,7 +38,7 @@ STATUSES = ("walked", "fell", "not walked", "skipped")  # "not walked": standing
 class SweepConfig:
     """The grid and how each of its gaits is walked."""
 
-    robot: str = "g1"
+    robot: str | RobotPreset = "g1"
     controller: str = "jis"
     speeds: tuple[float, ...] = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6)
     step_durations: tuple[float, ...] = (0.5, 0.6, 0.8, 1.0)
@@ -48,8 +49,7 @@ class SweepConfig:
     mpc: dict = field(default_factory=dict)  # the controller's params overrides for every gait (MPCParams / ISMPCParams)
 
     def __post_init__(self):
-        if self.robot not in ROBOTS:
-            raise ConfigError(f"robot: unknown {self.robot!r}; valid: {sorted(ROBOTS)}")
+        object.__setattr__(self, "robot", canonical(self.robot))  # a name, or a custom RobotPreset (jismpc.model.presets)
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
         if self.simulator not in SIMULATORS:
@@ -122,8 +122,9 @@ def run_sweep(config: SweepConfig, out_dir: Path, workers: int | None = None, qu
     t0 = time.perf_counter()
 
     def table(interrupted: bool) -> dict:
-        return dict(robot=config.robot, controller=config.controller, simulator=config.simulator,
-                    grid=asdict(config) | dict(gait_preset=SWEEP_GAIT), command=command,
+        return dict(robot=robot_name(config.robot), controller=config.controller, simulator=config.simulator,
+                    robot_preset=preset_record(preset_of(config.robot)),
+                    grid=asdict(config) | dict(robot=robot_name(config.robot), gait_preset=SWEEP_GAIT), command=command,
                     walked=sum(r["walked"] for r in records.values()), gaits_run=len(jobs),
                     wall_time_s=time.perf_counter() - t0, interrupted=interrupted,
                     gaits=[records[g["label"]] for g in gaits])
