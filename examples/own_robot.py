@@ -49,7 +49,7 @@ PRESET = RobotPreset(
                       **dict.fromkeys(arms(2), 5e-2), **dict.fromkeys(arms(4), 5e-3), **dict.fromkeys(legs(1), 5e-3)},
     zmp_box=(0.1, 0.1),  # where the ZMP may go, centered in the sole (5 mm from its edges at least)
     elbows=("arm_left_4_joint", "arm_right_4_joint"),
-    # MPCParams overrides: the weights jismpc's own presets walk with (jismpc.model.robot._WALK_WEIGHTS)
+    # MPCParams overrides: the weights jismpc's own presets walk with (jismpc.model.robots._WALK_WEIGHTS)
     mpc={"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_com_height": 100.0,
          "w_l": (3e-3, 3e-3, 1.0)},
 )

@@ -153,7 +153,7 @@ def test_romeo_preset_loads_and_stands():
     assert np.all(robot.q0[7:] >= robot.q_min) and np.all(robot.q0[7:] <= robot.q_max)
     assert 0.6 < robot.com_height < 0.7
     assert sorted(1e3 * w for w in p.joint_regulation.values()) == pytest.approx([5, 5, 5, 5, 5, 10, 10, 50, 50])
-    from jismpc.model.robot import _WALK_WEIGHTS
+    from jismpc.model.robots import _WALK_WEIGHTS
 
     assert all(p.mpc[k] == v for k, v in _WALK_WEIGHTS.items())  # the weights G1 and Talos share
 
