@@ -111,6 +111,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_out(w, "walk")
     w.add_argument("--quiet", action="store_true", help="no progress bar")
     w.add_argument("--no-replay", action="store_true", help="skip replay.html and snapshots.png")
+    w.add_argument("--view", action="store_true",
+                   help="watch the walk live in a browser: prints meshcat's local URL once, then shows the robot "
+                        f"every {LIVE_VIEW_EVERY} control steps (needs pip install meshcat; default: off)")
     f = sub.add_parser("plan", help="print a footstep plan file (JSON) for `jismpc walk --footsteps`")
     _robot_and_gait(f)
     f.add_argument("--steps", type=bounded(bounds.STEPS), help="number of steps (default: the gait preset's)")
@@ -260,7 +263,8 @@ def cmd_walk(args) -> int:
                         deadline_ms=args.deadline_ms)
     with _run_folder(args, "walk") as folder:
         bar = Progress(not args.quiet, f"{config.robot} {config.gait}")
-        result = walk(config, out_dir=folder.work, progress=bar)
+        with _live_view(args.view, config.robot) as view:
+            result = walk(config, out_dir=folder.work, progress=bar, on_step=view)
         bar.close()
         write_walk_plots(folder.work, result.log, result.summary)
         if not args.no_replay:
@@ -287,6 +291,18 @@ def cmd_walk(args) -> int:
         print(_describe_failure(failure))
     print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
     return walk_exit_status(s)
+
+
+LIVE_VIEW_EVERY = 5  # control steps between two poses sent to the live view (G1: about 1 ms a step)
+
+
+def _live_view(enabled: bool, robot: str):
+    """`jismpc walk --view`'s meshcat viewer (a context manager, called with (t, q) each step), else a no-op."""
+    if not enabled:
+        return contextlib.nullcontext()
+    from .viewer import LiveView
+
+    return LiveView(robot, every=LIVE_VIEW_EVERY)
 
 
 def walk_exit_status(summary: dict) -> int:

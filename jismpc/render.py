@@ -161,15 +161,22 @@ def visual_scene(robot_name: str, cell: float) -> VisualScene:
 
 
 @functools.cache
-def _full_visual_scene(robot_name: str) -> VisualScene:
-    """The URDF's visual geometry, reduced like Robot(robot_name): locked joints fold into their parents."""
+def reduced_visual_model(robot_name: str) -> pin.GeometryModel:
+    """The URDF's visual geometry on the joints of Robot(robot_name).model: locked joints fold into their
+    parents. Shared by a per-robot cache: do not modify it."""
     robot = Robot(robot_name)
     full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
     geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.VISUAL, package_dirs=[str(robot.package_dir)])
     q_lock = pin.neutral(full)
     for name, value in robot.locked_joints.items():
         q_lock[full.joints[full.getJointId(name)].idx_q] = value
-    _, geom = pin.buildReducedModel(full, geom, [full.getJointId(n) for n in robot.locked_joints], q_lock)
+    return pin.buildReducedModel(full, geom, [full.getJointId(n) for n in robot.locked_joints], q_lock)[1]
+
+
+@functools.cache
+def _full_visual_scene(robot_name: str) -> VisualScene:
+    """The URDF's visual geometry, reduced like Robot(robot_name), each mesh stored once."""
+    geom = reduced_visual_model(robot_name)
     keys: dict[tuple, int] = {}
     meshes: list[Mesh] = []
     joints = sorted({g.parentJoint for g in geom.geometryObjects})
@@ -178,7 +185,7 @@ def _full_visual_scene(robot_name: str) -> VisualScene:
         key = _shape_key(g)
         if key not in keys:
             keys[key] = len(meshes)
-            meshes.append(_outward(_triangles(g)))
+            meshes.append(_outward(geometry_mesh(g)))
         placement = g.placement.homogeneous @ np.diag(np.append(g.meshScale, 1.0))
         visuals.append(Visual(g.name, keys[key], joints.index(g.parentJoint), placement,
                               np.asarray(g.meshColor[:3], dtype=np.float64)))
@@ -194,8 +201,8 @@ def _shape_key(g: pin.GeometryObject) -> tuple:
     return ("mesh", g.meshPath)
 
 
-def _triangles(g: pin.GeometryObject) -> Mesh:
-    """Triangles of a mesh, box or cylinder visual."""
+def geometry_mesh(g: pin.GeometryObject) -> Mesh:
+    """Triangles of a mesh, box or cylinder visual (a mesh's vertices as loaded: meshScale applied)."""
     shape = g.geometry
     if isinstance(shape, coal.Box):
         return _box(shape.halfSide)

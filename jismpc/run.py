@@ -172,9 +172,11 @@ LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_
 
 
 def walk(config: WalkConfig, out_dir: str | Path | None = None,
-         progress: Callable[[float, float], None] | None = None, sim_config=None) -> WalkResult:
+         progress: Callable[[float, float], None] | None = None, sim_config=None,
+         on_step: Callable[[float, np.ndarray], None] | None = None) -> WalkResult:
     """Simulate ``config`` (in DART, or the ideal loop) until the plan ends or the robot falls; write
-    results to ``out_dir``. ``sim_config``: a SimConfig (DART) or IdealConfig (ideal loop)."""
+    results to ``out_dir``. ``sim_config``: a SimConfig (DART) or IdealConfig (ideal loop). ``on_step(t, q)``
+    after each control step (a live viewer): the simulated time and configuration; it must not modify q."""
     robot = Robot(config.robot)
     plan = make_plan(robot, config.gait_params(), config.footsteps)
     gait = plan.gait  # a footstep list's: its steps
@@ -195,7 +197,7 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     interrupted = False
     try:
         fell = _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, lead,
-                         progress, failures := [])
+                         progress, failures := [], on_step)
     except KeyboardInterrupt:  # SIGINT/SIGTERM: write what was run (summary "interrupted"), then pass it on
         interrupted, fell = True, False
         _trim(log, iter_ms, zmp_violation, margins)
@@ -230,7 +232,7 @@ def _trim(log: dict[str, list], *lists: list) -> None:
 
 
 def _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_violation, margins, lead, progress,
-              failures) -> bool:
+              failures, on_step=None) -> bool:
     """The closed loop of :func:`walk`, appending to its lists; True if the robot fell (or the simulator's
     state stopped being finite: a blow-up is a fall)."""
     fell, com_acc = False, np.zeros(3)
@@ -265,6 +267,8 @@ def _run_loop(config, robot, plan, ctrl, sim, kf, log, n_steps, iter_ms, zmp_vio
         _log_soles(log, soles, plan, sim.time, lead)
         if progress is not None:
             progress(sim.time, plan.duration)
+        if on_step is not None:
+            on_step(sim.time, q_next)
         if fell:
             break
     return fell

@@ -1,27 +1,34 @@
-"""Replay of a logged run: HTML viewer (parsed and screenshotted in headless Chromium), snapshot strip,
-mesh simplification and mesh placement, and the errors on bad run folders."""
+"""Replay of a logged run: the meshcat page (its commands decoded; opened offline and screenshotted in
+headless Chromium), the live view, the snapshot strip, mesh simplification and mesh placement, and the
+errors on bad run folders."""
 
 from __future__ import annotations
 
 import base64
 import csv
+import io
 import json
 import math
 import os
+import re
 import shutil
 import subprocess
+import sys
+import time
 from html.parser import HTMLParser
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 import pytest
+import umsgpack
 from PIL import Image
 
 from jismpc.errors import ConfigError
-from jismpc.render import (LOG_COLUMNS, Mesh, SnapshotStyle, frame_rows, load_run, simplify, visual_scene,
-                           write_snapshots)
+from jismpc.render import (LOG_COLUMNS, Mesh, SnapshotStyle, frame_rows, load_run, reduced_visual_model, simplify,
+                           visual_scene, write_snapshots)
 from jismpc.replay import ReplayStyle, write_replay
+from jismpc.viewer import LiveView, meshcat_server
 from jismpc.robot import Robot
 
 DURATION, SPEED = 1.5, 0.2
@@ -66,7 +73,31 @@ def run_dir(tmp_path_factory) -> Path:
 @pytest.fixture(scope="module")
 def replay(run_dir) -> tuple[Path, dict]:
     out = write_replay(run_dir)
-    return out, _payload(out.read_text(encoding="utf-8"))
+    return out, _commands(out.read_text(encoding="utf-8"))
+
+
+def _commands(text: str) -> dict:
+    """meshcat's commands in a static page (msgpack in data: URLs): {"set_object": {path: object}, ...,
+    "set_animation": {path: {property: (times, values)}}, "page": the parsed page}."""
+    page = _Page()
+    page.feed(text)
+    out: dict = {"page": page, "set_object": {}, "set_transform": {}, "set_property": {}, "set_animation": {}}
+    for blob in re.findall(r'fetch\("data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"\)', text):
+        cmd = umsgpack.unpackb(base64.b64decode(blob))
+        if cmd["type"] == "set_object":
+            out["set_object"][cmd["path"]] = cmd["object"]
+        elif cmd["type"] == "set_transform":
+            out["set_transform"][cmd["path"]] = np.array(cmd["matrix"], dtype=np.float64).reshape(4, 4).T
+        elif cmd["type"] == "set_property":
+            out["set_property"][(cmd["path"], cmd["property"])] = cmd["value"]
+        elif cmd["type"] == "set_animation":
+            for a in cmd["animations"]:
+                fps = a["clip"]["fps"]
+                out["set_animation"][a["path"]] = {
+                    t["name"].lstrip("."): (np.array([k["time"] for k in t["keys"]]) / fps,
+                                             np.array([k["value"] for k in t["keys"]]))
+                    for t in a["clip"]["tracks"]}
+    return out
 
 
 class _Page(HTMLParser):
@@ -75,35 +106,22 @@ class _Page(HTMLParser):
     def __init__(self):
         super().__init__()
         self.attrs: list[tuple[str, dict]] = []
-        self.scripts: list[tuple[dict, str]] = []
-        self._in_script: dict | None = None
+        self.scripts: list[str] = []
+        self._in_script = False
 
     def handle_starttag(self, tag, attrs):
         self.attrs.append((tag, dict(attrs)))
         if tag == "script":
-            self._in_script = dict(attrs)
-            self.scripts.append((self._in_script, ""))
+            self._in_script = True
+            self.scripts.append("")
 
     def handle_endtag(self, tag):
         if tag == "script":
-            self._in_script = None
+            self._in_script = False
 
     def handle_data(self, data):
-        if self._in_script is not None:
-            attrs, text = self.scripts[-1]
-            self.scripts[-1] = (attrs, text + data)
-
-
-def _payload(text: str) -> dict:
-    page = _Page()
-    page.feed(text)
-    data = [s for a, s in page.scripts if a.get("id") == "replay-data"]
-    assert len(data) == 1 and page.scripts[-1][0] == {}
-    return {"page": page, **json.loads(data[0])}
-
-
-def _decode(b64: str, dtype: str) -> np.ndarray:
-    return np.frombuffer(base64.b64decode(b64), dtype=dtype)
+        if self._in_script:
+            self.scripts[-1] += data
 
 
 # ---------------------------------------------------------------------------------------------------- meshes
@@ -209,56 +227,89 @@ def test_frame_rows_are_evenly_spaced_and_cover_the_run():
     assert rows[0] == 0 and t[-1] - t[rows[-1]] < 1 / 25
 
 
-def test_replay_html_is_self_contained_with_the_decimated_frames(replay, run_dir):
+ROBOT = "/meshcat/robot/visuals/"
+
+
+def test_replay_html_is_one_offline_file_with_the_recorded_frames(replay, run_dir):
     out, data = replay
-    text = out.read_text(encoding="utf-8")
     page, run = data["page"], load_run(run_dir)
     fps = ReplayStyle().fps
-    F, B = len(data["times"]), data["bodies"]
-    assert F == math.floor(DURATION * fps + 1e-9) + 1
-    np.testing.assert_allclose(np.diff(data["times"]), 1 / fps, atol=0.0101)
-    # offline: no external resource, no URL at all
+    F = math.floor(DURATION * fps + 1e-9) + 1
+    # offline: no tag loads anything; the scene's commands are inlined (data: URLs), three.js too
     for tag, attrs in page.attrs:
         for key in ("src", "href"):
             assert key not in attrs, f"<{tag} {key}=...> references a resource"
-    for needle in ("http://", "https://", "//cdn", "import(", "@import"):
-        assert needle not in text
-    assert out.stat().st_size < 2_500_000, f"{out.stat().st_size} bytes"
-    # per frame only body poses; the root body follows the logged base pose
-    poses = _decode(data["poses"], "<f4").reshape(F, B, 7)
-    np.testing.assert_allclose(np.linalg.norm(poses[..., 3:], axis=2), 1, atol=1e-6)
+    bundle = next(s for s in page.scripts if "__webpack_exports__" in s)  # meshcat's viewer with three.js
+    assert "MeshCat" in bundle and len(bundle) > 500_000
+    for script in page.scripts:
+        if script is not bundle:
+            assert script.count("fetch(") == script.count('fetch("data:')
+    assert out.stat().st_size < 4_000_000, f"{out.stat().st_size} bytes"
+    # every visual of the robot is loaded and animated: F frames, 1/fps apart, unit quaternions
+    geom = reduced_visual_model("g1")
+    names = {ROBOT + g.name for g in geom.geometryObjects}
+    assert names <= {p.removesuffix("/<object>") for p in data["set_object"]} | set(data["set_object"])
+    animated = data["set_animation"]
+    assert names <= set(animated)
+    for name in names:
+        times, quats = animated[name]["quaternion"]
+        np.testing.assert_allclose(times, np.arange(F) / fps)
+        np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1, atol=1e-9)
+    # the root body's visual follows the logged base pose (Pinocchio's placement computed here)
     rows = frame_rows(run.t, fps)
-    c = run.columns
-    root = visual_scene("g1", ReplayStyle().cell).joints.index(1)
-    np.testing.assert_allclose(poses[:, root, :3], np.stack([c["base_x"], c["base_y"], c["base_z"]], 1)[rows],
-                               atol=1e-6)
-    for k, i in enumerate(rows):
-        R = pin.Quaternion(poses[k, root, 3:].astype(np.float64)).normalized().toRotationMatrix()
-        np.testing.assert_allclose(R, pin.rpy.rpyToMatrix(c["base_roll"][i], c["base_pitch"][i],
-                                                          c["base_yaw"][i]), atol=1e-5)
-    # each mesh once, quantized vertices within one step of the simplified mesh
-    scene = visual_scene("g1", ReplayStyle().cell)
-    assert len(data["meshes"]) == len(scene.meshes) and len(data["visuals"]) == len(scene.visuals)
-    for m, mesh in zip(data["meshes"], scene.meshes):
-        p = _decode(m["positions"], "<u2").reshape(-1, 3) * np.array(m["step"]) + np.array(m["offset"])
-        np.testing.assert_allclose(p, mesh.vertices, atol=float(np.max(m["step"])))
-        idx = _decode(m["indices"], "<u4" if m["wide"] else "<u2")
-        assert idx.max() < len(p) and len(idx) == mesh.triangles.size
+    qs = run.configurations(rows)
+    root = next(g for g in geom.geometryObjects if g.parentJoint == 1)
+    expected = np.array([pin.XYZQUATToSE3(q[:7]).act(root.placement.translation) for q in qs])
+    np.testing.assert_allclose(animated[ROBOT + root.name]["position"][1], expected, atol=1e-9)
+    # the robot moves: it slides forward and swings its arms
+    assert animated[ROBOT + root.name]["position"][1][-1, 0] - expected[0, 0] == pytest.approx(SPEED * 1.48, abs=1e-6)
+    arm = next(n for n in names if "shoulder_roll" in n or "elbow" in n)
+    q_arm = animated[arm]["quaternion"][1]
+    assert np.max(np.abs(q_arm - q_arm[0])) > 0.05
     # the push shows, at its logged magnitude, exactly in the frames overlapping its interval
-    force = np.linalg.norm(_decode(data["push"], "<f4").reshape(F, 3), axis=1)
-    times = np.array(data["times"])
+    times, visible = animated["/meshcat/run/push"]["visible"]
     inside = (times > PUSH["time_s"] - 0.5 / fps) & (times < PUSH["time_s"] + PUSH["duration_s"] + 0.5 / fps)
-    np.testing.assert_allclose(force[inside], PUSH["force_n"], rtol=1e-6)
-    assert np.all(force[~inside] == 0)
-    zmp = _decode(data["zmp"], "<f4").reshape(F, 2)
-    assert np.isnan(zmp).any() and np.isfinite(zmp).any()
+    np.testing.assert_array_equal(visible, inside)
+    times, scale = animated["/meshcat/run/push"]["scale"]
+    np.testing.assert_allclose(scale, PUSH["force_n"] * ReplayStyle().push_scale, rtol=1e-9)
+    # the ZMP dot hides in flight (no ZMP logged), the ZMP box stays
+    times, visible = animated["/meshcat/run/zmp"]["visible"]
+    np.testing.assert_array_equal(visible, (times < 0.5 - 1e-9) | (times > 0.6 - 1e-9))
+    assert animated["/meshcat/run/zmp_box"]["visible"][1].all()
+    # the camera's target follows the CoM; the planned footprints lie at their positions, turned by their yaws
+    np.testing.assert_allclose(animated["/Cameras/default"]["position"][1][:, 0], run.columns["com_x"][rows])
+    steps = json.loads((run_dir / "summary.json").read_text())["footsteps_planned"]
+    for k, (x, y, yaw, side) in enumerate(steps):
+        M = data["set_transform"][f"/meshcat/run/footsteps/{k}_{side}"]
+        np.testing.assert_allclose(M[:2, 3], [x, y], atol=1e-6)
+        np.testing.assert_allclose(M[:3, :3], pin.rpy.rpyToMatrix(0, 0, yaw), atol=1e-6)
 
 
 def test_a_push_shorter_than_a_frame_still_shows(tmp_path):
     push = {**PUSH, "time_s": 0.81, "duration_s": 0.01}
-    data = _payload(write_replay(make_run(tmp_path / "run", push=push)).read_text(encoding="utf-8"))
-    force = np.linalg.norm(_decode(data["push"], "<f4").reshape(-1, 3), axis=1)
-    assert np.count_nonzero(force) == 1 and force.max() == pytest.approx(push["force_n"], rel=1e-6)
+    data = _commands(write_replay(make_run(tmp_path / "run", push=push)).read_text(encoding="utf-8"))
+    _, visible = data["set_animation"]["/meshcat/run/push"]["visible"]
+    _, scale = data["set_animation"]["/meshcat/run/push"]["scale"]
+    assert np.count_nonzero(visible) == 1 and scale[0, 0] == pytest.approx(push["force_n"] * 0.004, rel=1e-9)
+
+
+def test_a_run_without_push_has_no_arrow(tmp_path):
+    data = _commands(write_replay(make_run(tmp_path / "run", push=None)).read_text(encoding="utf-8"))
+    assert not any(p.startswith("/meshcat/run/push") for p in data["set_object"])
+
+
+def test_talos_mirrored_meshes_keep_their_scale(tmp_path):
+    """With the URDF's own meshes (cell None) a mirrored Talos mesh is drawn with its scale, as
+    three.js's T R S: the animation holds a constant scale track for it."""
+    data = _commands(write_replay(make_run(tmp_path / "talos", "talos", push=None),
+                                  ReplayStyle(cell=None, fps=5)).read_text(encoding="utf-8"))
+    geom = reduced_visual_model("talos")
+    mirrored = [g for g in geom.geometryObjects if np.prod(g.meshScale) < 0]
+    assert mirrored
+    for g in mirrored:
+        np.testing.assert_allclose(data["set_animation"][ROBOT + g.name]["scale"][1], [g.meshScale] * 2)
+    plain = next(g for g in geom.geometryObjects if np.all(g.meshScale == 1))
+    assert "scale" not in data["set_animation"][ROBOT + plain.name]
 
 
 def _chromium() -> str | None:
@@ -266,28 +317,81 @@ def _chromium() -> str | None:
                 None)
 
 
-@pytest.mark.skipif(_chromium() is None, reason="no chromium/chrome on PATH (Debian: apt-get install chromium)")
-def test_replay_renders_in_a_headless_browser(replay, tmp_path):
-    out, data = replay
-    shot = tmp_path / "shot.png"
-    t_push = PUSH["time_s"] + 0.02
+def _open(page: Path, t: float, shot: Path, profile: Path) -> str:
+    """The page at `#t=` in headless Chromium with no network at all: its DOM after 5 s, and a screenshot."""
     command = [_chromium(), "--headless", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-               "--hide-scrollbars", f"--user-data-dir={tmp_path / 'profile'}", "--window-size=900,700",
-               "--virtual-time-budget=3000", f"--screenshot={shot}", f"{out.resolve().as_uri()}#t={t_push}"]
+               "--hide-scrollbars", f"--user-data-dir={profile}", "--window-size=900,700",
+               "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=127.0.0.1:9",  # nothing reachable
+               "--virtual-time-budget=5000", "--dump-dom", f"--screenshot={shot}", f"{page.resolve().as_uri()}#t={t}"]
     if os.geteuid() == 0:
         command.insert(2, "--no-sandbox")
-    subprocess.run(command, capture_output=True, timeout=120, check=False)
-    assert shot.is_file(), "chromium wrote no screenshot"
-    image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
-    assert image.shape == (700, 900, 3)
-    assert image.std() > 10
-    assert len(np.unique(image.reshape(-1, 3) // 8, axis=0)) > 50
-    view = image[140:600, 200:700]  # away from the heads-up display and the control bar
-    chroma = view.max(axis=2) - view.min(axis=2)
-    robot = (chroma <= 2) & (view.max(axis=2) < 235) & (view.max(axis=2) > 15)  # the robot is shaded gray
-    assert robot.mean() > 0.02, f"robot-gray pixels: {robot.mean():.4f}"
-    red = (view[..., 0] > 120) & (view[..., 1] < 80) & (view[..., 2] < 80)  # push arrow
-    assert red.sum() > 50
+    proc = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert shot.is_file(), f"chromium wrote no screenshot: {proc.stderr[-2000:]}"
+    return proc.stdout
+
+
+@pytest.mark.skipif(_chromium() is None, reason="no chromium/chrome on PATH (Debian: apt-get install chromium)")
+def test_replay_plays_offline_in_a_headless_browser(replay, tmp_path):
+    out, data = replay
+    views = {}
+    for t in (0.3, PUSH["time_s"] + 0.02):
+        shot = tmp_path / f"shot{t}.png"
+        dom = _open(out, t, shot, tmp_path / "profile")
+        attrs = dict(re.findall(r'data-(\w+)="([^"]*)"', dom[:dom.index(">", dom.index("<html"))]))
+        assert attrs.get("errors") == "", f"errors in the page: {attrs.get('errors')!r}"
+        assert int(attrs["frames"]) == len(data["set_animation"]), "the animation did not load"
+        image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+        assert image.shape == (700, 900, 3)
+        views[t] = image[140:600, 200:700]  # away from the heads-up display and meshcat's controls
+    for t, view in views.items():
+        chroma = view.max(axis=2) - view.min(axis=2)
+        robot = (chroma <= 6) & (view.max(axis=2) < 200)  # the robot's gray and black, not the light floor
+        assert robot.mean() > 0.02, f"t = {t}: robot pixels {robot.mean():.4f}"
+        red = (view[..., 0] > 120) & (view[..., 1] < 80) & (view[..., 2] < 80)  # the push arrow
+        assert (red.sum() > 50) == (t > PUSH["time_s"]), f"t = {t}: {red.sum()} red pixels"
+    first, second = views.values()
+    assert np.mean(np.any(first != second, axis=2)) > 0.01  # the robot moved between the two instants
+
+
+def test_meshcat_server_stops_even_on_an_error():
+    with pytest.raises(RuntimeError, match="inside"):
+        with meshcat_server() as vis:
+            process = vis.window.server_proc
+            assert process.poll() is None
+            raise RuntimeError("inside")
+    assert process.poll() is not None
+
+
+def test_without_meshcat_the_replay_is_a_config_error(run_dir, monkeypatch):
+    monkeypatch.setitem(sys.modules, "meshcat", None)  # `import meshcat` fails as if it were not installed
+    with pytest.raises(ConfigError, match=r"pip install meshcat"):
+        write_replay(run_dir)
+
+
+def test_live_view_shows_every_nth_pose_and_stops():
+    text = io.StringIO()
+    robot = Robot("g1")
+    with LiveView("g1", every=3, out=text) as view:
+        process = view.viz.viewer.window.server_proc
+        for k in range(7):
+            view(0.01 * k, robot.q0)
+        for _ in range(200):  # the sender thread shows the newest pose it was handed
+            if view.shown:
+                break
+            time.sleep(0.01)
+        assert view.calls == 7 and view.shown >= 1 and view.error is None
+    assert re.match(r"live view: open http://127\.0\.0\.1:\d+/static/ in a browser", text.getvalue())
+    assert process.poll() is not None
+    with pytest.raises(ConfigError, match="every"):
+        LiveView("g1", every=0)
+
+
+def test_walk_view_flag_prints_the_url_once(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--sim", "ideal", "--steps", "0", "--quiet",
+                           "--no-replay", "--view", "--out", str(tmp_path / "w")],
+                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("live view: open http://127.0.0.1:") == 1
 
 
 # ------------------------------------------------------------------------------------------------- snapshots
@@ -354,7 +458,7 @@ def test_bad_run_folders_raise_config_error(tmp_path, case, writer):
     assert not (tmp_path / "run" / "replay.html").exists() and not (tmp_path / "run" / "snapshots.png").exists()
 
 
-@pytest.mark.parametrize("bad", [dict(fps=0.0), dict(cell=0.0), dict(push_scale=-1.0)])
+@pytest.mark.parametrize("bad", [dict(fps=0.0), dict(cell=0.0), dict(push_scale=-1.0), dict(follow="yes")])
 def test_replay_style_is_validated(bad):
     with pytest.raises(ConfigError, match=next(iter(bad))):
         ReplayStyle(**bad)
