@@ -18,7 +18,7 @@ import pinocchio as pin
 from jismpc.errors import ConfigError
 from jismpc.render import RunLog, frame_rows, load_run
 from jismpc.runs import write_text
-from jismpc.viewer import _meshcat, add_ground, geometry_placements, meshcat_server, robot_visualizer, set_camera
+from jismpc.viewer import add_ground, geometry_placements, import_meshcat, meshcat_server, robot_visualizer, set_camera
 
 FOOT_COLORS = {"left": 0x2A6FDB, "right": 0xE0457B}
 COM_COLOR, ZMP_COLOR, BOX_COLOR, PUSH_COLOR = 0xF28E2B, 0x7B3FB3, 0x2CA25F, 0xD62728
@@ -59,7 +59,7 @@ def write_replay(run_dir: str | Path, style: ReplayStyle = ReplayStyle()) -> Pat
 
 def _scene(vis, run: RunLog, rows: np.ndarray, style: ReplayStyle) -> str:
     """Fill meshcat's scene with the run and return its static page."""
-    meshcat = _meshcat()[0]
+    meshcat = import_meshcat()[0]
     mg = meshcat.geometry
     c = run.columns
     qs = run.configurations(rows)

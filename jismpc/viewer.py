@@ -27,7 +27,7 @@ GROUND_COLOR, GRID_COLOR, GRID = 0xE4E7EB, 0xC3C8D0, 0.5  # GRID: m between line
 BACKGROUND = ([0.96, 0.97, 0.98], [0.80, 0.83, 0.88])  # top, bottom
 
 
-def _meshcat():
+def import_meshcat():
     """The meshcat package (with its geometry and animation modules) and Pinocchio's MeshcatVisualizer."""
     try:
         with warnings.catch_warnings():  # pyzmq's deprecation of an event loop meshcat's server module imports
@@ -46,7 +46,7 @@ def _meshcat():
 def meshcat_server() -> Iterator:
     """A meshcat.Visualizer with its own server process on the loopback interface, shut down on exit
     (also on an exception or Ctrl-C). Works headless: no browser is needed to fill the scene."""
-    meshcat, _ = _meshcat()
+    meshcat, _ = import_meshcat()
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # it prints its URL: the live view says it itself
             vis = meshcat.Visualizer()
@@ -114,7 +114,7 @@ def visual_model(robot_name: str, cell: float | None) -> pin.GeometryModel:
 
 def robot_visualizer(vis, robot: Robot, cell: float | None):
     """Pinocchio's MeshcatVisualizer on `vis`, the robot's visuals loaded under ROBOT_NODE."""
-    _, MeshcatVisualizer = _meshcat()
+    _, MeshcatVisualizer = import_meshcat()
     viz = MeshcatVisualizer(robot.model, visual_model=visual_model(robot.name, cell))
     viz.initViewer(viewer=vis)
     with warnings.catch_warnings(record=True) as caught:
@@ -141,7 +141,7 @@ def geometry_placements(viz, qs: np.ndarray) -> tuple[list[str], np.ndarray, np.
 def add_ground(vis, center: np.ndarray, reach: float = 5.0, size: float = 60.0) -> None:
     """A floor of `size` m around `center` (x, y), its top just below z = 0, with a 0.5 m grid `reach` m
     around the center (instead of meshcat's 20 m one at the origin); a light background, no axes."""
-    mg = _meshcat()[0].geometry
+    mg = import_meshcat()[0].geometry
     node = vis["run/ground"]
     node.set_object(mg.Box([size, size, 0.01]), mg.MeshBasicMaterial(color=GROUND_COLOR))
     node.set_transform(pin.SE3(np.eye(3), np.array([center[0], center[1], -0.006])).homogeneous)
