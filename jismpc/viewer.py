@@ -47,11 +47,14 @@ def meshcat_server() -> Iterator:
     """A meshcat.Visualizer with its own server process on the loopback interface, shut down on exit
     (also on an exception or Ctrl-C). Works headless: no browser is needed to fill the scene."""
     meshcat, _ = import_meshcat()
+    said = io.StringIO()
     try:
-        with contextlib.redirect_stdout(io.StringIO()):  # it prints its URL: the live view says it itself
+        with contextlib.redirect_stdout(said):  # it prints its URL (the live view says it itself), or its server's output
             vis = meshcat.Visualizer()
     except Exception as e:
-        raise ConfigError(f"meshcat's server did not start: {type(e).__name__}: {e}") from e
+        output = " ".join(said.getvalue().split())[-500:]
+        raise ConfigError(f"meshcat's server did not start: {type(e).__name__}: {e}"
+                          + (f"; it said: {output}" if output else "")) from e
     try:
         socket = vis.window.zmq_socket
         socket.setsockopt(_zmq().RCVTIMEO, REPLY_TIMEOUT_MS)  # a dead server raises instead of hanging
@@ -120,8 +123,9 @@ def robot_visualizer(vis, robot: Robot, cell: float | None):
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         viz.loadViewerModel(rootNodeName=ROBOT_NODE)
-    if caught:  # a visual it could not load: say which instead of showing a robot with a part missing
-        raise ConfigError(f"meshcat: {caught[0].message}")
+    failed = [w for w in caught if issubclass(w.category, UserWarning)]
+    if failed:  # a visual it could not load: say which instead of showing a robot with a part missing
+        raise ConfigError(f"meshcat: {failed[0].message}")
     return viz
 
 
