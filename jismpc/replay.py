@@ -238,13 +238,15 @@ def _info(run: RunLog) -> list[str]:
 _ERRORS = """
 <script>
 document.documentElement.dataset.errors = "";
-function jismpcError(text) {
+function jismpcError(text, show) {  // every error is kept in <html data-errors>; an uncaught one also shows
   document.documentElement.dataset.errors += text + "\\n";
   const box = document.getElementById("jismpc-error");
-  if (box) { box.textContent = "This replay could not load: " + text; box.style.display = "block"; }
+  if (box && show) { box.textContent = "This replay could not load: " + text; box.style.display = "block"; }
 }
-window.addEventListener("error", (e) => jismpcError(String(e.message)));
-window.addEventListener("unhandledrejection", (e) => jismpcError(String(e.reason)));
+window.addEventListener("error", (e) => jismpcError(String(e.message), true));
+window.addEventListener("unhandledrejection", (e) => jismpcError(String(e.reason), true));
+const consoleError = console.error.bind(console);
+console.error = (...args) => { jismpcError(args.map(String).join(" "), false); consoleError(...args); };
 </script>"""
 
 _HUD = """

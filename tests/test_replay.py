@@ -27,6 +27,7 @@ from PIL import Image
 from jismpc.errors import ConfigError
 from jismpc.render import (LOG_COLUMNS, Mesh, SnapshotStyle, frame_rows, load_run, reduced_visual_model, simplify,
                            visual_scene, write_snapshots)
+from jismpc import replay as replay_module
 from jismpc.replay import ReplayStyle, write_replay
 from jismpc.viewer import LiveView, meshcat_server
 from jismpc.robot import Robot
@@ -351,6 +352,19 @@ def test_replay_plays_offline_in_a_headless_browser(replay, tmp_path):
         assert (red.sum() > 50) == (t > PUSH["time_s"]), f"t = {t}: {red.sum()} red pixels"
     first, second = views.values()
     assert np.mean(np.any(first != second, axis=2)) > 0.01  # the robot moved between the two instants
+
+
+@pytest.mark.skipif(_chromium() is None, reason="no chromium/chrome on PATH (Debian: apt-get install chromium)")
+def test_the_page_keeps_its_errors_for_the_browser_test(tmp_path):
+    """What the browser test reads: an uncaught error, a failed promise and console.error all land in
+    <html data-errors>."""
+    page = tmp_path / "broken.html"
+    page.write_text(f"<!DOCTYPE html><html><head></head><body>{replay_module._ERRORS}<div id='jismpc-error'></div>"
+                    "<script>console.error('said'); Promise.reject('refused'); undefinedFunction();</script>"
+                    "</body></html>")
+    dom = _open(page, 0.0, tmp_path / "shot.png", tmp_path / "profile")
+    errors = re.search(r'data-errors="([^"]*)"', dom).group(1)
+    assert "said" in errors and "refused" in errors and "undefinedFunction" in errors
 
 
 def test_meshcat_server_stops_even_on_an_error():
