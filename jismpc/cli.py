@@ -293,7 +293,8 @@ def cmd_walk(args) -> int:
     return walk_exit_status(s)
 
 
-LIVE_VIEW_EVERY = 5  # control steps between two poses sent to the live view (G1: about 1 ms a step)
+LIVE_VIEW_EVERY = 5  # control steps between two poses handed to the live view (a thread sends them: a 2-step G1
+# walk in DART took 7.3-8.3 s of wall time with it, 7.9-8.1 s without)
 
 
 def _live_view(enabled: bool, robot: str):

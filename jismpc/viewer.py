@@ -18,7 +18,7 @@ import numpy as np
 import pinocchio as pin
 
 from jismpc.errors import ConfigError
-from jismpc.render import Mesh, geometry_mesh, reduced_visual_model, simplify
+from jismpc.render import geometry_mesh, reduced_visual_model, simplify
 from jismpc.robot import Robot
 
 ROBOT_NODE = "robot"  # the robot's geometry: ROBOT_NODE/visuals/<geometry name>
@@ -85,12 +85,6 @@ def _shut_down(vis) -> None:
 
 
 @functools.cache
-def _simplified(robot_name: str, name: str, cell: float) -> Mesh:
-    geom = reduced_visual_model(robot_name)
-    return simplify(geometry_mesh(geom.geometryObjects[geom.getGeometryId(name)]), cell)
-
-
-@functools.cache
 def visual_model(robot_name: str, cell: float | None) -> pin.GeometryModel:
     """The robot's visual geometry for meshcat: the URDF's meshes as they are (cell None; G1's weigh
     14 MB), or each simplified on a grid of `cell` m (Box and Cylinder visuals kept). Cached: do not modify."""
@@ -103,7 +97,7 @@ def visual_model(robot_name: str, cell: float | None) -> pin.GeometryModel:
             out.addGeometryObject(pin.GeometryObject(g))
             continue
         # the loaded vertices already carry meshScale (Talos's mirrored meshes): the copy gets scale 1
-        mesh = _simplified(robot_name, g.name, cell)
+        mesh = simplify(geometry_mesh(g), cell)
         bvh = coal.BVHModelOBBRSS()
         bvh.beginModel(len(mesh.triangles), len(mesh.vertices))
         bvh.addVertices(np.asarray(mesh.vertices, dtype=np.float64))
