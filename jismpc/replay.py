@@ -1,14 +1,13 @@
 """An offline 3-D replay of a logged run on meshcat: one HTML file holding meshcat's viewer (three.js
 inlined), the robot's meshes (Pinocchio's MeshcatVisualizer) and a recorded animation with meshcat's own
-time slider (Animations > default > time), plus the ground, the planned footprints, the moving ZMP box,
-the CoM and ZMP traces and the push arrow.
+time slider (Animations > default > time, in seconds of the run), plus the ground, the planned
+footprints, the moving ZMP box, the CoM and ZMP traces and the push arrow.
 
 `replay.html#t=2.5` opens paused at 2.5 s of the run."""
 
 from __future__ import annotations
 
 import html
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -79,15 +78,16 @@ def _scene(vis, run: RunLog, rows: np.ndarray, style: ReplayStyle) -> str:
     vis["run/zmp_box"].set_object(mg.Box([1.0, 1.0, 0.004]), box)
 
     animation = meshcat.animation.Animation(default_framerate=style.fps)
-    _record_robot(animation, vis, viz, qs)
-    _record_markers(animation, vis, run, rows, com, zmp)
+    at = [animation.at_frame(vis, float(t) * style.fps) for t in run.t[rows]]  # keyed at the run's times
+    _record_robot(at, viz, qs)
+    _record_markers(at, run, rows, com, zmp)
     if run.summary.get("push"):
         _arrow(vis["run/push"], mg)
-        _record_push(animation, vis, run, rows, qs, style)
+        _record_push(at, run, rows, qs, style)
     height = float(np.nanmean(com[:, 2]))
     set_camera(vis, np.array([1.3, -2.4, 0.35]) * max(height, 0.3) / 0.65)
     if style.follow:
-        _record_camera(animation, vis, com, height)
+        _record_camera(at, com, height)
     else:
         vis["/Cameras/default"].set_transform(_translation([*com[0, :2], height]))
     vis.set_animation(animation, play=True, repetitions=1)
@@ -126,14 +126,13 @@ def _arrow(node, mg) -> None:
     node["head"].set_transform(_translation([0, 0.89, 0]))
 
 
-def _record_robot(animation, vis, viz, qs: np.ndarray) -> None:
+def _record_robot(at: list, viz, qs: np.ndarray) -> None:
     """Each visual's world pose in each frame (position and quaternion tracks; a constant scale track for
     a scaled mesh, so that three.js composes T R S as Pinocchio does)."""
     names, poses, scales = geometry_placements(viz, qs)
     for k, frame in enumerate(poses):
-        at = animation.at_frame(vis, k)
         for name, M, scale in zip(names, frame, scales):
-            node = at[name]
+            node = at[k][name]
             node.set_property("position", "vector3", [float(v) for v in M[:3, 3]])
             node.set_property("quaternion", "quaternion", _quaternion(M[:3, :3]))
             if k in (0, len(poses) - 1) and not np.allclose(scale, 1):
@@ -144,23 +143,22 @@ def _quaternion(R: np.ndarray) -> list[float]:
     return [float(v) for v in pin.Quaternion(R).normalized().coeffs()]  # x, y, z, w: three.js's order
 
 
-def _record_markers(animation, vis, run: RunLog, rows: np.ndarray, com: np.ndarray, zmp: np.ndarray) -> None:
+def _record_markers(at: list, run: RunLog, rows: np.ndarray, com: np.ndarray, zmp: np.ndarray) -> None:
     """The CoM and ZMP dots and the ZMP box, hidden in the frames where they are not defined."""
     c = run.columns
     box = np.stack([c["zmp_min_x"], c["zmp_max_x"], c["zmp_min_y"], c["zmp_max_y"]], axis=1)[rows]
-    for k in range(len(rows)):
-        at = animation.at_frame(vis, k)
-        at["run/com"].set_property("position", "vector3", [float(v) for v in com[k]])
+    for k, frame in enumerate(at):
+        frame["run/com"].set_property("position", "vector3", [float(v) for v in com[k]])
         seen = bool(np.all(np.isfinite(zmp[k])))
-        at["run/zmp"].set_property("visible", "boolean", seen)
+        frame["run/zmp"].set_property("visible", "boolean", seen)
         if seen:
-            at["run/zmp"].set_property("position", "vector3", [float(v) for v in zmp[k]])
+            frame["run/zmp"].set_property("position", "vector3", [float(v) for v in zmp[k]])
         x0, x1, y0, y1 = box[k]
         seen = bool(np.all(np.isfinite(box[k])) and x1 > x0 and y1 > y0)
-        at["run/zmp_box"].set_property("visible", "boolean", seen)
+        frame["run/zmp_box"].set_property("visible", "boolean", seen)
         if seen:
-            at["run/zmp_box"].set_property("position", "vector3", [(x0 + x1) / 2, (y0 + y1) / 2, 0.002])
-            at["run/zmp_box"].set_property("scale", "vector3", [x1 - x0, y1 - y0, 1.0])
+            frame["run/zmp_box"].set_property("position", "vector3", [float(x0 + x1) / 2, float(y0 + y1) / 2, 0.002])
+            frame["run/zmp_box"].set_property("scale", "vector3", [float(x1 - x0), float(y1 - y0), 1.0])
 
 
 def _strongest_push_rows(run: RunLog, rows: np.ndarray) -> np.ndarray:
@@ -179,32 +177,32 @@ def push_forces(run: RunLog, rows: np.ndarray) -> np.ndarray:
     return np.stack([c["push_fx"], c["push_fy"], c["push_fz"]], axis=1)[_strongest_push_rows(run, rows)]
 
 
-def _record_push(animation, vis, run: RunLog, rows: np.ndarray, qs: np.ndarray, style: ReplayStyle) -> None:
+def _record_push(at: list, run: RunLog, rows: np.ndarray, qs: np.ndarray, style: ReplayStyle) -> None:
     """The arrow into the torso frame, along the force, its length push_scale per newton; hidden when
     no force acts."""
     robot = run.robot
     data, fid = robot.model.createData(), robot.frame_id(robot.torso)
-    for k, (q, f) in enumerate(zip(qs, push_forces(run, rows))):
-        at = animation.at_frame(vis, k)["run/push"]
+    for frame, q, f in zip(at, qs, push_forces(run, rows)):
+        arrow = frame["run/push"]
         magnitude = float(np.linalg.norm(f))
-        at.set_property("visible", "boolean", magnitude > 0)
+        arrow.set_property("visible", "boolean", magnitude > 0)
         if magnitude == 0:
             continue
         pin.framesForwardKinematics(robot.model, data, q)
         d = f / magnitude
         length = magnitude * style.push_scale
         tail = data.oMf[fid].translation - d * (PUSH_GAP + length)
-        at.set_property("position", "vector3", [float(v) for v in tail])
-        at.set_property("quaternion", "quaternion", _quaternion(
+        arrow.set_property("position", "vector3", [float(v) for v in tail])
+        arrow.set_property("quaternion", "quaternion", _quaternion(
             pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), d).toRotationMatrix()))
-        at.set_property("scale", "vector3", [length] * 3)
+        arrow.set_property("scale", "vector3", [length] * 3)
 
 
-def _record_camera(animation, vis, com: np.ndarray, height: float) -> None:
+def _record_camera(at: list, com: np.ndarray, height: float) -> None:
     """The orbit target (and so the camera) on the CoM's ground track at the mean CoM height."""
-    for k, p in enumerate(com):
+    for frame, p in zip(at, com):
         if np.all(np.isfinite(p[:2])):
-            animation.at_frame(vis, k)["/Cameras/default"].set_property(
+            frame["/Cameras/default"].set_property(
                 "position", "vector3", [float(p[0]), float(p[1]), height])
 
 
@@ -216,10 +214,9 @@ def _with_hud(page: str, run: RunLog) -> str:
         raise ConfigError("meshcat's static page has an unexpected layout (no single <body>...</body>)")
     lines = "".join(f"<div>{html.escape(x)}</div>" for x in _info(run))
     hud = _HUD.replace("%TITLE%", html.escape(run.title())).replace("%INFO%", lines)
-    seek = _SEEK.replace("%T0%", json.dumps(float(run.t[0])))
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(run.title())} — jismpc replay</title>", 1)
     page = page.replace(marker, marker + _ERRORS, 1)
-    return page.replace("</body>", hud + seek + "</body>", 1)
+    return page.replace("</body>", hud + _SEEK + "</body>", 1)
 
 
 def _info(run: RunLog) -> list[str]:
@@ -254,18 +251,19 @@ _HUD = """
  background:rgba(255,255,255,0.85);font:13px/1.35 system-ui,sans-serif;color:#1d2330;max-width:40em">
 <div style="font-weight:600">%TITLE%</div>%INFO%
 <div style="color:#5a6272">CoM: orange · ZMP: purple · ZMP box: green · steps: blue left, pink right ·
- push: red. Time slider: Open Controls &gt; Animations &gt; default &gt; time.</div>
+ push: red. The run's time: Animations &gt; default &gt; time, on the right.</div>
 <div id="jismpc-error" style="display:none;color:#c62828;font-weight:600"></div></div>"""
 
 _SEEK = """
 <script>
 (() => {
   const m = /^#t=([0-9.]+)$/.exec(window.location.hash);  // replay.html#t=3.2: paused at 3.2 s
-  const t = m ? Math.max(0, Number(m[1]) - %T0%) : null;
+  const t = m ? Number(m[1]) : null;  // the animation's clock is the run's
   const wait = setInterval(() => {
     const a = viewer.animator;
     if (!a.actions.length) return;
     clearInterval(wait);
+    viewer.gui.open();  // meshcat's controls, where Animations > default > time is the time slider
     if (t !== null) { a.pause(); a.seek(t); a.display_progress(t); }
     document.documentElement.dataset.frames = String(a.actions.length);
     document.documentElement.dataset.duration = String(a.duration);

@@ -252,12 +252,13 @@ def test_replay_html_is_one_offline_file_with_the_recorded_frames(replay, run_di
     assert names <= {p.removesuffix("/<object>") for p in data["set_object"]} | set(data["set_object"])
     animated = data["set_animation"]
     assert names <= set(animated)
-    for name in names:
+    rows = frame_rows(run.t, fps)
+    assert len(rows) == F
+    for name in names:  # keyed at the run's own times: the slider shows the run's clock
         times, quats = animated[name]["quaternion"]
-        np.testing.assert_allclose(times, np.arange(F) / fps)
+        np.testing.assert_allclose(times, run.t[rows], atol=1e-12)
         np.testing.assert_allclose(np.linalg.norm(quats, axis=1), 1, atol=1e-9)
     # the root body's visual follows the logged base pose (Pinocchio's placement computed here)
-    rows = frame_rows(run.t, fps)
     qs = run.configurations(rows)
     root = next(g for g in geom.geometryObjects if g.parentJoint == 1)
     expected = np.array([pin.XYZQUATToSE3(q[:7]).act(root.placement.translation) for q in qs])
