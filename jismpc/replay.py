@@ -216,7 +216,7 @@ def _with_hud(page: str, run: RunLog) -> str:
     hud = _HUD.replace("%TITLE%", html.escape(run.title())).replace("%INFO%", lines)
     page = page.replace("<title>MeshCat</title>", f"<title>{html.escape(run.title())} — jismpc replay</title>", 1)
     page = page.replace(marker, marker + _ERRORS, 1)
-    return page.replace("</body>", hud + _SEEK + "</body>", 1)
+    return page.replace("</body>", hud + _SEEK + "</body>", 1).strip() + "\n"  # meshcat's starts with blanks
 
 
 def _info(run: RunLog) -> list[str]:

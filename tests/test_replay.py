@@ -234,6 +234,7 @@ ROBOT = "/meshcat/robot/visuals/"
 def test_replay_html_is_one_offline_file_with_the_recorded_frames(replay, run_dir):
     out, data = replay
     page, run = data["page"], load_run(run_dir)
+    assert out.read_text(encoding="utf-8").startswith("<!DOCTYPE html>")
     fps = ReplayStyle().fps
     F = math.floor(DURATION * fps + 1e-9) + 1
     # offline: no tag loads anything; the scene's commands are inlined (data: URLs), three.js too
