@@ -165,41 +165,53 @@ def visual_scene(robot: RobotPreset | str, cell: float) -> VisualScene:
     """The visual geometry of Robot(robot), each mesh simplified at `cell` (m); visuals are shared
     with a per-model cache: do not modify them."""
     preset = preset_of(robot)
-    scene = _full_visual_scene(json.dumps(preset_record(preset)["model"], sort_keys=True), preset)
+    scene = _full_visual_scene(_model_key(preset), preset)
     return VisualScene(tuple(simplify(m, cell) for m in scene.meshes), scene.visuals, scene.joints)
 
 
+def _model_key(preset: RobotPreset) -> str:
+    """What a robot's model is built from (its preset's model fields), as a cache key."""
+    return json.dumps(preset_record(preset)["model"], sort_keys=True)
+
+
+_GEOMETRY: dict[str, pin.GeometryModel] = {}
 _SCENES: dict[str, VisualScene] = {}
 
 
+def reduced_visual_model(robot: RobotPreset | str) -> pin.GeometryModel:
+    """The URDF's visual geometry on the joints of Robot(robot).model: locked joints fold into their parents.
+    Shared by a per-model cache: do not modify it."""
+    preset = preset_of(robot)
+    key = _model_key(preset)
+    if key not in _GEOMETRY:
+        model = Robot(preset)
+        full = pin.buildModelFromUrdf(str(model.urdf_path), pin.JointModelFreeFlyer())
+        geom = pin.buildGeomFromUrdf(full, str(model.urdf_path), pin.VISUAL, package_dirs=model.package_dirs)
+        q_lock = pin.neutral(full)
+        for name, value in model.locked_joints.items():
+            q_lock[full.joints[full.getJointId(name)].idx_q] = value
+        _GEOMETRY[key] = pin.buildReducedModel(full, geom, [full.getJointId(n) for n in model.locked_joints], q_lock)[1]
+    return _GEOMETRY[key]
+
+
 def _full_visual_scene(key: str, preset: RobotPreset) -> VisualScene:
-    """The URDF's visual geometry, reduced like Robot(preset): locked joints fold into their parents; cached
-    by ``key``, the preset's model fields."""
+    """The reduced visual geometry of Robot(preset), each mesh stored once; cached by ``key``."""
     if key not in _SCENES:
-        _SCENES[key] = _build_visual_scene(Robot(preset))
+        geom = reduced_visual_model(preset)
+        keys: dict[tuple, int] = {}
+        meshes: list[Mesh] = []
+        joints = sorted({g.parentJoint for g in geom.geometryObjects})
+        visuals = []
+        for g in geom.geometryObjects:
+            shape = _shape_key(g)
+            if shape not in keys:
+                keys[shape] = len(meshes)
+                meshes.append(_outward(geometry_mesh(g)))
+            placement = g.placement.homogeneous @ np.diag(np.append(g.meshScale, 1.0))
+            visuals.append(Visual(g.name, keys[shape], joints.index(g.parentJoint), placement,
+                                  np.asarray(g.meshColor[:3], dtype=np.float64)))
+        _SCENES[key] = VisualScene(tuple(meshes), tuple(visuals), tuple(joints))
     return _SCENES[key]
-
-
-def _build_visual_scene(robot: Robot) -> VisualScene:
-    full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
-    geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.VISUAL, package_dirs=robot.package_dirs)
-    q_lock = pin.neutral(full)
-    for name, value in robot.locked_joints.items():
-        q_lock[full.joints[full.getJointId(name)].idx_q] = value
-    _, geom = pin.buildReducedModel(full, geom, [full.getJointId(n) for n in robot.locked_joints], q_lock)
-    keys: dict[tuple, int] = {}
-    meshes: list[Mesh] = []
-    joints = sorted({g.parentJoint for g in geom.geometryObjects})
-    visuals = []
-    for g in geom.geometryObjects:
-        key = _shape_key(g)
-        if key not in keys:
-            keys[key] = len(meshes)
-            meshes.append(_outward(_triangles(g)))
-        placement = g.placement.homogeneous @ np.diag(np.append(g.meshScale, 1.0))
-        visuals.append(Visual(g.name, keys[key], joints.index(g.parentJoint), placement,
-                              np.asarray(g.meshColor[:3], dtype=np.float64)))
-    return VisualScene(tuple(meshes), tuple(visuals), tuple(joints))
 
 
 def _shape_key(g: pin.GeometryObject) -> tuple:
@@ -211,8 +223,8 @@ def _shape_key(g: pin.GeometryObject) -> tuple:
     return ("mesh", g.meshPath)
 
 
-def _triangles(g: pin.GeometryObject) -> Mesh:
-    """Triangles of a mesh, box or cylinder visual."""
+def geometry_mesh(g: pin.GeometryObject) -> Mesh:
+    """Triangles of a mesh, box or cylinder visual (a mesh's vertices as loaded: meshScale applied)."""
     shape = g.geometry
     if isinstance(shape, coal.Box):
         return _box(shape.halfSide)
