@@ -222,12 +222,12 @@ def _rectangle(center, length: float, width: float) -> np.ndarray:
 
 def foot_collision_mesh_points(robot: Robot, foot: str) -> np.ndarray:
     """Vertices of the foot link's collision mesh, in the foot frame (Pinocchio's geometry of the URDF)."""
-    from jismpc.app.render import _triangles
+    from jismpc.app.render import geometry_mesh
 
     full = pin.buildModelFromUrdf(str(robot.urdf_path), pin.JointModelFreeFlyer())
     geom = pin.buildGeomFromUrdf(full, str(robot.urdf_path), pin.COLLISION, package_dirs=robot.package_dirs)
     (g,) = [g for g in geom.geometryObjects if full.frames[g.parentFrame].name == foot]
-    vertices = _triangles(g).vertices * g.meshScale
+    vertices = geometry_mesh(g).vertices * g.meshScale
     return vertices @ g.placement.rotation.T + g.placement.translation
 
 
