@@ -25,8 +25,16 @@ from jismpc.model.robot import ROBOTS
 from jismpc.plan.footstep_plan import GAITS
 from jismpc.sim.dart import Push
 
-WALKS = ("g1:standard", "g1:short-step", "g1:long-step", "talos:standard", "talos:short-step", "talos:long-step",
-         "g1:standard:push", "talos:standard:push")
+WALKS = (
+    "g1:standard",
+    "g1:short-step",
+    "g1:long-step",
+    "talos:standard",
+    "talos:short-step",
+    "talos:long-step",
+    "g1:standard:push",
+    "talos:standard:push",
+)
 PUSH = Push(225.0, 40.0, 3.0, 0.1)
 PUSHED_STEPS = 6  # a pushed walk takes at least this many steps: its plan must outlast the push at 3 s
 
@@ -67,13 +75,31 @@ def run_walk(w: Walk, steps: int | None = None, deadline_ms: float = 0.0) -> dic
     if steps is not None and w.push:
         steps = max(steps, PUSHED_STEPS)
     gait = {"steps": steps} if steps is not None else {}
-    s = walk(WalkConfig(robot=w.robot, gait=w.gait, gait_overrides=gait, push=PUSH if w.push else None,
-                        diagnose_failure=False, deadline_ms=deadline_ms)).summary
-    return dict(walk=w.name, outcome=outcome(s), steps=f"{s['steps_completed']}/{s['steps_planned']}",
-                qp_failures=s["qp_failures"], over_budget_steps=s["over_budget_steps"],
-                deadline_ms=deadline_ms, deadline_misses=s["deadline_misses"], fallbacks=s["fallbacks"],
-                iter_ms=s["iter_ms"], parts_ms=s["iter_parts_ms"], real_time_factor=s["real_time_factor"],
-                qp_solver=s["qp_solver"], iterations=s["iterations"])
+    s = walk(
+        WalkConfig(
+            robot=w.robot,
+            gait=w.gait,
+            gait_overrides=gait,
+            push=PUSH if w.push else None,
+            diagnose_failure=False,
+            deadline_ms=deadline_ms,
+        )
+    ).summary
+    return dict(
+        walk=w.name,
+        outcome=outcome(s),
+        steps=f"{s['steps_completed']}/{s['steps_planned']}",
+        qp_failures=s["qp_failures"],
+        over_budget_steps=s["over_budget_steps"],
+        deadline_ms=deadline_ms,
+        deadline_misses=s["deadline_misses"],
+        fallbacks=s["fallbacks"],
+        iter_ms=s["iter_ms"],
+        parts_ms=s["iter_parts_ms"],
+        real_time_factor=s["real_time_factor"],
+        qp_solver=s["qp_solver"],
+        iterations=s["iterations"],
+    )
 
 
 def walk_table(walks: tuple[Walk, ...], steps: int | None = None, say=None, deadline_ms: float = 0.0) -> list[dict]:
@@ -86,25 +112,37 @@ def walk_table(walks: tuple[Walk, ...], steps: int | None = None, say=None, dead
 
 
 def format_table(rows: list[dict]) -> str:
-    head = (f"{'walk':<22s}{'outcome':>9s}{'steps':>7s}{'QP fail':>8s}{'> 8 ms':>7s}{'fallbk':>7s}{'median':>8s}{'p95':>7s}"
-            f"{'max':>7s}  " + " / ".join(TIMING_PARTS) + " (median ms)  real-time")
+    head = (
+        f"{'walk':<22s}{'outcome':>9s}{'steps':>7s}{'QP fail':>8s}{'> 8 ms':>7s}{'fallbk':>7s}{'median':>8s}{'p95':>7s}"
+        f"{'max':>7s}  " + " / ".join(TIMING_PARTS) + " (median ms)  real-time"
+    )
     lines = [head]
     for r in rows:
         ms, parts = r["iter_ms"], r["parts_ms"]
         split = " / ".join("-" if parts[p] is None else f"{parts[p]:.2f}" for p in TIMING_PARTS)
-        lines.append(f"{r['walk']:<22s}{r['outcome']:>9s}{r['steps']:>7s}{r['qp_failures']:8d}{r['over_budget_steps']:7d}"
-                     f"{r['fallbacks']:7d}"
-                     f"{ms['median']:8.2f}{ms['p95']:7.2f}{ms['max']:7.1f}  {split:<36s}{r['real_time_factor']:6.2f}")
+        lines.append(
+            f"{r['walk']:<22s}{r['outcome']:>9s}{r['steps']:>7s}{r['qp_failures']:8d}{r['over_budget_steps']:7d}"
+            f"{r['fallbacks']:7d}"
+            f"{ms['median']:8.2f}{ms['p95']:7.2f}{ms['max']:7.1f}  {split:<36s}{r['real_time_factor']:6.2f}"
+        )
     return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--walks", default="all", help=f"all, none, or ROBOT:GAIT[:push],...; all = {','.join(WALKS)}")
-    ap.add_argument("--steps", type=int, default=None,
-                    help=f"steps of every walk (default: each gait preset's; a pushed walk at least {PUSHED_STEPS})")
-    ap.add_argument("--deadline-ms", type=float, default=0.0,
-                    help="JIS-MPC's deadline per step, as jismpc walk --deadline-ms (default 0: none)")
+    ap.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help=f"steps of every walk (default: each gait preset's; a pushed walk at least {PUSHED_STEPS})",
+    )
+    ap.add_argument(
+        "--deadline-ms",
+        type=float,
+        default=0.0,
+        help="JIS-MPC's deadline per step, as jismpc walk --deadline-ms (default 0: none)",
+    )
     ap.add_argument("--json", default=None, help="write the rows to this file")
     a = ap.parse_args(argv)
     try:

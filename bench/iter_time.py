@@ -118,8 +118,10 @@ class BenchConfig:
         osqp, mpc = {}, {}
         for key, value in self.baseline:
             if key not in osqp_fields | mpc_fields:
-                raise ConfigError(f"--baseline: unknown field {key!r}; valid: OSQPSettings {sorted(osqp_fields)}, "
-                                  f"MPCParams {sorted(mpc_fields)}")
+                raise ConfigError(
+                    f"--baseline: unknown field {key!r}; valid: OSQPSettings {sorted(osqp_fields)}, "
+                    f"MPCParams {sorted(mpc_fields)}"
+                )
             (osqp if key in osqp_fields else mpc)[key] = value
         try:
             if osqp:
@@ -201,8 +203,7 @@ def plan_steps(robot: Robot, iterations: int) -> int:
 def walk_overrides(robot: Robot, seconds: float) -> dict:
     """Gait overrides for the start of the standard gait lasting about ``seconds``: as many whole
     footsteps as fit, or no footstep and shortened double supports when even none fits."""
-    fits = [k for k in range(1, 100)
-            if run.make_plan(robot, GAITS["standard"].replace(steps=k)).duration <= seconds]
+    fits = [k for k in range(1, 100) if run.make_plan(robot, GAITS["standard"].replace(steps=k)).duration <= seconds]
     if fits:
         return {"steps": fits[-1]}
     rest = min(1.0, seconds / 2)
@@ -215,8 +216,15 @@ def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline:
     plan = run.make_plan(robot, GAITS["standard"].replace(steps=steps))
 
     def make(**mpc):
-        return run.make_controller(run.WalkConfig(robot=robot.name, gait_overrides={"steps": steps},
-                                                  mpc_overrides={"formulation": formulation, "qp_solver": "osqp", **mpc}), robot, plan)
+        return run.make_controller(
+            run.WalkConfig(
+                robot=robot.name,
+                gait_overrides={"steps": steps},
+                mpc_overrides={"formulation": formulation, "qp_solver": "osqp", **mpc},
+            ),
+            robot,
+            plan,
+        )
 
     return make(), make(backend="numpy"), (None if baseline is None else make(**baseline))
 
@@ -250,8 +258,9 @@ def recording(states: list[State]):
         run.make_controller = original
 
 
-def closed_loop(robot_name: str, gait_overrides: dict, progress: Progress,
-                mpc: dict | None = None) -> tuple[dict, list[State]]:
+def closed_loop(
+    robot_name: str, gait_overrides: dict, progress: Progress, mpc: dict | None = None
+) -> tuple[dict, list[State]]:
     """Walk the standard gait with ``gait_overrides`` in DART (the controller with the MPCParams
     overrides ``mpc`` when given); its summary (plus the wall time spent in the controller) and the
     states it ran through."""
@@ -284,8 +293,9 @@ def timed_step(ctrl, state: State, keep_qp: bool):
     return out, ms
 
 
-def replay(core, twin, robot: Robot, n: int, states: list[State] | None, n_samples: int,
-           progress: Progress, baseline=None) -> Record:
+def replay(
+    core, twin, robot: Robot, n: int, states: list[State] | None, n_samples: int, progress: Progress, baseline=None
+) -> Record:
     """Step the core controller and its NumPy twin (and the A/B controller ``baseline``) on the same
     ``n`` states, timing them.
 
@@ -346,9 +356,11 @@ def kkt_residuals(qp: QP, x: np.ndarray, tol: float = 1e-7) -> dict[str, float]:
     y = np.linalg.lstsq(qp.A[rows].T, -grad, rcond=None)[0]
     size = 1.0 + np.max(np.abs(grad))
     wrong = np.concatenate([-y[at_hi[rows]], y[at_lo[rows]], [0.0]])
-    return dict(primal=float(np.max(qp.violation(x) / scale, initial=0.0)),
-                stationarity=float(np.max(np.abs(grad + qp.A[rows].T @ y), initial=0.0) / size),
-                dual_sign=float(max(0.0, wrong.max()) / size))
+    return dict(
+        primal=float(np.max(qp.violation(x) / scale, initial=0.0)),
+        stationarity=float(np.max(np.abs(grad + qp.A[rows].T @ y), initial=0.0) / size),
+        dual_sign=float(max(0.0, wrong.max()) / size),
+    )
 
 
 def exact_solution(qp: QP, guess: np.ndarray, tol: float = 1e-8) -> tuple[np.ndarray, bool]:
@@ -417,8 +429,9 @@ class Trial:
         return float(np.max(np.abs(self.nu_dot - self.ref)))
 
 
-def compare_solvers(samples: list[Sample], names: tuple[str, ...], settings, nv: int,
-                    progress: Progress) -> tuple[dict, int]:
+def compare_solvers(
+    samples: list[Sample], names: tuple[str, ...], settings, nv: int, progress: Progress
+) -> tuple[dict, int]:
     """Time and accuracy of the first-step accelerations ``x[:nv]`` of each solver against the exact
     optimum; OSQP on the lifted form too when the samples have it (same problem, same settings)."""
     if samples[0].sparse_qp is not None:
@@ -444,10 +457,13 @@ def _solver_stats(trials: list[Trial]) -> dict:
     err = np.array([t.error for t in trials])
     rel = err / np.array([1.0 + np.max(np.abs(t.ref)) for t in trials])
     violations = [t.violation for t in trials if t.violation is not None]
-    return dict(solve_ms=stats([t.solve_ms for t in trials]),
-                nu_dot_err=dict(median=float(np.median(err)), max=float(err.max())),
-                nu_dot_rel_err_max=float(rel.max()), max_violation=max(violations) if violations else None,
-                failures=int(sum(not t.ok for t in trials)))
+    return dict(
+        solve_ms=stats([t.solve_ms for t in trials]),
+        nu_dot_err=dict(median=float(np.median(err)), max=float(err.max())),
+        nu_dot_rel_err_max=float(rel.max()),
+        max_violation=max(violations) if violations else None,
+        failures=int(sum(not t.ok for t in trials)),
+    )
 
 
 def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repeats: int = 3) -> dict[str, float]:
@@ -465,8 +481,11 @@ def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repe
     t_one = _sweep(one, samples, repeats)
     t_iter = (_sweep(many, samples, repeats) - t_one) / iterations
     t_polish = _paired(polished, plain, samples, converged, repeats)
-    cost = dict(update_refactor=float(np.median(t_one)), per_iteration=float(np.median(t_iter)),
-                polish=float(np.median(t_polish)))
+    cost = dict(
+        update_refactor=float(np.median(t_one)),
+        per_iteration=float(np.median(t_iter)),
+        polish=float(np.median(t_polish)),
+    )
     return cost
 
 
@@ -479,9 +498,14 @@ def _sweep(solver, samples: list[Sample], repeats: int) -> np.ndarray:
 def _paired(a, b, samples: list[Sample], warm: list, repeats: int) -> np.ndarray:
     """Per sample, the best-of-``repeats`` time (ms) of solver ``a`` minus that of ``b``, both
     warm-started alike and run back to back so that a change of load hits both."""
+
     def best_difference(s: Sample, w) -> float:
-        t = np.array([[x.solve(s if isinstance(x, SparseSide) else s.qp, w.x, w.y).solve_ms for x in (a, b)]
-                      for _ in range(repeats)])
+        t = np.array(
+            [
+                [x.solve(s if isinstance(x, SparseSide) else s.qp, w.x, w.y).solve_ms for x in (a, b)]
+                for _ in range(repeats)
+            ]
+        )
         return float(t[:, 0].min() - t[:, 1].min())
 
     return np.array([best_difference(s, w) for s, w in zip(samples, warm)])
@@ -497,8 +521,11 @@ def machine() -> dict:
     """Where the numbers were measured."""
     cpu = platform.processor() or platform.machine()
     try:
-        names = [ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
-                 if ln.startswith("model name")]
+        names = [
+            ln.split(":", 1)[1].strip()
+            for ln in Path("/proc/cpuinfo").read_text().splitlines()
+            if ln.startswith("model name")
+        ]
         cpu = names[0] if names else cpu
     except OSError:
         pass
@@ -509,16 +536,28 @@ def machine() -> dict:
         except importlib.metadata.PackageNotFoundError:
             pass
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else math.nan
-    return dict(cpu=cpu, cores=os.cpu_count(), python=platform.python_version(), **versions, load_avg_1min=load,
-                openblas_threads=os.environ.get("OPENBLAS_NUM_THREADS"))
+    return dict(
+        cpu=cpu,
+        cores=os.cpu_count(),
+        python=platform.python_version(),
+        **versions,
+        load_avg_1min=load,
+        openblas_threads=os.environ.get("OPENBLAS_NUM_THREADS"),
+    )
 
 
 def qp_size(samples: list[Sample]) -> dict[str, int]:
     """Variables and median equality / inequality row counts of the recorded QPs (rows with no finite bound excluded)."""
     eq = [int(np.sum(s.qp.lo == s.qp.hi)) for s in samples]
     bounded = [int(np.sum((np.isfinite(s.qp.lo) | np.isfinite(s.qp.hi)) & (s.qp.lo < s.qp.hi))) for s in samples]
-    return dict(variables=int(samples[0].qp.n), eq=int(np.median(eq)), ineq=int(np.median(bounded)),
-                eq_min=min(eq), eq_max=max(eq), rows=int(samples[0].qp.A.shape[0]))
+    return dict(
+        variables=int(samples[0].qp.n),
+        eq=int(np.median(eq)),
+        ineq=int(np.median(bounded)),
+        eq_min=min(eq),
+        eq_max=max(eq),
+        rows=int(samples[0].qp.A.shape[0]),
+    )
 
 
 def sparse_qp_size(samples: list[Sample]) -> dict[str, int] | None:
@@ -528,8 +567,14 @@ def sparse_qp_size(samples: list[Sample]) -> dict[str, int] | None:
     qps = [s.sparse_qp for s in samples]
     eq = [int(np.sum(q.lo == q.hi)) for q in qps]
     bounded = [int(np.sum((np.isfinite(q.lo) | np.isfinite(q.hi)) & (q.lo < q.hi))) for q in qps]
-    return dict(variables=int(qps[0].A.shape[1]), eq=int(np.median(eq)), ineq=int(np.median(bounded)),
-                rows=int(qps[0].A.shape[0]), nnz_A=int(qps[0].A.nnz), nnz_P=int(qps[0].P.nnz))
+    return dict(
+        variables=int(qps[0].A.shape[1]),
+        eq=int(np.median(eq)),
+        ineq=int(np.median(bounded)),
+        rows=int(qps[0].A.shape[0]),
+        nnz_A=int(qps[0].A.nnz),
+        nnz_P=int(qps[0].P.nnz),
+    )
 
 
 def bench(config: BenchConfig) -> dict:
@@ -559,66 +604,104 @@ def bench(config: BenchConfig) -> dict:
     ab_walk = None
     if config.baseline:
         progress.say(f"closed loop in DART, A/B controller ({dict(config.baseline)})")
-        ab_walk, _ = closed_loop(config.robot, overrides if config.source != "dart" else {"steps": steps}, progress,
-                                 config.baseline_overrides())
+        ab_walk, _ = closed_loop(
+            config.robot,
+            overrides if config.source != "dart" else {"steps": steps},
+            progress,
+            config.baseline_overrides(),
+        )
     doc = report(config, n, rec, solvers, certified, cost, walk_summary, ab_walk)
     doc["walks"] = walk_table(parse_walks(config.walks), config.walk_steps, say=progress.say)
     return doc
 
 
-def report(config: BenchConfig, n: int, rec: Record, solvers: dict, certified: int, cost: dict,
-           walk_summary: dict, ab_walk: dict | None = None) -> dict:
+def report(
+    config: BenchConfig,
+    n: int,
+    rec: Record,
+    solvers: dict,
+    certified: int,
+    cost: dict,
+    walk_summary: dict,
+    ab_walk: dict | None = None,
+) -> dict:
     core = np.median(rec.parts["assemble"])
     extra = {}
     if rec.baseline is not None:
         b = rec.baseline
         extra["baseline"] = dict(
-            overrides=dict(config.baseline), iter_ms=stats(b.total), parts_ms={p: stats(v) for p, v in b.parts.items()},
-            osqp_iterations=stats(b.osqp_iterations), osqp_runs=int(np.count_nonzero(b.osqp_iterations)),
-            qp_failures=b.failures, nu_dot_max_diff=rec.baseline_nu_dot_diff,
+            overrides=dict(config.baseline),
+            iter_ms=stats(b.total),
+            parts_ms={p: stats(v) for p, v in b.parts.items()},
+            osqp_iterations=stats(b.osqp_iterations),
+            osqp_runs=int(np.count_nonzero(b.osqp_iterations)),
+            qp_failures=b.failures,
+            nu_dot_max_diff=rec.baseline_nu_dot_diff,
             real_time_factor=float(ab_walk["real_time_factor"]) if ab_walk else None,
-            walk={k: ab_walk[k] for k, _ in config.baseline if k in ab_walk} if ab_walk else {})  # as its summary says
-    return dict(**extra,
-        robot=config.robot, source=config.source, formulation=config.formulation, iterations=n,
+            walk={k: ab_walk[k] for k, _ in config.baseline if k in ab_walk} if ab_walk else {},
+        )  # as its summary says
+    return dict(
+        **extra,
+        robot=config.robot,
+        source=config.source,
+        formulation=config.formulation,
+        iterations=n,
         timed_iterations=len(rec.total),
         iter_ms=stats(rec.total),
         breakdown_ms={p: float(np.median(v)) for p, v in rec.parts.items()},
         parts_ms={p: stats(v) for p, v in rec.parts.items()},
         numpy_assemble_ms=stats(rec.numpy_assemble),
         assemble_speedup_vs_numpy=float(np.median(rec.numpy_assemble) / core),
-        osqp_iterations=stats(rec.osqp_iterations), osqp_runs=int(np.count_nonzero(rec.osqp_iterations)),
+        osqp_iterations=stats(rec.osqp_iterations),
+        osqp_runs=int(np.count_nonzero(rec.osqp_iterations)),
         qp_failures=rec.failures,
-        qp=qp_size(rec.samples), qp_sparse=sparse_qp_size(rec.samples),
-        qp_solvers=solvers, qp_samples=len(rec.samples), reference_certified=certified,
+        qp=qp_size(rec.samples),
+        qp_sparse=sparse_qp_size(rec.samples),
+        qp_solvers=solvers,
+        qp_samples=len(rec.samples),
+        reference_certified=certified,
         osqp_cost_ms=cost,
         machine=machine(),
         real_time_factor=float(walk_summary["real_time_factor"]),
-        closed_loop=dict(sim_time_s=walk_summary["sim_time_s"], wall_time_s=walk_summary["wall_time_s"],
-                         controller_s=walk_summary["controller_s"], fell=walk_summary["fell"],
-                         iter_ms=walk_summary["iter_ms"], qp_failures=walk_summary["qp_failures"]),
+        closed_loop=dict(
+            sim_time_s=walk_summary["sim_time_s"],
+            wall_time_s=walk_summary["wall_time_s"],
+            controller_s=walk_summary["controller_s"],
+            fell=walk_summary["fell"],
+            iter_ms=walk_summary["iter_ms"],
+            qp_failures=walk_summary["qp_failures"],
+        ),
     )
 
 
 def table(doc: dict) -> str:
     """The human-readable summary printed on stdout."""
     q = doc["qp"]
-    lines = [f"JIS-MPC iteration time: {doc['robot']}, {doc['timed_iterations']} timed iterations "
-             f"({doc['source']} states), {doc['formulation']} QP solved by OSQP; condensed QP {q['variables']} "
-             f"variables, {q['eq']} eq ({q['eq_min']}-{q['eq_max']}) + {q['ineq']} ineq rows"]
+    lines = [
+        f"JIS-MPC iteration time: {doc['robot']}, {doc['timed_iterations']} timed iterations "
+        f"({doc['source']} states), {doc['formulation']} QP solved by OSQP; condensed QP {q['variables']} "
+        f"variables, {q['eq']} eq ({q['eq_min']}-{q['eq_max']}) + {q['ineq']} ineq rows"
+    ]
     if (z := doc.get("qp_sparse")) is not None:
-        lines.append(f"lifted QP {z['variables']} variables, {z['eq']} eq + {z['ineq']} ineq rows, "
-                     f"nnz(A) {z['nnz_A']}, nnz(P) {z['nnz_P']}")
+        lines.append(
+            f"lifted QP {z['variables']} variables, {z['eq']} eq + {z['ineq']} ineq rows, "
+            f"nnz(A) {z['nnz_A']}, nnz(P) {z['nnz_P']}"
+        )
     lines.append(f"{'part [ms]':<22s}{'median':>9s}{'p95':>9s}{'max':>9s}")
     rows = [*doc["parts_ms"].items(), ("total", doc["iter_ms"]), ("assemble (NumPy twin)", doc["numpy_assemble_ms"])]
     lines += [f"{name:<22s}{s['median']:9.2f}{s['p95']:9.2f}{s['max']:9.2f}" for name, s in rows]
     it = doc["osqp_iterations"]
-    lines.append(f"assemble speedup vs NumPy (core kernels vs their twin, same work): "
-                 f"{doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP ran on {doc['osqp_runs']}/{doc['timed_iterations']} "
-                 f"steps, iterations median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  "
-                 f"QP failures {doc['qp_failures']}")
+    lines.append(
+        f"assemble speedup vs NumPy (core kernels vs their twin, same work): "
+        f"{doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP ran on {doc['osqp_runs']}/{doc['timed_iterations']} "
+        f"steps, iterations median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  "
+        f"QP failures {doc['qp_failures']}"
+    )
     if (b := doc.get("baseline")) is not None:
         lines.append(f"\nA/B on the same states, interleaved: baseline = {b['overrides']}")
-        lines.append(f"{'part [ms]':<22s}{'baseline median':>16s}{'p95':>9s}{'max':>9s}{'this/baseline':>15s}{'p95':>7s}")
+        lines.append(
+            f"{'part [ms]':<22s}{'baseline median':>16s}{'p95':>9s}{'max':>9s}{'this/baseline':>15s}{'p95':>7s}"
+        )
         rows = [*b["parts_ms"].items(), ("total", b["iter_ms"])]
         mine = {**doc["parts_ms"], "total": doc["iter_ms"]}
         for name, s in rows:
@@ -626,31 +709,44 @@ def table(doc: dict) -> str:
             ratio95 = mine[name]["p95"] / s["p95"] if s["p95"] > 0 else float("nan")
             lines.append(f"{name:<22s}{s['median']:16.2f}{s['p95']:9.2f}{s['max']:9.2f}{ratio:15.2f}{ratio95:7.2f}")
         rtf = b["real_time_factor"]
-        lines.append(f"baseline: OSQP ran on {b['osqp_runs']}/{doc['timed_iterations']} steps, QP failures "
-                     f"{b['qp_failures']}; largest nu_dot difference {b['nu_dot_max_diff']:.1e} (relative)"
-                     + (f"; real-time factor {rtf:.3f}" if rtf is not None else ""))
-    lines.append(f"\nQP solvers on {doc['qp_samples']} recorded QPs, error of the applied x[:nv] against the exact "
-                 f"optimum (KKT-certified on {doc['reference_certified']}/{doc['qp_samples']}):")
-    lines.append(f"{'solver':<20s}{'median ms':>10s}{'p95 ms':>9s}{'err median':>12s}{'err max':>10s}"
-                 f"{'max viol':>10s}{'failed':>7s}")
+        lines.append(
+            f"baseline: OSQP ran on {b['osqp_runs']}/{doc['timed_iterations']} steps, QP failures "
+            f"{b['qp_failures']}; largest nu_dot difference {b['nu_dot_max_diff']:.1e} (relative)"
+            + (f"; real-time factor {rtf:.3f}" if rtf is not None else "")
+        )
+    lines.append(
+        f"\nQP solvers on {doc['qp_samples']} recorded QPs, error of the applied x[:nv] against the exact "
+        f"optimum (KKT-certified on {doc['reference_certified']}/{doc['qp_samples']}):"
+    )
+    lines.append(
+        f"{'solver':<20s}{'median ms':>10s}{'p95 ms':>9s}{'err median':>12s}{'err max':>10s}"
+        f"{'max viol':>10s}{'failed':>7s}"
+    )
     for name, s in doc["qp_solvers"].items():
-        lines.append(f"{name:<20s}{s['solve_ms']['median']:10.2f}{s['solve_ms']['p95']:9.2f}"
-                     f"{s['nu_dot_err']['median']:12.2e}{s['nu_dot_err']['max']:10.2e}{_fmt(s['max_violation']):>10s}"
-                     f"{s['failures']:7d}")
+        lines.append(
+            f"{name:<20s}{s['solve_ms']['median']:10.2f}{s['solve_ms']['p95']:9.2f}"
+            f"{s['nu_dot_err']['median']:12.2e}{s['nu_dot_err']['max']:10.2e}{_fmt(s['max_violation']):>10s}"
+            f"{s['failures']:7d}"
+        )
     c = doc["osqp_cost_ms"]
-    lines.append(f"OSQP cost per solve: update + refactorization {c['update_refactor']:.2f} ms, "
-                 f"{c['per_iteration']:.3f} ms per iteration, polish {c['polish']:.2f} ms"
-                 )
+    lines.append(
+        f"OSQP cost per solve: update + refactorization {c['update_refactor']:.2f} ms, "
+        f"{c['per_iteration']:.3f} ms per iteration, polish {c['polish']:.2f} ms"
+    )
     cl = doc["closed_loop"]
-    lines.append(f"\nreal-time factor (DART closed loop, {cl['sim_time_s']:.2f} s simulated in {cl['wall_time_s']:.1f} s, "
-                 f"{cl['controller_s']:.1f} s of it in the controller{', fell' if cl['fell'] else ''}): "
-                 f"{doc['real_time_factor']:.3f}")
+    lines.append(
+        f"\nreal-time factor (DART closed loop, {cl['sim_time_s']:.2f} s simulated in {cl['wall_time_s']:.1f} s, "
+        f"{cl['controller_s']:.1f} s of it in the controller{', fell' if cl['fell'] else ''}): "
+        f"{doc['real_time_factor']:.3f}"
+    )
     if doc.get("walks"):
         lines.append("\nclosed-loop walks in DART, as `jismpc walk` runs them (bench/gait_walks.py):")
         lines.append(format_table(doc["walks"]))
     m = doc["machine"]
-    lines.append(f"machine: {m['cpu']}, {m['cores']} cores, load {m['load_avg_1min']:.1f}, Python {m['python']}, "
-                 f"numpy {m.get('numpy')}, osqp {m.get('osqp')}")
+    lines.append(
+        f"machine: {m['cpu']}, {m['cores']} cores, load {m['load_avg_1min']:.1f}, Python {m['python']}, "
+        f"numpy {m.get('numpy')}, osqp {m.get('osqp')}"
+    )
     return "\n".join(lines)
 
 
@@ -681,18 +777,41 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
     ap.add_argument("--qp-solver", default="all", help=f"QP side-by-side: one of {[*SOLVERS, 'all']}")
     ap.add_argument("--source", default="kinematic", help="states: kinematic (rollout) or dart (closed loop)")
     ap.add_argument("--samples", type=int, default=BenchConfig.samples, help="recorded QPs for the side-by-side")
-    ap.add_argument("--walk-seconds", type=float, default=BenchConfig.walk_seconds,
-                    help="simulated seconds of the DART walk for the real-time factor (kinematic source)")
+    ap.add_argument(
+        "--walk-seconds",
+        type=float,
+        default=BenchConfig.walk_seconds,
+        help="simulated seconds of the DART walk for the real-time factor (kinematic source)",
+    )
     ap.add_argument("--formulation", default="sparse", help="QP OSQP solves in the loop: sparse (lifted) or condensed")
-    ap.add_argument("--baseline", action="append", default=[], metavar="KEY=VALUE",
-                    help="OSQPSettings override of an A/B controller timed on the same states (repeatable)")
-    ap.add_argument("--walks", default="all",
-                    help=f"closed-loop walks in DART: all ({','.join(WALKS)}), none, or ROBOT:GAIT[:push],...")
+    ap.add_argument(
+        "--baseline",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="OSQPSettings override of an A/B controller timed on the same states (repeatable)",
+    )
+    ap.add_argument(
+        "--walks",
+        default="all",
+        help=f"closed-loop walks in DART: all ({','.join(WALKS)}), none, or ROBOT:GAIT[:push],...",
+    )
     ap.add_argument("--walk-steps", type=int, default=None, help="steps of each walk (default: its gait preset's)")
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
-    config = BenchConfig(a.robot, a.iterations, a.qp_solver, a.source, a.samples, a.walk_seconds, not a.quiet,
-                         a.formulation, tuple(_override(text) for text in a.baseline), a.walks, a.walk_steps)
+    config = BenchConfig(
+        a.robot,
+        a.iterations,
+        a.qp_solver,
+        a.source,
+        a.samples,
+        a.walk_seconds,
+        not a.quiet,
+        a.formulation,
+        tuple(_override(text) for text in a.baseline),
+        a.walks,
+        a.walk_steps,
+    )
     return config, a.json
 
 

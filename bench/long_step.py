@@ -29,16 +29,26 @@ def main() -> None:
     ap.add_argument("--com-height-offset", type=float, help="m from G1's nominal CoM height (preset: -0.05)")
     ap.add_argument("--swing-height", type=float, help="m (preset: 0.04)")
     ap.add_argument("--swing-law", choices=("cubic", "quintic"), help="the swing's time law (preset: cubic)")
-    ap.add_argument("--heel-off", type=json.loads, default=argparse.SUPPRESS,
-                    help='HeelOff fields as JSON, or null for flat soles (preset: \'{"theta": 0.5}\')')
+    ap.add_argument(
+        "--heel-off",
+        type=json.loads,
+        default=argparse.SUPPRESS,
+        help="HeelOff fields as JSON, or null for flat soles (preset: '{\"theta\": 0.5}')",
+    )
     ap.add_argument("--solver", choices=("proxqp", "osqp", "daqp"), help="QP solver (preset: daqp)")
     ap.add_argument("--mpc", type=json.loads, default={}, help="further MPCParams overrides, JSON")
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
-    mpc = {**({"heel_off": args.heel_off} if hasattr(args, "heel_off") else {}),
-           **({"qp_solver": args.solver} if args.solver else {}), **args.mpc}
-    given = {"com_height_offset": args.com_height_offset, "swing_height": args.swing_height,
-             "swing_time_law": args.swing_law}
+    mpc = {
+        **({"heel_off": args.heel_off} if hasattr(args, "heel_off") else {}),
+        **({"qp_solver": args.solver} if args.solver else {}),
+        **args.mpc,
+    }
+    given = {
+        "com_height_offset": args.com_height_offset,
+        "swing_height": args.swing_height,
+        "swing_time_law": args.swing_law,
+    }
     gait = {"steps": args.steps, **{k: v for k, v in given.items() if v is not None}}
     config = WalkConfig(robot="g1", gait="long-step", simulator=args.sim, mpc_overrides=mpc, gait_overrides=gait)
     last = [0.0]
@@ -50,9 +60,11 @@ def main() -> None:
 
     result = walk(config, out_dir=args.out or _fresh_dir("long-step"), progress=progress)
     s = result.summary
-    print(f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, {s['sim_time_s']:.2f} s simulated, "
-          f"QP failures {s['qp_failures']}, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm; "
-          f"results in {result.out_dir}/")
+    print(
+        f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, {s['sim_time_s']:.2f} s simulated, "
+        f"QP failures {s['qp_failures']}, max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm; "
+        f"results in {result.out_dir}/"
+    )
 
 
 if __name__ == "__main__":

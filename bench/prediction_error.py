@@ -72,14 +72,25 @@ def main() -> None:
     ap.add_argument("--t1", type=float, default=2.8)
     ap.add_argument("--every", type=int, default=10, help="control steps between two checks")
     ap.add_argument("--at-aux", action="store_true", help="predict and integrate w_bar, not the QP's solution")
-    ap.add_argument("--prediction", choices=("paper", "anchored"), default="paper",
-                    help="the controller's prediction (this script always measures (8)'s)")
+    ap.add_argument(
+        "--prediction",
+        choices=("paper", "anchored"),
+        default="paper",
+        help="the controller's prediction (this script always measures (8)'s)",
+    )
     args = ap.parse_args()
     T = args.step_duration
-    mpc = {**(paper_weights(args.robot) if args.paper_weights else {}), "qp_solver": "daqp",
-           "prediction": args.prediction}
-    config = WalkConfig(robot=args.robot, gait_overrides=dict(speed=args.speed, step_duration=T, single_support=0.7 * T,
-                                                              steps=4), simulator="ideal", mpc_overrides=mpc)
+    mpc = {
+        **(paper_weights(args.robot) if args.paper_weights else {}),
+        "qp_solver": "daqp",
+        "prediction": args.prediction,
+    }
+    config = WalkConfig(
+        robot=args.robot,
+        gait_overrides=dict(speed=args.speed, step_duration=T, single_support=0.7 * T, steps=4),
+        simulator="ideal",
+        mpc_overrides=mpc,
+    )
     robot = Robot(args.robot)
     plan = make_plan(robot, config.gait_params())
     ctrl = make_controller(config, robot, plan)
@@ -88,7 +99,9 @@ def main() -> None:
     s = p.control_dt / p.delta
     sim = IdealLoop(robot)
     sim.reset()
-    print("t      |w - aux| at nodes 0/5/9 (rad/s^2)   prediction error at nodes 1/5/10 (mm): left sole, right sole, CoM")
+    print(
+        "t      |w - aux| at nodes 0/5/9 (rad/s^2)   prediction error at nodes 1/5/10 (mm): left sole, right sole, CoM"
+    )
     for k in range(int(round(args.t1 / p.control_dt)) + 1):
         t, (q, v) = sim.time, sim.state()
         w_prev = ctrl._w.copy()

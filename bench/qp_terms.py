@@ -21,8 +21,13 @@ from jismpc.control.solvers import make_solver
 from jismpc.model.robot import Robot
 from jismpc.sim.ideal import IdealLoop
 
-COSTS = {"torso": ("torso",), "angular momentum": ("l",), "CoM height": ("com_z",),
-         "joint regulation": ("joints", "joint_vel"), "feasibility": ("f",)}
+COSTS = {
+    "torso": ("torso",),
+    "angular momentum": ("l",),
+    "CoM height": ("com_z",),
+    "joint regulation": ("joints", "joint_vel"),
+    "feasibility": ("f",),
+}
 BLOCKS = ("zmp", "stability", "joint_limits")
 
 
@@ -36,8 +41,11 @@ def main() -> None:
     args = ap.parse_args()
     T = args.step_duration
     mpc = {**({} if args.preset else paper_weights("g1")), "qp_solver": "daqp", "prediction": args.prediction}
-    config = WalkConfig(gait_overrides=dict(speed=args.speed, step_duration=T, single_support=0.7 * T, steps=8),
-                        simulator="ideal", mpc_overrides=mpc)
+    config = WalkConfig(
+        gait_overrides=dict(speed=args.speed, step_duration=T, single_support=0.7 * T, steps=8),
+        simulator="ideal",
+        mpc_overrides=mpc,
+    )
     robot = Robot("g1")
     plan = make_plan(robot, config.gait_params())
     ctrl = make_controller(config, robot, plan)
@@ -76,7 +84,9 @@ def main() -> None:
     W0, P0 = {k: w.copy() for k, w in ctrl._W.items()}, ctrl.params
     print(f"t = {t:.2f} s, the {side} sole; nodes {np.round(times[:6], 2)}")
     print(f"{'reference':24s} z {np.round(1e3 * ref[:6, 2], 1)} mm   x {np.round(1e3 * ref[:6, 0])} mm")
-    variants = [("as is", {}, None)] + [(f"without {name}", dict.fromkeys(keys, 0.0), None) for name, keys in COSTS.items()]
+    variants = [("as is", {}, None)] + [
+        (f"without {name}", dict.fromkeys(keys, 0.0), None) for name, keys in COSTS.items()
+    ]
     variants += [("W_nu_dot 1e-8", {"w_acc": 1e-8}, None), ("feet x10", {"foot": 10.0}, None)]
     variants += [(f"without {block}", {}, block) for block in BLOCKS]
     for name, change, free in variants:

@@ -90,18 +90,32 @@ def save(path: Path, qps: list, sampling: tuple[int, float]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     dense = [d for d, _ in qps]
     first = dense[0]
-    arrays = dict(H=np.stack([q.H for q in dense]), g=np.stack([q.g for q in dense]),
-                  A=np.stack([q.A for q in dense]), lo=np.stack([q.lo for q in dense]),
-                  hi=np.stack([q.hi for q in dense]), row_names=np.array(first.row_names),
-                  blocks=np.array(first.blocks, dtype=int).reshape(-1, 2),
-                  C=np.array(sampling[0]), delta=np.array(sampling[1]))
+    arrays = dict(
+        H=np.stack([q.H for q in dense]),
+        g=np.stack([q.g for q in dense]),
+        A=np.stack([q.A for q in dense]),
+        lo=np.stack([q.lo for q in dense]),
+        hi=np.stack([q.hi for q in dense]),
+        row_names=np.array(first.row_names),
+        blocks=np.array(first.blocks, dtype=int).reshape(-1, 2),
+        C=np.array(sampling[0]),
+        delta=np.array(sampling[1]),
+    )
     lifted = [s for _, s in qps]
     if lifted[0] is not None:
         P, A = lifted[0].P.tocsc(), lifted[0].A.tocsc()
-        arrays.update(s_P_data=P.data, s_P_indices=P.indices, s_P_indptr=P.indptr, s_A_indices=A.indices,
-                      s_A_indptr=A.indptr, s_shape=np.array(A.shape), s_Ax=np.stack([s.A.tocsc().data for s in lifted]),
-                      s_q=np.stack([s.q for s in lifted]), s_lo=np.stack([s.lo for s in lifted]),
-                      s_hi=np.stack([s.hi for s in lifted]))
+        arrays.update(
+            s_P_data=P.data,
+            s_P_indices=P.indices,
+            s_P_indptr=P.indptr,
+            s_A_indices=A.indices,
+            s_A_indptr=A.indptr,
+            s_shape=np.array(A.shape),
+            s_Ax=np.stack([s.A.tocsc().data for s in lifted]),
+            s_q=np.stack([s.q for s in lifted]),
+            s_lo=np.stack([s.lo for s in lifted]),
+            s_hi=np.stack([s.hi for s in lifted]),
+        )
     np.savez_compressed(path, **arrays)
 
 
@@ -116,8 +130,16 @@ def load(path: str | Path) -> tuple[list[QP], list[SparseQP] | None]:
         return dense, None
     m, n = (int(v) for v in z["s_shape"])
     P = sp.csc_matrix((z["s_P_data"], z["s_P_indices"], z["s_P_indptr"]), shape=(n, n))
-    lifted = [SparseQP(P, z["s_q"][k], sp.csc_matrix((z["s_Ax"][k], z["s_A_indices"], z["s_A_indptr"]), shape=(m, n)),
-                       z["s_lo"][k], z["s_hi"][k]) for k in range(len(z["s_q"]))]
+    lifted = [
+        SparseQP(
+            P,
+            z["s_q"][k],
+            sp.csc_matrix((z["s_Ax"][k], z["s_A_indices"], z["s_A_indptr"]), shape=(m, n)),
+            z["s_lo"][k],
+            z["s_hi"][k],
+        )
+        for k in range(len(z["s_q"]))
+    ]
     return dense, lifted
 
 
@@ -133,8 +155,10 @@ def main(argv: list[str] | None = None) -> int:
     qps, sampling = record(a.robot, a.gait, a.iterations, a.skip, {"qp_solver": a.qp_solver} if a.qp_solver else None)
     save(Path(a.out), qps, sampling)
     lifted = "with" if qps[0][1] is not None else "without"
-    print(f"{a.robot} {a.gait}: {len(qps)} QPs (n={qps[0][0].n}, m={qps[0][0].A.shape[0]}, {lifted} the lifted form) "
-          f"-> {a.out}")
+    print(
+        f"{a.robot} {a.gait}: {len(qps)} QPs (n={qps[0][0].n}, m={qps[0][0].A.shape[0]}, {lifted} the lifted form) "
+        f"-> {a.out}"
+    )
     return 0
 
 

@@ -47,8 +47,11 @@ def kkt(H, g, A, lo, hi, x, y) -> dict[str, float]:
     prim = np.maximum(0.0, np.maximum(lo - Ax, Ax - hi))
     slack = np.abs(np.where(y > 0, hi - Ax, np.where(y < 0, Ax - lo, 0.0)))
     comp = np.minimum(np.abs(y), slack)  # a multiplier on a row off its bound (an infinite one: |y| itself)
-    return dict(primal=float(prim.max(initial=0.0)), dual=float(np.abs(H @ x + g + A.T @ y).max(initial=0.0)),
-                complementarity=float(comp.max(initial=0.0)))
+    return dict(
+        primal=float(prim.max(initial=0.0)),
+        dual=float(np.abs(H @ x + g + A.T @ y).max(initial=0.0)),
+        complementarity=float(comp.max(initial=0.0)),
+    )
 
 
 class Shift:
@@ -102,7 +105,7 @@ def replay(path: Path, names: list[str]) -> dict:
     order = list(solvers)
     for k, qp in enumerate(dense):
         results = {}
-        for name in order[k % len(order):] + order[: k % len(order)]:
+        for name in order[k % len(order) :] + order[: k % len(order)]:
             p = prev[name]
             x0, y0 = (None, None) if p is None else (shift(p.x, n), p.y)
             if name == LIFTED:
@@ -123,8 +126,14 @@ def replay(path: Path, names: list[str]) -> dict:
                 res = kkt(qp.H, qp.g, qp.A, qp.lo, qp.hi, sol.x, sol.y)
             err = float(np.abs(sol.x[:nv] - x_ref[:nv]).max()) if sol.ok else np.nan
             rows[name].append(dict(ms=sol.solve_ms, it=sol.iterations, ok=sol.ok, err=err, **res))
-    return dict(qps=len(dense), n=n, m=int(dense[0].A.shape[0]), nv=nv, certified=certified,
-                solvers={name: summarize(r) for name, r in rows.items()})
+    return dict(
+        qps=len(dense),
+        n=n,
+        m=int(dense[0].A.shape[0]),
+        nv=nv,
+        certified=certified,
+        solvers={name: summarize(r) for name, r in rows.items()},
+    )
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -133,23 +142,32 @@ def summarize(rows: list[dict]) -> dict:
     def pick(key: str) -> list:
         return [r[key] for r in good] or [np.nan]
 
-    return dict(solve_ms=stats([r["ms"] for r in rows]), iterations=dict(median=float(np.median(pick("it"))),
-                max=int(np.nanmax(pick("it")))), failures=len(rows) - len(good),
-                primal_max=float(np.nanmax(pick("primal"))), dual_max=float(np.nanmax(pick("dual"))),
-                complementarity_max=float(np.nanmax(pick("complementarity"))),
-                nu_dot_err=dict(median=float(np.nanmedian(pick("err"))), max=float(np.nanmax(pick("err")))))
+    return dict(
+        solve_ms=stats([r["ms"] for r in rows]),
+        iterations=dict(median=float(np.median(pick("it"))), max=int(np.nanmax(pick("it")))),
+        failures=len(rows) - len(good),
+        primal_max=float(np.nanmax(pick("primal"))),
+        dual_max=float(np.nanmax(pick("dual"))),
+        complementarity_max=float(np.nanmax(pick("complementarity"))),
+        nu_dot_err=dict(median=float(np.nanmedian(pick("err"))), max=float(np.nanmax(pick("err")))),
+    )
 
 
 def table(doc: dict) -> str:
-    lines = ["| gait | solver | median ms | p95 ms | max ms | iterations (median/max) | failures | "
-             "primal | dual | compl. | first-node error (median/max) |", "|" + "---|" * 11]
+    lines = [
+        "| gait | solver | median ms | p95 ms | max ms | iterations (median/max) | failures | "
+        "primal | dual | compl. | first-node error (median/max) |",
+        "|" + "---|" * 11,
+    ]
     for gait, r in doc["gaits"].items():
         for name, s in r["solvers"].items():
             t = s["solve_ms"]
-            lines.append(f"| {gait} | {name} | {t['median']:.2f} | {t['p95']:.2f} | {t['max']:.2f} | "
-                         f"{s['iterations']['median']:g}/{s['iterations']['max']} | {s['failures']} | "
-                         f"{s['primal_max']:.0e} | {s['dual_max']:.0e} | {s['complementarity_max']:.0e} | "
-                         f"{s['nu_dot_err']['median']:.0e}/{s['nu_dot_err']['max']:.0e} |")
+            lines.append(
+                f"| {gait} | {name} | {t['median']:.2f} | {t['p95']:.2f} | {t['max']:.2f} | "
+                f"{s['iterations']['median']:g}/{s['iterations']['max']} | {s['failures']} | "
+                f"{s['primal_max']:.0e} | {s['dual_max']:.0e} | {s['complementarity_max']:.0e} | "
+                f"{s['nu_dot_err']['median']:.0e}/{s['nu_dot_err']['max']:.0e} |"
+            )
     return "\n".join(lines)
 
 

@@ -67,23 +67,36 @@ def main() -> None:
     gait, mpc = walk_settings(args)
     if args.swing_law:
         gait["swing_time_law"] = args.swing_law
-    config = WalkConfig(robot=args.robot, gait_overrides=gait, simulator=args.sim, mpc_overrides=mpc,
-                        diagnose_failure=False)
+    config = WalkConfig(
+        robot=args.robot, gait_overrides=gait, simulator=args.sim, mpc_overrides=mpc, diagnose_failure=False
+    )
     s = walk(config).summary
-    print(f"{args.robot} {args.speed} m/s x {args.step_duration} s ({args.sim}), overrides {mpc or 'none'}: "
-          f"{'FELL' if s['fell'] else 'walked'} {s['steps_completed']}/{s['steps_planned']}, "
-          f"{s['qp_failures']} QP failures")
+    print(
+        f"{args.robot} {args.speed} m/s x {args.step_duration} s ({args.sim}), overrides {mpc or 'none'}: "
+        f"{'FELL' if s['fell'] else 'walked'} {s['steps_completed']}/{s['steps_planned']}, "
+        f"{s['qp_failures']} QP failures"
+    )
     for r in s["swings"][1:]:
         delay = "never" if r["touchdown_s"] is None else f"{r['touchdown_delay_s']:+.2f} s"
-        print(f"  {r['foot']:>5s} lands {r['t_land']:.2f} s: apex {100 * r['apex_m']:.1f} of "
-              f"{100 * r['apex_planned_m']:.1f} cm, touchdown {delay}, "
-              + ("" if r["height_at_land_m"] is None else f"{1e3 * r['height_at_land_m']:.1f} mm up at the plan's touchdown")
-              + ("" if r["landing_error_m"] is None else f", {1e3 * r['landing_error_m']:.1f} mm from the footprint"))
+        print(
+            f"  {r['foot']:>5s} lands {r['t_land']:.2f} s: apex {100 * r['apex_m']:.1f} of "
+            f"{100 * r['apex_planned_m']:.1f} cm, touchdown {delay}, "
+            + (
+                ""
+                if r["height_at_land_m"] is None
+                else f"{1e3 * r['height_at_land_m']:.1f} mm up at the plan's touchdown"
+            )
+            + ("" if r["landing_error_m"] is None else f", {1e3 * r['landing_error_m']:.1f} mm from the footprint")
+        )
     w = worst(s["swings"])
-    print("  worst: " + ", ".join(
-        f"{k} {'-' if v is None else f'{v:.3f}'}" + ("" if k not in BOUNDS or v is None else
-                                                      (" ok" if v <= BOUNDS[k] else f" (bound {BOUNDS[k]})"))
-        for k, v in w.items()))
+    print(
+        "  worst: "
+        + ", ".join(
+            f"{k} {'-' if v is None else f'{v:.3f}'}"
+            + ("" if k not in BOUNDS or v is None else (" ok" if v <= BOUNDS[k] else f" (bound {BOUNDS[k]})"))
+            for k, v in w.items()
+        )
+    )
 
 
 if __name__ == "__main__":

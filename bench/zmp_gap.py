@@ -31,8 +31,17 @@ from jismpc.model.robot import Robot
 from jismpc.sim.ideal import motion_zmp
 
 GRAVITY = 9.81
-COLUMNS = ("model gap", "base gap", "sensor gap", "base lin. acc. error", "base ang. acc. error",
-           "commanded sole lin. acc.", "commanded sole ang. acc.", "sole lin. vel.", "sole ang. vel.")
+COLUMNS = (
+    "model gap",
+    "base gap",
+    "sensor gap",
+    "base lin. acc. error",
+    "base ang. acc. error",
+    "commanded sole lin. acc.",
+    "commanded sole ang. acc.",
+    "sole lin. vel.",
+    "sole ang. vel.",
+)
 UNITS = ("mm", "mm", "mm", "m/s^2", "rad/s^2", "m/s^2", "rad/s^2", "mm/s", "rad/s")
 SCALE = (1e3, 1e3, 1e3, 1.0, 1.0, 1.0, 1.0, 1e3, 1.0)
 
@@ -65,9 +74,16 @@ def record(robot: Robot, config: WalkConfig, t_end: float) -> tuple[np.ndarray, 
                 vel = getattr(lin2, f"{tag}_J")[0] @ v2
                 soles.append(np.array([np.linalg.norm(x) for x in (acc[:3], acc[3:], vel[:3], vel[3:])]))
         err = realized[:6] - out.nu_dot[:6]
-        rows.append([np.linalg.norm(z_cmd - out.zmp_pred), np.linalg.norm(z_real - z_cmd),
-                     np.linalg.norm(m.zmp - z_real), np.linalg.norm(err[:3]), np.linalg.norm(err[3:]),
-                     *np.max(soles, axis=0)])
+        rows.append(
+            [
+                np.linalg.norm(z_cmd - out.zmp_pred),
+                np.linalg.norm(z_real - z_cmd),
+                np.linalg.norm(m.zmp - z_real),
+                np.linalg.norm(err[:3]),
+                np.linalg.norm(err[3:]),
+                *np.max(soles, axis=0),
+            ]
+        )
         contacts.append(sum(m.feet_in_contact))
         if sim.fallen():
             fell = True
@@ -85,8 +101,10 @@ def main() -> None:
     config = WalkConfig(robot=args.robot, gait_overrides=gait, simulator=args.sim, mpc_overrides=mpc, kalman=False)
     rows, contacts, fell, timings = record(Robot(args.robot), config, args.t_end)
     t = np.arange(len(rows)) * 0.01
-    print(f"{args.robot} {args.speed} m/s x {T} s ({args.sim}), overrides {mpc}: {'FELL' if fell else 'standing'} "
-          f"after {len(rows) * 0.01:.2f} s; median / p90 over the steps after 1 s")
+    print(
+        f"{args.robot} {args.speed} m/s x {T} s ({args.sim}), overrides {mpc}: {'FELL' if fell else 'standing'} "
+        f"after {len(rows) * 0.01:.2f} s; median / p90 over the steps after 1 s"
+    )
     parts = " / ".join(f"{part} {np.median(ms[1:]):.2f}" for part, ms in timings.items())  # the first: solver setup
     print(f"  ms per iteration (median): {parts}")
     for phase, n in (("single support", 1), ("double support", 2)):

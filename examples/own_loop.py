@@ -30,15 +30,21 @@ for k in range(round(plan.duration / dt)):
     out = mpc.step(t, q, v)  # a real robot: measured q, v in; out.joint_acc to the joints
     q, v = robot.integrate(q, v, out.nu_dot, dt)  # the whole acceleration, base included, over dt
     if k % 50 == 0 or not out.ok:
-        print(f"t={t:5.2f} s  steps {plan.steps_completed(t)}/{plan.footstep_count}  base x={q[0]:+.3f} m  "
-              f"QP {out.status}  margin {100 * out.feasibility_margin:+.1f} cm")
+        print(
+            f"t={t:5.2f} s  steps {plan.steps_completed(t)}/{plan.footstep_count}  base x={q[0]:+.3f} m  "
+            f"QP {out.status}  margin {100 * out.feasibility_margin:+.1f} cm"
+        )
 
 last = {step.foot: step for step in plan.footsteps}  # each foot's last footprint
 soles = robot.sole_placements(q)
-errors = {side: float(np.linalg.norm(soles[tag][0] - last[side].position))  # xy and height (footprints at z = 0)
-          for side, tag in (("left", "lf"), ("right", "rf"))}
+errors = {
+    side: float(np.linalg.norm(soles[tag][0] - last[side].position))  # xy and height (footprints at z = 0)
+    for side, tag in (("left", "lf"), ("right", "rf"))
+}
 tilt = float(np.degrees(np.arccos(np.clip(np.cos(robot.base_rpy(q)[:2]).prod(), -1, 1))))
-print(f"done: {mpc.failures} QP failures, soles {1000 * errors['left']:.1f} / {1000 * errors['right']:.1f} mm "
-      f"from their last footprints, pelvis tilt {tilt:.1f} deg")
+print(
+    f"done: {mpc.failures} QP failures, soles {1000 * errors['left']:.1f} / {1000 * errors['right']:.1f} mm "
+    f"from their last footprints, pelvis tilt {tilt:.1f} deg"
+)
 if mpc.failures or max(errors.values()) > 0.02 or tilt > 20:
     raise SystemExit("the robot is not where the plan put it")

@@ -38,20 +38,40 @@ PRESET = RobotPreset(
     sole_offset=(0.0, 0.0, -0.11),
     torso="torso_2_link",  # the frame the torso task keeps upright
     posture={  # knees bent; hip and ankle pitches are re-solved for flat soles with the CoM between them
-        "leg_left_3_joint": -0.45, "leg_right_3_joint": -0.45, "leg_left_4_joint": 0.9, "leg_right_4_joint": 0.9,
-        "leg_left_5_joint": -0.45, "leg_right_5_joint": -0.45,
-        "arm_left_1_joint": 0.2, "arm_right_1_joint": -0.2, "arm_left_2_joint": 0.2, "arm_right_2_joint": -0.2,
-        "arm_left_4_joint": -0.5, "arm_right_4_joint": -0.5,
+        "leg_left_3_joint": -0.45,
+        "leg_right_3_joint": -0.45,
+        "leg_left_4_joint": 0.9,
+        "leg_right_4_joint": 0.9,
+        "leg_left_5_joint": -0.45,
+        "leg_right_5_joint": -0.45,
+        "arm_left_1_joint": 0.2,
+        "arm_right_1_joint": -0.2,
+        "arm_left_2_joint": 0.2,
+        "arm_right_2_joint": -0.2,
+        "arm_left_4_joint": -0.5,
+        "arm_right_4_joint": -0.5,
     },
     balance_joints=legs(3, 5),  # hip and ankle pitches
     # the paper's W_qj (Sect. VII): chest pitch 10, chest yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5 (x 1e-3)
-    joint_regulation={"torso_2_joint": 1e-2, "torso_1_joint": 5e-3, **dict.fromkeys(arms(1), 1e-2),
-                      **dict.fromkeys(arms(2), 5e-2), **dict.fromkeys(arms(4), 5e-3), **dict.fromkeys(legs(1), 5e-3)},
+    joint_regulation={
+        "torso_2_joint": 1e-2,
+        "torso_1_joint": 5e-3,
+        **dict.fromkeys(arms(1), 1e-2),
+        **dict.fromkeys(arms(2), 5e-2),
+        **dict.fromkeys(arms(4), 5e-3),
+        **dict.fromkeys(legs(1), 5e-3),
+    },
     zmp_box=(0.1, 0.1),  # where the ZMP may go, centered in the sole (5 mm from its edges at least)
     elbows=("arm_left_4_joint", "arm_right_4_joint"),
     # MPCParams overrides: the weights jismpc's own presets walk with (jismpc.model.robots._WALK_WEIGHTS)
-    mpc={"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_com_height": 100.0,
-         "w_l": (3e-3, 3e-3, 1.0)},
+    mpc={
+        "w_acc": 1e-2,
+        "w_feet": 3e3,
+        "w_feet_vel": 50.0,
+        "w_torso": 3.0,
+        "w_com_height": 100.0,
+        "w_l": (3e-3, 3e-3, 1.0),
+    },
 )
 
 if __name__ == "__main__":

@@ -20,10 +20,16 @@ ap.add_argument("--time", type=float, default=3.0, help="push start, s (default 
 ap.add_argument("--out", default=None, help="write summary.json and log.csv here")
 args = ap.parse_args()
 
-config = WalkConfig(robot="g1", gait="standard", gait_overrides={"steps": args.steps, "speed": 0.2},
-                    push=Push(args.angle, args.force, args.time, 0.1))
+config = WalkConfig(
+    robot="g1",
+    gait="standard",
+    gait_overrides={"steps": args.steps, "speed": 0.2},
+    push=Push(args.angle, args.force, args.time, 0.1),
+)
 result = walk(config, args.out)
 s = result.summary
-print(f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, {s['qp_failures']} QP failures, "
-      f"pushed {args.force:g} N from {args.angle:g} deg at {args.time:g} s, final base x = {s['final_base_position'][0]:.2f} m")
+print(
+    f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, {s['qp_failures']} QP failures, "
+    f"pushed {args.force:g} N from {args.angle:g} deg at {args.time:g} s, final base x = {s['final_base_position'][0]:.2f} m"
+)
 raise SystemExit(0 if outcome(s) == "walked" else 1)

@@ -18,13 +18,22 @@ import importlib
 __version__ = "0.1.0"
 
 _API = {
-    "Robot": "jismpc.model.robot", "RobotPreset": "jismpc.model.robot", "ROBOTS": "jismpc.model.robot",
-    "FootstepPlan": "jismpc.plan.footstep_plan", "GaitParams": "jismpc.plan.footstep_plan",
+    "Robot": "jismpc.model.robot",
+    "RobotPreset": "jismpc.model.robot",
+    "ROBOTS": "jismpc.model.robot",
+    "FootstepPlan": "jismpc.plan.footstep_plan",
+    "GaitParams": "jismpc.plan.footstep_plan",
     "GAITS": "jismpc.plan.footstep_plan",
-    "JISMPC": "jismpc.control.mpc", "MPCParams": "jismpc.control.mpc", "ISMPC": "jismpc.control.ismpc",
-    "ISMPCParams": "jismpc.control.ismpc", "Controller": "jismpc.control.controller",
-    "IdealLoop": "jismpc.sim.ideal", "Simulation": "jismpc.sim.dart",
-    "make_plan": "jismpc.app.walk_plan", "WalkConfig": "jismpc.app.run", "walk": "jismpc.app.run",
+    "JISMPC": "jismpc.control.mpc",
+    "MPCParams": "jismpc.control.mpc",
+    "ISMPC": "jismpc.control.ismpc",
+    "ISMPCParams": "jismpc.control.ismpc",
+    "Controller": "jismpc.control.controller",
+    "IdealLoop": "jismpc.sim.ideal",
+    "Simulation": "jismpc.sim.dart",
+    "make_plan": "jismpc.app.walk_plan",
+    "WalkConfig": "jismpc.app.run",
+    "walk": "jismpc.app.run",
     "ConfigError": "jismpc.errors",
 }
 __all__ = sorted(_API)

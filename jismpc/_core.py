@@ -198,7 +198,16 @@ def feasibility_bounds(
     Xz_max = _input("Xz_max", Xz_max, (N, C), "C")
     f_min, f_max, f_center = np.empty(N), np.empty(N), np.empty(N)
     status = lib.jismpc_feasibility_bounds(
-        C, N, _ptr(Phi_u), _ptr_f(M), _ptr(xu_tail), _ptr(Xz_min), _ptr(Xz_max), _ptr(f_min), _ptr(f_max), _ptr(f_center)
+        C,
+        N,
+        _ptr(Phi_u),
+        _ptr_f(M),
+        _ptr(xu_tail),
+        _ptr(Xz_min),
+        _ptr(Xz_max),
+        _ptr(f_min),
+        _ptr(f_max),
+        _ptr(f_center),
     )
     if status:
         _fail("feasibility_bounds", status, Phi_u=Phi_u, M=M, xu_tail=xu_tail, Xz_min=Xz_min, Xz_max=Xz_max)
@@ -259,7 +268,11 @@ def accumulate_lsq(
 
 
 def lifted_dynamics(
-    J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndarray, delta: float,
+    J: np.ndarray,
+    d: np.ndarray,
+    rd0: np.ndarray,
+    mask: np.ndarray,
+    delta: float,
     out: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """(7) lifted: CSC values of ``blkdiag(-delta J_i)`` on ``mask`` (m, nv) and the velocity rows' right-hand sides.
@@ -284,8 +297,19 @@ def lifted_dynamics(
         values = _buffer("out[0] (values)", out[0], (nnz,), "C")
         b = _buffer("out[1] (b)", out[1], (C * m,), "C")
         _disjoint({"out[0] (values)": values, "out[1] (b)": b}, {"J": J, "d": d, "rd0": rd0})
-    status = lib.jismpc_lifted_dynamics(C, m, nv, delta, _ptr(J), _ptr(d), _ptr(rd0),
-                                        ffi.from_buffer("unsigned char[]", mask), nnz, _ptr(values), _ptr(b))
+    status = lib.jismpc_lifted_dynamics(
+        C,
+        m,
+        nv,
+        delta,
+        _ptr(J),
+        _ptr(d),
+        _ptr(rd0),
+        ffi.from_buffer("unsigned char[]", mask),
+        nnz,
+        _ptr(values),
+        _ptr(b),
+    )
     if status == lib.JISMPC_ERR_STRUCTURE:
         _fail("lifted_dynamics", status, J=J)  # J nonzero outside its mask
     if status:
@@ -297,16 +321,24 @@ LIFTED_FILL_OUT = ("values", "b_vel", "b_pos", "q_pos", "q_vel", "V", "P")
 
 
 def lifted_fill(
-    J: np.ndarray, d: np.ndarray, rd0: np.ndarray, p0: np.ndarray, mask: np.ndarray, delta: float, w: np.ndarray,
-    W_pos: np.ndarray, W_vel: np.ndarray, target_pos: np.ndarray, target_vel: np.ndarray,
+    J: np.ndarray,
+    d: np.ndarray,
+    rd0: np.ndarray,
+    p0: np.ndarray,
+    mask: np.ndarray,
+    delta: float,
+    w: np.ndarray,
+    W_pos: np.ndarray,
+    W_vel: np.ndarray,
+    target_pos: np.ndarray,
+    target_vel: np.ndarray,
     out: tuple[np.ndarray, ...] | None = None,
 ) -> tuple[np.ndarray, ...]:
     """(7)-(9) lifted, one iteration's arithmetic: :func:`lifted_dynamics`' values and velocity right-hand
     sides, the position rows' right-hand sides, the tracking terms ``-W * target`` and the warm-start
     states V (C, m), P (C, m_pos) reached by the accelerations ``w`` (C, nv), returned flat in
     ``LIFTED_FILL_OUT`` order (or written into ``out``, contiguous buffers of those sizes)."""
-    inputs = dict(J=J, d=d, rd0=rd0, p0=p0, w=w, W_pos=W_pos, W_vel=W_vel, target_pos=target_pos,
-                  target_vel=target_vel)
+    inputs = dict(J=J, d=d, rd0=rd0, p0=p0, w=w, W_pos=W_pos, W_vel=W_vel, target_pos=target_pos, target_vel=target_vel)
     for name, x in inputs.items():
         _float64(name, x)
     fill = LiftedFill(mask=mask, delta=delta, out=out, **{name: np.ascontiguousarray(x) for name, x in inputs.items()})
@@ -328,9 +360,17 @@ class LiftedFill:
         m_pos = _length("p0", p0)
         if not 0 < m_pos <= m:
             raise ConfigError(f"p0: expected 1..{m} task positions, got {m_pos}")
-        inputs = dict(J=(J, J.shape), d=(d, (C, m)), rd0=(rd0, (m,)), p0=(p0, (m_pos,)), w=(w, (C, nv)),
-                      W_pos=(W_pos, (C, m_pos)), W_vel=(W_vel, (C, m)), target_pos=(target_pos, (C, m_pos)),
-                      target_vel=(target_vel, (C, m)))
+        inputs = dict(
+            J=(J, J.shape),
+            d=(d, (C, m)),
+            rd0=(rd0, (m,)),
+            p0=(p0, (m_pos,)),
+            w=(w, (C, nv)),
+            W_pos=(W_pos, (C, m_pos)),
+            W_vel=(W_vel, (C, m)),
+            target_pos=(target_pos, (C, m_pos)),
+            target_vel=(target_vel, (C, m)),
+        )
         self.arrays = {name: _in_place(name, x, shape) for name, (x, shape) in inputs.items()}
         if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (m, nv):
             got = f"{mask.dtype} {mask.shape}" if isinstance(mask, np.ndarray) else type(mask).__name__
@@ -342,18 +382,30 @@ class LiftedFill:
             out = tuple(np.empty(n) for n in sizes)
         elif len(out) != len(sizes):
             raise ConfigError(f"out: expected {len(sizes)} buffers {LIFTED_FILL_OUT}, got {len(out)}")
-        self.out = tuple(_buffer(f"out[{k}] ({name})", x, (n,), "C")
-                         for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes)))
+        self.out = tuple(
+            _buffer(f"out[{k}] ({name})", x, (n,), "C")
+            for k, (name, x, n) in enumerate(zip(LIFTED_FILL_OUT, out, sizes))
+        )
         _disjoint({f"out[{k}] ({name})": x for k, (name, x) in enumerate(zip(LIFTED_FILL_OUT, self.out))}, self.arrays)
         delta = float(delta)
         a = self.arrays
-        pointers = dict(J=_ptr(a["J"]), d=_ptr(a["d"]), rd0=_ptr(a["rd0"]), p0=_ptr(a["p0"]),
-                        mask=ffi.from_buffer("unsigned char[]", self.mask), w=_ptr(a["w"]), W_pos=_ptr(a["W_pos"]),
-                        W_vel=_ptr(a["W_vel"]), target_pos=_ptr(a["target_pos"]), target_vel=_ptr(a["target_vel"]),
-                        **{name: _ptr(x) for name, x in zip(LIFTED_FILL_OUT, self.out)})
+        pointers = dict(
+            J=_ptr(a["J"]),
+            d=_ptr(a["d"]),
+            rd0=_ptr(a["rd0"]),
+            p0=_ptr(a["p0"]),
+            mask=ffi.from_buffer("unsigned char[]", self.mask),
+            w=_ptr(a["w"]),
+            W_pos=_ptr(a["W_pos"]),
+            W_vel=_ptr(a["W_vel"]),
+            target_pos=_ptr(a["target_pos"]),
+            target_vel=_ptr(a["target_vel"]),
+            **{name: _ptr(x) for name, x in zip(LIFTED_FILL_OUT, self.out)},
+        )
         # the arguments bound once in the core's struct (the pointers kept alive with it): a call passes one
-        self._struct = ffi.new("jismpc_lifted_fill_args *", dict(C=C, m=m, m_pos=m_pos, nv=nv, delta=delta, nnz=nnz,
-                                                                 **pointers))
+        self._struct = ffi.new(
+            "jismpc_lifted_fill_args *", dict(C=C, m=m, m_pos=m_pos, nv=nv, delta=delta, nnz=nnz, **pointers)
+        )
         self._pointers = pointers
         self._call = functools.partial(lib.jismpc_lifted_fill_packed, self._struct)
         self.delta = delta
@@ -435,7 +487,7 @@ def _disjoint(outputs: dict[str, np.ndarray], inputs: dict[str, np.ndarray]) -> 
     alias (``condense(K, J, d, out=(P, d))``) would give silently wrong results."""
     names = list(outputs)
     for i, name in enumerate(names):
-        others = {**{n: outputs[n] for n in names[i + 1:]}, **inputs}
+        others = {**{n: outputs[n] for n in names[i + 1 :]}, **inputs}
         for other, x in others.items():
             if np.may_share_memory(outputs[name], x):
                 raise ConfigError(f"{name}: overlaps {other} (output buffers must not alias inputs or each other)")

@@ -46,8 +46,11 @@ class Bound:
             value = float(value)
         except (OverflowError, TypeError, ValueError):
             return False
-        return (math.isfinite(value) and (self.lo < value if self.lo_open else self.lo <= value)
-                and (value < self.hi if self.hi_open else value <= self.hi))
+        return (
+            math.isfinite(value)
+            and (self.lo < value if self.lo_open else self.lo <= value)
+            and (value < self.hi if self.hi_open else value <= self.hi)
+        )
 
 
 # the gait (jismpc.plan.footstep_plan.GaitParams)
@@ -86,15 +89,18 @@ VELOCITY = Bound(-1e4, 1e4, "m/s or rad/s")  # a joint, base or CoM velocity
 POSITION = Bound(-1e5, 1e5, "m")  # a base or CoM position
 
 
-def check_gait(speed: float, step_duration: float, single_support: float, steps: int | None = None,
-               com_height: float | None = None) -> None:
+def check_gait(
+    speed: float, step_duration: float, single_support: float, steps: int | None = None, com_height: float | None = None
+) -> None:
     """The bounds of one gait; ``single_support`` strictly inside ``step_duration`` with a double support."""
     SPEED.check("speed", speed)
     STEP_DURATION.check("step_duration", step_duration)
     SINGLE_SUPPORT.check("single_support", single_support)
     if not step_duration - single_support >= DOUBLE_SUPPORT.lo - 1e-12:
-        raise ConfigError(f"single_support: expected at most step_duration - {DOUBLE_SUPPORT.lo:g} s = "
-                          f"{step_duration - DOUBLE_SUPPORT.lo:g} s (a double support), got {single_support!r}")
+        raise ConfigError(
+            f"single_support: expected at most step_duration - {DOUBLE_SUPPORT.lo:g} s = "
+            f"{step_duration - DOUBLE_SUPPORT.lo:g} s (a double support), got {single_support!r}"
+        )
     if steps is not None:
         STEPS.check("steps", steps)
     if com_height is not None:
@@ -132,8 +138,9 @@ def check_options(controller: str, track: str, mpc_overrides: dict, settings: se
         raise ConfigError(f"mpc_overrides: expected a dict, got {type(mpc_overrides).__name__}")
     unknown = sorted(set(mpc_overrides) - settings)
     if unknown:
-        raise ConfigError(f"mpc_overrides: {unknown} not settings of the {controller!r} controller; "
-                          f"valid: {sorted(settings)}")
+        raise ConfigError(
+            f"mpc_overrides: {unknown} not settings of the {controller!r} controller; valid: {sorted(settings)}"
+        )
 
 
 def parse_values(name: str, text: str, bound: Bound, max_points: int = GRID_POINTS) -> list[float]:

@@ -21,11 +21,33 @@ import numpy as np
 from jismpc import bounds
 from jismpc.errors import ConfigError
 
-LOG_COLUMNS = ("t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw",
-               "com_x", "com_y", "com_z", "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y",
-               "feasibility_margin", "qp_status", "iter_ms", "push_fx", "push_fy", "push_fz")
-NAN_ALLOWED = frozenset({"zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y",
-                         "feasibility_margin", "iter_ms"})
+LOG_COLUMNS = (
+    "t",
+    "base_x",
+    "base_y",
+    "base_z",
+    "base_roll",
+    "base_pitch",
+    "base_yaw",
+    "com_x",
+    "com_y",
+    "com_z",
+    "zmp_x",
+    "zmp_y",
+    "zmp_min_x",
+    "zmp_max_x",
+    "zmp_min_y",
+    "zmp_max_y",
+    "feasibility_margin",
+    "qp_status",
+    "iter_ms",
+    "push_fx",
+    "push_fy",
+    "push_fz",
+)
+NAN_ALLOWED = frozenset(
+    {"zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin", "iter_ms"}
+)
 TEXT_COLUMNS = frozenset({"qp_status"})
 SIDES = ("left", "right")
 PUSH_KEYS = ("angle_deg", "force_n", "time_s", "duration_s")
@@ -80,15 +102,24 @@ def read_summary(file: Path) -> dict:
         if not (isinstance(key, str) and key.isidentifier() and (value is None or is_number(value))):
             raise ConfigError(f"{file}: gait: {key!r} must be a number or null, got {value!r}")
     for i, step in enumerate(summary["footsteps_planned"]):
-        if not (isinstance(step, list) and len(step) == 4 and all(is_number(x) for x in step[:3])
-                and step[3] in SIDES and all(abs(x) <= bounds.POSITION.hi for x in step[:3])):
+        if not (
+            isinstance(step, list)
+            and len(step) == 4
+            and all(is_number(x) for x in step[:3])
+            and step[3] in SIDES
+            and all(abs(x) <= bounds.POSITION.hi for x in step[:3])
+        ):
             raise ConfigError(f"{file}: footsteps_planned[{i}] must be [x, y, yaw, 'left'|'right'], got {step!r}")
     push = summary.get("push", None)
     if push is not None and not (isinstance(push, dict) and all(is_number(push.get(k)) for k in PUSH_KEYS)):
         raise ConfigError(f"{file}: push must be null or an object with numbers {list(PUSH_KEYS)}, got {push!r}")
     if push is not None:
-        for key, bound in (("angle_deg", bounds.PUSH_ANGLE), ("force_n", bounds.PUSH_FORCE),
-                           ("time_s", bounds.PUSH_TIME), ("duration_s", bounds.PUSH_DURATION)):
+        for key, bound in (
+            ("angle_deg", bounds.PUSH_ANGLE),
+            ("force_n", bounds.PUSH_FORCE),
+            ("time_s", bounds.PUSH_TIME),
+            ("duration_s", bounds.PUSH_DURATION),
+        ):
             if not bound.contains(push[key]):
                 raise ConfigError(f"{file}: push {key}: expected {bound.describe()}, got {push[key]!r}")
     return summary
@@ -115,14 +146,19 @@ def read_log(file: Path, joint_names: list[str]) -> dict[str, np.ndarray]:
     for line, row in enumerate(data, start=2):
         if len(row) != len(header):
             raise ConfigError(f"{file}: line {line} has {len(row)} fields, the header has {len(header)}")
-    columns = {name: _column(file, name, [row[j] for row in data])
-               for j, name in enumerate(header) if name in needed and name not in TEXT_COLUMNS}
+    columns = {
+        name: _column(file, name, [row[j] for row in data])
+        for j, name in enumerate(header)
+        if name in needed and name not in TEXT_COLUMNS
+    }
     t = columns["t"]
     if len(data) > 1 and not np.all(np.diff(t) > 0):
         raise ConfigError(f"{file}: column 't' must be strictly increasing")
     if not (bounds.TIME.contains(t[0]) and bounds.TIME.contains(t[-1]) and t[-1] - t[0] <= MAX_LOG_SECONDS):
-        raise ConfigError(f"{file}: column 't' spans {t[0]:g} to {t[-1]:g} s; a run lasts at most "
-                          f"{MAX_LOG_SECONDS:g} s within {bounds.TIME.describe()}")
+        raise ConfigError(
+            f"{file}: column 't' spans {t[0]:g} to {t[-1]:g} s; a run lasts at most "
+            f"{MAX_LOG_SECONDS:g} s within {bounds.TIME.describe()}"
+        )
     for name in ("base_x", "base_y", "base_z", "com_x", "com_y", "com_z"):
         if np.abs(columns[name]).max() > bounds.POSITION.hi:
             raise ConfigError(f"{file}: column {name!r} leaves {bounds.POSITION.describe()}")
@@ -142,9 +178,13 @@ def _column(file: Path, name: str, cells: list[str]) -> np.ndarray:
 
 FOOTSTEP_KEYS = ("x", "y", "yaw", "side")
 # a plan file's optional timing fields (jismpc.plan.footstep_plan.GaitParams'), each inside its bound
-TIMING_BOUNDS = {"step_duration": bounds.STEP_DURATION, "single_support": bounds.SINGLE_SUPPORT,
-                 "initial_double_support": bounds.STANCE_TIME, "final_double_support": bounds.STANCE_TIME,
-                 "swing_height": bounds.SWING_HEIGHT}
+TIMING_BOUNDS = {
+    "step_duration": bounds.STEP_DURATION,
+    "single_support": bounds.SINGLE_SUPPORT,
+    "initial_double_support": bounds.STANCE_TIME,
+    "final_double_support": bounds.STANCE_TIME,
+    "swing_height": bounds.SWING_HEIGHT,
+}
 
 
 def read_footsteps(file: Path) -> dict:
@@ -164,8 +204,10 @@ def read_footsteps(file: Path) -> dict:
     most = bounds.STEPS.hi + 2
     if not isinstance(rows, list) or not 2 <= len(rows) <= most:
         got = f"{len(rows)} entries" if isinstance(rows, list) else repr(rows)
-        raise ConfigError(f"{file}: footsteps must be a list of 2 to {most} footprints (the initial left and "
-                          f"right soles, then one per step), got {got}")
+        raise ConfigError(
+            f"{file}: footsteps must be a list of 2 to {most} footprints (the initial left and "
+            f"right soles, then one per step), got {got}"
+        )
     footsteps = []
     for i, row in enumerate(rows):
         if not isinstance(row, dict):
@@ -173,9 +215,11 @@ def read_footsteps(file: Path) -> dict:
         missing = [k for k in FOOTSTEP_KEYS if k not in row]
         extra = sorted(set(row) - set(FOOTSTEP_KEYS))
         if missing or extra:
-            raise ConfigError(f"{file}: footsteps[{i}]: {'missing ' + str(missing) if missing else ''}"
-                              f"{'; ' if missing and extra else ''}{'unknown ' + str(extra) if extra else ''}; "
-                              f"valid keys: {list(FOOTSTEP_KEYS)}")
+            raise ConfigError(
+                f"{file}: footsteps[{i}]: {'missing ' + str(missing) if missing else ''}"
+                f"{'; ' if missing and extra else ''}{'unknown ' + str(extra) if extra else ''}; "
+                f"valid keys: {list(FOOTSTEP_KEYS)}"
+            )
         for key, bound in (("x", bounds.POSITION), ("y", bounds.POSITION), ("yaw", bounds.ANGLE)):
             if not (is_number(row[key]) and bound.contains(row[key])):
                 raise ConfigError(f"{file}: footsteps[{i}].{key}: expected {bound.describe()}, got {row[key]!r}")
@@ -211,7 +255,9 @@ def read_qp_arrays(file: Path) -> dict[str, np.ndarray]:
     except ConfigError:
         raise
     except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, NotImplementedError) as exc:
-        raise ConfigError(f"{file}: not a QP saved by QP.save ({type(exc).__name__}: truncated, damaged or holding Python objects)") from None
+        raise ConfigError(
+            f"{file}: not a QP saved by QP.save ({type(exc).__name__}: truncated, damaged or holding Python objects)"
+        ) from None
     H, g, A, lo, hi, names, blocks = (arrays[k] for k in QP_KEYS)
     for key in ("H", "g", "A", "lo", "hi"):
         if arrays[key].dtype.kind not in "fiu":
@@ -231,8 +277,9 @@ def read_qp_arrays(file: Path) -> dict[str, np.ndarray]:
     if np.isnan(lo).any() or np.isnan(hi).any() or np.any(lo > hi):
         raise ConfigError(f"{file}: lo and hi must be numbers (or +-inf) with lo <= hi in every row")
     if names.ndim != 1 or names.dtype.kind != "U" or blocks.shape != (len(names), 2) or blocks.dtype.kind not in "iu":
-        raise ConfigError(f"{file}: row_names (k,) and blocks (k, 2) of integers must match, got "
-                          f"{names.shape} and {blocks.shape}")
+        raise ConfigError(
+            f"{file}: row_names (k,) and blocks (k, 2) of integers must match, got {names.shape} and {blocks.shape}"
+        )
     if blocks.size and not (np.all(blocks >= 0) and np.all(blocks <= m) and np.all(blocks[:, 0] <= blocks[:, 1])):
         raise ConfigError(f"{file}: blocks must be (start, stop) row ranges within 0..{m}")
     return arrays

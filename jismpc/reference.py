@@ -141,8 +141,14 @@ def _solve_upper(U: np.ndarray, b: np.ndarray) -> np.ndarray:
     return x
 
 
-def lifted_dynamics(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndarray, delta: float,
-                    out: tuple[np.ndarray, np.ndarray] | None = None) -> tuple[np.ndarray, np.ndarray]:
+def lifted_dynamics(
+    J: np.ndarray,
+    d: np.ndarray,
+    rd0: np.ndarray,
+    mask: np.ndarray,
+    delta: float,
+    out: tuple[np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
     """(7) lifted: velocity rows ``v^{i+1} - v^i - delta J_i nu_dot^i = delta d_i`` (+ ``v^k`` at i = 0).
 
     Returns the CSC values of ``blkdiag(-delta J_0, ..., -delta J_{C-1})`` on the structural
@@ -169,9 +175,20 @@ def lifted_dynamics(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, mask: np.ndar
     return out
 
 
-def lifted_fill(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, p0: np.ndarray, mask: np.ndarray, delta: float,
-                w: np.ndarray, W_pos: np.ndarray, W_vel: np.ndarray, target_pos: np.ndarray, target_vel: np.ndarray,
-                out: tuple[np.ndarray, ...] | None = None) -> tuple[np.ndarray, ...]:
+def lifted_fill(
+    J: np.ndarray,
+    d: np.ndarray,
+    rd0: np.ndarray,
+    p0: np.ndarray,
+    mask: np.ndarray,
+    delta: float,
+    w: np.ndarray,
+    W_pos: np.ndarray,
+    W_vel: np.ndarray,
+    target_pos: np.ndarray,
+    target_vel: np.ndarray,
+    out: tuple[np.ndarray, ...] | None = None,
+) -> tuple[np.ndarray, ...]:
     """(7)-(9) lifted, one iteration's arithmetic: values, b_vel (:func:`lifted_dynamics`), b_pos (the
     position rows' right-hand sides), q_pos, q_vel (``-W * target``) and the warm-start V, P reached by ``w``."""
     C, m = d.shape
@@ -184,8 +201,15 @@ def lifted_fill(J: np.ndarray, d: np.ndarray, rd0: np.ndarray, p0: np.ndarray, m
     V = rd0 + delta * np.cumsum(np.einsum("imc,ic->im", J, w) + d, axis=0)
     V_prev = np.vstack([rd0, V[:-1]])
     P = p0 + np.cumsum(0.5 * delta * (V_prev[:, :m_pos] + V[:, :m_pos]), axis=0)
-    result = (values, b_vel, b_pos.reshape(-1), -(W_pos * target_pos).reshape(-1), -(W_vel * target_vel).reshape(-1),
-              V.reshape(-1), P.reshape(-1))
+    result = (
+        values,
+        b_vel,
+        b_pos.reshape(-1),
+        -(W_pos * target_pos).reshape(-1),
+        -(W_vel * target_vel).reshape(-1),
+        V.reshape(-1),
+        P.reshape(-1),
+    )
     if out is None:
         return result
     for buffer, value in zip(out, result):

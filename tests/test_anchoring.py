@@ -18,8 +18,14 @@ from jismpc.model.robot import Robot
 from jismpc.plan.footstep_plan import GAITS
 from jismpc.sim.ideal import IdealLoop
 
-PAPER = {"w_acc": 1e-4, "w_feet": 500.0, "w_feet_vel": 0.0, "w_torso": 1e-2, "w_com_height": 1.0,
-         "w_l": (1e-4, 1e-4, 1.0)}  # MPCParams' defaults: the paper's weights in place of G1's preset
+PAPER = {
+    "w_acc": 1e-4,
+    "w_feet": 500.0,
+    "w_feet_vel": 0.0,
+    "w_torso": 1e-2,
+    "w_com_height": 1.0,
+    "w_l": (1e-4, 1e-4, 1.0),
+}  # MPCParams' defaults: the paper's weights in place of G1's preset
 FAST = dict(speed=0.4, step_duration=0.8, single_support=0.56)
 
 
@@ -30,8 +36,11 @@ def robot():
 
 def _walk_to(robot, t_end: float, prediction: str):
     """G1's 0.4 m/s gait in the ideal loop up to ``t_end``, DAQP on the condensed QP: the controller and state."""
-    config = WalkConfig(gait_overrides=dict(FAST, steps=4), simulator="ideal",
-                        mpc_overrides={**PAPER, "qp_solver": "daqp", "prediction": prediction})
+    config = WalkConfig(
+        gait_overrides=dict(FAST, steps=4),
+        simulator="ideal",
+        mpc_overrides={**PAPER, "qp_solver": "daqp", "prediction": prediction},
+    )
     plan = make_plan(robot, config.gait_params())
     ctrl = make_controller(config, robot, plan)
     sim = IdealLoop(robot)
@@ -118,8 +127,12 @@ def test_anchored_needs_the_condensed_qp():
 def test_paper_weights_walk_the_fast_gait_only_anchored(prediction, walks):
     """G1, 0.4 m/s x 0.8 s, the paper's weights, the ideal loop: the paper's (8) diverges at the first full
     stride (QP failures, a fall); anchored, it walks all 4 steps with no failure and lands on the plan."""
-    config = WalkConfig(gait_overrides=dict(FAST, steps=4), simulator="ideal", diagnose_failure=False,
-                        mpc_overrides={**PAPER, "qp_solver": "daqp", "prediction": prediction})
+    config = WalkConfig(
+        gait_overrides=dict(FAST, steps=4),
+        simulator="ideal",
+        diagnose_failure=False,
+        mpc_overrides={**PAPER, "qp_solver": "daqp", "prediction": prediction},
+    )
     s = walk(config).summary
     if walks:
         assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 4
@@ -152,8 +165,11 @@ def test_anchored_standard_gait_from_rest(robot):
 def test_paper_weights_anchored_walk_the_fast_gait_in_dart():
     """The same gait in DART, 8 steps: walks with no QP failure, the measured ZMP inside the soles, every
     swing landed near its footprint (G1's preset falls here in its second step; docs/walking-region.md)."""
-    config = WalkConfig(gait_overrides=dict(FAST, steps=8), diagnose_failure=False,
-                        mpc_overrides={**PAPER, "qp_solver": "daqp", "prediction": "anchored"})
+    config = WalkConfig(
+        gait_overrides=dict(FAST, steps=8),
+        diagnose_failure=False,
+        mpc_overrides={**PAPER, "qp_solver": "daqp", "prediction": "anchored"},
+    )
     s = walk(config).summary
     assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 8
     assert s["max_zmp_violation_m"] < 0.005

@@ -45,8 +45,9 @@ def load_bench():
 
 def run_bench(*args: str, tmp_path: Path) -> subprocess.CompletedProcess:
     # the environment as it is: the installed package (or the caller's PYTHONPATH) is the one benchmarked
-    return subprocess.run([sys.executable, str(BENCH), *args], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=120)
+    return subprocess.run(
+        [sys.executable, str(BENCH), *args], capture_output=True, text=True, cwd=tmp_path, timeout=120
+    )
 
 
 # ---------------------------------------------------------------------------- the benchmark
@@ -54,8 +55,22 @@ def run_bench(*args: str, tmp_path: Path) -> subprocess.CompletedProcess:
 def smoke(tmp_path_factory) -> dict:
     tmp = tmp_path_factory.mktemp("bench")
     out = tmp / "bench.json"
-    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--walks", "g1:standard",
-                     "--walk-steps", "2", "--json", str(out), "--quiet", tmp_path=tmp)
+    proc = run_bench(
+        "--iterations",
+        "5",
+        "--samples",
+        "2",
+        "--walk-seconds",
+        "0.2",
+        "--walks",
+        "g1:standard",
+        "--walk-steps",
+        "2",
+        "--json",
+        str(out),
+        "--quiet",
+        tmp_path=tmp,
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == ""  # --quiet
     assert "assemble speedup" in proc.stdout and "g1:standard" in proc.stdout
@@ -113,8 +128,15 @@ def test_the_walks_are_the_users_walks(smoke):
     assert _positive(row["real_time_factor"])
 
 
-@pytest.mark.parametrize("args, flag", [(("--qp-solver", "cplex"), "--qp-solver"), (("--walks", "g1:sprint"), "--walks"),
-                                        (("--walks", "nao:standard"), "--walks"), (("--walk-steps", "0"), "--walk-steps")])
+@pytest.mark.parametrize(
+    "args, flag",
+    [
+        (("--qp-solver", "cplex"), "--qp-solver"),
+        (("--walks", "g1:sprint"), "--walks"),
+        (("--walks", "nao:standard"), "--walks"),
+        (("--walk-steps", "0"), "--walk-steps"),
+    ],
+)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, args, flag):
     proc = run_bench(*args, tmp_path=tmp_path)
     assert proc.returncode == 2
@@ -178,8 +200,24 @@ def osqp_solutions(recorded) -> dict:
 
 def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
     out = tmp_path / "ab.json"
-    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--walks", "none", "--qp-solver", "osqp",
-                     "--baseline", "eps_abs=1e-7", "--json", str(out), "--quiet", tmp_path=tmp_path)
+    proc = run_bench(
+        "--iterations",
+        "5",
+        "--samples",
+        "2",
+        "--walk-seconds",
+        "0.2",
+        "--walks",
+        "none",
+        "--qp-solver",
+        "osqp",
+        "--baseline",
+        "eps_abs=1e-7",
+        "--json",
+        str(out),
+        "--quiet",
+        tmp_path=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "A/B on the same states" in proc.stdout
     doc = json.loads(out.read_text())
@@ -193,8 +231,24 @@ def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
 def test_baseline_takes_controller_options_too(tmp_path):
     """An MPCParams field as the A/B change: the varying-height ZMP rows, timed on the same states."""
     out = tmp_path / "ab.json"
-    proc = run_bench("--iterations", "5", "--samples", "2", "--walk-seconds", "0.2", "--walks", "none", "--qp-solver", "osqp",
-                     "--baseline", "zmp_height=varying", "--json", str(out), "--quiet", tmp_path=tmp_path)
+    proc = run_bench(
+        "--iterations",
+        "5",
+        "--samples",
+        "2",
+        "--walk-seconds",
+        "0.2",
+        "--walks",
+        "none",
+        "--qp-solver",
+        "osqp",
+        "--baseline",
+        "zmp_height=varying",
+        "--json",
+        str(out),
+        "--quiet",
+        tmp_path=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     b = json.loads(out.read_text())["baseline"]
     assert b["overrides"] == {"zmp_height": "varying"} and _positive(b["iter_ms"]["median"])

@@ -29,8 +29,11 @@ def robot():
 
 def _walk_to(robot, t_end: float, mpc: dict):
     """G1's 0.4 m/s gait in the ideal loop up to ``t_end`` (mid-swing of its first step at 1.2 s)."""
-    config = WalkConfig(gait_overrides=dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=3),
-                        simulator="ideal", mpc_overrides=mpc)
+    config = WalkConfig(
+        gait_overrides=dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=3),
+        simulator="ideal",
+        mpc_overrides=mpc,
+    )
     plan = make_plan(robot, config.gait_params())
     ctrl = make_controller(config, robot, plan)
     sim = IdealLoop(robot)
@@ -97,11 +100,16 @@ def test_step_returns_the_optimum_among_blocked_sequences(mid_swing):
     for a, e in zip(starts[:-1], starts[1:]):
         for i in range(a + 1, e):
             row = np.zeros((nv, full.n))
-            row[:, a * nv:(a + 1) * nv], row[:, i * nv:(i + 1) * nv] = np.eye(nv), -np.eye(nv)
+            row[:, a * nv : (a + 1) * nv], row[:, i * nv : (i + 1) * nv] = np.eye(nv), -np.eye(nv)
             tie.append(row)
     A = np.vstack([full.A, *tie])
-    tied = QP(full.H, full.g, A, np.concatenate([lo, np.zeros(A.shape[0] - lo.size)]),
-              np.concatenate([hi, np.zeros(A.shape[0] - hi.size)]))
+    tied = QP(
+        full.H,
+        full.g,
+        A,
+        np.concatenate([lo, np.zeros(A.shape[0] - lo.size)]),
+        np.concatenate([hi, np.zeros(A.shape[0] - hi.size)]),
+    )
     ref = make_solver("daqp").solve_qp(tied)
     assert ref.ok, ref.status
     assert tied.violation(w).max() < 1e-6

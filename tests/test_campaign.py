@@ -16,8 +16,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jismpc.app.campaign import (CampaignConfig, ForceSearch, PushJob, campaign_steps, describe_directions, job_pool,
-                             max_runs, run_campaign, run_push, side)
+from jismpc.app.campaign import (
+    CampaignConfig,
+    ForceSearch,
+    PushJob,
+    campaign_steps,
+    describe_directions,
+    job_pool,
+    max_runs,
+    run_campaign,
+    run_push,
+    side,
+)
 from jismpc.errors import ConfigError
 from jismpc.app.experiments import arm_joints, joint_margin, run_experiment, torso_tilt
 from jismpc.model.robot import Robot
@@ -26,8 +36,9 @@ from jismpc.app.run import make_plan
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 # the end-to-end campaign: Talos + IS-MPC walks its plan unpushed; 3000 N for 0.1 s (~3 m/s on 90 kg)
 # must topple it from any direction
-MINI = dict(robot="talos", controllers=("is",), directions=2, forces=(60.0, 200.0, 3000.0), time_s=1.5,
-            after_push_s=3.0)
+MINI = dict(
+    robot="talos", controllers=("is",), directions=2, forces=(60.0, 200.0, 3000.0), time_s=1.5, after_push_s=3.0
+)
 
 
 def _search(forces: tuple[float, ...], mode: str, survives) -> tuple[float, int]:
@@ -41,7 +52,8 @@ def _search(forces: tuple[float, ...], mode: str, survives) -> tuple[float, int]
 
 
 forces_st = st.lists(st.integers(1, 400), min_size=1, max_size=20, unique=True).map(
-    lambda fs: tuple(float(f) for f in sorted(fs)))
+    lambda fs: tuple(float(f) for f in sorted(fs))
+)
 
 
 @settings(max_examples=200, deadline=None)
@@ -89,16 +101,25 @@ def stub_runner(job: PushJob) -> dict:
     """No simulation: survives below a direction- and controller-dependent threshold."""
     threshold = 100.0 + 60.0 * math.cos(math.radians(job.angle_deg)) + (25.0 if job.controller == "jis" else 0.0)
     fell = job.force_n > threshold
-    return dict(fell=fell, sim_time_s=job.time_s + 0.5 if fell else job.time_s + 3.0, wall_time_s=0.0,
-                steps_completed=1, steps_planned=job.steps, qp_failures=0, max_zmp_violation_m=0.0, error=None)
+    return dict(
+        fell=fell,
+        sim_time_s=job.time_s + 0.5 if fell else job.time_s + 3.0,
+        wall_time_s=0.0,
+        steps_completed=1,
+        steps_planned=job.steps,
+        qp_failures=0,
+        max_zmp_violation_m=0.0,
+        error=None,
+    )
 
 
 def test_stub_campaign_bisect_equals_grid(tmp_path):
     """The whole pipeline (process pool, search, json) with a stub runner: both modes agree with the threshold."""
     results = {}
     for mode in ("bisect", "grid"):
-        config = CampaignConfig(robot="talos", directions=6, forces=tuple(float(f) for f in range(30, 181, 10)),
-                                mode=mode)
+        config = CampaignConfig(
+            robot="talos", directions=6, forces=tuple(float(f) for f in range(30, 181, 10)), mode=mode
+        )
         results[mode] = run_campaign(config, tmp_path / mode, workers=2, quiet=True, runner=stub_runner)
         on_disk = json.loads((tmp_path / mode / "campaign.json").read_text())
         assert on_disk["max_force_n"] == results[mode]["max_force_n"]
@@ -148,9 +169,20 @@ def test_every_direction_of_campaign_json_says_what_it_is(tmp_path):
     assert len({len(line) for line in table[1:]}) == 1  # the columns line up
 
 
-@pytest.mark.parametrize("angle, expected", [(0.0, "front"), (30.0, "front-left"), (90.0, "left"), (150.0, "rear-left"),
-                                             (180.0, "rear"), (-90.0, "right"), (330.0, "front-right"),
-                                             (359.0, "front"), (720.0, "front")])
+@pytest.mark.parametrize(
+    "angle, expected",
+    [
+        (0.0, "front"),
+        (30.0, "front-left"),
+        (90.0, "left"),
+        (150.0, "rear-left"),
+        (180.0, "rear"),
+        (-90.0, "right"),
+        (330.0, "front-right"),
+        (359.0, "front"),
+        (720.0, "front"),
+    ],
+)
 def test_side_names_where_a_push_comes_from(angle, expected):
     assert side(angle) == expected
 
@@ -200,10 +232,14 @@ def test_dask_runs_the_same_job(mini_campaign):
     _, result = mini_campaign
     ref = next(r for r in result["runs"] if r["angle_deg"] == 0.0)
     config = CampaignConfig(**(MINI | dict(directions=1, forces=(ref["force_n"],))))  # one run: from 0 deg
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True,
-                                  dashboard_address=None) as cluster:
-        got = run_campaign(config, Path(cluster.scheduler.local_directory) / "campaign", quiet=True,
-                           executor="dask", scheduler=cluster.scheduler_address)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        got = run_campaign(
+            config,
+            Path(cluster.scheduler.local_directory) / "campaign",
+            quiet=True,
+            executor="dask",
+            scheduler=cluster.scheduler_address,
+        )
     (run,) = got["runs"]
     for key in ("fell", "survived", "sim_time_s", "steps_completed", "qp_failures", "max_zmp_violation_m"):
         assert run[key] == ref[key], key
@@ -222,31 +258,53 @@ def test_dask_own_local_cluster():
 
 
 def test_default_executor_does_not_import_dask():
-    code = ("import sys\nfrom jismpc.app.campaign import job_pool\n"
-            "with job_pool('process', workers=1) as (submit, wait_first):\n"
-            "    f = submit(abs, -3); wait_first({f}); assert f.result() == 3\n"
-            "import jismpc.app.experiments\nassert 'dask' not in sys.modules, 'dask imported'\n")
+    code = (
+        "import sys\nfrom jismpc.app.campaign import job_pool\n"
+        "with job_pool('process', workers=1) as (submit, wait_first):\n"
+        "    f = submit(abs, -3); wait_first({f}); assert f.result() == 3\n"
+        "import jismpc.app.experiments\nassert 'dask' not in sys.modules, 'dask imported'\n"
+    )
     env = os.environ | dict(PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=120)
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(robot="hrp4"), "robot"), (dict(controllers=()), "controllers"), (dict(controllers=("jis", "mpc")), "controllers"),
-    (dict(controllers=("is", "is")), "controllers"), (dict(controllers="jis"), "controllers"),
-    (dict(directions=0), "directions"), (dict(directions=2.5), "directions"), (dict(directions=True), "directions"),
-    (dict(forces=()), "forces"), (dict(forces=(30.0, -1.0)), "forces"), (dict(forces=(50.0, 40.0)), "forces"),
-    (dict(forces=(30.0, math.nan)), "forces"), (dict(forces=[30.0]), "forces"), (dict(time_s=-1.0), "time_s"),
-    (dict(duration_s=0.0), "duration_s"), (dict(duration_s=5.0), "duration_s"), (dict(speed=math.inf), "speed"),
-    (dict(mode="random"), "mode"), (dict(after_push_s=0.0), "after_push_s"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(robot="hrp4"), "robot"),
+        (dict(controllers=()), "controllers"),
+        (dict(controllers=("jis", "mpc")), "controllers"),
+        (dict(controllers=("is", "is")), "controllers"),
+        (dict(controllers="jis"), "controllers"),
+        (dict(directions=0), "directions"),
+        (dict(directions=2.5), "directions"),
+        (dict(directions=True), "directions"),
+        (dict(forces=()), "forces"),
+        (dict(forces=(30.0, -1.0)), "forces"),
+        (dict(forces=(50.0, 40.0)), "forces"),
+        (dict(forces=(30.0, math.nan)), "forces"),
+        (dict(forces=[30.0]), "forces"),
+        (dict(time_s=-1.0), "time_s"),
+        (dict(duration_s=0.0), "duration_s"),
+        (dict(duration_s=5.0), "duration_s"),
+        (dict(speed=math.inf), "speed"),
+        (dict(mode="random"), "mode"),
+        (dict(after_push_s=0.0), "after_push_s"),
+    ],
+)
 def test_bad_campaign_config(kwargs, name):
     with pytest.raises(ConfigError, match=name):
         CampaignConfig(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs, name", [
-    (dict(workers=0), "workers"), (dict(executor="slurm"), "executor"), (dict(scheduler="tcp://x:1"), "scheduler"),
-])
+@pytest.mark.parametrize(
+    "kwargs, name",
+    [
+        (dict(workers=0), "workers"),
+        (dict(executor="slurm"), "executor"),
+        (dict(scheduler="tcp://x:1"), "scheduler"),
+    ],
+)
 def test_bad_campaign_run_arguments(tmp_path, kwargs, name):
     with pytest.raises(ConfigError, match=name):
         run_campaign(CampaignConfig(), tmp_path, **({"quiet": True} | kwargs), runner=stub_runner)
@@ -288,6 +346,7 @@ def test_run_push_reports_the_walk():
 
 
 # --- experiments' metrics --------------------------------------------------------------
+
 
 def _log(robot: Robot, q: np.ndarray, n: int = 3) -> dict:
     """A log of n identical rows in run.py's columns, from a configuration q."""

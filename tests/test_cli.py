@@ -51,8 +51,13 @@ BAD = [
 @pytest.mark.parametrize("argv,needle", BAD)
 def test_bad_input_is_one_line_and_exit_2(tmp_path, argv, needle):
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "jismpc", *argv, *(["--out", str(out)] if argv[0] == "walk" else [])],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", *argv, *(["--out", str(out)] if argv[0] == "walk" else [])],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 2, proc.stderr
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and lines[0].startswith("jismpc: error:"), proc.stderr
@@ -66,26 +71,59 @@ def test_a_plan_file_written_by_jismpc_plan_walks(tmp_path):
     says where the base ended; a broken file is one line and exit 2."""
     import json
 
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "plan", "--step", "0,0.05,0", "--steps", "4"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "plan", "--step", "0,0.05,0", "--steps", "4"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr
     doc = json.loads(proc.stdout)
     assert len(doc["footsteps"]) == 6 and doc["step_duration"] == 1.0 and doc["single_support"] == 0.7
     (tmp_path / "side.json").write_text(proc.stdout)
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--footsteps", "side.json", "--sim", "ideal", "--quiet",
-                           "--no-replay", "--out", str(out)], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jismpc",
+            "walk",
+            "--footsteps",
+            "side.json",
+            "--sim",
+            "ideal",
+            "--quiet",
+            "--no-replay",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
-    assert "walked: 4/4 steps" in proc.stdout and "final base pose:" in proc.stdout and "4 steps of side.json" in proc.stdout
+    assert (
+        "walked: 4/4 steps" in proc.stdout
+        and "final base pose:" in proc.stdout
+        and "4 steps of side.json" in proc.stdout
+    )
     s = json.loads((out / "summary.json").read_text())
     assert s["footsteps"] == dict(kind="file", path="side.json", text="4 steps of side.json, 1.0 s each")
     assert s["final_base_pose_error"]["position_m"] < 0.05 and s["gait"]["speed"] is None
     doc["footsteps"][3]["yaw"] = "a lot"
     (tmp_path / "bad.json").write_text(json.dumps(doc))
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--footsteps", "bad.json", "--out", str(tmp_path / "b")],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
-    assert proc.returncode == 2 and proc.stderr.strip() == ("jismpc: error: bad.json: footsteps[3].yaw: expected a finite "
-                                                            "number in [-10000, 10000] rad, got 'a lot'")
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "walk", "--footsteps", "bad.json", "--out", str(tmp_path / "b")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and proc.stderr.strip() == (
+        "jismpc: error: bad.json: footsteps[3].yaw: expected a finite number in [-10000, 10000] rad, got 'a lot'"
+    )
     assert not (tmp_path / "b").exists() and not list(tmp_path.glob(".b.*")) and not list(tmp_path.glob("b.*"))
 
 
@@ -133,17 +171,26 @@ def test_an_option_without_help_is_caught():
     sub = next(a for a in parser._actions if a.dest == "command").choices["push-campaign"]
     sub.add_argument("--undocumented", type=int)
     sub.add_argument("--silent-default", type=int, default=3, help="a count")
-    assert _undocumented(parser) == ["push-campaign --undocumented: no help",
-                                     "push-campaign --silent-default: help does not give its default 3"]
+    assert _undocumented(parser) == [
+        "push-campaign --undocumented: no help",
+        "push-campaign --silent-default: help does not give its default 3",
+    ]
 
 
 def test_push_campaign_help_explains_its_options():
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "push-campaign", "--help"], capture_output=True, text=True,
-                          timeout=60)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "push-campaign", "--help"], capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 0, proc.stderr
     text = " ".join(proc.stdout.split())
-    for needle in ("push forces to try, N", "(default 30:180:10)", "s the push lasts (default 0.1)",
-                   "m/s (default 0.2)", "0 deg = from the front", "(default jis,is)"):
+    for needle in (
+        "push forces to try, N",
+        "(default 30:180:10)",
+        "s the push lasts (default 0.1)",
+        "m/s (default 0.2)",
+        "0 deg = from the front",
+        "(default jis,is)",
+    ):
         assert needle in text
 
 
@@ -153,18 +200,30 @@ def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
     from jismpc.control.qp import QP
 
     # push: x0 >= 1 against limit: x0 <= 0; box: 0 <= x1 <= 1 is not part of it
-    qp = QP(np.eye(2), np.zeros(2), np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.array([1.0, -np.inf, 0.0]),
-            np.array([np.inf, 0.0, 1.0]), ("push", "limit", "box"), ((0, 1), (1, 2), (2, 3)))
+    qp = QP(
+        np.eye(2),
+        np.zeros(2),
+        np.array([[1.0, 0.0], [1.0, 0.0], [0.0, 1.0]]),
+        np.array([1.0, -np.inf, 0.0]),
+        np.array([np.inf, 0.0, 1.0]),
+        ("push", "limit", "box"),
+        ((0, 1), (1, 2), (2, 3)),
+    )
     qp.save(tmp_path / "qp_failure.npz")
     (tmp_path / "notes.txt").write_text("not a QP")
     for target in (tmp_path, tmp_path / "qp_failure.npz"):  # a run folder or the file itself
-        proc = subprocess.run([sys.executable, "-m", "jismpc", "diagnose", str(target)], capture_output=True,
-                              text=True, timeout=120)
+        proc = subprocess.run(
+            [sys.executable, "-m", "jismpc", "diagnose", str(target)], capture_output=True, text=True, timeout=120
+        )
         assert proc.returncode == 0, proc.stderr
         assert "2 variables, 3 constraint rows (push 1, limit 1, box 1)" in proc.stdout
         assert "infeasible; feasible without any one of: push, limit" in proc.stdout
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "diagnose", str(tmp_path / "notes.txt")],
-                          capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "diagnose", str(tmp_path / "notes.txt")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "not a QP saved by QP.save" in proc.stderr and "Traceback" not in proc.stderr
 
 
@@ -180,9 +239,29 @@ def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
 
     def summary(*flags):
         out = tmp_path / "-".join(flags or ("tuned",))
-        proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--gait", "long-step", "--steps", "0", "--quiet",
-                               "--no-replay", "--sim", "ideal", "--out", str(out), *flags],
-                              capture_output=True, text=True, cwd=tmp_path, timeout=300)
+        proc = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "jismpc",
+                "walk",
+                "--gait",
+                "long-step",
+                "--steps",
+                "0",
+                "--quiet",
+                "--no-replay",
+                "--sim",
+                "ideal",
+                "--out",
+                str(out),
+                *flags,
+            ],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=300,
+        )
         assert proc.returncode == 0, proc.stderr
         s = json.loads((out / "summary.json").read_text())
         assert ("gait tuning of g1's long-step" in proc.stdout) == (s["gait_tuning"] is not None), proc.stdout
@@ -192,29 +271,43 @@ def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
     tuned = summary()
     assert tuned["heel_off"]["theta"] == 0.5 and tuned["zmp_height"] == "varying" and tuned["qp_solver"] == "daqp"
     assert abs(tuned["gait"]["com_height"] - (nominal - 0.05)) < 1e-9
-    assert tuned["gait_tuning"]["gait"]["com_height_offset"] == -0.05 and tuned["gait_tuning"]["mpc"]["qp_solver"] == "daqp"
+    assert (
+        tuned["gait_tuning"]["gait"]["com_height_offset"] == -0.05
+        and tuned["gait_tuning"]["mpc"]["qp_solver"] == "daqp"
+    )
     flagged = summary("--zmp-height", "constant", "--qp-solver", "proxqp")
     assert flagged["zmp_height"] == "constant" and flagged["qp_solver"] == "proxqp" and flagged["heel_off"]
     paper = summary("--no-gait-tuning")
-    assert paper["heel_off"] is None and paper["zmp_height"] == "constant" and paper["qp_solver"] == MPCParams().qp_solver
+    assert (
+        paper["heel_off"] is None and paper["zmp_height"] == "constant" and paper["qp_solver"] == MPCParams().qp_solver
+    )
     assert paper["gait_tuning"] is None
     assert abs(paper["gait"]["com_height"] - (nominal - 0.01)) < 1e-9
 
 
 def test_a_closed_pipe_is_not_a_traceback(tmp_path):
     """`jismpc ... | head -1`: the reader leaves after the first line; the command ends quietly."""
-    proc = subprocess.run(f"{sys.executable} -m jismpc reach --heights 0.657:0.657:0.01 | head -c 10",
-                          shell=True, capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    proc = subprocess.run(
+        f"{sys.executable} -m jismpc reach --heights 0.657:0.657:0.01 | head -c 10",
+        shell=True,
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert len(proc.stdout) == 10
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
 
 
-@pytest.mark.parametrize("fell, completed, failures, status", [
-    (False, 8, 0, 0),  # walked
-    (True, 3, 0, 1),  # fell
-    (False, 7, 0, 1),  # standing, the last step did not land
-    (False, 8, 2, 1),  # every step, but QPs failed
-])
+@pytest.mark.parametrize(
+    "fell, completed, failures, status",
+    [
+        (False, 8, 0, 0),  # walked
+        (True, 3, 0, 1),  # fell
+        (False, 7, 0, 1),  # standing, the last step did not land
+        (False, 8, 2, 1),  # every step, but QPs failed
+    ],
+)
 def test_walk_exit_status_is_0_only_when_every_step_landed(fell, completed, failures, status):
     from jismpc.app.cli import walk_exit_status
 

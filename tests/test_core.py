@@ -269,7 +269,11 @@ def test_core_status_errors_name_the_argument():
         (lambda: core.dcm_row(C, DELTA, -1.0), core.lib.JISMPC_ERR_ARGUMENT, "eta"),
         (lambda: core.prediction_matrices(C, -DELTA), core.lib.JISMPC_ERR_ARGUMENT, "delta"),
         (lambda: core.dcm_free(np.nan, 0.0, C, DELTA, ETA), core.lib.JISMPC_ERR_NONFINITE, "x0"),
-        (lambda: core.anticipative_tail(np.array([0.0, np.nan]), C, C + 1, DELTA, ETA), core.lib.JISMPC_ERR_NONFINITE, "z_ref"),
+        (
+            lambda: core.anticipative_tail(np.array([0.0, np.nan]), C, C + 1, DELTA, ETA),
+            core.lib.JISMPC_ERR_NONFINITE,
+            "z_ref",
+        ),
         (lambda: core.condense(np.zeros((0, 0)), np.zeros((0, m, nv)), np.zeros((0, m))), core.lib.JISMPC_ERR_SIZE, ""),
         (lambda: core.dcm_zmp_weights(np.ones(C), np.tril(np.ones((C, C)), -1)), core.lib.JISMPC_ERR_SINGULAR, ""),
     ]
@@ -299,7 +303,9 @@ def test_raw_abi_rejects_null_pointers_and_bad_sizes():
 
 def test_empty_batch_of_feasibility_bounds():
     C = 3
-    out = core.feasibility_bounds(core.dcm_row(C, DELTA, ETA), core.zmp_matrix(C, DELTA, ETA), np.zeros(0), np.zeros((0, C)), np.zeros((0, C)))
+    out = core.feasibility_bounds(
+        core.dcm_row(C, DELTA, ETA), core.zmp_matrix(C, DELTA, ETA), np.zeros(0), np.zeros((0, C)), np.zeros((0, C))
+    )
     assert all(a.shape == (0,) for a in out)
 
 
@@ -376,9 +382,19 @@ def test_lifted_dynamics_bad_inputs_name_the_argument():
 def lifted_fill_args(C: int, m: int, nv: int, m_pos: int, seed: int) -> dict:
     J, d, rd0, mask = random_lifted(C, m, nv)
     r = rng(C, m, nv, seed)
-    return dict(J=J, d=d, rd0=rd0, p0=r.normal(size=m_pos), mask=mask, delta=DELTA, w=r.normal(size=(C, nv)),
-                W_pos=r.uniform(size=(C, m_pos)), W_vel=r.uniform(size=(C, m)), target_pos=r.normal(size=(C, m_pos)),
-                target_vel=r.normal(size=(C, m)))
+    return dict(
+        J=J,
+        d=d,
+        rd0=rd0,
+        p0=r.normal(size=m_pos),
+        mask=mask,
+        delta=DELTA,
+        w=r.normal(size=(C, nv)),
+        W_pos=r.uniform(size=(C, m_pos)),
+        W_vel=r.uniform(size=(C, m)),
+        target_pos=r.normal(size=(C, m_pos)),
+        target_vel=r.normal(size=(C, m)),
+    )
 
 
 def test_lifted_fill_matches_reference_and_names_bad_arguments():
@@ -387,8 +403,12 @@ def test_lifted_fill_matches_reference_and_names_bad_arguments():
     mask = args["mask"]
     for got, want in zip(core.lifted_fill(**args), ref.lifted_fill(**args)):
         assert close(got, want)
-    for name, value in (("p0", np.zeros(m + 1)), ("w", np.zeros((C, nv + 1))), ("W_vel", np.zeros((C, m_pos))),
-                        ("mask", mask.astype(float))):
+    for name, value in (
+        ("p0", np.zeros(m + 1)),
+        ("w", np.zeros((C, nv + 1))),
+        ("W_vel", np.zeros((C, m_pos))),
+        ("mask", mask.astype(float)),
+    ):
         with pytest.raises(ConfigError, match="^" + re.escape(name)):
             core.lifted_fill(**{**args, name: value})
     bad = args["target_vel"].copy()
@@ -455,9 +475,13 @@ def test_lifted_fill_follows_a_change_of_mask_and_checks_every_entry():
     # every step checked: a nonzero off the mask, a NaN off it, an inf on it at the last step
     args = cases[0]
     off, on = np.argwhere(~masks[0])[0], np.argwhere(masks[0])[0]
-    for where, value, status in ((off, 1e-300, core.lib.JISMPC_ERR_STRUCTURE), (off, np.nan, core.lib.JISMPC_ERR_NONFINITE),
-                                 (off, -np.inf, core.lib.JISMPC_ERR_NONFINITE), (on, np.inf, core.lib.JISMPC_ERR_NONFINITE),
-                                 (on, np.nan, core.lib.JISMPC_ERR_NONFINITE)):
+    for where, value, status in (
+        (off, 1e-300, core.lib.JISMPC_ERR_STRUCTURE),
+        (off, np.nan, core.lib.JISMPC_ERR_NONFINITE),
+        (off, -np.inf, core.lib.JISMPC_ERR_NONFINITE),
+        (on, np.inf, core.lib.JISMPC_ERR_NONFINITE),
+        (on, np.nan, core.lib.JISMPC_ERR_NONFINITE),
+    ):
         for w in (args["w"], np.zeros_like(args["w"])):  # inf * 0 is NaN: the product check still sees it
             J = args["J"].copy()
             J[C - 1, where[0], where[1]] = value
@@ -479,6 +503,10 @@ def test_lifted_fill_follows_a_change_of_mask_and_checks_every_entry():
     lib, ffi = core.lib, core.ffi
     buf = ffi.new("double[16]")
     flags = ffi.new("unsigned char[4]", [1, 2, 0, 1])
-    assert lib.jismpc_lifted_fill(1, 2, 1, 2, DELTA, buf, buf, buf, buf, flags, 3, buf, buf, buf, buf, buf, buf, buf,
-                                  buf, buf, buf, buf, buf) == lib.JISMPC_ERR_ARGUMENT
+    assert (
+        lib.jismpc_lifted_fill(
+            1, 2, 1, 2, DELTA, buf, buf, buf, buf, flags, 3, buf, buf, buf, buf, buf, buf, buf, buf, buf, buf, buf, buf
+        )
+        == lib.JISMPC_ERR_ARGUMENT
+    )
     assert lib.jismpc_lifted_fill_packed(ffi.NULL) == lib.JISMPC_ERR_NULL

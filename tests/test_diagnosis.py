@@ -21,8 +21,9 @@ def _qp(rows, lo, hi, names, blocks) -> QP:
 
 def test_two_blocks_that_contradict_each_other_are_named_and_a_third_is_not():
     # push: x0 >= 1; limit: x0 <= 0; box: 0 <= x1 <= 1 (satisfiable alone and with either of the others)
-    qp = _qp([[1, 0], [1, 0], [0, 1]], [1, -np.inf, 0], [np.inf, 0, 1],
-             ("push", "limit", "box"), ((0, 1), (1, 2), (2, 3)))
+    qp = _qp(
+        [[1, 0], [1, 0], [0, 1]], [1, -np.inf, 0], [np.inf, 0, 1], ("push", "limit", "box"), ((0, 1), (1, 2), (2, 3))
+    )
     c = diagnose(qp)
     assert c.verdict == INFEASIBLE
     assert c.culprits() == ["push", "limit"]
@@ -33,8 +34,13 @@ def test_two_blocks_that_contradict_each_other_are_named_and_a_third_is_not():
 
 def test_finer_groups_are_tested_inside_the_blocks_the_conflict_needs_only():
     # task: x0 + x1 >= 1; limits: x0 <= 0, x1 <= -0.5; box: |x2| <= 1, x1 <= 0
-    qp = _qp([[1, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 0]], [1, -np.inf, -np.inf, -1, -np.inf],
-             [np.inf, 0, -0.5, 1, 0], ("task", "limits", "box"), ((0, 1), (1, 3), (3, 5)))
+    qp = _qp(
+        [[1, 1, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 1, 0]],
+        [1, -np.inf, -np.inf, -1, -np.inf],
+        [np.inf, 0, -0.5, 1, 0],
+        ("task", "limits", "box"),
+        ((0, 1), (1, 3), (3, 5)),
+    )
     groups = {"limit x0": np.array([1]), "limit x1": np.array([2]), "box x2": np.array([3])}
     c = diagnose(qp, groups)
     assert c.culprits() == ["task", "limits"]  # without the box, x1 <= -0.5 still leaves x0 + x1 <= -0.5
@@ -82,8 +88,8 @@ def test_the_controllers_row_groups_follow_its_qp_layout(controller):
         for foot in ("left", "right"):
             rows = groups[f"contact_{foot} at node {i + 1}"]
             assert np.all((rows >= blocks[f"contact_{foot}"][0]) & (rows < blocks[f"contact_{foot}"][1]))
-            assert not np.any(qp.A[rows][:, (i + 1) * nv:])
-            assert np.any(qp.A[rows][:, i * nv:(i + 1) * nv])
+            assert not np.any(qp.A[rows][:, (i + 1) * nv :])
+            assert np.any(qp.A[rows][:, i * nv : (i + 1) * nv])
 
 
 def test_a_com_state_far_outside_the_feasibility_region_is_a_conflict_of_the_zmp_box_and_joint_limits(controller):

@@ -20,7 +20,7 @@ def trajectory(steps: int, acc_noise: float, seed: int):
     p[0], v[0] = [0.01, -0.02, 0.7], [0.1, 0.0, -0.05]
     for k in range(steps):
         a = u[k] + w[k]
-        p[k + 1] = p[k] + DT * v[k] + DT ** 2 / 2 * a
+        p[k + 1] = p[k] + DT * v[k] + DT**2 / 2 * a
         v[k + 1] = v[k] + DT * a
     return p, v, u
 

@@ -12,8 +12,9 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def run_example(name: str, *args: str, timeout: float = 300) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *args], capture_output=True, text=True, timeout=timeout
+    )
 
 
 def test_own_loop_ends_on_the_plans_footprints():
@@ -35,8 +36,12 @@ def test_own_robot_walks_from_its_script_and_its_file(tmp_path):
     run = run_example("own_robot.py", "--steps", "2", "--sim", "ideal")
     assert run.returncode == 0, run.stdout + run.stderr
     assert "my-talos: 20 joints" in run.stdout and "walked: 2/2 steps, QP failures 0" in run.stdout
-    plan = subprocess.run([sys.executable, "-m", "jismpc", "plan", "--robot", str(EXAMPLES / "own_robot.py"),
-                           "--steps", "1"], capture_output=True, text=True, timeout=120)
+    plan = subprocess.run(
+        [sys.executable, "-m", "jismpc", "plan", "--robot", str(EXAMPLES / "own_robot.py"), "--steps", "1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert plan.returncode == 0 and '"footsteps"' in plan.stdout, plan.stderr
 
 

@@ -28,8 +28,19 @@ def osqp_feasible(A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
     """OSQP's verdict on {x : lo <= A x <= hi} (a tiny regularized objective)."""
     n = A.shape[1]
     solver = osqp.OSQP()
-    solver.setup(sp.eye(n, format="csc") * 1e-6, np.zeros(n), sp.csc_matrix(A), lo, hi,
-                 verbose=False, eps_abs=1e-9, eps_rel=1e-9, eps_prim_inf=1e-7, max_iter=200000, polishing=True)
+    solver.setup(
+        sp.eye(n, format="csc") * 1e-6,
+        np.zeros(n),
+        sp.csc_matrix(A),
+        lo,
+        hi,
+        verbose=False,
+        eps_abs=1e-9,
+        eps_rel=1e-9,
+        eps_prim_inf=1e-7,
+        max_iter=200000,
+        polishing=True,
+    )
     status = solver.solve(raise_error=False).info.status
     assert status in ("solved", "primal infeasible", "solved inaccurate"), status
     return status != "primal infeasible"
@@ -56,8 +67,14 @@ def test_region_predicts_osqp_verdict(feas, plan, t):
     for axis in (0, 1):
         for _ in range(40):
             # place f at a chosen position relative to the region, |distance| >= 0.5% of its width
-            s = rng.choice([rng.uniform(-1.0, 2.0), rng.uniform(-0.05, -0.005), rng.uniform(1.005, 1.05),
-                            rng.uniform(0.005, 0.995)])
+            s = rng.choice(
+                [
+                    rng.uniform(-1.0, 2.0),
+                    rng.uniform(-0.05, -0.005),
+                    rng.uniform(1.005, 1.05),
+                    rng.uniform(0.005, 0.995),
+                ]
+            )
             f = region.f_min[axis] + s * width[axis]
             xd0 = rng.uniform(-0.5, 0.5)
             x0 = (f - feas.b * xd0) / feas.a
@@ -80,7 +97,9 @@ def test_convex_combination_is_feasible(feas, plan):
             xd0 = 0.1
             x0 = (f - feas.b * xd0) / feas.a
             mu = x0 + DELTA * np.arange(C) * xd0
-            Xdd = alpha * np.linalg.solve(feas.M, lo[:C, axis] - mu) + (1 - alpha) * np.linalg.solve(feas.M, hi[:C, axis] - mu)
+            Xdd = alpha * np.linalg.solve(feas.M, lo[:C, axis] - mu) + (1 - alpha) * np.linalg.solve(
+                feas.M, hi[:C, axis] - mu
+            )
             zmp = feas.M @ Xdd + mu
             assert np.all(zmp >= lo[:C, axis] - 1e-9) and np.all(zmp <= hi[:C, axis] + 1e-9)
             xu = feas.Phi_u @ Xdd + x0 + (1 / feas.eta + C * DELTA) * xd0

@@ -49,20 +49,37 @@ BAD = [
     ([*START, (0.3, 0.1, 0.0, "left")], r"footsteps\[2\] \(step 1 of 1, left\): the sides must alternate"),
     ([*START, (0.0, -0.1, 0.0, "right"), (0.3, 0.1, 0.0, "right")], r"footsteps\[3\].*alternate"),
     ([(0.0, 0.1, 0.0, "left"), (0.0, -0.1, 0.0, "left")], r"footsteps\[1\] \(the initial left\).*alternate"),
-    ([(0.0, 0.1, 0.0, "right"), (0.0, -0.1, 0.0, "left")], r"footsteps\[1\] \(the initial left\): lands 0\.200 m to "
-                                                          r"the right of the right sole .*the feet cross"),
-    ([*START, (0.2, -0.1, 0.0, "right"), (0.4, -0.15, 0.0, "left")], r"footsteps\[3\] \(step 2 of 2, left\): lands "
-                                                                     r"0\.050 m to the right .* the feet cross"),
+    (
+        [(0.0, 0.1, 0.0, "right"), (0.0, -0.1, 0.0, "left")],
+        r"footsteps\[1\] \(the initial left\): lands 0\.200 m to "
+        r"the right of the right sole .*the feet cross",
+    ),
+    (
+        [*START, (0.2, -0.1, 0.0, "right"), (0.4, -0.15, 0.0, "left")],
+        r"footsteps\[3\] \(step 2 of 2, left\): lands "
+        r"0\.050 m to the right .* the feet cross",
+    ),
     ([*START, (0.3, 0.15, 0.0, "right")], r"footsteps\[2\].*lands 0\.050 m to the left of the left sole"),
-    ([*START, (0.3, -0.1, 0.0, "right"), (0.1, -0.2, 0.0, "left")], r"footsteps\[3\].*lands 0\.100 m to the right "
-                                                                    r"of the right sole .*the feet cross"),
-    ([*START, (0.1, 0.02, 0.0, "right")], r"footsteps\[2\] \(step 1 of 1, right\): the sole overlaps the left sole "
-                                           r"\(footsteps\[1\]\)"),
+    (
+        [*START, (0.3, -0.1, 0.0, "right"), (0.1, -0.2, 0.0, "left")],
+        r"footsteps\[3\].*lands 0\.100 m to the right "
+        r"of the right sole .*the feet cross",
+    ),
+    (
+        [*START, (0.1, 0.02, 0.0, "right")],
+        r"footsteps\[2\] \(step 1 of 1, right\): the sole overlaps the left sole "
+        r"\(footsteps\[1\]\)",
+    ),
     ([(0.0, -0.04, 0.0, "right"), (0.0, 0.04, 0.0, "left")], r"footsteps\[1\].*overlaps the right sole"),
-    ([*START, (0.3, -0.1, 0.6, "right")], r"footsteps\[2\].*turned \+0\.600 rad from the left sole.*MAX_STEP_YAW = 0\.5"),
+    (
+        [*START, (0.3, -0.1, 0.6, "right")],
+        r"footsteps\[2\].*turned \+0\.600 rad from the left sole.*MAX_STEP_YAW = 0\.5",
+    ),
     ([*START, (0.3, -0.1, 0.4, "right"), (0.6, 0.1, -0.2, "left")], r"footsteps\[3\].*turned -0\.600 rad"),
-    ([(-0.4, -0.06, 0.0, "right"), (0.0, 0.0, 0.0, "left"), (0.4, -0.06, 0.0, "right")],
-     r"footsteps\[2\].*its swing from footsteps\[0\] passes over the left sole \(footsteps\[1\]\)"),
+    (
+        [(-0.4, -0.06, 0.0, "right"), (0.0, 0.0, 0.0, "left"), (0.4, -0.06, 0.0, "right")],
+        r"footsteps\[2\].*its swing from footsteps\[0\] passes over the left sole \(footsteps\[1\]\)",
+    ),
     ([*START, (math.nan, -0.1, 0.0, "right")], r"footsteps\[2\]: x must be a finite number, got nan"),
     ([*START, (0.3, math.inf, 0.0, "right")], r"footsteps\[2\]: y must be a finite number"),
     ([*START, (0.3, -0.1, 0.0, "middle")], r"footsteps\[2\]: side must be one of \['left', 'right'\]"),
@@ -102,10 +119,18 @@ def test_yaws_are_unwrapped_so_a_swing_turns_the_short_way():
 
 # --- the straight walk and repeat ------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("name", list(GAITS))
-@pytest.mark.parametrize("steps,first,first_swing,yaw,stagger", [
-    (10, 0.0, "right", 0.0, 0.0), (1, 0.0, "left", 0.3, 0.0), (4, 1.0, "right", -0.7, 0.05), (0, 0.0, "right", 0.0, 0.0),
-    (5, 0.5, "left", 2.5, -0.08)])
+@pytest.mark.parametrize(
+    "steps,first,first_swing,yaw,stagger",
+    [
+        (10, 0.0, "right", 0.0, 0.0),
+        (1, 0.0, "left", 0.3, 0.0),
+        (4, 1.0, "right", -0.7, 0.05),
+        (0, 0.0, "right", 0.0, 0.0),
+        (5, 0.5, "left", 2.5, -0.08),
+    ],
+)
 def test_the_straight_plan_is_its_footstep_list(name, steps, first, first_swing, yaw, stagger):
     """FootstepPlan(...) and from_footsteps(straight(...)) are the same plan, bit for bit; and repeat(dx=L)
     is the straight walk of stride L (to rounding)."""
@@ -126,8 +151,9 @@ def test_repeat_turns_and_sidesteps_keeping_the_feet_apart():
     move = (0.1, 0.02, 0.1)
     prints = repeat(LEFT, RIGHT, *move, steps=6)
     np.testing.assert_allclose([f.yaw for f in prints], [0, 0, 0, 0.1, 0.2, 0.3, 0.4, 0.4], atol=1e-15)
-    frames = [f.xy - np.array([-math.sin(f.yaw), math.cos(f.yaw)]) * (w / 2 if f.side == "left" else -w / 2)
-              for f in prints]
+    frames = [
+        f.xy - np.array([-math.sin(f.yaw), math.cos(f.yaw)]) * (w / 2 if f.side == "left" else -w / 2) for f in prints
+    ]
     np.testing.assert_allclose(frames[2], (0.3, -0.2), atol=1e-15)  # the first step lands beside the support
     for k in range(2, 6):
         c, s = math.cos(prints[k].yaw), math.sin(prints[k].yaw)
@@ -166,8 +192,9 @@ def test_degenerate_repeats_and_poses():
     assert footsteps.MAX_STEP_YAW == bounds.STEP_TURN.hi
 
 
-@pytest.mark.parametrize("target", [(1.0, -0.2, 0.0), (1.3, 0.5, 0.3), (-0.5, -0.4, -0.2), (0.3, -0.2, 1.0),
-                                    (-0.6, -0.2, 0.0)])
+@pytest.mark.parametrize(
+    "target", [(1.0, -0.2, 0.0), (1.3, 0.5, 0.3), (-0.5, -0.4, -0.2), (0.3, -0.2, 1.0), (-0.6, -0.2, 0.0)]
+)
 def test_to_pose_turns_walks_and_turns_to_the_target(target):
     stride, turn = 0.25, 0.2
     prints = footsteps.check(to_pose(LEFT, RIGHT, *target, stride=stride, turn=turn), *SOLE)
@@ -185,6 +212,7 @@ def test_to_pose_turns_walks_and_turns_to_the_target(target):
 
 
 # --- swing yaw of a rotated plan -------------------------------------------------------------------------
+
 
 def test_a_turned_swing_goes_from_its_lift_off_yaw_to_its_landing_yaw():
     gait = GAITS["standard"]
@@ -207,6 +235,7 @@ def test_a_turned_swing_goes_from_its_lift_off_yaw_to_its_landing_yaw():
 
 
 # --- the plan file ---------------------------------------------------------------------------------------
+
 
 def test_the_plan_file_round_trips(tmp_path):
     gait = GAITS["short-step"].replace(swing_height=0.05)
@@ -239,14 +268,21 @@ BAD_FILES = [
     ('{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "right", "z": 0}]}', r"footsteps\[1\]: unknown \['z'\]"),
     ('{"footsteps": [S, {"x": "0", "y": -0.1, "yaw": 0, "side": "right"}]}', r"footsteps\[1\]\.x: expected a finite"),
     ('{"footsteps": [S, {"x": NaN, "y": -0.1, "yaw": 0, "side": "right"}]}', r"not valid JSON \(NaN is not JSON"),
-    ('{"footsteps": [S, {"x": 0, "y": 1e6, "yaw": 0, "side": "right"}]}', r"footsteps\[1\]\.y: expected a finite number "
-                                                                          r"in \[-100000, 100000\] m, got 1000000"),
+    (
+        '{"footsteps": [S, {"x": 0, "y": 1e6, "yaw": 0, "side": "right"}]}',
+        r"footsteps\[1\]\.y: expected a finite number "
+        r"in \[-100000, 100000\] m, got 1000000",
+    ),
     ('{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": true, "side": "right"}]}', r"footsteps\[1\]\.yaw"),
     ('{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "up"}]}', r"footsteps\[1\]\.side: expected one of"),
-    ('{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "right"}], "single_support": -1}',
-     r"single_support: expected a finite number in \[0.1, 5\] s, got -1"),
-    ('{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "right"}], "final_double_support": 0}',
-     r"final_double_support: expected a finite number in \(0, 10\] s"),
+    (
+        '{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "right"}], "single_support": -1}',
+        r"single_support: expected a finite number in \[0.1, 5\] s, got -1",
+    ),
+    (
+        '{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "right"}], "final_double_support": 0}',
+        r"final_double_support: expected a finite number in \(0, 10\] s",
+    ),
 ]
 
 
@@ -279,10 +315,12 @@ def test_sources_and_their_checks(tmp_path):
     path.write_text(footsteps.to_json(START))
     src = footsteps.source(str(path))
     assert isinstance(src, footsteps.PlanFile) and src.prints == tuple(Footprint(*f) for f in START)
-    for bad, match in (((0.1, 0.0), "footsteps: expected None, a plan file's path"),
-                       ((3.0, 0.0, 0.0), r"dx: expected a finite number in \[-2, 2\] m"),
-                       ((0.1, 0.0, 0.7), r"dyaw: expected a finite number in \[-0.5, 0.5\] rad"),
-                       ((0.1, math.nan, 0.0), "dy")):
+    for bad, match in (
+        ((0.1, 0.0), "footsteps: expected None, a plan file's path"),
+        ((3.0, 0.0, 0.0), r"dx: expected a finite number in \[-2, 2\] m"),
+        ((0.1, 0.0, 0.7), r"dyaw: expected a finite number in \[-0.5, 0.5\] rad"),
+        ((0.1, math.nan, 0.0), "dy"),
+    ):
         with pytest.raises(ConfigError, match=match):
             footsteps.source(bad)
     with pytest.raises(ConfigError, match=r"yaw: expected a finite number in \[-3.14159, 3.14159\] rad"):
@@ -292,6 +330,7 @@ def test_sources_and_their_checks(tmp_path):
 
 
 # --- with the robot: jismpc.app.run ---------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def g1():
@@ -304,31 +343,61 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
     from jismpc.app.run import WalkConfig, make_plan
 
     side = make_plan(g1, GAITS["standard"].replace(steps=4), (0.0, 0.05, 0.0))
-    assert side.footstep_count == 4 and [round(f.y, 4) for f in side.footprints[2:]] == [-0.1185, 0.1685, -0.0185, 0.2185]
-    with pytest.raises(ConfigError, match=r"footsteps\[3\] \(step 2, left\): g1's legs cannot span its stride, 0\.800 m "
-                                          r"ahead of the right sole"):
+    assert side.footstep_count == 4 and [round(f.y, 4) for f in side.footprints[2:]] == [
+        -0.1185,
+        0.1685,
+        -0.0185,
+        0.2185,
+    ]
+    with pytest.raises(
+        ConfigError,
+        match=r"footsteps\[3\] \(step 2, left\): g1's legs cannot span its stride, 0\.800 m "
+        r"ahead of the right sole",
+    ):
         make_plan(g1, GAITS["standard"].replace(steps=4), (0.8, 0.0, 0.0))
     turn = make_plan(g1, GAITS["standard"].replace(steps=4), (0.1, 0.0, 0.15))  # refused before: beyond 0.104 rad
     assert turn.zmp_margin == g1.preset.zmp_margin and turn.boxes[-1] == pytest.approx((0.0709, 0.0461), abs=1e-4)
     path = tmp_path / "moved.json"
     path.write_text(footsteps.to_json([(0.0, -0.1185, 0.0, "right"), (0.02, 0.1185, 0.0, "left")]))
-    with pytest.raises(ConfigError, match=rf"{path}: footsteps\[1\]: g1's left sole stands at \(0.0000, 0.1185, 0.000\), "
-                                          r"the file has \(0.0200, 0.1185, 0.000\)"):
+    with pytest.raises(
+        ConfigError,
+        match=rf"{path}: footsteps\[1\]: g1's left sole stands at \(0.0000, 0.1185, 0.000\), "
+        r"the file has \(0.0200, 0.1185, 0.000\)",
+    ):
         WalkConfig(footsteps=path)
-    path.write_text(footsteps.to_json([(0.0, -0.1185, 0.0, "right"), (0.0, 0.1185, 0.0, "left"),
-                                       (0.3, 0.1685, 0.0, "right")], {"step_duration": 0.8, "single_support": 0.5}))
+    path.write_text(
+        footsteps.to_json(
+            [(0.0, -0.1185, 0.0, "right"), (0.0, 0.1185, 0.0, "left"), (0.3, 0.1685, 0.0, "right")],
+            {"step_duration": 0.8, "single_support": 0.5},
+        )
+    )
     with pytest.raises(ConfigError, match=rf"{path}: footsteps\[2\] \(step 1 of 1, right\): lands 0.050 m to the left"):
         WalkConfig(footsteps=path)
-    path.write_text(footsteps.to_json([(0.0, -0.1185, 0.0, "right"), (0.0, 0.1185, 0.0, "left"),
-                                       (0.1, -0.1185, 0.0, "right")], {"step_duration": 0.8, "single_support": 0.5}))
+    path.write_text(
+        footsteps.to_json(
+            [(0.0, -0.1185, 0.0, "right"), (0.0, 0.1185, 0.0, "left"), (0.1, -0.1185, 0.0, "right")],
+            {"step_duration": 0.8, "single_support": 0.5},
+        )
+    )
     config = WalkConfig(footsteps=str(path))
-    assert (config.gait_params().steps, config.gait_params().step_duration, config.gait_params().single_support) == (1, 0.8, 0.5)
-    for kwargs, match in ((dict(footsteps=path, gait_overrides={"steps": 3}), "steps: the footstep file sets"),
-                          (dict(footsteps=(0.1, 0.0, 0.0), gait_overrides={"speed": 0.2}), "speed: a footstep file or repeat"),
-                          (dict(footsteps=footsteps.ToPose(1.0, 0.0, 0.0), gait_overrides={"steps": 3}), "steps: the footstep target"),
-                          (dict(footsteps=(0.1, 0.0, 0.0), gait_overrides={"steps": 2}, simulator="dart",
-                                push=_push(3.7)), r"push time_s: expected a start in \[0, 3.7\) s"),
-                          (dict(footsteps=(0.1, 0.0, 0.05), gait="long-step", gait_overrides={"steps": 3}), "heel_off .* needs every footprint at yaw 0")):
+    assert (config.gait_params().steps, config.gait_params().step_duration, config.gait_params().single_support) == (
+        1,
+        0.8,
+        0.5,
+    )
+    for kwargs, match in (
+        (dict(footsteps=path, gait_overrides={"steps": 3}), "steps: the footstep file sets"),
+        (dict(footsteps=(0.1, 0.0, 0.0), gait_overrides={"speed": 0.2}), "speed: a footstep file or repeat"),
+        (dict(footsteps=footsteps.ToPose(1.0, 0.0, 0.0), gait_overrides={"steps": 3}), "steps: the footstep target"),
+        (
+            dict(footsteps=(0.1, 0.0, 0.0), gait_overrides={"steps": 2}, simulator="dart", push=_push(3.7)),
+            r"push time_s: expected a start in \[0, 3.7\) s",
+        ),
+        (
+            dict(footsteps=(0.1, 0.0, 0.05), gait="long-step", gait_overrides={"steps": 3}),
+            "heel_off .* needs every footprint at yaw 0",
+        ),
+    ):
         with pytest.raises(ConfigError, match=match):
             WalkConfig(**kwargs)
     WalkConfig(footsteps=(0.1, 0.0, 0.0), gait_overrides={"steps": 2}, push=_push(3.6))
@@ -358,7 +427,9 @@ def test_the_final_base_pose_error_is_against_where_the_plan_leaves_the_base():
     assert e == pytest.approx(dict(position_m=0.05, x_m=0.03, y_m=-0.04, yaw_rad=-0.1), abs=1e-12)
     assert footsteps_report(None, GAITS["standard"]) == dict(kind="straight", text="0.3 m/s, 1.0 s steps")
     report = footsteps_report(footsteps.Repeat(0.0, 0.05, 0.0), GAITS["standard"].replace(steps=6))
-    assert report == dict(kind="repeat", dx=0.0, dy=0.05, dyaw=0.0, text="6 steps of (+0 m, +0.05 m, +0 rad), 1.0 s each")
+    assert report == dict(
+        kind="repeat", dx=0.0, dy=0.05, dyaw=0.0, text="6 steps of (+0 m, +0.05 m, +0 rad), 1.0 s each"
+    )
 
 
 @pytest.mark.parametrize("step", [(0.0, 0.05, 0.0), (-0.1, 0.0, 0.0)], ids=["sidestep", "backward"])

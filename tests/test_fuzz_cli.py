@@ -26,58 +26,195 @@ from hypothesis import strategies as st
 from jismpc.app.cli import main
 
 EXAMPLES = int(os.environ.get("JISMPC_FUZZ_EXAMPLES", "12"))
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=EXAMPLES <= 50,
-                suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=EXAMPLES <= 50,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+)
 
-NASTY = ["", " ", "0", "-0", "1", "-1", "2", "0.5", "0.7", "1e300", "-1e300", "1e-300", "nan", "inf", "-inf", "1e12",
-         "100000000", "2147483648", "abc", "$\\frac{1}{$", "0:1e12:1e-6", "30:inf:10", "0.1:0.3:0.1", "0.2,0.3", ",",
-         "30:180:10", "90,50,1.5", "90,1e300,1.5", "0,40,0.5,0.1", "g1", "talos", "jis", "is", "jis,is", "zmp",
-         "osqp", "daqp", "standard", "short-step", "varying", "afile", "afile/sub", "link", "full", "o", "o/deeper",
-         "/dev/null", "-h-", "--", "\x00", "é", "0.6,0.7"]
-VALUES = st.one_of(st.sampled_from(NASTY), st.floats(allow_nan=True, allow_infinity=True).map(repr),
-                   st.integers(-10**12, 10**12).map(str), st.text(max_size=6))
+NASTY = [
+    "",
+    " ",
+    "0",
+    "-0",
+    "1",
+    "-1",
+    "2",
+    "0.5",
+    "0.7",
+    "1e300",
+    "-1e300",
+    "1e-300",
+    "nan",
+    "inf",
+    "-inf",
+    "1e12",
+    "100000000",
+    "2147483648",
+    "abc",
+    "$\\frac{1}{$",
+    "0:1e12:1e-6",
+    "30:inf:10",
+    "0.1:0.3:0.1",
+    "0.2,0.3",
+    ",",
+    "30:180:10",
+    "90,50,1.5",
+    "90,1e300,1.5",
+    "0,40,0.5,0.1",
+    "g1",
+    "talos",
+    "jis",
+    "is",
+    "jis,is",
+    "zmp",
+    "osqp",
+    "daqp",
+    "standard",
+    "short-step",
+    "varying",
+    "afile",
+    "afile/sub",
+    "link",
+    "full",
+    "o",
+    "o/deeper",
+    "/dev/null",
+    "-h-",
+    "--",
+    "\x00",
+    "é",
+    "0.6,0.7",
+]
+VALUES = st.one_of(
+    st.sampled_from(NASTY),
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.integers(-(10**12), 10**12).map(str),
+    st.text(max_size=6),
+)
 PATHS = st.sampled_from(["o", "o/deeper", "full", "link", "afile", "afile/sub", "", "/dev/null", "runs", "o\x00x"])
 # footstep plan files: the sandbox's standing.json (G1's soles, no step) and broken.json, or any path above
 PLANS = st.one_of(st.sampled_from(["standing.json", "broken.json", "missing.json"]), PATHS)
-TRIPLES = st.one_of(st.sampled_from(["0,0,0", "0,0.05,0", "-0.1,0,0", "0.1,0,0.6", "0,0.3,0", "1e300,0,0", "0,0"]),
-                    VALUES)
-STANDING = ('{"footsteps": [{"x": 0, "y": -0.1185, "yaw": 0, "side": "right"},\n'
-            '               {"x": 0, "y": 0.1185, "yaw": 0, "side": "left"}], "single_support": 0.6}\n')
+TRIPLES = st.one_of(
+    st.sampled_from(["0,0,0", "0,0.05,0", "-0.1,0,0", "0.1,0,0.6", "0,0.3,0", "1e300,0,0", "0,0"]), VALUES
+)
+STANDING = (
+    '{"footsteps": [{"x": 0, "y": -0.1185, "yaw": 0, "side": "right"},\n'
+    '               {"x": 0, "y": 0.1185, "yaw": 0, "side": "left"}], "single_support": 0.6}\n'
+)
 
 FLAGS = {  # flag -> value strategy (None: a switch)
-    "walk": {"--robot": VALUES, "--gait": VALUES, "--speed": VALUES, "--step-duration": VALUES,
-             "--single-support": VALUES, "--com-height": VALUES, "--controller": VALUES, "--track": VALUES,
-             "--zmp-height": VALUES, "--qp-solver": VALUES, "--push": VALUES, "--no-joint-limits": None,
-             "--no-gait-tuning": None, "--out": PATHS, "--overwrite": None, "--step": TRIPLES},
+    "walk": {
+        "--robot": VALUES,
+        "--gait": VALUES,
+        "--speed": VALUES,
+        "--step-duration": VALUES,
+        "--single-support": VALUES,
+        "--com-height": VALUES,
+        "--controller": VALUES,
+        "--track": VALUES,
+        "--zmp-height": VALUES,
+        "--qp-solver": VALUES,
+        "--push": VALUES,
+        "--no-joint-limits": None,
+        "--no-gait-tuning": None,
+        "--out": PATHS,
+        "--overwrite": None,
+        "--step": TRIPLES,
+    },
     # without --steps 0 (FIXED): a plan file and a target set the count; cheap ones walk 0 steps, e.g. --to 0,0,0
-    "walk-plan": {"--robot": VALUES, "--gait": VALUES, "--step-duration": VALUES, "--single-support": VALUES,
-                  "--speed": VALUES, "--com-height": VALUES, "--footsteps": PLANS, "--to": TRIPLES,
-                  "--no-gait-tuning": None, "--out": PATHS, "--overwrite": None},
-    "plan": {"--robot": VALUES, "--gait": VALUES, "--speed": VALUES, "--step-duration": VALUES, "--steps": VALUES,
-             "--single-support": VALUES, "--step": TRIPLES, "--to": TRIPLES, "--no-gait-tuning": None},
-    "push-campaign": {"--robot": VALUES, "--controllers": VALUES, "--directions": VALUES, "--forces": VALUES,
-                      "--time": VALUES, "--duration": VALUES, "--speed": VALUES, "--workers": VALUES,
-                      "--mode": VALUES, "--scheduler": VALUES, "--out": PATHS, "--overwrite": None},
-    "sweep": {"--robot": VALUES, "--controller": VALUES, "--speeds": VALUES, "--step-durations": VALUES,
-              "--single-support-fractions": VALUES, "--max-stride": VALUES, "--steps": VALUES, "--sim": VALUES,
-              "--workers": VALUES, "--out": PATHS, "--overwrite": None},
-    "reach": {"--robot": VALUES, "--gait": VALUES, "--speed": VALUES, "--step-duration": VALUES,
-              "--single-support": VALUES, "--heights": VALUES, "--pelvis-yaw": VALUES, "--arm-range": VALUES,
-              "--heel-toe": VALUES, "--out": PATHS, "--overwrite": None},
+    "walk-plan": {
+        "--robot": VALUES,
+        "--gait": VALUES,
+        "--step-duration": VALUES,
+        "--single-support": VALUES,
+        "--speed": VALUES,
+        "--com-height": VALUES,
+        "--footsteps": PLANS,
+        "--to": TRIPLES,
+        "--no-gait-tuning": None,
+        "--out": PATHS,
+        "--overwrite": None,
+    },
+    "plan": {
+        "--robot": VALUES,
+        "--gait": VALUES,
+        "--speed": VALUES,
+        "--step-duration": VALUES,
+        "--steps": VALUES,
+        "--single-support": VALUES,
+        "--step": TRIPLES,
+        "--to": TRIPLES,
+        "--no-gait-tuning": None,
+    },
+    "push-campaign": {
+        "--robot": VALUES,
+        "--controllers": VALUES,
+        "--directions": VALUES,
+        "--forces": VALUES,
+        "--time": VALUES,
+        "--duration": VALUES,
+        "--speed": VALUES,
+        "--workers": VALUES,
+        "--mode": VALUES,
+        "--scheduler": VALUES,
+        "--out": PATHS,
+        "--overwrite": None,
+    },
+    "sweep": {
+        "--robot": VALUES,
+        "--controller": VALUES,
+        "--speeds": VALUES,
+        "--step-durations": VALUES,
+        "--single-support-fractions": VALUES,
+        "--max-stride": VALUES,
+        "--steps": VALUES,
+        "--sim": VALUES,
+        "--workers": VALUES,
+        "--out": PATHS,
+        "--overwrite": None,
+    },
+    "reach": {
+        "--robot": VALUES,
+        "--gait": VALUES,
+        "--speed": VALUES,
+        "--step-duration": VALUES,
+        "--single-support": VALUES,
+        "--heights": VALUES,
+        "--pelvis-yaw": VALUES,
+        "--arm-range": VALUES,
+        "--heel-toe": VALUES,
+        "--out": PATHS,
+        "--overwrite": None,
+    },
     "experiment": {"--robot": VALUES, "--workers": VALUES, "--sim": VALUES, "--out": PATHS, "--overwrite": None},
 }
-FIXED = {"walk": ["--sim", "ideal", "--steps", "0", "--no-replay", "--quiet"], "push-campaign": ["--quiet"],
-         "walk-plan": ["--sim", "ideal", "--no-replay", "--quiet"], "plan": [],
-         "sweep": ["--quiet", "--steps", "1"], "reach": [], "experiment": ["--quiet"]}
+FIXED = {
+    "walk": ["--sim", "ideal", "--steps", "0", "--no-replay", "--quiet"],
+    "push-campaign": ["--quiet"],
+    "walk-plan": ["--sim", "ideal", "--no-replay", "--quiet"],
+    "plan": [],
+    "sweep": ["--quiet", "--steps", "1"],
+    "reach": [],
+    "experiment": ["--quiet"],
+}
 
 
 def argv_of(command: str, positional=None):
     flags = FLAGS[command]
     pair = st.sampled_from(sorted(flags)).flatmap(
-        lambda f: st.just([f]) if flags[f] is None else flags[f].map(lambda v, f=f: [f, v]))
+        lambda f: st.just([f]) if flags[f] is None else flags[f].map(lambda v, f=f: [f, v])
+    )
     name = command.removesuffix("-plan")  # walk-plan: the walk command with other flags
-    return st.lists(pair, max_size=6).map(lambda pairs: [name, *([] if positional is None else [positional]),
-                                                         *FIXED[command], *(x for p in pairs for x in p)])
+    return st.lists(pair, max_size=6).map(
+        lambda pairs: [
+            name,
+            *([] if positional is None else [positional]),
+            *FIXED[command],
+            *(x for p in pairs for x in p),
+        ]
+    )
 
 
 @contextlib.contextmanager
@@ -135,14 +272,19 @@ def check(argv: list[str]) -> int:
                 continue
             path = Path(rel)
             assert rel not in before or (base.parent / rel).is_dir(), f"{rel} changed: {argv}"
-            assert any(path == a or a in path.parents or path.name.startswith(f"{a.name}.incomplete")
-                       or (path in a.parents and (base.parent / rel).is_dir())
-                       for a in allowed), f"{rel} written: {argv}"  # (the target's parents: made for it)
+            assert any(
+                path == a
+                or a in path.parents
+                or path.name.startswith(f"{a.name}.incomplete")
+                or (path in a.parents and (base.parent / rel).is_dir())
+                for a in allowed
+            ), f"{rel} written: {argv}"  # (the target's parents: made for it)
         assert (base.parent / "victim.txt").read_text() == "precious"
         return code
 
 
 # --- stand-ins for the expensive work (same signatures, same outputs' shapes) ---------------------------
+
 
 @contextlib.contextmanager
 def _serial_pool(executor="process", workers=None, scheduler=None):
@@ -161,25 +303,46 @@ def _serial_pool(executor="process", workers=None, scheduler=None):
 def _walk_stand_in(config, out_dir=None, progress=None, sim_config=None):
     push = config.push.force_n if config.push is not None else 0.0
     steps = config.gait_params().steps
-    summary = dict(fell=push > 100.0, sim_time_s=1.0, wall_time_s=0.1, steps_completed=steps, steps_planned=steps,
-                   qp_failures=0, max_zmp_violation_m=0.0)
+    summary = dict(
+        fell=push > 100.0,
+        sim_time_s=1.0,
+        wall_time_s=0.1,
+        steps_completed=steps,
+        steps_planned=steps,
+        qp_failures=0,
+        max_zmp_violation_m=0.0,
+    )
     return SimpleNamespace(summary=summary)
 
 
 def _run_walk_stand_in(job):
     Path(job.run_dir).mkdir(parents=True, exist_ok=True)
-    swings = [dict(apex_m=0.05, apex_planned_m=0.06, height_at_land_m=0.001, touchdown_s=1.0, touchdown_delay_s=0.01,
-                   landing_error_m=0.002)]
-    summary = dict(fell=False, qp_failures=0, steps_completed=1, steps_planned=1, swings=swings,
-                   iter_ms=dict(median=1.0, p95=2.0, max=3.0), max_zmp_violation_m=0.0)
+    swings = [
+        dict(
+            apex_m=0.05,
+            apex_planned_m=0.06,
+            height_at_land_m=0.001,
+            touchdown_s=1.0,
+            touchdown_delay_s=0.01,
+            landing_error_m=0.002,
+        )
+    ]
+    summary = dict(
+        fell=False,
+        qp_failures=0,
+        steps_completed=1,
+        steps_planned=1,
+        swings=swings,
+        iter_ms=dict(median=1.0, p95=2.0, max=3.0),
+        max_zmp_violation_m=0.0,
+    )
     row = dict(label=job.label, fell=False, steps_completed=1, steps_planned=1, error=None)
     return dict(row=row, trace=None, summary=summary)
 
 
 def _stride_reach_stand_in(robot, step_length, step_duration, single_support, heights, problem):
     event = dict(reachable=True, residual=0.0, at_limits=(), com_ahead_m=0.1)
-    return [dict(com_height_m=float(z), window_m=None, margin_m=None, touchdown=event, lift_off=event)
-            for z in heights]
+    return [dict(com_height_m=float(z), window_m=None, margin_m=None, touchdown=event, lift_off=event) for z in heights]
 
 
 @pytest.fixture
@@ -198,6 +361,7 @@ def stand_ins(monkeypatch):
 
 # --- one property per command ---------------------------------------------------------------------------
 
+
 @pytest.mark.parametrize("command", ["walk", "walk-plan", "plan", "push-campaign", "sweep", "reach"])
 @FUZZ
 @given(data=st.data())
@@ -206,8 +370,11 @@ def test_fuzz_command(stand_ins, command, data):
 
 
 @FUZZ
-@given(argv=st.sampled_from(["gaits", "joint-limits", "tracking", "push-campaign", "dance", ""]).flatmap(
-    lambda name: argv_of("experiment", positional=name)))
+@given(
+    argv=st.sampled_from(["gaits", "joint-limits", "tracking", "push-campaign", "dance", ""]).flatmap(
+        lambda name: argv_of("experiment", positional=name)
+    )
+)
 def test_fuzz_experiment(stand_ins, argv):
     check(argv)
 
@@ -220,8 +387,10 @@ def test_fuzz_any_argument_vector(argv):
 
 
 @FUZZ
-@given(summary=st.binary(max_size=300) | st.sampled_from([b'{"robot": "g1"}', b"[]", b"\xff\xfe", b'{"a": NaN}']),
-       log=st.binary(max_size=300) | st.sampled_from([b"t\n1e12\n", b"t,base_x\n0,0\n", b"", b"\x00" * 10]))
+@given(
+    summary=st.binary(max_size=300) | st.sampled_from([b'{"robot": "g1"}', b"[]", b"\xff\xfe", b'{"a": NaN}']),
+    log=st.binary(max_size=300) | st.sampled_from([b"t\n1e12\n", b"t,base_x\n0,0\n", b"", b"\x00" * 10]),
+)
 def test_fuzz_replay_files(summary, log):
     """replay on a folder whose summary.json and log.csv hold random bytes: exit 2, one line naming a file,
     nothing written."""
@@ -239,12 +408,16 @@ def test_fuzz_replay_files(summary, log):
 
 ARRAYS = st.sampled_from([(), (0,), (1,), (2,), (3,), (2, 2), (3, 2), (2, 3), (3, 7), (1, 1, 1)]).flatmap(
     lambda shape: st.sampled_from([np.float64, np.int64, np.complex128, np.bool_, np.str_]).map(
-        lambda dtype: np.ones(shape, dtype=dtype) if dtype is not np.str_ else np.full(shape, "a")))
+        lambda dtype: np.ones(shape, dtype=dtype) if dtype is not np.str_ else np.full(shape, "a")
+    )
+)
 
 
 @FUZZ
-@given(arrays=st.dictionaries(st.sampled_from(["H", "g", "A", "lo", "hi", "row_names", "blocks", "x"]), ARRAYS),
-       raw=st.none() | st.binary(max_size=200))
+@given(
+    arrays=st.dictionaries(st.sampled_from(["H", "g", "A", "lo", "hi", "row_names", "blocks", "x"]), ARRAYS),
+    raw=st.none() | st.binary(max_size=200),
+)
 def test_fuzz_diagnose_files(arrays, raw):
     """diagnose on an .npz of random arrays (or random bytes): exit 0 or 2, never a traceback."""
     with sandbox() as base:

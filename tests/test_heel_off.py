@@ -8,7 +8,15 @@ import pinocchio as pin
 import pytest
 
 from jismpc.errors import ConfigError
-from jismpc.control.heel_off import HeelOff, edge_linearization, long_strides, pivot_offset, planned_pitch, slide_boxes, strike_pitch
+from jismpc.control.heel_off import (
+    HeelOff,
+    edge_linearization,
+    long_strides,
+    pivot_offset,
+    planned_pitch,
+    slide_boxes,
+    strike_pitch,
+)
 from jismpc.sim.ideal import IdealLoop
 from jismpc.control.mpc import JISMPC, MPCParams
 from jismpc.plan.footstep_plan import GAITS
@@ -58,7 +66,9 @@ def test_toe_strip_boxes_and_planned_pitch(plan, robot):
     s = long_strides(plan, CFG)[0]
     half, bx = robot.sole_length / 2, plan.box_size[0]
     toe = s.stance.position[0] + half
-    times = np.array([s.swing.t_land - 0.5, s.swing.t_land - 0.1, s.swing.t_land + 0.01, s.t_off - 0.01, s.t_off + 0.01])
+    times = np.array(
+        [s.swing.t_land - 0.5, s.swing.t_land - 0.1, s.swing.t_land + 0.01, s.t_off - 0.01, s.t_off + 0.01]
+    )
     lo, hi = plan.zmp_box(times)
     z = plan.zmp_reference(times)
     lo0, hi0, z0 = lo.copy(), hi.copy(), z.copy()
@@ -71,7 +81,10 @@ def test_toe_strip_boxes_and_planned_pitch(plan, robot):
     np.testing.assert_allclose(z[1:4, 0], 0.5 * (lo[1:4, 0] + hi[1:4, 0]))
     np.testing.assert_array_equal(z[:, 1], z0[:, 1])
     t0 = s.swing.t_land - CFG.hold
-    assert planned_pitch(long_strides(plan, CFG), CFG, s.stance.foot, t0) == (0.0, pytest.approx(CFG.theta / (s.t_off - t0)))
+    assert planned_pitch(long_strides(plan, CFG), CFG, s.stance.foot, t0) == (
+        0.0,
+        pytest.approx(CFG.theta / (s.t_off - t0)),
+    )
     assert planned_pitch(long_strides(plan, CFG), CFG, s.stance.foot, s.t_off)[0] == pytest.approx(CFG.theta)
     assert planned_pitch(long_strides(plan, CFG), CFG, s.swing.foot, t0) == (0.0, 0.0)
 
@@ -90,24 +103,45 @@ def test_edge_point_jacobian_and_drift_by_finite_differences(robot):
     for k in range(robot.nv):  # J_e column k: the edge point's velocity for a unit v along k
         dq = np.zeros(robot.nv)
         dq[k] = eps
-        fd = (edge(pin.integrate(robot.model, q, dq), v).lf_pos[0] - edge(pin.integrate(robot.model, q, -dq), v).lf_pos[0]) / (2 * eps)
+        fd = (
+            edge(pin.integrate(robot.model, q, dq), v).lf_pos[0] - edge(pin.integrate(robot.model, q, -dq), v).lf_pos[0]
+        ) / (2 * eps)
         np.testing.assert_allclose(e.lf_J[0, :3, k], fd, atol=1e-6)
     # the drift: the edge point's acceleration at nu_dot = 0, d/dt (J_e(q) v) along q' = v
     q_plus, q_minus = pin.integrate(robot.model, q, eps * v), pin.integrate(robot.model, q, -eps * v)
     fd = (edge(q_plus, v).lf_J[0, :3] @ v - edge(q_minus, v).lf_J[0, :3] @ v) / (2 * eps)
     np.testing.assert_allclose(e.lf_d[0, :3], fd, atol=1e-5)
-    np.testing.assert_allclose(e.lf_pos[0], robot.sole_placements(q)["lf"][0] + robot.sole_placements(q)["lf"][1] @ offset)
+    np.testing.assert_allclose(
+        e.lf_pos[0], robot.sole_placements(q)["lf"][0] + robot.sole_placements(q)["lf"][1] @ offset
+    )
 
 
 def test_pivot_rows_hold_the_toe_edge_and_lift_the_heel(robot):
     """A plan whose first step is a full 0.5 m stride: in its double support the rear sole pivots. Without a
     simulator, the QP's motion keeps the rear toe edge still (within 2 mm) while the heel rises by at least
     the planned pitch, and the rows are active in the QP (pivot nodes counted)."""
-    gait = GAITS["long-step"].replace(steps=2, first_step=1.0, initial_double_support=0.4, com_height_offset=-0.02,
-                                      swing_time_law="cubic", swing_height=0.04)
+    gait = GAITS["long-step"].replace(
+        steps=2,
+        first_step=1.0,
+        initial_double_support=0.4,
+        com_height_offset=-0.02,
+        swing_time_law="cubic",
+        swing_height=0.04,
+    )
     plan = make_plan(robot, gait)
-    params = MPCParams(heel_off=CFG, qp_solver="proxqp", delta=0.05, C=20, H=40, w_acc=1e-2, w_feet=3e4,
-                       w_feet_vel=50.0, w_torso=3.0, w_com_height=100.0, w_l=(1e-2, 1e-2, 1.0))
+    params = MPCParams(
+        heel_off=CFG,
+        qp_solver="proxqp",
+        delta=0.05,
+        C=20,
+        H=40,
+        w_acc=1e-2,
+        w_feet=3e4,
+        w_feet_vel=50.0,
+        w_torso=3.0,
+        w_com_height=100.0,
+        w_l=(1e-2, 1e-2, 1.0),
+    )
     pytest.importorskip("proxsuite")
     mpc = JISMPC(robot, plan, params, com_height=robot.com_height - 0.02)
     loop = IdealLoop(robot)

@@ -39,9 +39,14 @@ def robot() -> Robot:
 @pytest.fixture(scope="module")
 def plan(robot) -> FootstepPlan:
     lin = robot.linearize(robot.q0[None], np.zeros((1, robot.nv)))
-    return FootstepPlan(GAITS["standard"].replace(steps=STEPS),
-                        (*lin.lf_pos[0, :2], yaw_of(lin.lf_rot[0])), (*lin.rf_pos[0, :2], yaw_of(lin.rf_rot[0])),
-                        robot.sole_length, robot.sole_width, zmp_box=tuple(robot.zmp_box))
+    return FootstepPlan(
+        GAITS["standard"].replace(steps=STEPS),
+        (*lin.lf_pos[0, :2], yaw_of(lin.lf_rot[0])),
+        (*lin.rf_pos[0, :2], yaw_of(lin.rf_rot[0])),
+        robot.sole_length,
+        robot.sole_width,
+        zmp_box=tuple(robot.zmp_box),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -156,8 +161,20 @@ def _kinematic_walk(robot, plan, params):
         zmp, _ = motion_zmp(lin, out.nu_dot, robot.mass, GRAVITY)
         q_next, v_next = robot.integrate(q, v, out.nu_dot, DT)
         com_vel_next = robot.linearize(q_next[None], v_next[None]).com_vel[0]
-        rows.append(dict(t=t, q=q, v=v, out=out, lf=lin.lf_pos[0], rf=lin.rf_pos[0], com=lin.com[0],
-                         com_vel=lin.com_vel[0], com_acc=(com_vel_next - lin.com_vel[0]) / DT, zmp=zmp))
+        rows.append(
+            dict(
+                t=t,
+                q=q,
+                v=v,
+                out=out,
+                lf=lin.lf_pos[0],
+                rf=lin.rf_pos[0],
+                com=lin.com[0],
+                com_vel=lin.com_vel[0],
+                com_acc=(com_vel_next - lin.com_vel[0]) / DT,
+                zmp=zmp,
+            )
+        )
         q, v = q_next, v_next
     return ctrl, rows, (q, v)
 
@@ -274,20 +291,35 @@ def test_tracker_solution_is_the_exact_qp_optimum(walk, robot, plan):
 
 
 # --- bad inputs ---------------------------------------------------------------------------
-@pytest.mark.parametrize("kwargs,word", [
-    (dict(delta=0.0), "delta"), (dict(C=1), "C"), (dict(H=10), "H"), (dict(control_dt=0.2), "control_dt"),
-    (dict(w_zmp=-1.0), "w_zmp"), (dict(limit_horizon=float("nan")), "limit_horizon"),
-    (dict(backend="gpu"), "backend"), (dict(com=(1.0, 2.0, 3.0)), "com"), (dict(joint_limits="yes"), "joint_limits"),
-    (dict(contact_time_constant=0), "contact_time_constant"), (dict(momentum=(2.5, 0.0, 10.0)), "momentum"),
-])
+@pytest.mark.parametrize(
+    "kwargs,word",
+    [
+        (dict(delta=0.0), "delta"),
+        (dict(C=1), "C"),
+        (dict(H=10), "H"),
+        (dict(control_dt=0.2), "control_dt"),
+        (dict(w_zmp=-1.0), "w_zmp"),
+        (dict(limit_horizon=float("nan")), "limit_horizon"),
+        (dict(backend="gpu"), "backend"),
+        (dict(com=(1.0, 2.0, 3.0)), "com"),
+        (dict(joint_limits="yes"), "joint_limits"),
+        (dict(contact_time_constant=0), "contact_time_constant"),
+        (dict(momentum=(2.5, 0.0, 10.0)), "momentum"),
+    ],
+)
 def test_bad_params_raise(kwargs, word):
     with pytest.raises(ConfigError, match=word):
         ISMPCParams(**kwargs)
 
 
-@pytest.mark.parametrize("kwargs,word", [
-    (dict(weight=0.0), "weight"), (dict(kp=-1.0), "kp"), (dict(kd=float("inf")), "kd"),
-])
+@pytest.mark.parametrize(
+    "kwargs,word",
+    [
+        (dict(weight=0.0), "weight"),
+        (dict(kp=-1.0), "kp"),
+        (dict(kd=float("inf")), "kd"),
+    ],
+)
 def test_bad_gains_raise(kwargs, word):
     with pytest.raises(ConfigError, match=word):
         TaskGains(**{**dict(weight=1.0, kp=1.0, kd=1.0), **kwargs})
@@ -302,9 +334,13 @@ def test_bad_controller_inputs_raise(robot, plan):
         ISMPC(robot, plan, params=dataclasses.asdict(ISMPCParams()))
     ctrl = ISMPC(robot, plan, ISMPCParams(backend=BACKEND))
     q, v = robot.q0, np.zeros(robot.nv)
-    for args, word in (((0.0, q[:-1], v), "q"), ((0.0, q, np.full(robot.nv, np.nan)), "v"),
-                       ((float("nan"), q, v), "t"), ((0.0, q, v, np.zeros(3)), "com_xy"),
-                       ((0.0, q, v, None, [np.inf, 0.0]), "com_vel_xy")):
+    for args, word in (
+        ((0.0, q[:-1], v), "q"),
+        ((0.0, q, np.full(robot.nv, np.nan)), "v"),
+        ((float("nan"), q, v), "t"),
+        ((0.0, q, v, np.zeros(3)), "com_xy"),
+        ((0.0, q, v, None, [np.inf, 0.0]), "com_vel_xy"),
+    ):
         with pytest.raises(ConfigError, match=word):
             ctrl.step(*args)
     assert ctrl.iterations == 0

@@ -69,5 +69,6 @@ def test_the_checker_sees_lazy_and_relative_imports(tmp_path):
     path = tmp_path / "x.py"
     path.write_text(code)
     assert {"jismpc.app.run", "jismpc.control.solvers.base"} <= _imports("jismpc.control.solvers.x", path) | {
-        "jismpc.control.solvers.base"}
+        "jismpc.control.solvers.base"
+    }
     assert "jismpc.app.run" in _imports("jismpc.control.solvers.x", path)

@@ -23,6 +23,25 @@ def test_ruff_check_is_clean():
     ruff = ruff_command()
     if ruff is None:
         pytest.skip("ruff is not installed (pip install '.[test]')")
-    run = subprocess.run([*ruff, "check", "--no-cache", "jismpc", "tests", "bench", "examples"], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)
+    run = subprocess.run(
+        [*ruff, "check", "--no-cache", "jismpc", "tests", "bench", "examples"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 0, run.stdout + run.stderr
+
+
+def test_ruff_format_is_applied():
+    ruff = ruff_command()
+    if ruff is None:
+        pytest.skip("ruff is not installed (pip install '.[test]')")
+    run = subprocess.run(
+        [*ruff, "format", "--check", "--no-cache", "jismpc", "tests", "bench", "examples"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert run.returncode == 0, run.stdout + run.stderr

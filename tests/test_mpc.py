@@ -107,8 +107,13 @@ def test_qp_has_every_term_of_the_paper(robot, rollout):
     names = out.qp.row_names
     assert names == ("stability", "zmp", "contact_left", "contact_right", "joint_limits")
     sizes = {n: b - a for n, (a, b) in zip(names, out.qp.blocks)}
-    assert sizes == {"stability": 2, "zmp": 2 * C, "contact_left": 6 * C, "contact_right": 6 * C,
-                     "joint_limits": C * nj}
+    assert sizes == {
+        "stability": 2,
+        "zmp": 2 * C,
+        "contact_left": 6 * C,
+        "contact_right": 6 * C,
+        "joint_limits": C * nj,
+    }
     assert out.qp.n == C * nv
     # the stability rows are equalities; the Hessian is symmetric positive definite
     a, b = out.qp.blocks[0]
@@ -153,7 +158,9 @@ def test_joint_weights_replace_the_presets_by_name(robot):
     w_joints; the others keep the robot preset's."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
     preset = robot.joint_regulation_weights
-    mpc = JISMPC(robot, plan, MPCParams(joint_weights={"left_hip_yaw_joint": 0.5, "left_knee_joint": 0.2}, w_joints=2.0))
+    mpc = JISMPC(
+        robot, plan, MPCParams(joint_weights={"left_hip_yaw_joint": 0.5, "left_knee_joint": 0.2}, w_joints=2.0)
+    )
     W = dict(zip(np.array(robot.joint_names)[mpc._reg], mpc._W["joints"][0]))
     assert W["left_hip_yaw_joint"] == 1.0 and W["left_knee_joint"] == 0.4
     assert W["right_hip_yaw_joint"] == 2.0 * preset[robot.joint_index("right_hip_yaw_joint")]
@@ -205,5 +212,3 @@ def test_swing_velocity_task_tracks_the_plan_velocity(robot, rollout):
     assert errors[50.0] < 0.9 * errors[0.0], errors
     with pytest.raises(ValueError, match="w_feet_vel"):
         MPCParams(w_feet_vel=-1.0)
-
-

@@ -116,8 +116,11 @@ def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
     lifted[2] += h  # both soles 1 mm up, planned in contact
 
     def height_rhs(params, q):
-        qp = JISMPC(robot, plan, dataclasses.replace(params, formulation=formulation)).step(
-            0.0, q, np.zeros(robot.nv), keep_qp=True).qp
+        qp = (
+            JISMPC(robot, plan, dataclasses.replace(params, formulation=formulation))
+            .step(0.0, q, np.zeros(robot.nv), keep_qp=True)
+            .qp
+        )
         a, b = qp.blocks[qp.row_names.index("contact_left")]
         return qp.lo[a:b].reshape(base.C, 6)[:, 2]
 

@@ -53,7 +53,10 @@ def test_a_simulated_walk_has_no_deadline_unless_asked(g1, monkeypatch):
     plan = make_plan(g1, WalkConfig().gait_params())
     assert make_controller(WalkConfig(), g1, plan).params.deadline_ms == 0.0
     assert make_controller(WalkConfig(deadline_ms=5.0), g1, plan).params.deadline_ms == 5.0
-    assert make_controller(WalkConfig(deadline_ms=5.0, mpc_overrides={"deadline_ms": 3.0}), g1, plan).params.deadline_ms == 3.0
+    assert (
+        make_controller(WalkConfig(deadline_ms=5.0, mpc_overrides={"deadline_ms": 3.0}), g1, plan).params.deadline_ms
+        == 3.0
+    )
     for bad in (-1.0, float("nan"), 1e4, True, "8"):
         with pytest.raises(ConfigError, match="deadline_ms"):
             WalkConfig(deadline_ms=bad)

@@ -17,8 +17,9 @@ SOLE = (0.2, 0.1)
 HALF_SOLE = np.array(SOLE) / 2
 
 
-def make_plan(gait: GaitParams, yaw: float = 0.0, box=(0.06, 0.04), origin=(0.3, -0.2),
-              stagger: float = 0.0) -> FootstepPlan:
+def make_plan(
+    gait: GaitParams, yaw: float = 0.0, box=(0.06, 0.04), origin=(0.3, -0.2), stagger: float = 0.0
+) -> FootstepPlan:
     """Feet 0.2 m apart around ``origin``, heading ``yaw``, left foot ``stagger`` ahead."""
     d, n = np.array([math.cos(yaw), math.sin(yaw)]), np.array([-math.sin(yaw), math.cos(yaw)])
     left = np.asarray(origin) + 0.1 * n + stagger * d
@@ -27,8 +28,10 @@ def make_plan(gait: GaitParams, yaw: float = 0.0, box=(0.06, 0.04), origin=(0.3,
 
 
 def heading_frame(plan: FootstepPlan) -> tuple[np.ndarray, np.ndarray]:
-    return (np.array([math.cos(plan.heading), math.sin(plan.heading)]),
-            np.array([-math.sin(plan.heading), math.cos(plan.heading)]))
+    return (
+        np.array([math.cos(plan.heading), math.sin(plan.heading)]),
+        np.array([-math.sin(plan.heading), math.cos(plan.heading)]),
+    )
 
 
 def sole_corners(xy: np.ndarray, yaw: float) -> np.ndarray:
@@ -58,12 +61,25 @@ def test_presets_match_paper():
 
 
 BAD_GAITS = [
-    ("speed", -0.1), ("speed", math.nan), ("step_duration", 0.0), ("step_duration", -1.0),
-    ("step_duration", math.inf), ("single_support", 0.0), ("single_support", 1.0),
-    ("single_support", 1.3), ("steps", -1), ("steps", 2.5), ("steps", True),
-    ("swing_height", 0.0), ("swing_height", -0.01), ("initial_double_support", 0.0),
-    ("final_double_support", -1.0), ("com_height", 0.0), ("com_height", math.inf),
-    ("com_height_offset", math.nan), ("first_swing", "middle"),
+    ("speed", -0.1),
+    ("speed", math.nan),
+    ("step_duration", 0.0),
+    ("step_duration", -1.0),
+    ("step_duration", math.inf),
+    ("single_support", 0.0),
+    ("single_support", 1.0),
+    ("single_support", 1.3),
+    ("steps", -1),
+    ("steps", 2.5),
+    ("steps", True),
+    ("swing_height", 0.0),
+    ("swing_height", -0.01),
+    ("initial_double_support", 0.0),
+    ("final_double_support", -1.0),
+    ("com_height", 0.0),
+    ("com_height", math.inf),
+    ("com_height_offset", math.nan),
+    ("first_swing", "middle"),
 ]
 
 
@@ -81,11 +97,14 @@ def test_replace_overrides_and_rejects_unknown_fields():
         GAITS["standard"].replace(sped=0.2)
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    (dict(box=(0.25, 0.05)), "zmp_box"),
-    (dict(box=(0.1, 0.12)), "zmp_box"),
-    (dict(box=(0.1, -0.01)), "zmp_box"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(box=(0.25, 0.05)), "zmp_box"),
+        (dict(box=(0.1, 0.12)), "zmp_box"),
+        (dict(box=(0.1, -0.01)), "zmp_box"),
+    ],
+)
 def test_box_must_fit_the_sole(kwargs, match):
     with pytest.raises(ConfigError, match=match):
         make_plan(GAITS["standard"], **kwargs)
@@ -330,12 +349,23 @@ def test_vectorized_and_scalar_versions_agree():
 
 
 @settings(max_examples=25, deadline=None)
-@given(speed=st.floats(0.0, 0.5), step_duration=st.floats(0.4, 1.5), ss_ratio=st.floats(0.3, 0.9),
-       steps=st.integers(0, 5), yaw=st.floats(-math.pi, math.pi), stagger=st.floats(-0.1, 0.1),
-       first=st.sampled_from(FEET))
+@given(
+    speed=st.floats(0.0, 0.5),
+    step_duration=st.floats(0.4, 1.5),
+    ss_ratio=st.floats(0.3, 0.9),
+    steps=st.integers(0, 5),
+    yaw=st.floats(-math.pi, math.pi),
+    stagger=st.floats(-0.1, 0.1),
+    first=st.sampled_from(FEET),
+)
 def test_random_gaits_keep_the_box_supported(speed, step_duration, ss_ratio, steps, yaw, stagger, first):
-    g = GaitParams(speed=speed, step_duration=step_duration, single_support=ss_ratio * step_duration,
-                   steps=steps, first_swing=first)
+    g = GaitParams(
+        speed=speed,
+        step_duration=step_duration,
+        single_support=ss_ratio * step_duration,
+        steps=steps,
+        first_swing=first,
+    )
     plan = make_plan(g, yaw=yaw, box=(0.05, 0.03), stagger=stagger)
     assert_box_in_support_polygon(plan, np.linspace(-0.1, plan.duration + 0.1, 120))
 
@@ -390,8 +420,10 @@ def test_swing_time_law_cubic():
     np.testing.assert_allclose(vel[[0, 2], 0], 0.0, atol=1e-12)
 
 
-@pytest.mark.parametrize("field,value", [("speed", 1e300), ("step_duration", 1e6), ("steps", 100_000_000),
-                                         ("swing_height", 10.0), ("com_height", 50.0)])
+@pytest.mark.parametrize(
+    "field,value",
+    [("speed", 1e300), ("step_duration", 1e6), ("steps", 100_000_000), ("swing_height", 10.0), ("com_height", 50.0)],
+)
 def test_gait_params_built_directly_keep_to_the_physical_bounds(field, value):
     """The API's GaitParams checks jismpc.bounds as the command line does (issue 29: one place defines them)."""
     kw = dict(speed=0.3, step_duration=1.0, single_support=0.7)

@@ -25,8 +25,10 @@ def figures(ideal_walk, tmp_path_factory):
     def keep(fig, path, *args, **kwargs):
         out = savefig(fig, path, *args, **kwargs)
         renderer = fig.canvas.get_renderer()
-        fig.extents = ([ax.get_legend().get_window_extent(renderer) for ax in fig.axes if ax.get_legend()],
-                       [ax.get_window_extent(renderer) for ax in fig.axes])
+        fig.extents = (
+            [ax.get_legend().get_window_extent(renderer) for ax in fig.axes if ax.get_legend()],
+            [ax.get_window_extent(renderer) for ax in fig.axes],
+        )
         saved[path.name] = fig
         return out
 

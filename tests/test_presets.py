@@ -69,19 +69,26 @@ def test_from_a_file_and_from_a_module(tmp_path, monkeypatch):
     assert code == 0 and json.loads(out)["footsteps"][0]["y"] == pytest.approx(-0.085, abs=0.01)
 
 
-@pytest.mark.parametrize("text, message", [
-    ("x = 1 / 0\n", "my.py, line 1: ZeroDivisionError: division by zero"),
-    ("def f(:\n", "my.py, line 1: SyntaxError"),
-    ("x = 1\n", "defines no RobotPreset at module level; name the one to walk PRESET"),
-    ("PRESET = 'g1'\n", "PRESET must be a jismpc.model.robot.RobotPreset, got str"),
-    (MY_TALOS.format(name="g1"), "differs from the built-in preset of that name"),
-    ("import dataclasses\nfrom jismpc.model.robot import ROBOTS\n"
-     "a = dataclasses.replace(ROBOTS['talos'], name='a')\nb = dataclasses.replace(a, name='b')\n",
-     r"defines 2 RobotPresets \(a, b\)"),
-    ("import dataclasses\nfrom jismpc.model.robot import ROBOTS\n\n"
-     "PRESET = dataclasses.replace(ROBOTS['talos'], name='wide', zmp_box=(0.3, 0.1))\n",
-     r"my.py, line 4: RobotPreset wide: zmp_box \(0.3, 0.1\) does not fit in the sole"),
-])
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ("x = 1 / 0\n", "my.py, line 1: ZeroDivisionError: division by zero"),
+        ("def f(:\n", "my.py, line 1: SyntaxError"),
+        ("x = 1\n", "defines no RobotPreset at module level; name the one to walk PRESET"),
+        ("PRESET = 'g1'\n", "PRESET must be a jismpc.model.robot.RobotPreset, got str"),
+        (MY_TALOS.format(name="g1"), "differs from the built-in preset of that name"),
+        (
+            "import dataclasses\nfrom jismpc.model.robot import ROBOTS\n"
+            "a = dataclasses.replace(ROBOTS['talos'], name='a')\nb = dataclasses.replace(a, name='b')\n",
+            r"defines 2 RobotPresets \(a, b\)",
+        ),
+        (
+            "import dataclasses\nfrom jismpc.model.robot import ROBOTS\n\n"
+            "PRESET = dataclasses.replace(ROBOTS['talos'], name='wide', zmp_box=(0.3, 0.1))\n",
+            r"my.py, line 4: RobotPreset wide: zmp_box \(0.3, 0.1\) does not fit in the sole",
+        ),
+    ],
+)
 def test_bad_preset_files_are_one_line_and_exit_2(tmp_path, text, message):
     file = tmp_path / "my.py"
     file.write_text(text)
@@ -94,13 +101,15 @@ def test_bad_preset_files_are_one_line_and_exit_2(tmp_path, text, message):
 
 def test_bad_robot_arguments(tmp_path):
     (tmp_path / "notes.txt").write_text("x")
-    for spec, message in [("nao", "unknown robot 'nao'; valid robots: ['g1', 'romeo', 'talos']"),
-                          (str(tmp_path / "missing.py"), "not found"),
-                          (str(tmp_path / "notes.txt"), "expected a Python file"),
-                          ("no_such_module_xyz:PRESET", "cannot import no_such_module_xyz"),
-                          ("os.path:sep", "sep is a str, not a jismpc.model.robot.RobotPreset"),
-                          ("os.path:nothing_here", "has no nothing_here"),
-                          ("a b:c", "expected package.module:NAME")]:
+    for spec, message in [
+        ("nao", "unknown robot 'nao'; valid robots: ['g1', 'romeo', 'talos']"),
+        (str(tmp_path / "missing.py"), "not found"),
+        (str(tmp_path / "notes.txt"), "expected a Python file"),
+        ("no_such_module_xyz:PRESET", "cannot import no_such_module_xyz"),
+        ("os.path:sep", "sep is a str, not a jismpc.model.robot.RobotPreset"),
+        ("os.path:nothing_here", "has no nothing_here"),
+        ("a b:c", "expected package.module:NAME"),
+    ]:
         code, _, err = run_cli("plan", "--robot", spec)
         assert code == 2 and message in err and len(err.strip().splitlines()) == 1, (spec, err)
 
@@ -128,8 +137,9 @@ def test_an_own_urdf_by_absolute_path(tmp_path):
     robot = Robot("talos")
     own = tmp_path / "own.urdf"
     own.write_text(robot.urdf_path.read_text())
-    preset = dataclasses.replace(ROBOTS["talos"], name="talos-own", urdf=str(own),
-                                 package_dirs=(str(robot.package_dir),))
+    preset = dataclasses.replace(
+        ROBOTS["talos"], name="talos-own", urdf=str(own), package_dirs=(str(robot.package_dir),)
+    )
     mine = Robot(preset)
     assert mine.urdf_path == own and mine.packages == robot.packages
     np.testing.assert_allclose(mine.q0, robot.q0)
@@ -188,8 +198,9 @@ def test_a_custom_preset_run_replays_without_its_file(tmp_path):
     file = tmp_path / "my_talos.py"
     file.write_text(MY_TALOS.format(name="talos-replayed"))
     run = tmp_path / "run"
-    code, _, err = run_cli("walk", "--robot", str(file), "--sim", "ideal", "--steps", "0", "--quiet",
-                           "--no-replay", "--out", str(run))
+    code, _, err = run_cli(
+        "walk", "--robot", str(file), "--sim", "ideal", "--steps", "0", "--quiet", "--no-replay", "--out", str(run)
+    )
     assert code == 0, err
     summary = json.loads((run / "summary.json").read_text())
     record = summary["robot_preset"]

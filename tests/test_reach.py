@@ -31,8 +31,15 @@ def test_lip_events_are_the_periodic_gait(L, T, ss, z):
     def zmp(t):
         return 0.0 if t < ss else L * (t - ss) / (T - ss)
 
-    sol = solve_ivp(lambda t, s: [s[1], w2 * (s[0] - zmp(t))], (0.0, T), [e["lift_off"] - L, e["lift_off_velocity"]],
-                    t_eval=[ss, T], rtol=1e-11, atol=1e-12, max_step=1e-3)
+    sol = solve_ivp(
+        lambda t, s: [s[1], w2 * (s[0] - zmp(t))],
+        (0.0, T),
+        [e["lift_off"] - L, e["lift_off_velocity"]],
+        t_eval=[ss, T],
+        rtol=1e-11,
+        atol=1e-12,
+        max_step=1e-3,
+    )
     assert sol.y[0, 0] == pytest.approx(e["touchdown"], abs=1e-7)
     assert sol.y[0, 1] == pytest.approx(e["lift_off"], abs=1e-7)
     assert sol.y[1, 1] == pytest.approx(e["lift_off_velocity"], abs=1e-7)
@@ -116,31 +123,61 @@ def test_stance_problem_validates(g1):
 
 
 def _row(z, window=None, margin=None, touchdown=(0.137, True, 0.0, ()), lift_off=(0.363, True, 0.0, ())):
-    events = {name: dict(com_ahead_m=ahead, reachable=ok, residual=residual, at_limits=list(limits))
-              for name, (ahead, ok, residual, limits) in (("touchdown", touchdown), ("lift_off", lift_off))}
+    events = {
+        name: dict(com_ahead_m=ahead, reachable=ok, residual=residual, at_limits=list(limits))
+        for name, (ahead, ok, residual, limits) in (("touchdown", touchdown), ("lift_off", lift_off))
+    }
     return dict(com_height_m=z, window_m=window, margin_m=margin, **events)
 
 
 def test_the_reach_table_columns_line_up():
     """Every row's cells start and end where the header's columns do, whatever they hold: no window, a
     negative margin, a far miss, many joints at their limits, the gait's target mark."""
-    rows = [_row(0.56, touchdown=(0.137, False, 0.014, ("left_ankle_pitch_joint", "right_ankle_pitch_joint",
-                                                         "right_ankle_roll_joint")), lift_off=(0.363, True, 0.0, ("waist_pitch_joint",))),
-            _row(0.6, [0.129, 0.379], 0.010),
-            _row(0.607, [-0.138, 1.368], -0.123, lift_off=(1.361, False, 12.3456, ())),
-            _row(1.2, None, None, touchdown=(0.141, False, 0.029, ("waist_pitch_joint",)), lift_off=(0.359, False, 0.031, ()))]
+    rows = [
+        _row(
+            0.56,
+            touchdown=(
+                0.137,
+                False,
+                0.014,
+                ("left_ankle_pitch_joint", "right_ankle_pitch_joint", "right_ankle_roll_joint"),
+            ),
+            lift_off=(0.363, True, 0.0, ("waist_pitch_joint",)),
+        ),
+        _row(0.6, [0.129, 0.379], 0.010),
+        _row(0.607, [-0.138, 1.368], -0.123, lift_off=(1.361, False, 12.3456, ())),
+        _row(
+            1.2, None, None, touchdown=(0.141, False, 0.029, ("waist_pitch_joint",)), lift_off=(0.359, False, 0.031, ())
+        ),
+    ]
     lines = [HEADER] + [describe_row(r, target=0.607) for r in rows]
     fixed = sum(width for _, width, _ in COLUMNS) + len(GAP) * len(COLUMNS)
     starts = [sum(w for _, w, _ in COLUMNS[:i]) + len(GAP) * i for i in range(len(COLUMNS) + 1)]
     for line in lines:
         assert len(line) >= fixed - len(GAP) + 1, line
         for start in starts[1:]:
-            assert line[start - len(GAP):start] == GAP, (start, line)
-    cells = [[line[a:b - len(GAP)].strip() for a, b in zip(starts, starts[1:])] + [line[fixed:]] for line in lines]
-    assert cells[0] == ["CoM height", "CoM window", "margin", "touchdown CoM", "touchdown", "lift-off CoM", "lift-off",
-                        "at limits"]
-    assert cells[1] == ["0.560 m", "none", "", "+0.137 m", "no (14 mm/mrad off)", "+0.363 m", "reachable",
-                        "touchdown: left_ankle_pitch right_ankle_pitch right_ankle_roll; lift-off: waist_pitch"]
+            assert line[start - len(GAP) : start] == GAP, (start, line)
+    cells = [[line[a : b - len(GAP)].strip() for a, b in zip(starts, starts[1:])] + [line[fixed:]] for line in lines]
+    assert cells[0] == [
+        "CoM height",
+        "CoM window",
+        "margin",
+        "touchdown CoM",
+        "touchdown",
+        "lift-off CoM",
+        "lift-off",
+        "at limits",
+    ]
+    assert cells[1] == [
+        "0.560 m",
+        "none",
+        "",
+        "+0.137 m",
+        "no (14 mm/mrad off)",
+        "+0.363 m",
+        "reachable",
+        "touchdown: left_ankle_pitch right_ankle_pitch right_ankle_roll; lift-off: waist_pitch",
+    ]
     assert cells[2][1:3] == ["+0.129..+0.379 m", "+10 mm"] and cells[2][-1] == "-"
     assert cells[3][1:3] == ["-0.138..+1.368 m", "-123 mm"] and cells[3][6] == "no (12346 mm/mrad off)"
     assert cells[3][-1] == "-  <- the gait's target"
@@ -151,8 +188,12 @@ def test_the_reach_table_columns_line_up():
 
 def test_cli_reach_writes_its_table(tmp_path):
     out = tmp_path / "reach"
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "reach", "--heights", "0.657:0.657:0.01", "--out", str(out)],
-                          capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "reach", "--heights", "0.657:0.657:0.01", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "reachable at both: 0.657 m" in proc.stdout
     data = json.loads((out / "reach.json").read_text())
@@ -164,9 +205,14 @@ def test_cli_reach_answers_for_the_gaits_own_height():
     """Its exit status is about the gait's target height, added to the table when not asked for: G1's
     long-step (0.5 m steps, the CoM 5 cm low: 0.607 m) has a stance at both instants; 0.6 m steps at that
     height have none."""
+
     def reach(*args):
-        return subprocess.run([sys.executable, "-m", "jismpc", "reach", "--gait", "long-step", *args],
-                              capture_output=True, text=True, timeout=300)
+        return subprocess.run(
+            [sys.executable, "-m", "jismpc", "reach", "--gait", "long-step", *args],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
 
     proc = reach("--heights", "0.6:0.6:0.1")
     assert proc.returncode == 0, proc.stderr

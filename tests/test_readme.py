@@ -70,8 +70,13 @@ def test_links_of_readme_and_docs_resolve():
 def test_docs_cite_nothing_outside_the_repository():
     """No file of the repository cites the developers' design notes outside it, which users do not have."""
     roots = [ROOT / name for name in ("README.md", "CHANGELOG.md", "docs", "jismpc", "bench", "tests", "examples")]
-    files = [p for r in roots if r.exists() for p in ([r] if r.is_file() else r.rglob("*"))
-             if p.is_file() and p.suffix in {".md", ".py", ".toml", ".txt"}]
+    files = [
+        p
+        for r in roots
+        if r.exists()
+        for p in ([r] if r.is_file() else r.rglob("*"))
+        if p.is_file() and p.suffix in {".md", ".py", ".toml", ".txt"}
+    ]
     assert len(files) > 20
     marker = "DESIGN" + ".md"  # not spelled out here, so this file does not cite it either
     assert not [str(p.relative_to(ROOT)) for p in files if marker in p.read_text(errors="replace")]

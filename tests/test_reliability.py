@@ -88,13 +88,15 @@ def test_a_simulator_blow_up_is_a_fall_with_its_files(tmp_path, monkeypatch):
 
 def test_what_a_library_prints_goes_to_stderr(tmp_path):
     """Issue 29, 5: C-level output (OSQP's 'ERROR in validate_data' was ~800 lines on stdout) never reaches stdout."""
-    code = ("import os, sys, jismpc.app.run as r, jismpc.app.cli as c\n"
-            "walk = r.walk\n"
-            "def noisy(*a, **k):\n"
-            "    os.write(1, b'ERROR in validate_data\\n')\n"
-            "    return walk(*a, **k)\n"
-            "r.walk = noisy\n"
-            f"sys.exit(c.main({[*WALK0, '--out', 'X']!r}))\n")
+    code = (
+        "import os, sys, jismpc.app.run as r, jismpc.app.cli as c\n"
+        "walk = r.walk\n"
+        "def noisy(*a, **k):\n"
+        "    os.write(1, b'ERROR in validate_data\\n')\n"
+        "    return walk(*a, **k)\n"
+        "r.walk = noisy\n"
+        f"sys.exit(c.main({[*WALK0, '--out', 'X']!r}))\n"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "ERROR in validate_data" in proc.stderr and "ERROR" not in proc.stdout
@@ -116,6 +118,7 @@ def test_bounds_beyond_osqps_infinity_are_clipped_silently(capfd):
 
 # --- crafted files -----------------------------------------------------------------------------------
 
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "X"
@@ -136,12 +139,14 @@ def _summary(**changes):
         s = json.loads((folder / "summary.json").read_text())
         s.update(changes)
         (folder / "summary.json").write_text(json.dumps(s))
+
     return edit
 
 
 def _log(transform):
     def edit(folder):
         (folder / "log.csv").write_bytes(transform((folder / "log.csv").read_bytes()))
+
     return edit
 
 
@@ -151,6 +156,7 @@ def _t_column(value: str):
         last = lines[-1].split(",")
         last[0] = value
         return "\n".join([*lines[:-1], ",".join(last)]).encode()
+
     return transform
 
 
@@ -181,9 +187,15 @@ def test_replay_of_a_crafted_run_folder_is_exit_2_naming_the_file(run_dir, tmp_p
 
 
 def _qp_arrays(**changes):
-    arrays = dict(H=np.eye(2), g=np.zeros(2), A=np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]),
-                  lo=np.array([1.0, -np.inf, -1.0]), hi=np.array([np.inf, 0.0, 1.0]),
-                  row_names=np.array(["push", "limit", "box"]), blocks=np.array([[0, 1], [1, 2], [2, 3]]))
+    arrays = dict(
+        H=np.eye(2),
+        g=np.zeros(2),
+        A=np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]]),
+        lo=np.array([1.0, -np.inf, -1.0]),
+        hi=np.array([np.inf, 0.0, 1.0]),
+        row_names=np.array(["push", "limit", "box"]),
+        blocks=np.array([[0, 1], [1, 2], [2, 3]]),
+    )
     return arrays | changes
 
 
@@ -201,8 +213,10 @@ CRAFTED_QPS = {  # issue 29, 4: BadZipFile, EOFError, IndexError, ... and a 7-co
     "NaN in H": (_npz(H=np.full((2, 2), np.nan)), "H holds NaN"),
     "lo above hi": (_npz(lo=np.array([2.0, -np.inf, -1.0]), hi=np.array([1.0, 0.0, 1.0])), "lo <= hi"),
     "blocks past the rows": (_npz(blocks=np.array([[0, 1], [1, 2], [2, 9]])), "blocks"),
-    "row names missing": (lambda p: np.savez(p, **{k: v for k, v in _qp_arrays().items() if k != "row_names"}),
-                          "missing ['row_names']"),
+    "row names missing": (
+        lambda p: np.savez(p, **{k: v for k, v in _qp_arrays().items() if k != "row_names"}),
+        "missing ['row_names']",
+    ),
     "objects": (_npz(H=np.array([[None, 1], [1, None]], dtype=object)), "Python objects"),
     "complex": (_npz(g=np.zeros(2, dtype=complex)), "real numbers"),
 }
@@ -225,6 +239,7 @@ def test_a_well_formed_qp_file_is_diagnosed(tmp_path):
 
 
 # --- the API ---------------------------------------------------------------------------------------------
+
 
 @pytest.fixture(scope="module")
 def controllers():
@@ -262,7 +277,9 @@ def test_the_api_raises_config_error_for_bad_types_values_and_sizes(controllers)
         "MPCParams(C=2**31)": lambda: MPCParams(C=2**31, H=2**31 + 1),
         "ISMPCParams(H=10**6)": lambda: ISMPCParams(H=10**6),
         "CentroidalFeasibility.f(NaN)": lambda: feas.f(np.array([np.nan, 0.0]), np.zeros(2)),
-        "FeasibilityRegion.margin(NaN)": lambda: FeasibilityRegion(np.zeros(2), np.ones(2)).margin(np.array([np.nan, 0])),
+        "FeasibilityRegion.margin(NaN)": lambda: FeasibilityRegion(np.zeros(2), np.ones(2)).margin(
+            np.array([np.nan, 0])
+        ),
     }
     for name, call in cases.items():
         with pytest.raises(ConfigError):
@@ -303,5 +320,3 @@ def test_an_unbounded_qp_is_a_failure_not_a_huge_solution(name):
     qp = QP(np.zeros((3, 3)), np.array([1.0, 2.0, 3.0]), A, np.array([1.0]), np.array([1.0]), ("row",), ((0, 1),))
     sol = make_solver(name).solve_qp(qp)
     assert not sol.ok, (sol.status, sol.x)
-
-

@@ -25,8 +25,17 @@ import umsgpack
 from PIL import Image
 
 from jismpc.errors import ConfigError
-from jismpc.app.render import (LOG_COLUMNS, Mesh, SnapshotStyle, frame_rows, load_run, reduced_visual_model, simplify,
-                           visual_scene, write_snapshots)
+from jismpc.app.render import (
+    LOG_COLUMNS,
+    Mesh,
+    SnapshotStyle,
+    frame_rows,
+    load_run,
+    reduced_visual_model,
+    simplify,
+    visual_scene,
+    write_snapshots,
+)
 from jismpc.app import replay as replay_module
 from jismpc.app.replay import ReplayStyle, write_replay
 from jismpc.app.viewer import LiveView, meshcat_server
@@ -41,9 +50,16 @@ def make_run(path: Path, robot_name: str = "g1", push: dict | None = PUSH) -> Pa
     robot = Robot(robot_name)
     path.mkdir(parents=True, exist_ok=True)
     steps = [[0.1 * (k + 1), 0.1 * (1 - 2 * (k % 2)), 0.05 * k, ("left", "right")[k % 2]] for k in range(4)]
-    summary = {"robot": robot_name, "controller": "jis", "gait": {"speed": SPEED, "step_duration": 1.0, "steps": 4},
-               "sim_time_s": DURATION, "footsteps_planned": steps, "push": push, "fell": False,
-               "zmp_box_size": list(robot.zmp_box)}
+    summary = {
+        "robot": robot_name,
+        "controller": "jis",
+        "gait": {"speed": SPEED, "step_duration": 1.0, "steps": 4},
+        "sim_time_s": DURATION,
+        "footsteps_planned": steps,
+        "push": push,
+        "fell": False,
+        "zmp_box_size": list(robot.zmp_box),
+    }
     (path / "summary.json").write_text(json.dumps(summary))
     arms = [robot.joint_index(n) for n in robot.joint_names if "shoulder_pitch" in n]
     with (path / "log.csv").open("w", newline="") as f:
@@ -60,9 +76,24 @@ def make_run(path: Path, robot_name: str = "g1", push: dict | None = PUSH) -> Pa
             if push and push["time_s"] <= t < push["time_s"] + push["duration_s"]:
                 a = math.radians(push["angle_deg"])
                 force = [-push["force_n"] * math.cos(a), -push["force_n"] * math.sin(a), 0.0]
-            writer.writerow([f"{t:.2f}", *q[:3], *robot.base_rpy(q), *com, *zmp,
-                             com[0] - 0.05, com[0] + 0.05, com[1] - 0.02, com[1] + 0.02,
-                             0.01, "solved", 3.0, *force, *q[7:]])
+            writer.writerow(
+                [
+                    f"{t:.2f}",
+                    *q[:3],
+                    *robot.base_rpy(q),
+                    *com,
+                    *zmp,
+                    com[0] - 0.05,
+                    com[0] + 0.05,
+                    com[1] - 0.02,
+                    com[1] + 0.02,
+                    0.01,
+                    "solved",
+                    3.0,
+                    *force,
+                    *q[7:],
+                ]
+            )
     return path
 
 
@@ -95,9 +126,12 @@ def _commands(text: str) -> dict:
             for a in cmd["animations"]:
                 fps = a["clip"]["fps"]
                 out["set_animation"][a["path"]] = {
-                    t["name"].lstrip("."): (np.array([k["time"] for k in t["keys"]]) / fps,
-                                             np.array([k["value"] for k in t["keys"]]))
-                    for t in a["clip"]["tracks"]}
+                    t["name"].lstrip("."): (
+                        np.array([k["time"] for k in t["keys"]]) / fps,
+                        np.array([k["value"] for k in t["keys"]]),
+                    )
+                    for t in a["clip"]["tracks"]
+                }
     return out
 
 
@@ -127,10 +161,12 @@ class _Page(HTMLParser):
 
 # ---------------------------------------------------------------------------------------------------- meshes
 
+
 def _sphere(radius: float, n: int = 40) -> Mesh:
     """Closed, outward-wound UV sphere."""
-    th, ph = np.meshgrid(np.linspace(0, np.pi, n + 1)[1:-1], np.linspace(0, 2 * np.pi, 2 * n, endpoint=False),
-                         indexing="ij")
+    th, ph = np.meshgrid(
+        np.linspace(0, np.pi, n + 1)[1:-1], np.linspace(0, 2 * np.pi, 2 * n, endpoint=False), indexing="ij"
+    )
     ring = np.stack([np.sin(th) * np.cos(ph), np.sin(th) * np.sin(ph), np.cos(th)], -1).reshape(-1, 3)
     v = radius * np.vstack([[0, 0, 1], ring, [0, 0, -1]])
     m, idx = 2 * n, lambda i, j: 1 + i * 2 * n + j % (2 * n)
@@ -184,8 +220,11 @@ def test_simplify_at_a_fine_grid_is_the_identity():
     sphere = _sphere(0.5, n=12)
     same = simplify(sphere, 1e-7)
     assert len(same.triangles) == len(sphere.triangles)
-    np.testing.assert_allclose(np.sort(same.vertices[same.triangles].reshape(-1, 9), axis=0),
-                               np.sort(sphere.vertices[sphere.triangles].reshape(-1, 9), axis=0), atol=1e-12)
+    np.testing.assert_allclose(
+        np.sort(same.vertices[same.triangles].reshape(-1, 9), axis=0),
+        np.sort(sphere.vertices[sphere.triangles].reshape(-1, 9), axis=0),
+        atol=1e-12,
+    )
 
 
 def test_meshes_placed_on_the_reduced_model_match_the_full_urdf(tmp_path):
@@ -219,6 +258,7 @@ def test_meshes_placed_on_the_reduced_model_match_the_full_urdf(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------------------- replay
+
 
 def test_frame_rows_are_evenly_spaced_and_cover_the_run():
     t = np.round(np.arange(0.0, 2.337, 0.01), 2)
@@ -304,8 +344,11 @@ def test_a_run_without_push_has_no_arrow(tmp_path):
 def test_talos_mirrored_meshes_keep_their_scale(tmp_path):
     """With the URDF's own meshes (cell None) a mirrored Talos mesh is drawn with its scale, as
     three.js's T R S: the animation holds a constant scale track for it."""
-    data = _commands(write_replay(make_run(tmp_path / "talos", "talos", push=None),
-                                  ReplayStyle(cell=None, fps=5)).read_text(encoding="utf-8"))
+    data = _commands(
+        write_replay(make_run(tmp_path / "talos", "talos", push=None), ReplayStyle(cell=None, fps=5)).read_text(
+            encoding="utf-8"
+        )
+    )
     geom = reduced_visual_model("talos")
     mirrored = [g for g in geom.geometryObjects if np.prod(g.meshScale) < 0]
     assert mirrored
@@ -316,16 +359,26 @@ def test_talos_mirrored_meshes_keep_their_scale(tmp_path):
 
 
 def _chromium() -> str | None:
-    return next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome", "chrome")) if p),
-                None)
+    return next((p for p in map(shutil.which, ("chromium", "chromium-browser", "google-chrome", "chrome")) if p), None)
 
 
 def _open(page: Path, t: float, shot: Path, profile: Path) -> str:
     """The page at `#t=` in headless Chromium with no network at all: its DOM after 5 s, and a screenshot."""
-    command = [_chromium(), "--headless", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
-               "--hide-scrollbars", f"--user-data-dir={profile}", "--window-size=900,700",
-               "--host-resolver-rules=MAP * ~NOTFOUND", "--proxy-server=127.0.0.1:9",  # nothing reachable
-               "--virtual-time-budget=5000", "--dump-dom", f"--screenshot={shot}", f"{page.resolve().as_uri()}#t={t}"]
+    command = [
+        _chromium(),
+        "--headless",
+        "--use-angle=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--hide-scrollbars",
+        f"--user-data-dir={profile}",
+        "--window-size=900,700",
+        "--host-resolver-rules=MAP * ~NOTFOUND",
+        "--proxy-server=127.0.0.1:9",  # nothing reachable
+        "--virtual-time-budget=5000",
+        "--dump-dom",
+        f"--screenshot={shot}",
+        f"{page.resolve().as_uri()}#t={t}",
+    ]
     if os.geteuid() == 0:
         command.insert(2, "--no-sandbox")
     proc = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
@@ -340,7 +393,7 @@ def test_replay_plays_offline_in_a_headless_browser(replay, tmp_path):
     for t in (0.3, PUSH["time_s"] + 0.02):
         shot = tmp_path / f"shot{t}.png"
         dom = _open(out, t, shot, tmp_path / "profile")
-        attrs = dict(re.findall(r'data-(\w+)="([^"]*)"', dom[:dom.index(">", dom.index("<html"))]))
+        attrs = dict(re.findall(r'data-(\w+)="([^"]*)"', dom[: dom.index(">", dom.index("<html"))]))
         assert attrs.get("errors") == "", f"errors in the page: {attrs.get('errors')!r}"
         assert int(attrs["frames"]) == len(data["set_animation"]), "the animation did not load"
         image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
@@ -361,9 +414,11 @@ def test_the_page_keeps_its_errors_for_the_browser_test(tmp_path):
     """What the browser test reads: an uncaught error, a failed promise and console.error all land in
     <html data-errors>."""
     page = tmp_path / "broken.html"
-    page.write_text(f"<!DOCTYPE html><html><head></head><body>{replay_module._ERRORS}<div id='jismpc-error'></div>"
-                    "<script>console.error('said'); Promise.reject('refused'); undefinedFunction();</script>"
-                    "</body></html>")
+    page.write_text(
+        f"<!DOCTYPE html><html><head></head><body>{replay_module._ERRORS}<div id='jismpc-error'></div>"
+        "<script>console.error('said'); Promise.reject('refused'); undefinedFunction();</script>"
+        "</body></html>"
+    )
     dom = _open(page, 0.0, tmp_path / "shot.png", tmp_path / "profile")
     errors = re.search(r'data-errors="([^"]*)"', dom).group(1)
     assert "said" in errors and "refused" in errors and "undefinedFunction" in errors
@@ -403,14 +458,33 @@ def test_live_view_shows_every_nth_pose_and_stops():
 
 
 def test_walk_view_flag_prints_the_url_once(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--sim", "ideal", "--steps", "0", "--quiet",
-                           "--no-replay", "--view", "--out", str(tmp_path / "w")],
-                          capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "jismpc",
+            "walk",
+            "--sim",
+            "ideal",
+            "--steps",
+            "0",
+            "--quiet",
+            "--no-replay",
+            "--view",
+            "--out",
+            str(tmp_path / "w"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr
     assert proc.stdout.count("live view: open http://127.0.0.1:") == 1
 
 
 # ------------------------------------------------------------------------------------------------- snapshots
+
 
 def test_snapshots_show_the_robot_in_every_panel(run_dir):
     style = SnapshotStyle(panels=4, panel_width_px=200, height_px=400)
@@ -420,7 +494,7 @@ def test_snapshots_show_the_robot_in_every_panel(run_dir):
     assert len(np.unique(image.reshape(-1, 3) // 8, axis=0)) > 30
     pushed = []
     for p in range(style.panels):
-        panel = image[30:, p * style.panel_width_px:(p + 1) * style.panel_width_px]
+        panel = image[30:, p * style.panel_width_px : (p + 1) * style.panel_width_px]
         chroma = panel.max(axis=2) - panel.min(axis=2)
         robot = (chroma <= 2) & (panel.max(axis=2) < 200)
         assert robot.mean() > 0.03, f"panel {p}: robot pixels {robot.mean():.4f}"
@@ -432,6 +506,7 @@ def test_snapshots_show_the_robot_in_every_panel(run_dir):
 
 
 # ---------------------------------------------------------------------------------------------------- errors
+
 
 def _edit_log(path: Path, edit) -> None:
     rows = list(csv.reader((path / "log.csv").open()))
@@ -450,16 +525,22 @@ BAD_RUNS = {
     "no log": (lambda p: (p / "log.csv").unlink() or p, "log.csv not found"),
     "bad json": (lambda p: (p / "summary.json").write_text("{robot: g1") and p, "not valid JSON"),
     "unknown robot": (lambda p: _edit_summary(p, lambda s: s.update(robot="hrp4")) or p, "valid robots"),
-    "bad footstep": (lambda p: _edit_summary(p, lambda s: s["footsteps_planned"].append([0, 0, 0, "middle"])) or p,
-                     "footsteps_planned[4]"),
+    "bad footstep": (
+        lambda p: _edit_summary(p, lambda s: s["footsteps_planned"].append([0, 0, 0, "middle"])) or p,
+        "footsteps_planned[4]",
+    ),
     "bad push": (lambda p: _edit_summary(p, lambda s: s.update(push={"force_n": 10})) or p, "push must be"),
     "missing column": (lambda p: _edit_log(p, lambda r: [x[:-1] for x in r]) or p, "missing columns"),
     "short row": (lambda p: _edit_log(p, lambda r: r[:5] + [r[5][:-2]] + r[6:]) or p, "line 6 has"),
-    "text in a number column": (lambda p: _edit_log(p, lambda r: r[:3] + [["oops"] + r[3][1:]] + r[4:]) or p,
-                                "column 't'"),
+    "text in a number column": (
+        lambda p: _edit_log(p, lambda r: r[:3] + [["oops"] + r[3][1:]] + r[4:]) or p,
+        "column 't'",
+    ),
     "time not increasing": (lambda p: _edit_log(p, lambda r: r[:1] + r[1:][::-1]) or p, "strictly increasing"),
-    "empty joint angle": (lambda p: _edit_log(p, lambda r: r[:9] + [r[9][:-1] + [""]] + r[10:]) or p,
-                          "is not finite at line 10"),
+    "empty joint angle": (
+        lambda p: _edit_log(p, lambda r: r[:9] + [r[9][:-1] + [""]] + r[10:]) or p,
+        "is not finite at line 10",
+    ),
     "header only": (lambda p: _edit_log(p, lambda r: r[:1]) or p, "no data rows"),
 }
 

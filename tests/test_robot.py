@@ -57,8 +57,11 @@ def test_reduced_to_paper_joints(robot: Robot):
 
 # the paper's W_qj x 1e3 (chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5); G1 holds its
 # waist pitch 50x stronger (its preset says why); Romeo has no chest pitch joint
-PAPER_W_QJ = {"talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50], "g1": [5, 5, 5, 5, 5, 10, 10, 50, 50, 500],
-              "romeo": [5, 5, 5, 5, 5, 10, 10, 50, 50]}
+PAPER_W_QJ = {
+    "talos": [5, 5, 5, 5, 5, 10, 10, 10, 50, 50],
+    "g1": [5, 5, 5, 5, 5, 10, 10, 50, 50, 500],
+    "romeo": [5, 5, 5, 5, 5, 10, 10, 50, 50],
+}
 
 
 def test_joint_regulation_weights_match_paper(robot: Robot):
@@ -75,8 +78,9 @@ def test_task_jacobians_match_finite_differences(robot: Robot, seed: int):
     q, v = random_state(robot, rng)
     dv = rng.standard_normal(robot.nv)
     eps = 1e-6
-    lin = robot.linearize(np.array([pin.integrate(robot.model, q, s * eps * dv) for s in (-1, 0, 1)]),
-                          np.tile(v, (3, 1)))
+    lin = robot.linearize(
+        np.array([pin.integrate(robot.model, q, s * eps * dv) for s in (-1, 0, 1)]), np.tile(v, (3, 1))
+    )
 
     def slope(x):
         return (x[2] - x[0]) / (2 * eps)
@@ -98,8 +102,7 @@ def test_drifts_match_finite_differences_at_constant_velocity(robot: Robot, seed
     rng = np.random.default_rng(seed)
     q, v = random_state(robot, rng)
     h = 1e-5
-    lin = robot.linearize(np.array([pin.integrate(robot.model, q, s * h * v) for s in (-1, 0, 1)]),
-                          np.tile(v, (3, 1)))
+    lin = robot.linearize(np.array([pin.integrate(robot.model, q, s * h * v) for s in (-1, 0, 1)]), np.tile(v, (3, 1)))
 
     def slope(J):
         return (J[2] @ v - J[0] @ v) / (2 * h)

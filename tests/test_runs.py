@@ -20,8 +20,9 @@ WALK0 = ["walk", "--sim", "ideal", "--steps", "0", "--quiet", "--no-replay"]
 
 
 def jismpc(*argv, cwd, timeout=300):
-    return subprocess.run([sys.executable, "-m", "jismpc", *argv], capture_output=True, text=True, cwd=cwd,
-                          timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "jismpc", *argv], capture_output=True, text=True, cwd=cwd, timeout=timeout
+    )
 
 
 def one_error_line(proc) -> str:
@@ -79,10 +80,13 @@ def test_links_are_never_followed(tmp_path):
 def test_the_output_path_is_checked_before_any_work(tmp_path):
     """Issue 29, 3: an --out through a file is refused in the time it takes to start, for every command."""
     (tmp_path / "afile").write_text("")
-    for argv in ([*WALK0, "--out", "afile/sub"], ["reach", "--out", "afile"],
-                 ["push-campaign", "--directions", "1", "--out", "afile/sub"],
-                 ["sweep", "--sim", "ideal", "--out", "afile/sub"],
-                 ["experiment", "tracking", "--sim", "ideal", "--out", "afile"]):
+    for argv in (
+        [*WALK0, "--out", "afile/sub"],
+        ["reach", "--out", "afile"],
+        ["push-campaign", "--directions", "1", "--out", "afile/sub"],
+        ["sweep", "--sim", "ideal", "--out", "afile/sub"],
+        ["experiment", "tracking", "--sim", "ideal", "--out", "afile"],
+    ):
         t0 = time.perf_counter()
         line = one_error_line(jismpc(*argv, cwd=tmp_path))
         assert "afile" in line and time.perf_counter() - t0 < 30, argv
@@ -92,13 +96,29 @@ def test_the_output_path_is_checked_before_any_work(tmp_path):
 def test_two_runs_in_the_same_second_get_distinct_folders(tmp_path):
     """Issue 29, 2: without --out two runs started together write two default folders; with the same --out the
     second to finish keeps its results as X.incomplete and says so (exit 2), nothing lost or mixed."""
-    procs = [subprocess.Popen([sys.executable, "-m", "jismpc", *WALK0], cwd=tmp_path, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "jismpc", *WALK0],
+            cwd=tmp_path,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(2)
+    ]
     assert [p.wait(timeout=300) for p in procs] == [0, 0]
     folders = sorted((tmp_path / "runs").iterdir())
     assert len(folders) == 2 and all((f / "summary.json").is_file() for f in folders)
-    procs = [subprocess.Popen([sys.executable, "-m", "jismpc", *WALK0, "--out", "X"], cwd=tmp_path,
-                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for _ in range(2)]
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "jismpc", *WALK0, "--out", "X"],
+            cwd=tmp_path,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(2)
+    ]
     codes = sorted(p.wait(timeout=300) for p in procs)
     assert codes == [0, 2]  # the second refused: at its start (X taken) or at its end (kept as X.incomplete)
     assert (tmp_path / "X" / "summary.json").is_file()
@@ -137,8 +157,14 @@ def test_check_target_and_fresh_names(tmp_path):
 def _interrupt_after(argv, cwd, ready, sig, limit=5.0, group=False):
     """Start ``jismpc argv``, send ``sig`` once ``ready()`` holds (to its process group with ``group``, as a
     terminal's Ctrl-C does), check it and its workers are gone within ``limit`` s; (exit status, stderr)."""
-    proc = subprocess.Popen([sys.executable, "-m", "jismpc", *argv], cwd=cwd, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=group)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "jismpc", *argv],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=group,
+    )
     deadline = time.time() + 240
     while not ready() and proc.poll() is None and time.time() < deadline:
         time.sleep(0.2)
@@ -167,11 +193,13 @@ def _alive(pid: int) -> bool:
 def test_an_interrupted_walk_leaves_an_incomplete_folder_with_a_partial_summary(tmp_path, sig=signal.SIGINT):
     """Issue 29, 6: SIGINT ends the command within 5 s, exit 130, X.incomplete holds what was run (SIGTERM: the
     sweep's test below)."""
+
     def started():
         return any(p.name.startswith(".X.partial") for p in tmp_path.iterdir())
 
-    code, stderr = _interrupt_after(["walk", "--steps", "40", "--quiet", "--out", "X"], tmp_path,
-                                    lambda: started() and time.sleep(3) is None, sig)
+    code, stderr = _interrupt_after(
+        ["walk", "--steps", "40", "--quiet", "--out", "X"], tmp_path, lambda: started() and time.sleep(3) is None, sig
+    )
     assert code == 130 and "X.incomplete" in stderr and "Traceback" not in stderr, stderr
     assert not (tmp_path / "X").exists()
     summary = json.loads((tmp_path / "X.incomplete" / "summary.json").read_text())
@@ -183,8 +211,12 @@ def test_an_interrupted_walk_leaves_an_incomplete_folder_with_a_partial_summary(
 def test_an_interrupted_campaign_stops_its_workers(tmp_path):
     """Issue 29, 6: push-campaign stops its (two) workers and exits 130 within 5 s; campaign.json says it was
     interrupted; no worker is left running."""
-    code, stderr = _interrupt_after(["push-campaign", "--directions", "2", "--forces", "30,60", "--workers", "2",
-                                     "--quiet", "--out", "C"], tmp_path, lambda: time.sleep(8) is None, signal.SIGINT)
+    code, stderr = _interrupt_after(
+        ["push-campaign", "--directions", "2", "--forces", "30,60", "--workers", "2", "--quiet", "--out", "C"],
+        tmp_path,
+        lambda: time.sleep(8) is None,
+        signal.SIGINT,
+    )
     assert code == 130 and "Traceback" not in stderr, stderr
     data = json.loads((tmp_path / "C.incomplete" / "campaign.json").read_text())
     assert data["interrupted"] is True
@@ -192,10 +224,28 @@ def test_an_interrupted_campaign_stops_its_workers(tmp_path):
 
 def test_an_interrupted_sweep_writes_its_partial_region(tmp_path):
     """SIGTERM to the whole process group (the workers too): still 130 within 5 s and a partial region.json."""
-    code, stderr = _interrupt_after(["sweep", "--speeds", "0.1,0.2,0.3", "--step-durations", "1.0",
-                                     "--single-support-fractions", "0.7", "--steps", "8", "--workers", "1",
-                                     "--quiet", "--out", "S"], tmp_path, lambda: time.sleep(8) is None,
-                                    signal.SIGTERM, group=True)
+    code, stderr = _interrupt_after(
+        [
+            "sweep",
+            "--speeds",
+            "0.1,0.2,0.3",
+            "--step-durations",
+            "1.0",
+            "--single-support-fractions",
+            "0.7",
+            "--steps",
+            "8",
+            "--workers",
+            "1",
+            "--quiet",
+            "--out",
+            "S",
+        ],
+        tmp_path,
+        lambda: time.sleep(8) is None,
+        signal.SIGTERM,
+        group=True,
+    )
     assert code == 130 and "Traceback" not in stderr, stderr
     region = json.loads((tmp_path / "S.incomplete" / "region.json").read_text())
     assert region["interrupted"] is True

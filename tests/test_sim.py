@@ -27,8 +27,13 @@ def sim(robot) -> Simulation:
 
 def random_state(robot: Robot, seed: int) -> tuple[np.ndarray, np.ndarray]:
     rng = np.random.default_rng(seed)
-    q = np.concatenate([rng.uniform(-1, 1, 3), pin.Quaternion(pin.exp3(rng.normal(size=3))).coeffs(),
-                        rng.uniform(robot.q_min, robot.q_max)])
+    q = np.concatenate(
+        [
+            rng.uniform(-1, 1, 3),
+            pin.Quaternion(pin.exp3(rng.normal(size=3))).coeffs(),
+            rng.uniform(robot.q_min, robot.q_max),
+        ]
+    )
     return q, rng.normal(size=robot.nv)
 
 
@@ -148,8 +153,14 @@ def test_joint_limits_are_enforced(sim, robot):
 def test_standing_still_is_quiet(sim, robot):
     sim.reset()
     soles0 = sole_placements(robot, robot.q0)
-    corners = np.array([(M.act(np.array([sx * robot.sole_length / 2, sy * robot.sole_width / 2, 0])))[:2]
-                        for M in soles0 for sx in (-1, 1) for sy in (-1, 1)])
+    corners = np.array(
+        [
+            (M.act(np.array([sx * robot.sole_length / 2, sy * robot.sole_width / 2, 0])))[:2]
+            for M in soles0
+            for sx in (-1, 1)
+            for sy in (-1, 1)
+        ]
+    )
     hull = ConvexHull(corners)
     mg = robot.mass * G
     for _ in range(200):
@@ -179,8 +190,7 @@ def test_push_moves_the_robot_away_from_where_it_comes_from(robot, angle_deg, di
         sim.step(posture_command(robot, q, v))
         m = sim.measure()
         active.append(m.push_active)
-        impulse += dt * (sum(m.foot_forces.values()) + (push.force if m.push_active else 0.0)
-                         - [0, 0, robot.mass * G])
+        impulse += dt * (sum(m.foot_forces.values()) + (push.force if m.push_active else 0.0) - [0, 0, robot.mass * G])
     assert active == [False] * 5 + [True] * 10
     shift = m.base_pos[:2] - base0[:2]
     assert np.linalg.norm(shift) > 1e-3
@@ -228,8 +238,15 @@ def test_bad_inputs_raise_config_error(sim, robot):
 # A kinematically consistent motion: the held soles have zero velocity (up to a feedback on the
 # measured sole velocity), the CoM follows a rest-to-rest quintic; joints regularized to q0.
 
-def held_soles_acceleration(robot: Robot, q: np.ndarray, v: np.ndarray, com_ref, held: tuple[str, ...],
-                            swing: tuple[str, np.ndarray] | None = None) -> np.ndarray:
+
+def held_soles_acceleration(
+    robot: Robot,
+    q: np.ndarray,
+    v: np.ndarray,
+    com_ref,
+    held: tuple[str, ...],
+    swing: tuple[str, np.ndarray] | None = None,
+) -> np.ndarray:
     """nu_dot with J nu_dot + Jdot nu = -20 J nu on the held soles (hard), the CoM acceleration
     p_dd + 100 (p - c) + 20 (p_d - c_d) and a swing sole position, kept flat (optional), as tasks."""
     model, data = robot.model, robot.data
@@ -244,14 +261,20 @@ def held_soles_acceleration(robot: Robot, q: np.ndarray, v: np.ndarray, com_ref,
         rhs.append(-pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector - 20.0 * J @ v)
     c = pin.centerOfMass(model, data, q, v, np.zeros(robot.nv))
     p, p_d, p_dd = com_ref
-    tasks = [(pin.jacobianCenterOfMass(model, data, q), p_dd + 100.0 * (p - c) + 20.0 * (p_d - data.vcom[0])
-              - data.acom[0], 10.0)]
+    tasks = [
+        (
+            pin.jacobianCenterOfMass(model, data, q),
+            p_dd + 100.0 * (p - c) + 20.0 * (p_d - data.vcom[0]) - data.acom[0],
+            10.0,
+        )
+    ]
     if swing is not None:
         fid = robot.frame_id(swing[0])
         J = pin.getFrameJacobian(model, data, fid, LWA)
         error = np.concatenate([swing[1] - data.oMf[fid].translation, -pin.log3(data.oMf[fid].rotation)])
-        tasks.append((J, 100.0 * error - 20.0 * J @ v - pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector,
-                      10.0))
+        tasks.append(
+            (J, 100.0 * error - 20.0 * J @ v - pin.getFrameClassicalAcceleration(model, data, fid, LWA).vector, 10.0)
+        )
     S = np.eye(robot.nv)[6:]
     tasks.append((S, 100.0 * (robot.q0[7:] - q[7:]) - 20.0 * v[6:], 0.1))
     A = np.vstack([w * J for J, _, w in tasks])
@@ -274,8 +297,11 @@ def centroidal_zmp(robot: Robot, q: np.ndarray, v: np.ndarray, nu_dot: np.ndarra
 
 def quintic(t: float, duration: float, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
     s = min(t / duration, 1.0)
-    return (a + (b - a) * s**3 * (10 - 15 * s + 6 * s**2), (b - a) * 30 * s**2 * (1 - s) ** 2 / duration,
-            (b - a) * 60 * s * (1 - s) * (1 - 2 * s) / duration**2)
+    return (
+        a + (b - a) * s**3 * (10 - 15 * s + 6 * s**2),
+        (b - a) * 30 * s**2 * (1 - s) ** 2 / duration,
+        (b - a) * 60 * s * (1 - s) * (1 - 2 * s) / duration**2,
+    )
 
 
 def weight_shift(robot: Robot, config: SimConfig, shift: np.ndarray, duration: float = 1.0) -> dict:
@@ -287,15 +313,20 @@ def weight_shift(robot: Robot, config: SimConfig, shift: np.ndarray, duration: f
     fz, zmp_error, slip = [], [], []
     for k in range(int(round((duration + 0.2) / config.dt))):
         q, v = sim.state()
-        nu_dot = held_soles_acceleration(robot, q, v, quintic(k * config.dt, duration, c0, c0 + shift),
-                                         (robot.left_sole, robot.right_sole))
+        nu_dot = held_soles_acceleration(
+            robot, q, v, quintic(k * config.dt, duration, c0, c0 + shift), (robot.left_sole, robot.right_sole)
+        )
         expected = centroidal_zmp(robot, q, v, nu_dot)
         sim.step(nu_dot[6:])
         m = sim.measure()
         fz.append([m.foot_forces[s][2] for s in ("left", "right")])
         zmp_error.append(np.linalg.norm(m.zmp - expected) if np.all(np.isfinite(m.zmp)) else np.inf)
-        slip.append(max(np.linalg.norm(M.translation - M0.translation)
-                        for M, M0 in zip(sole_placements(robot, sim.state()[0]), soles0)))
+        slip.append(
+            max(
+                np.linalg.norm(M.translation - M0.translation)
+                for M, M0 in zip(sole_placements(robot, sim.state()[0]), soles0)
+            )
+        )
     return dict(fz=np.array(fz), zmp_error=np.array(zmp_error), slip=np.array(slip))
 
 
@@ -372,8 +403,12 @@ def test_each_simulation_applies_its_own_contact_parameters(robot):
             q, v = sim.state()
             sim.step(posture_command(robot, q, v))
             assert dart_contact_parameters() == pytest.approx(
-                {"ConstraintForceMixing": config.contact_cfm, "ErrorReductionParameter": config.contact_erp,
-                 "MaxErrorReductionVelocity": config.contact_max_erv})
+                {
+                    "ConstraintForceMixing": config.contact_cfm,
+                    "ErrorReductionParameter": config.contact_erp,
+                    "MaxErrorReductionVelocity": config.contact_max_erv,
+                }
+            )
     depth = [np.mean([c.penetrationDepth for c in sim.world.getLastCollisionResult().getContacts()]) for sim in sims]
     assert depth[1] / depth[0] == pytest.approx(3.0, rel=0.1)
 

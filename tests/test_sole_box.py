@@ -17,8 +17,15 @@ from jismpc.plan.footsteps import repeat
 PRESET_SIZES = {name: ((p.sole_length, p.sole_width), p.zmp_box, p.zmp_margin) for name, p in ROBOTS.items()}
 
 
-@pytest.mark.parametrize("sole,box,margin", [((0.2, 0.075), (0.1, 0.065), 0.005), ((0.21, 0.13), (0.1, 0.1), 0.005),
-                                             ((0.2, 0.1), (0.19, 0.02), 0.0), ((0.3, 0.05), (0.05, 0.04), 0.002)])
+@pytest.mark.parametrize(
+    "sole,box,margin",
+    [
+        ((0.2, 0.075), (0.1, 0.065), 0.005),
+        ((0.21, 0.13), (0.1, 0.1), 0.005),
+        ((0.2, 0.1), (0.19, 0.02), 0.0),
+        ((0.3, 0.05), (0.05, 0.04), 0.002),
+    ],
+)
 def test_the_fitted_box_is_inside_the_rotated_sole_and_the_largest_of_its_shape(sole, box, margin):
     """Random yaws: every corner inside the sole less the margin; the box scaled by 1 + 1e-6 leaves it, unless it
     is the given box (which then fits with room); the aspect ratio is kept; at yaw 0 the given box, exactly."""
@@ -79,8 +86,11 @@ def test_g1_turns_0_3_rad_and_the_moving_box_is_continuous_and_inside_the_soles(
         if ph.support != "double":
             single += 1
             p, yaw = refs[ph.support][0][i, :2], refs[ph.support][3][i]
-            assert np.all(sole_box.inside_sole(sole_box.corners((lo[i] + hi[i]) / 2, size[i]), p, yaw,
-                                               plan.sole_size, plan.zmp_margin, tol=1e-12)), x
+            assert np.all(
+                sole_box.inside_sole(
+                    sole_box.corners((lo[i] + hi[i]) / 2, size[i]), p, yaw, plan.sole_size, plan.zmp_margin, tol=1e-12
+                )
+            ), x
     assert single > 3000
 
 
@@ -94,8 +104,9 @@ def test_straight_plans_are_unchanged_bit_for_bit(name, robot):
     a = FootstepPlan(gait, LEFT, RIGHT, *sole, zmp_box=box, zmp_margin=margin)
     b = FootstepPlan(gait, LEFT, RIGHT, *sole, zmp_box=box)
     t = np.linspace(-0.5, a.duration + 0.5, 1701)
-    assert [(f.foot, *f.position, f.yaw, f.t_lift, f.t_land) for f in a.footsteps] == \
-        [(f.foot, *f.position, f.yaw, f.t_lift, f.t_land) for f in b.footsteps]
+    assert [(f.foot, *f.position, f.yaw, f.t_lift, f.t_land) for f in a.footsteps] == [
+        (f.foot, *f.position, f.yaw, f.t_lift, f.t_land) for f in b.footsteps
+    ]
     for foot in FEET:
         for x, y in zip(a.foot_references(foot, t), b.foot_references(foot, t)):
             np.testing.assert_array_equal(x, y)
@@ -108,8 +119,11 @@ def test_straight_plans_are_unchanged_bit_for_bit(name, robot):
 
 def test_a_box_shrunk_under_a_centimeter_is_refused_naming_the_step_and_its_yaw():
     sole, box = (0.2, 0.03), (0.15, 0.02)  # a narrow sole, a long box: 0.67 cm wide at yaw 0.5
-    with pytest.raises(ConfigError, match=r"footsteps\[0\] \(the initial right\): at yaw 0\.500 rad the world-aligned "
-                                          r"ZMP box \(0\.15, 0\.02\) shrinks to \(0\.\d+, 0\.0067\) m .* under MIN_BOX_SIDE"):
+    with pytest.raises(
+        ConfigError,
+        match=r"footsteps\[0\] \(the initial right\): at yaw 0\.500 rad the world-aligned "
+        r"ZMP box \(0\.15, 0\.02\) shrinks to \(0\.\d+, 0\.0067\) m .* under MIN_BOX_SIDE",
+    ):
         FootstepPlan(GAITS["standard"], (0.0, 0.1, 0.5), (0.05, -0.1, 0.5), *sole, zmp_box=box, zmp_margin=0.0)
     prints = repeat((0.0, 0.1, 0.0), (0.0, -0.1, 0.0), 0.1, 0.0, 0.2, steps=4)  # footprints 0, 0.2, 0.4, 0.6
     with pytest.raises(ConfigError, match=r"footsteps\[4\] \(step 3 of 4, \w+\): at yaw 0\.400 rad"):

@@ -85,8 +85,13 @@ def test_adapter_matches_the_exact_optimum_warm_started_in_sequence(recorded, na
 @pytest.mark.parametrize("name", ADAPTERS)
 def test_infeasible_qp_is_a_failed_status_not_an_answer(name):
     # x0 + x1 >= 2 and x0 + x1 <= 1: no point satisfies both
-    qp = QP(np.eye(2), np.zeros(2), np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 0.0]]),
-            np.array([2.0, -np.inf, -5.0]), np.array([np.inf, 1.0, 5.0]))
+    qp = QP(
+        np.eye(2),
+        np.zeros(2),
+        np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 0.0]]),
+        np.array([2.0, -np.inf, -5.0]),
+        np.array([np.inf, 1.0, 5.0]),
+    )
     sol = make_solver(name).solve_qp(qp)
     assert not sol.ok and sol.status != "solved", (name, sol.status)
 

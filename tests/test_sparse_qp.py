@@ -42,9 +42,11 @@ def _recorded(robot, params: MPCParams, steps: int = 120, every: int = 20):
     return mpc, out_list
 
 
-@pytest.fixture(scope="module", params=[dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False),
-                                        dict(zmp_height="varying")],
-                ids=["paper", "zmp-tracking", "varying-height"])
+@pytest.fixture(
+    scope="module",
+    params=[dict(), dict(track="zmp", w_feet_vel=5.0, joint_limits=False), dict(zmp_height="varying")],
+    ids=["paper", "zmp-tracking", "varying-height"],
+)
 def recorded(robot, request):
     return _recorded(robot, MPCParams(formulation="sparse", qp_solver="osqp", **request.param))
 
@@ -89,8 +91,13 @@ def _assert_condensed(mpc, sqp, qp) -> None:
         for lifted, condensed in ((sqp.lo[rows] - shift, qp.lo[a:b]), (sqp.hi[rows] - shift, qp.hi[a:b])):
             finite = np.isfinite(condensed)
             assert np.array_equal(finite, np.isfinite(lifted)), name
-            np.testing.assert_allclose(lifted[finite], condensed[finite], rtol=0,
-                                       atol=1e-9 * (1 + np.abs(condensed[finite]).max(initial=0)), err_msg=name)
+            np.testing.assert_allclose(
+                lifted[finite],
+                condensed[finite],
+                rtol=0,
+                atol=1e-9 * (1 + np.abs(condensed[finite]).max(initial=0)),
+                err_msg=name,
+            )
 
 
 def test_eliminating_the_states_gives_the_condensed_qp(recorded):
@@ -117,8 +124,7 @@ def test_a_turning_plan_gives_the_condensed_qp_too(robot):
     out = mpc.step(t, q, np.zeros(robot.nv), keep_qp=True)
     _assert_condensed(mpc, out.sparse_qp, out.qp)
     assert out.task_errors["torso_rad"] == pytest.approx(heading[0] / 2, rel=1e-6)
-    np.testing.assert_array_equal(mpc._lifted._inputs["target_pos"][:, mpc._lifted.task["torso"]],
-                                  torso.turns(heading))
+    np.testing.assert_array_equal(mpc._lifted._inputs["target_pos"][:, mpc._lifted.task["torso"]], torso.turns(heading))
     l_ref = mpc._lifted._inputs["target_vel"][:, mpc._lifted.task["l"]]  # the whole body turning at psi_dot
     rate = torso.heading_rates(plan.heading_at, t + mpc.params.delta * np.arange(1, mpc.params.C + 1))
     np.testing.assert_array_equal(l_ref, torso.momentum_references(robot.model, robot.model.createData(), q, rate))
@@ -191,7 +197,9 @@ def test_fill_in_the_core_matches_its_twin_and_the_warm_start(robot):
     from jismpc import _core, reference
 
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
-    mpcs = [JISMPC(robot, plan, MPCParams(backend=b, formulation="sparse", qp_solver="osqp")) for b in ("core", "numpy")]
+    mpcs = [
+        JISMPC(robot, plan, MPCParams(backend=b, formulation="sparse", qp_solver="osqp")) for b in ("core", "numpy")
+    ]
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     for k in range(25):
         outs = [m.step(k * DT, q, v) for m in mpcs]
@@ -207,8 +215,19 @@ def test_fill_in_the_core_matches_its_twin_and_the_warm_start(robot):
     w = r.normal(size=(m.params.C, m.nv))
     rd0, p0 = r.normal(size=L_core.m_all), r.normal(size=L_core.m_pos)
     spec = L_core.spec
-    args = (J, d, rd0, p0, L_core.mask, spec.delta, w, spec.W_pos, spec.W_vel,
-            r.normal(size=spec.W_pos.shape), r.normal(size=spec.W_vel.shape))
+    args = (
+        J,
+        d,
+        rd0,
+        p0,
+        L_core.mask,
+        spec.delta,
+        w,
+        spec.W_pos,
+        spec.W_vel,
+        r.normal(size=spec.W_pos.shape),
+        r.normal(size=spec.W_vel.shape),
+    )
     for got, want in zip(_core.lifted_fill(*args), reference.lifted_fill(*args)):
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-10 * (1 + np.abs(want).max()))
     x = L_core.states(w, J, d, rd0, p0, np.zeros(2))
@@ -239,9 +258,11 @@ def test_invalid_data_is_a_reported_failure_never_the_previous_problem_solved(ro
     solver = SparseOSQPSolver(sqp0.P, sqp0.A, settings)
     assert solver.solve_qp(sqp0).ok
     lo, hi, row = _bad_bounds(sqp1.lo, sqp1.hi)
-    for q, Ax, lo_, hi_, why in ((sqp1.q, sqp1.A.data, lo, hi, f"first row {row}"),
-                                 (np.where(np.arange(solver.n) == 3, np.nan, sqp1.q), sqp1.A.data, sqp1.lo, sqp1.hi, "q has 1"),
-                                 (sqp1.q, np.where(np.arange(sqp1.A.nnz) == 5, np.inf, sqp1.A.data), sqp1.lo, sqp1.hi, "A has 1")):
+    for q, Ax, lo_, hi_, why in (
+        (sqp1.q, sqp1.A.data, lo, hi, f"first row {row}"),
+        (np.where(np.arange(solver.n) == 3, np.nan, sqp1.q), sqp1.A.data, sqp1.lo, sqp1.hi, "q has 1"),
+        (sqp1.q, np.where(np.arange(sqp1.A.nnz) == 5, np.inf, sqp1.A.data), sqp1.lo, sqp1.hi, "A has 1"),
+    ):
         bad = solver.solve(q, Ax, lo_, hi_)
         assert not bad.ok and bad.status.startswith("invalid data") and why in bad.status, bad.status
     good, fresh = solver.solve_qp(sqp1), SparseOSQPSolver(sqp1.P, sqp1.A, settings).solve_qp(sqp1)

@@ -13,15 +13,33 @@ from jismpc.errors import ConfigError
 
 
 def _sweep(tmp_path, *flags, out="region"):
-    return subprocess.run([sys.executable, "-m", "jismpc", "sweep", "--quiet", *flags, "--out", str(tmp_path / out)],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "jismpc", "sweep", "--quiet", *flags, "--out", str(tmp_path / out)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
 
 
 def test_a_two_gait_grid_writes_its_region(tmp_path):
     """Two gaits in the ideal loop (1-step plans), one more skipped for its stride: a record per gait, the
     grid and the command in region.json, a PNG heat map, each walked gait's run folder under gaits/."""
-    proc = _sweep(tmp_path, "--sim", "ideal", "--steps", "1", "--speeds", "0.1,0.2,0.5", "--step-durations", "1.0",
-                  "--single-support-fractions", "0.7", "--workers", "2")
+    proc = _sweep(
+        tmp_path,
+        "--sim",
+        "ideal",
+        "--steps",
+        "1",
+        "--speeds",
+        "0.1,0.2,0.5",
+        "--step-durations",
+        "1.0",
+        "--single-support-fractions",
+        "0.7",
+        "--workers",
+        "2",
+    )
     assert proc.returncode == 0, proc.stderr
     out = tmp_path / "region"
     region = json.loads((out / "region.json").read_text())
@@ -34,7 +52,9 @@ def test_a_two_gait_grid_writes_its_region(tmp_path):
     for v in (0.1, 0.2):
         g = gaits[(v, 1.0, 0.7)]
         assert g["stride"] == pytest.approx(v)
-        assert g["walked"] == (not g["fell"] and g["qp_failures"] == 0 and g["steps_completed"] == g["steps_planned"] == 1)
+        assert g["walked"] == (
+            not g["fell"] and g["qp_failures"] == 0 and g["steps_completed"] == g["steps_planned"] == 1
+        )
         assert g["status"] == ("walked" if g["walked"] else "fell" if g["fell"] else "not walked")
         assert set(g["iter_ms"]) == {"median", "p95", "max"} and g["max_zmp_violation_m"] >= 0
         summary = json.loads((out / g["run_dir"] / "summary.json").read_text())
@@ -71,8 +91,12 @@ BAD = [
 
 
 def test_the_sweeps_settings_reach_every_gait():
-    config = SweepConfig(speeds=(0.1, 0.2), step_durations=(1.0,), single_support_fractions=(0.7,),
-                         mpc={"prediction": "anchored", "w_feet": 1e3})
+    config = SweepConfig(
+        speeds=(0.1, 0.2),
+        step_durations=(1.0,),
+        single_support_fractions=(0.7,),
+        mpc={"prediction": "anchored", "w_feet": 1e3},
+    )
     walks = [config.walk_config(g) for g in config.gaits()]
     assert all(w.mpc_overrides == {"prediction": "anchored", "w_feet": 1e3} for w in walks) and len(walks) == 2
     with pytest.raises(ConfigError, match="mpc"):
@@ -94,10 +118,14 @@ def test_the_grid_is_the_issues_region():
     gaits = SweepConfig().gaits()
     assert len(gaits) == 84 and sum(not g["skipped"] for g in gaits) == 75
     assert all(g["stride"] <= 0.4 + 1e-9 for g in gaits if not g["skipped"])
-    for kwargs, name in ((dict(speeds=()), "speeds"), (dict(speeds=(0.1, float("nan"))), "speeds"),
-                         (dict(single_support_fractions=(1.5,)), "single_support_fractions"),
-                         (dict(steps=10**9), "steps"), (dict(controller="x"), "controller"),
-                         (dict(speeds=(0.1, 0.1000000001)), "same gait")):
+    for kwargs, name in (
+        (dict(speeds=()), "speeds"),
+        (dict(speeds=(0.1, float("nan"))), "speeds"),
+        (dict(single_support_fractions=(1.5,)), "single_support_fractions"),
+        (dict(steps=10**9), "steps"),
+        (dict(controller="x"), "controller"),
+        (dict(speeds=(0.1, 0.1000000001)), "same gait"),
+    ):
         with pytest.raises(ConfigError, match=name):
             SweepConfig(**kwargs)
 
@@ -106,10 +134,24 @@ def test_a_gait_that_raised_is_a_fall_and_the_worst_swing_is_the_worst():
     gait = SweepConfig().gaits()[1]
     record = _record(gait, dict(summary=None, row=dict(error="QPFailure: boom")))
     assert record["status"] == "fell" and record["fell"] and record["error"] == "QPFailure: boom"
-    swings = [dict(apex_m=0.05, apex_planned_m=0.06, height_at_land_m=0.002, touchdown_s=1.0, touchdown_delay_s=0.01,
-                   landing_error_m=0.003),
-              dict(apex_m=0.065, apex_planned_m=0.06, height_at_land_m=0.001, touchdown_s=None, touchdown_delay_s=None,
-                   landing_error_m=None)]
+    swings = [
+        dict(
+            apex_m=0.05,
+            apex_planned_m=0.06,
+            height_at_land_m=0.002,
+            touchdown_s=1.0,
+            touchdown_delay_s=0.01,
+            landing_error_m=0.003,
+        ),
+        dict(
+            apex_m=0.065,
+            apex_planned_m=0.06,
+            height_at_land_m=0.001,
+            touchdown_s=None,
+            touchdown_delay_s=None,
+            landing_error_m=None,
+        ),
+    ]
     worst = worst_swing(swings)
     assert worst["apex_error_m"] == pytest.approx(0.01) and worst["height_at_land_m"] == 0.002
     assert worst["touchdown_delay_s"] == 0.01 and worst["without_touchdown"] == 1 and worst["swings"] == 2

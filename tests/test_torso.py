@@ -32,13 +32,17 @@ def test_a_straight_plan_has_a_constant_heading_exactly():
 
 
 def test_a_turning_plan_heading_rises_a_step_at_a_time_between_the_feet():
-    plan = FootstepPlan.from_footsteps(GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX)
+    plan = FootstepPlan.from_footsteps(
+        GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX
+    )
     t = np.arange(-0.5, plan.duration + 0.5, 1e-3)
     psi = plan.heading_at(t)
     a, b = (plan.foot_references(foot, t)[3] for foot in ("left", "right"))
     circular = np.arctan2(np.sin(a) + np.sin(b), np.cos(a) + np.cos(b)) - plan.heading
     np.testing.assert_allclose(psi, circular, rtol=0, atol=1e-12)  # the feet's circular mean from the start's
-    assert np.all(psi >= np.minimum(a, b) - plan.heading - 1e-12) and np.all(psi <= np.maximum(a, b) - plan.heading + 1e-12)
+    assert np.all(psi >= np.minimum(a, b) - plan.heading - 1e-12) and np.all(
+        psi <= np.maximum(a, b) - plan.heading + 1e-12
+    )
     assert np.abs(np.diff(psi)).max() < 1e-3  # continuous: at most 0.3 rad/s on this 1 ms grid
     landed = plan.heading_at(np.array([s.t_land + 0.1 for s in plan.footsteps[2:]]))  # each double support
     # 0.1 rad a step; the first step (in place) turns none, the next and the closing one one foot each
@@ -55,7 +59,9 @@ def test_the_heading_rate_is_zero_on_a_straight_plan_and_the_heading_s_derivativ
     straight = FootstepPlan(GAITS["standard"].replace(steps=5), LEFT, RIGHT, *SOLE, zmp_box=BOX)
     t = np.linspace(-1.0, straight.duration + 1.0, 2001)
     np.testing.assert_array_equal(torso.heading_rates(straight.heading_at, t), np.zeros(t.size))
-    plan = FootstepPlan.from_footsteps(GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX)
+    plan = FootstepPlan.from_footsteps(
+        GAITS["standard"], repeat(LEFT, RIGHT, 0.1, 0.0, 0.1, steps=6), *SOLE, zmp_box=BOX
+    )
     t = np.arange(-0.5, plan.duration + 0.5, 1e-3)
     rate = torso.heading_rates(plan.heading_at, t)
     psi = plan.heading_at(t)

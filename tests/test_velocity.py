@@ -34,6 +34,7 @@ def standing_plan() -> FootstepPlan:
 
 # --- the planner ----------------------------------------------------------------------------------------
 
+
 def test_a_forward_command_walks_strides_of_vx_times_the_step_then_closes():
     prints = velocity.footprints(RIGHT, LEFT, Command(0.2), 1.0, STANCE, 3)
     assert [f.side for f in prints] == ["right", "left", "right", "left"]
@@ -45,8 +46,9 @@ def test_a_forward_command_walks_strides_of_vx_times_the_step_then_closes():
 def test_a_sidestep_leads_with_the_foot_on_its_side_the_other_closing_to_the_standing_width():
     """vy 0.05 m/s, 1 s steps: the left foot's steps move the frame 0.1 m left, the right foot's 0 (it closes)."""
     prints = velocity.footprints(LEFT, RIGHT, Command(0.0, 0.05), 1.0, STANCE, 3)  # the left foot first
-    np.testing.assert_allclose(xyyaw(prints), [[0, 0.1 + W, 0], [0, 0.1 - W, 0], [0, 0.2 + W, 0], [0, 0.2 - W, 0]],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        xyyaw(prints), [[0, 0.1 + W, 0], [0, 0.1 - W, 0], [0, 0.2 + W, 0], [0, 0.2 - W, 0]], atol=1e-12
+    )
     footsteps.check([LEFT, RIGHT, *prints], *SOLE)  # no crossing, no overlap: never narrower than standing
     prints = velocity.footprints(RIGHT, LEFT, Command(0.0, 0.05), 1.0, STANCE, 3)  # the trailing foot first
     np.testing.assert_allclose(xyyaw(prints), [[0, -W, 0], [0, 0.1 + W, 0], [0, 0.1 - W, 0]], atol=1e-12)
@@ -59,8 +61,9 @@ def test_a_turn_in_place_turns_the_frame_wz_times_the_step_about_the_feet_midpoi
     prints = velocity.footprints(RIGHT, LEFT, Command(0.0, 0.0, 0.3), 0.5, STANCE, 2)
     c, s = math.cos(0.15), math.sin(0.15)
     c2, s2 = math.cos(0.3), math.sin(0.3)
-    np.testing.assert_allclose(xyyaw(prints), [[W * s, -W * c, 0.15], [-W * s2, W * c2, 0.3], [W * s2, -W * c2, 0.3]],
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        xyyaw(prints), [[W * s, -W * c, 0.15], [-W * s2, W * c2, 0.3], [W * s2, -W * c2, 0.3]], atol=1e-12
+    )
 
 
 def test_a_walking_turn_follows_the_arc_of_the_command():
@@ -101,12 +104,15 @@ def test_limits_refuse_or_clamp_a_command_naming_the_component():
 
 # --- the re-plan ----------------------------------------------------------------------------------------
 
+
 def references(plan: FootstepPlan, times) -> dict:
     times = np.asarray(times, dtype=float)
     return plan._references(times) | {"ZMP reference": plan.zmp_reference(times)}
 
 
-@pytest.mark.parametrize("t", [3.3, 3.75, 4.0])  # mid-swing of step 2 (lifts at 3, lands at 3.7), double support, a lift
+@pytest.mark.parametrize(
+    "t", [3.3, 3.75, 4.0]
+)  # mid-swing of step 2 (lifts at 3, lands at 3.7), double support, a lift
 def test_a_replan_keeps_the_step_in_progress_and_the_references_continuous(t):
     plan = standing_plan()
     planner = VelocityPlanner(plan, preview=3.0)
@@ -134,7 +140,9 @@ def test_a_stop_closes_the_feet_and_a_stopped_walk_cannot_restart():
         planner.update(tk)
     planner.set(Command(), 3.3)
     last, close = plan.footprints[-2:]
-    assert plan.footstep_count == 4 and close.x == pytest.approx(last.x) and abs(close.y - last.y) == pytest.approx(2 * W)
+    assert (
+        plan.footstep_count == 4 and close.x == pytest.approx(last.x) and abs(close.y - last.y) == pytest.approx(2 * W)
+    )
     end = plan.duration
     assert not planner.update(5.0) and plan.duration == end  # a stop is not topped up
     with pytest.raises(ConfigError, match="stop is under way"):
@@ -249,8 +257,11 @@ def test_a_bad_schedule_file_is_one_error_naming_the_file_and_line(tmp_path, tex
 def test_a_schedule_whose_footprints_the_checks_refuse_names_the_time_and_the_row():
     """Soles 0.19 m wide 0.2 m apart: turning in place 0.4 rad a step makes them overlap; the plan is unchanged."""
     plan = FootstepPlan.from_footsteps(GAIT.replace(steps=0), [RIGHT, LEFT], 0.2, 0.19, zmp_box=(0.1, 0.1))
-    with pytest.raises(ConfigError, match=r"^velocity_schedule: at t = 0 s, following the row \(0, 0, 0, 0.4\): "
-                                          r"footsteps\[3\] \(step 2 of 5, left\): the sole overlaps"):
+    with pytest.raises(
+        ConfigError,
+        match=r"^velocity_schedule: at t = 0 s, following the row \(0, 0, 0, 0.4\): "
+        r"footsteps\[3\] \(step 2 of 5, left\): the sole overlaps",
+    ):
         velocity.dry_run(Schedule.of([(0, 0, 0, 0.4), (3, 0, 0, 0)]), plan, 0.01)
     assert plan.footstep_count == 0
 
@@ -266,19 +277,35 @@ def test_a_walk_config_checks_its_schedule_against_the_limits_and_other_sources(
         WalkConfig(velocity_schedule=[(0, 0.2, 0, 0), (3, 0, 0, 0)], gait_overrides={"steps": 4})
 
 
-@pytest.mark.parametrize("text,needle", [("0 0.2 0 0\n", "the last row must be the stop"),
-                                         ("0 0.9 0 0\n5 0 0 0\n", "vx = 0.9 m/s"), (None, "no velocity schedule at")])
+@pytest.mark.parametrize(
+    "text,needle",
+    [
+        ("0 0.2 0 0\n", "the last row must be the stop"),
+        ("0 0.9 0 0\n5 0 0 0\n", "vx = 0.9 m/s"),
+        (None, "no velocity schedule at"),
+    ],
+)
 def test_cli_a_bad_schedule_is_one_line_and_exit_2(tmp_path, text, needle):
     if text is not None:
         (tmp_path / "s.csv").write_text(text)
     out = tmp_path / "run"
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--velocity-schedule", "s.csv", "--sim", "ideal",
-                           "--out", str(out)], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "walk", "--velocity-schedule", "s.csv", "--sim", "ideal", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     lines = [line for line in proc.stderr.splitlines() if line.strip()]
     assert proc.returncode == 2 and len(lines) == 1 and lines[0].startswith("jismpc: error:"), proc.stderr
     assert needle in lines[0] and "Traceback" not in proc.stderr and not out.exists()
-    proc = subprocess.run([sys.executable, "-m", "jismpc", "walk", "--velocity-schedule", "s.csv", "--steps", "3"],
-                          capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "walk", "--velocity-schedule", "s.csv", "--steps", "3"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "--steps: the velocity schedule" in proc.stderr
 
 
@@ -297,8 +324,9 @@ def check_turn_walk(summary, tol: float) -> None:
     assert not summary["fell"] and summary["qp_failures"] == 0
     assert summary["steps_completed"] == summary["steps_planned"] == 5
     expected = velocity.dry_run(Schedule.of(TURN), velocity_plan(Robot("g1"), GAIT), 0.01)
-    np.testing.assert_allclose(np.array([f[:3] for f in summary["footsteps_planned"]]),
-                               xyyaw(expected.footprints), atol=1e-9)  # the re-planned footprints, as walked
+    np.testing.assert_allclose(
+        np.array([f[:3] for f in summary["footsteps_planned"]]), xyyaw(expected.footprints), atol=1e-9
+    )  # the re-planned footprints, as walked
     mid = (xyyaw(expected.footprints[-2:])[:, :2]).mean(axis=0) - (xyyaw(expected.footprints[:2])[:, :2]).mean(axis=0)
     np.testing.assert_allclose([*mid, expected.footprints[-1].yaw], TURN_END, atol=1e-9)  # the integrated command
     e = summary["final_base_pose_error"]

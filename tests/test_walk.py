@@ -36,8 +36,21 @@ def test_short_walk_in_dart(tmp_path, robot):
     # the files a user loads
     assert json.loads((tmp_path / "summary.json").read_text())["steps_completed"] == 2
     header = (tmp_path / "log.csv").read_text().splitlines()[0].split(",")
-    for column in ("t", "base_x", "zmp_x", "zmp_min_x", "feasibility_margin", "qp_status", "iter_ms",
-                   "ms_linearize", "ms_assemble", "ms_solve", "ms_other", "left_sole_z", "right_sole_z_ref"):
+    for column in (
+        "t",
+        "base_x",
+        "zmp_x",
+        "zmp_min_x",
+        "feasibility_margin",
+        "qp_status",
+        "iter_ms",
+        "ms_linearize",
+        "ms_assemble",
+        "ms_solve",
+        "ms_other",
+        "left_sole_z",
+        "right_sole_z_ref",
+    ):
         assert column in header
     # the step's parts, as timed inside it, add up to less than the step timed around it
     parts = np.array([result.log[f"ms_{p}"] for p in ("linearize", "assemble", "solve", "other")])
@@ -49,8 +62,12 @@ def test_short_walk_in_dart(tmp_path, robot):
     posture = s["posture"]  # as upright as the log says: the pelvis tilt is the angle of its z axis to vertical
     tilt = np.arccos(np.cos(result.log["base_roll"]) * np.cos(result.log["base_pitch"]))
     assert posture["pelvis_tilt_max_rad"] == pytest.approx(tilt.max()) and posture["pelvis_tilt_max_rad"] < 0.5
-    assert 0 < posture["torso_error_rad"]["rms"] <= posture["torso_error_rad"]["max"] == pytest.approx(
-        max(result.log["torso_err_rad"]))
+    assert (
+        0
+        < posture["torso_error_rad"]["rms"]
+        <= posture["torso_error_rad"]["max"]
+        == pytest.approx(max(result.log["torso_err_rad"]))
+    )
     z = posture["com_height_m"]
     assert z["min"] == min(result.log["com_z"]) and abs(z["target"] - s["gait"]["com_height"]) < 1e-12
     for r in s["swings"]:
@@ -213,8 +230,14 @@ def test_result_files_are_strict_json(tmp_path):
     def refuse(constant):
         raise AssertionError(f"non-standard JSON constant {constant}")
 
-    obj = dict(a=float("nan"), b=[np.float64(np.inf), 1.5, np.int64(3)], c=dict(d=-np.inf, e=(np.float32(0.5),)),
-               f="x", g=None, h=True)
+    obj = dict(
+        a=float("nan"),
+        b=[np.float64(np.inf), 1.5, np.int64(3)],
+        c=dict(d=-np.inf, e=(np.float32(0.5),)),
+        f="x",
+        g=None,
+        h=True,
+    )
     write_json(tmp_path / "x.json", obj)
     loaded = json.loads((tmp_path / "x.json").read_text(), parse_constant=refuse)
     assert loaded == dict(a=None, b=[None, 1.5, 3], c=dict(d=None, e=[0.5]), f="x", g=None, h=True)

@@ -34,9 +34,12 @@ def zmp_gap():
 
 @pytest.mark.parametrize("zmp_height, bound_mm", [("constant", None), ("varying", 1.0)])
 def test_only_the_model_gap_remains_in_the_ideal_loop(zmp_gap, zmp_height, bound_mm):
-    config = WalkConfig(gait_overrides=dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=3),
-                        simulator="ideal", kalman=False,
-                        mpc_overrides={"qp_solver": "daqp", "prediction": "anchored", "zmp_height": zmp_height})
+    config = WalkConfig(
+        gait_overrides=dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=3),
+        simulator="ideal",
+        kalman=False,
+        mpc_overrides={"qp_solver": "daqp", "prediction": "anchored", "zmp_height": zmp_height},
+    )
     rows, contacts, fell, timings = zmp_gap.record(Robot("g1"), config, t_end=1.6)
     assert not fell and len(rows) == 160 and set(timings) >= {"linearize", "assemble", "solve", "other"}
     walking = rows[60:]  # from 0.6 s: the first step's single support and on

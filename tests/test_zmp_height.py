@@ -31,7 +31,10 @@ def _rollout(robot, seed: int):
     rng = np.random.default_rng(seed)
     w = 0.5 * rng.standard_normal((C, robot.nv))
     qs, vs = np.empty((C, robot.nq)), np.empty((C, robot.nv))
-    qs[0], vs[0] = pin.integrate(robot.model, robot.q0, 0.05 * rng.standard_normal(robot.nv)), 0.3 * rng.standard_normal(robot.nv)
+    qs[0], vs[0] = (
+        pin.integrate(robot.model, robot.q0, 0.05 * rng.standard_normal(robot.nv)),
+        0.3 * rng.standard_normal(robot.nv),
+    )
     for i in range(C - 1):
         qs[i + 1] = pin.integrate(robot.model, qs[i], vs[i] * DELTA + w[i] * DELTA**2 / 2)
         vs[i + 1] = vs[i] + w[i] * DELTA
@@ -46,15 +49,22 @@ def _gains(robot):
 def _exact(robot, c, c_dd, l_dot):
     """The ZMP (2,) of a CoM at c with acceleration c_dd and angular-momentum rate l_dot (ideal.motion_zmp's)."""
     f_z = robot.mass * (GRAVITY + c_dd[2])
-    return np.array([c[0] - (c[2] * robot.mass * c_dd[0] + l_dot[1]) / f_z,
-                     c[1] - (c[2] * robot.mass * c_dd[1] - l_dot[0]) / f_z])
+    return np.array(
+        [c[0] - (c[2] * robot.mass * c_dd[0] + l_dot[1]) / f_z, c[1] - (c[2] * robot.mass * c_dd[1] - l_dot[0]) / f_z]
+    )
 
 
 def _linear(terms, i, c, c_dd, l_dot):
     """The rows' ZMP at node i: x_c + k_acc xddot + k_z z + k_zdd zddot + k_l ldot + k_0."""
     l = np.array([l_dot[1], l_dot[0]])
-    return (c[:2] + terms.k_acc[:, i] * c_dd[:2] + terms.k_z[:, i] * c[2] + terms.k_zdd[:, i] * c_dd[2]
-            + terms.k_l[:, i] * l + terms.k_0[:, i])
+    return (
+        c[:2]
+        + terms.k_acc[:, i] * c_dd[:2]
+        + terms.k_z[:, i] * c[2]
+        + terms.k_zdd[:, i] * c_dd[2]
+        + terms.k_l[:, i] * l
+        + terms.k_0[:, i]
+    )
 
 
 def test_terms_are_the_motion_zmp_on_the_auxiliary_trajectory_and_second_order_off_it(robot):
@@ -112,14 +122,22 @@ def test_varying_height_predicts_the_ideal_loops_zmp_where_the_papers_rows_miss_
     rows miss it by more than 3 mm."""
     worst = {}
     for zmp_height in ("varying", "constant"):
-        config = WalkConfig(robot="g1", gait="long-step", simulator="ideal", mpc_overrides={"zmp_height": zmp_height},
-                            gait_overrides={"steps": 2}, gait_tuning=False)
+        config = WalkConfig(
+            robot="g1",
+            gait="long-step",
+            simulator="ideal",
+            mpc_overrides={"zmp_height": zmp_height},
+            gait_overrides={"steps": 2},
+            gait_tuning=False,
+        )
         result = walk(config, out_dir=tmp_path / zmp_height)
         assert result.summary["steps_completed"] == 2 and result.summary["qp_failures"] == 0, result.summary
         assert result.summary["zmp_height"] == zmp_height
         with open(tmp_path / zmp_height / "log.csv") as f:
             rows = [r for r in csv.DictReader(f) if r["zmp_x"] not in ("", "nan")]
-        worst[zmp_height] = max(np.hypot(float(r["zmp_x"]) - float(r["zmp_pred_x"]),
-                                         float(r["zmp_y"]) - float(r["zmp_pred_y"])) for r in rows)
+        worst[zmp_height] = max(
+            np.hypot(float(r["zmp_x"]) - float(r["zmp_pred_x"]), float(r["zmp_y"]) - float(r["zmp_pred_y"]))
+            for r in rows
+        )
     assert worst["varying"] < 1.5e-3, worst
     assert worst["constant"] > 3e-3, worst

@@ -37,7 +37,9 @@ def push(text: str):
     try:
         values = [float(p) for p in parts]
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers in ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]], got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected numbers in ANGLE_DEG,FORCE_N[,TIME_S[,DURATION_S]], got {text!r}"
+        ) from None
     keys = ("angle_deg", "force_n", "time_s", "duration_s")
     try:
         return Push(**dict(zip(keys, values)))
@@ -54,7 +56,7 @@ def json_object(text: str) -> dict:
     except (ValueError, RecursionError) as exc:
         raise argparse.ArgumentTypeError(f"expected a JSON object, got {text!r} ({exc})") from None
     if not isinstance(value, dict):
-        raise argparse.ArgumentTypeError(f"expected a JSON object {{\"name\": value, ...}}, got {text!r}")
+        raise argparse.ArgumentTypeError(f'expected a JSON object {{"name": value, ...}}, got {text!r}')
     return value
 
 

@@ -73,28 +73,41 @@ class CampaignConfig:
     after_push_s: float = 4.0  # the plan lasts at least time_s + after_push_s
 
     def __post_init__(self):
-        object.__setattr__(self, "robot", canonical(self.robot))  # a name, or a custom RobotPreset (jismpc.model.presets)
+        object.__setattr__(
+            self, "robot", canonical(self.robot)
+        )  # a name, or a custom RobotPreset (jismpc.model.presets)
         if not isinstance(self.controllers, tuple) or not self.controllers:
-            raise ConfigError(f"controllers: expected a non-empty tuple from {list(CONTROLLERS)}, got {self.controllers!r}")
+            raise ConfigError(
+                f"controllers: expected a non-empty tuple from {list(CONTROLLERS)}, got {self.controllers!r}"
+            )
         bad = [c for c in self.controllers if c not in CONTROLLERS]
         if bad or len(set(self.controllers)) != len(self.controllers):
             raise ConfigError(f"controllers: {list(self.controllers)} must be distinct names from {list(CONTROLLERS)}")
-        if isinstance(self.directions, bool) or not isinstance(self.directions, numbers.Integral) or self.directions < 1:
+        if (
+            isinstance(self.directions, bool)
+            or not isinstance(self.directions, numbers.Integral)
+            or self.directions < 1
+        ):
             raise ConfigError(f"directions: expected an integer >= 1, got {self.directions!r}")
         if not isinstance(self.forces, tuple) or not self.forces or not all(_is_real(f) and f > 0 for f in self.forces):
             raise ConfigError(f"forces: expected a non-empty tuple of finite forces > 0 N, got {self.forces!r}")
         if any(b <= a for a, b in zip(self.forces, self.forces[1:])):
             raise ConfigError(f"forces: must be strictly increasing, got {self.forces!r}")
-        for name, lo, strict in (("time_s", 0.0, False), ("duration_s", 0.0, True), ("speed", 0.0, False),
-                                 ("after_push_s", 0.0, True)):
+        for name, lo, strict in (
+            ("time_s", 0.0, False),
+            ("duration_s", 0.0, True),
+            ("speed", 0.0, False),
+            ("after_push_s", 0.0, True),
+        ):
             value = getattr(self, name)
             if not _is_real(value) or value < lo or (strict and value == lo):
                 raise ConfigError(f"{name}: expected a finite number {'>' if strict else '>='} {lo}, got {value!r}")
         if self.mode not in MODES:
             raise ConfigError(f"mode: unknown {self.mode!r}; valid: {list(MODES)}")
         if self.duration_s >= self.after_push_s:
-            raise ConfigError(f"duration_s: the push ({self.duration_s} s) must end within after_push_s "
-                              f"({self.after_push_s} s)")
+            raise ConfigError(
+                f"duration_s: the push ({self.duration_s} s) must end within after_push_s ({self.after_push_s} s)"
+            )
         bounds.DIRECTIONS.check("directions", self.directions)
         bounds.SPEED.check("speed", self.speed)
         bounds.PUSH_DURATION.check("duration_s", self.duration_s)
@@ -138,9 +151,14 @@ class PushJob:
     def walk_config(self) -> WalkConfig:
         from jismpc.sim.dart import Push
 
-        return WalkConfig(robot=self.robot, gait=PUSH_GAIT, gait_overrides=dict(speed=self.speed, steps=self.steps),
-                          controller=self.controller, diagnose_failure=False,  # survival only: no time on why
-                          push=Push(self.angle_deg, self.force_n, time_s=self.time_s, duration_s=self.duration_s))
+        return WalkConfig(
+            robot=self.robot,
+            gait=PUSH_GAIT,
+            gait_overrides=dict(speed=self.speed, steps=self.steps),
+            controller=self.controller,
+            diagnose_failure=False,  # survival only: no time on why
+            push=Push(self.angle_deg, self.force_n, time_s=self.time_s, duration_s=self.duration_s),
+        )
 
 
 def run_push(job: PushJob) -> dict:
@@ -148,10 +166,25 @@ def run_push(job: PushJob) -> dict:
     try:
         s = walk(job.walk_config()).summary
     except JisMpcError as exc:
-        return dict(fell=True, error=f"{type(exc).__name__}: {exc}", sim_time_s=None, wall_time_s=None,
-                    steps_completed=None, steps_planned=job.steps, qp_failures=None, max_zmp_violation_m=None)
-    keys = ("fell", "sim_time_s", "wall_time_s", "steps_completed", "steps_planned", "qp_failures",
-            "max_zmp_violation_m")
+        return dict(
+            fell=True,
+            error=f"{type(exc).__name__}: {exc}",
+            sim_time_s=None,
+            wall_time_s=None,
+            steps_completed=None,
+            steps_planned=job.steps,
+            qp_failures=None,
+            max_zmp_violation_m=None,
+        )
+    keys = (
+        "fell",
+        "sim_time_s",
+        "wall_time_s",
+        "steps_completed",
+        "steps_planned",
+        "qp_failures",
+        "max_zmp_violation_m",
+    )
     return {k: s[k] for k in keys} | dict(error=None)
 
 
@@ -231,16 +264,23 @@ def direction_entry(angle_deg: float, search: ForceSearch) -> dict:
     """One direction's answer, self-describing: the angle, the side, the largest survived force (None where
     the robot fell already at the smallest force tried) and the smallest that toppled it (None: none did)."""
     survived = search.largest_survived
-    return dict(angle_deg=float(angle_deg), comes_from=side(angle_deg), largest_survived_n=survived,
-                fell_at_smallest_force=survived is None and 0 in search.outcomes and not search.outcomes[0],
-                smallest_failed_n=search.smallest_failed, survived_every_force=search.smallest_failed is None
-                and search.done, runs=len(search.outcomes), searched=search.done)
+    return dict(
+        angle_deg=float(angle_deg),
+        comes_from=side(angle_deg),
+        largest_survived_n=survived,
+        fell_at_smallest_force=survived is None and 0 in search.outcomes and not search.outcomes[0],
+        smallest_failed_n=search.smallest_failed,
+        survived_every_force=search.smallest_failed is None and search.done,
+        runs=len(search.outcomes),
+        searched=search.done,
+    )
 
 
 def describe_directions(result: dict) -> str:
     """The campaign's answer as a table, a row per direction, a column per controller: the largest force
     survived (N), "fell at F" where the smallest force F tried toppled the robot, ">= F" where it survived every
     force and "?" where the search did not finish."""
+
     def cell(e: dict) -> str:
         if not e["searched"]:
             return "?"
@@ -252,12 +292,16 @@ def describe_directions(result: dict) -> str:
     names = {"jis": "JIS-MPC", "is": "IS-MPC"}
     columns = {c: [cell(e) for e in result["directions"][c]] for c in controllers}
     widths = {c: max(len(names.get(c, c)), *map(len, columns[c])) for c in controllers}
-    lines = ["largest push survived (N) by the direction it comes from (0 deg = front, counter-clockwise):",
-             f"{'angle':>9s}  {'from':<11s}" + "".join(f"  {names.get(c, c):>{widths[c]}s}" for c in controllers)]
+    lines = [
+        "largest push survived (N) by the direction it comes from (0 deg = front, counter-clockwise):",
+        f"{'angle':>9s}  {'from':<11s}" + "".join(f"  {names.get(c, c):>{widths[c]}s}" for c in controllers),
+    ]
     for d, angle in enumerate(result["directions_deg"]):
         entry = result["directions"][controllers[0]][d]
-        lines.append(f"{angle:>5g} deg  {entry['comes_from']:<11s}"
-                     + "".join(f"  {columns[c][d]:>{widths[c]}s}" for c in controllers))
+        lines.append(
+            f"{angle:>5g} deg  {entry['comes_from']:<11s}"
+            + "".join(f"  {columns[c][d]:>{widths[c]}s}" for c in controllers)
+        )
     return "\n".join(lines)
 
 
@@ -267,6 +311,7 @@ def max_runs(n_forces: int, mode: str) -> int:
 
 
 # --- parallel jobs -------------------------------------------------------------------
+
 
 def _check_executor(executor: str, workers: int | None, scheduler: str | None) -> None:
     if executor not in EXECUTORS:
@@ -302,13 +347,17 @@ def _terminate(pool: ProcessPoolExecutor) -> None:
 
 
 @contextmanager
-def job_pool(executor: str = "process", workers: int | None = None,
-             scheduler: str | None = None) -> Iterator[tuple[Callable, Callable]]:
+def job_pool(
+    executor: str = "process", workers: int | None = None, scheduler: str | None = None
+) -> Iterator[tuple[Callable, Callable]]:
     """(submit(fn, arg) -> future, wait_first(futures) -> done set) on processes or Dask."""
     _check_executor(executor, workers, scheduler)
     if executor == "process":
-        pool = ProcessPoolExecutor(max_workers=workers or default_workers(),
-                                   mp_context=multiprocessing.get_context("spawn"), initializer=_worker_init)
+        pool = ProcessPoolExecutor(
+            max_workers=workers or default_workers(),
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_init,
+        )
         try:
             yield pool.submit, lambda fs: wait_futures(fs, return_when=FIRST_COMPLETED).done
         except BaseException:  # an interrupt (or an error): stop the running walks now, not when they end
@@ -322,20 +371,33 @@ def job_pool(executor: str = "process", workers: int | None = None,
         from dask.distributed import wait as wait_dask
     except ImportError:
         raise ConfigError("executor: 'dask' needs dask.distributed (pip install 'dask[distributed]')") from None
-    cluster = None if scheduler else LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1,
-                                                  processes=True, dashboard_address=None)
+    cluster = (
+        None
+        if scheduler
+        else LocalCluster(
+            n_workers=workers or default_workers(), threads_per_worker=1, processes=True, dashboard_address=None
+        )
+    )
     client = Client(scheduler or cluster)
     try:
-        yield (lambda fn, arg: client.submit(fn, arg, pure=False),
-               lambda fs: wait_dask(list(fs), return_when="FIRST_COMPLETED").done)
+        yield (
+            lambda fn, arg: client.submit(fn, arg, pure=False),
+            lambda fs: wait_dask(list(fs), return_when="FIRST_COMPLETED").done,
+        )
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
 
 
-def run_jobs(fn: Callable[[Any], Any], jobs: Iterable, on_result: Callable[[Any, Any], Iterable],
-             executor: str = "process", workers: int | None = None, scheduler: str | None = None) -> None:
+def run_jobs(
+    fn: Callable[[Any], Any],
+    jobs: Iterable,
+    on_result: Callable[[Any, Any], Iterable],
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+) -> None:
     """Run ``fn`` on every job; ``on_result(job, result)`` returns follow-up jobs to run too."""
     with job_pool(executor, workers, scheduler) as (submit, wait_first):
         pending = {submit(fn, job): job for job in jobs}
@@ -345,7 +407,9 @@ def run_jobs(fn: Callable[[Any], Any], jobs: Iterable, on_result: Callable[[Any,
                 try:
                     result = future.result()
                 except BrokenProcessPool:  # a worker killed from outside (a signal to the process group, OOM)
-                    raise JisMpcError("a worker process died (killed from outside?); the runs so far are lost") from None
+                    raise JisMpcError(
+                        "a worker process died (killed from outside?); the runs so far are lost"
+                    ) from None
                 for new in on_result(job, result):
                     pending[submit(fn, new)] = new
 
@@ -366,8 +430,10 @@ class Progress:
         elapsed = time.perf_counter() - self._t0
         remaining = max(self.total - self.done, 0)
         eta = elapsed / self.done * remaining
-        sys.stderr.write(f"{self.label} {self.done}/{'' if self.exact else '<='}{self.total} runs, {_clock(elapsed)} elapsed, "
-                         f"ETA {_clock(eta)}: {message}\n")
+        sys.stderr.write(
+            f"{self.label} {self.done}/{'' if self.exact else '<='}{self.total} runs, {_clock(elapsed)} elapsed, "
+            f"ETA {_clock(eta)}: {message}\n"
+        )
         sys.stderr.flush()
 
 
@@ -378,9 +444,16 @@ def _clock(seconds: float) -> str:
 
 # --- the campaign ----------------------------------------------------------------------
 
-def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = None, quiet: bool = False,
-                 executor: str = "process", scheduler: str | None = None,
-                 runner: Callable[[PushJob], dict] = run_push) -> dict:
+
+def run_campaign(
+    config: CampaignConfig,
+    out_dir: Path,
+    workers: int | None = None,
+    quiet: bool = False,
+    executor: str = "process",
+    scheduler: str | None = None,
+    runner: Callable[[PushJob], dict] = run_push,
+) -> dict:
     """Run the campaign, write ``campaign.json`` and ``radial.png`` into ``out_dir``, return the json."""
     if not isinstance(config, CampaignConfig):
         raise ConfigError(f"config: expected a CampaignConfig, got {type(config).__name__}")
@@ -389,17 +462,36 @@ def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = No
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"out_dir: {out_dir} exists and is not a folder")
     steps = config.gait().steps
-    searches = {(c, d): ForceSearch(config.forces, config.mode) for c in config.controllers
-                for d in range(config.directions)}
-    progress = Progress(f"push campaign ({config.mode})", len(searches) * max_runs(len(config.forces), config.mode),
-                        quiet, exact=config.mode == "grid")
+    searches = {
+        (c, d): ForceSearch(config.forces, config.mode) for c in config.controllers for d in range(config.directions)
+    }
+    progress = Progress(
+        f"push campaign ({config.mode})",
+        len(searches) * max_runs(len(config.forces), config.mode),
+        quiet,
+        exact=config.mode == "grid",
+    )
     runs: list[dict] = []
 
     def jobs_of(key: tuple[str, int]) -> list[tuple[tuple[str, int], int, PushJob]]:
         controller, d = key
-        return [(key, i, PushJob(config.robot, controller, config.directions_deg[d], float(config.forces[i]),
-                                 config.time_s, config.duration_s, config.speed, steps))
-                for i in searches[key].next_indices()]
+        return [
+            (
+                key,
+                i,
+                PushJob(
+                    config.robot,
+                    controller,
+                    config.directions_deg[d],
+                    float(config.forces[i]),
+                    config.time_s,
+                    config.duration_s,
+                    config.speed,
+                    steps,
+                ),
+            )
+            for i in searches[key].next_indices()
+        ]
 
     def on_result(item, result: dict) -> list:
         key, i, job = item
@@ -407,36 +499,53 @@ def run_campaign(config: CampaignConfig, out_dir: Path, workers: int | None = No
         searches[key].report(i, survived)
         t_end = result["sim_time_s"]
         before = bool(result["fell"] and t_end is not None and t_end <= job.time_s + 1e-9)
-        runs.append(asdict(job) | dict(robot=robot_name(job.robot)) | result | dict(survived=survived, fell_before_push=before))
-        progress.tick(f"{job.controller} from {job.angle_deg:g} deg, {job.force_n:g} N: "
-                      f"{'survived' if survived else 'fell'}")
+        runs.append(
+            asdict(job) | dict(robot=robot_name(job.robot)) | result | dict(survived=survived, fell_before_push=before)
+        )
+        progress.tick(
+            f"{job.controller} from {job.angle_deg:g} deg, {job.force_n:g} N: {'survived' if survived else 'fell'}"
+        )
         return jobs_of(key)
 
     t0 = time.perf_counter()
 
     def table(interrupted: bool) -> dict:
         return dict(
-            directions_deg=config.directions_deg, forces_n=[float(f) for f in config.forces],
+            directions_deg=config.directions_deg,
+            forces_n=[float(f) for f in config.forces],
             max_force_n={c: [searches[(c, d)].max_force for d in range(config.directions)] for c in config.controllers},
-            directions={c: [direction_entry(config.directions_deg[d], searches[(c, d)]) for d in range(config.directions)]
-                        for c in config.controllers},
+            directions={
+                c: [direction_entry(config.directions_deg[d], searches[(c, d)]) for d in range(config.directions)]
+                for c in config.controllers
+            },
             runs=sorted(runs, key=lambda r: (r["controller"], r["angle_deg"], r["force_n"])),
-            wall_time_s=time.perf_counter() - t0, interrupted=interrupted,
+            wall_time_s=time.perf_counter() - t0,
+            interrupted=interrupted,
             config=asdict(config) | dict(robot=robot_name(config.robot), steps=steps, gait=PUSH_GAIT),
             robot_preset=preset_record(preset_of(config.robot)),
         )
 
     out_dir.mkdir(parents=True, exist_ok=True)
     try:
-        run_jobs(partial(_run_item, runner), [item for key in searches for item in jobs_of(key)], on_result,
-                 executor=executor, workers=workers, scheduler=scheduler)
+        run_jobs(
+            partial(_run_item, runner),
+            [item for key in searches for item in jobs_of(key)],
+            on_result,
+            executor=executor,
+            workers=workers,
+            scheduler=scheduler,
+        )
     except KeyboardInterrupt:  # the runs so far (max_force_n: of the searches as they stood), then pass it on
         write_json(out_dir / "campaign.json", table(interrupted=True))
         raise
     result = table(interrupted=False)
     write_json(out_dir / "campaign.json", result)
-    plot_radial(result, out_dir / "radial.png", title=f"{config.robot}: largest push survived ({config.duration_s:g} s"
-                                                      f" at t = {config.time_s:g} s, {config.speed:g} m/s)")
+    plot_radial(
+        result,
+        out_dir / "radial.png",
+        title=f"{config.robot}: largest push survived ({config.duration_s:g} s"
+        f" at t = {config.time_s:g} s, {config.speed:g} m/s)",
+    )
     return result
 
 

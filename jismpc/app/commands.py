@@ -13,8 +13,13 @@ EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def _gait_overrides(args) -> dict:
-    names = {"speed": "speed", "step_duration": "step_duration", "single_support": "single_support",
-             "steps": "steps", "com_height": "com_height"}
+    names = {
+        "speed": "speed",
+        "step_duration": "step_duration",
+        "single_support": "single_support",
+        "steps": "steps",
+        "com_height": "com_height",
+    }
     return {field: getattr(args, arg) for arg, field in names.items() if getattr(args, arg, None) is not None}
 
 
@@ -29,10 +34,14 @@ def _footsteps(args):
             if value is not None:
                 raise ConfigError(f"{flag}: the velocity schedule (--velocity-schedule) sets the steps and strides")
     if args.steps is not None and (path is not None or args.to is not None):
-        raise ConfigError(f"--steps: {'the plan file (--footsteps)' if path is not None else 'the target (--to)'} "
-                          f"sets the number of steps")
+        raise ConfigError(
+            f"--steps: {'the plan file (--footsteps)' if path is not None else 'the target (--to)'} "
+            f"sets the number of steps"
+        )
     if args.speed is not None and (path is not None or args.step is not None):
-        raise ConfigError(f"--speed: {'the plan file (--footsteps)' if path is not None else '--step'} sets the strides")
+        raise ConfigError(
+            f"--speed: {'the plan file (--footsteps)' if path is not None else '--step'} sets the strides"
+        )
     return src
 
 
@@ -80,11 +89,21 @@ def cmd_walk(args) -> int:
         raise ConfigError("--track: JIS-MPC's option; the IS-MPC baseline tracks the ZMP box's center")
     if args.deadline_ms and args.controller != "jis":
         raise ConfigError("--deadline-ms: JIS-MPC's option; the IS-MPC baseline has no deadline")
-    config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
-                        controller=args.controller, joint_limits=not args.no_joint_limits, track=args.track,
-                        push=args.push, mpc_overrides=mpc, simulator=args.sim, gait_tuning=not args.no_gait_tuning,
-                        footsteps=_footsteps(args),  # a footstep list checked against the robot here, before any file
-                        deadline_ms=args.deadline_ms, velocity_schedule=args.velocity_schedule)
+    config = WalkConfig(
+        robot=args.robot,
+        gait=args.gait,
+        gait_overrides=_gait_overrides(args),
+        controller=args.controller,
+        joint_limits=not args.no_joint_limits,
+        track=args.track,
+        push=args.push,
+        mpc_overrides=mpc,
+        simulator=args.sim,
+        gait_tuning=not args.no_gait_tuning,
+        footsteps=_footsteps(args),  # a footstep list checked against the robot here, before any file
+        deadline_ms=args.deadline_ms,
+        velocity_schedule=args.velocity_schedule,
+    )
     with _run_folder(args, "walk") as folder:
         bar = Progress(not args.quiet, f"{config.robot} {config.gait}")
         with _live_view(args.view, config.robot) as view:
@@ -99,18 +118,24 @@ def cmd_walk(args) -> int:
             write_snapshots(folder.work)
     out = folder.target
     s = result.summary
-    print(f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, "
-          f"{s['sim_time_s']:.2f} s simulated, QP failures {s['qp_failures']}, "
-          f"iteration {s['iter_ms']['median']:.1f} ms median ({s['over_budget_steps']} over 8 ms), max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm")
+    print(
+        f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, "
+        f"{s['sim_time_s']:.2f} s simulated, QP failures {s['qp_failures']}, "
+        f"iteration {s['iter_ms']['median']:.1f} ms median ({s['over_budget_steps']} over 8 ms), max ZMP violation {1e3 * s['max_zmp_violation_m']:.1f} mm"
+    )
     if swings := describe(s["swings"]):
         print(swings)
     print(_describe_posture(s["posture"]))
     e = s["final_base_pose_error"]
-    print(f"final base pose: {100 * e['position_m']:.1f} cm and {e['yaw_rad']:+.3f} rad from where the plan leaves it "
-          f"({s['footsteps']['text']})")
+    print(
+        f"final base pose: {100 * e['position_m']:.1f} cm and {e['yaw_rad']:+.3f} rad from where the plan leaves it "
+        f"({s['footsteps']['text']})"
+    )
     if tuning := s["gait_tuning"]:
         settings = ", ".join(f"{k} {v}" for part in ("gait", "mpc") for k, v in tuning[part].items())
-        print(f"gait tuning of {s['robot']}'s {config.gait} (docs/limitations.md; --no-gait-tuning drops it): {settings}")
+        print(
+            f"gait tuning of {s['robot']}'s {config.gait} (docs/limitations.md; --no-gait-tuning drops it): {settings}"
+        )
     if failure := s["first_qp_failure"]:
         print(_describe_failure(failure))
     print(f"results in {out}/ (summary.json, log.csv, *.png{', replay.html' if not args.no_replay else ''})")
@@ -139,8 +164,10 @@ def walk_exit_status(summary: dict) -> int:
 
 def _describe_posture(p: dict) -> str:
     torso, z = p["torso_error_rad"], p["com_height_m"]
-    return (f"posture: torso error {torso['rms']:.2f} rad RMS (max {torso['max']:.2f}), pelvis tilt up to "
-            f"{p['pelvis_tilt_max_rad']:.2f} rad, CoM height {z['min']:.3f}-{z['max']:.3f} m (target {z['target']:.3f})")
+    return (
+        f"posture: torso error {torso['rms']:.2f} rad RMS (max {torso['max']:.2f}), pelvis tilt up to "
+        f"{p['pelvis_tilt_max_rad']:.2f} rad, CoM height {z['min']:.3f}-{z['max']:.3f} m (target {z['target']:.3f})"
+    )
 
 
 def _describe_failure(failure: dict) -> str:
@@ -156,8 +183,13 @@ def cmd_plan(args) -> int:
     from jismpc.app.run import WalkConfig, make_plan
     from jismpc.model.robot import Robot
 
-    config = WalkConfig(robot=args.robot, gait=args.gait, gait_overrides=_gait_overrides(args),
-                        gait_tuning=not args.no_gait_tuning, footsteps=_footsteps(args))
+    config = WalkConfig(
+        robot=args.robot,
+        gait=args.gait,
+        gait_overrides=_gait_overrides(args),
+        gait_tuning=not args.no_gait_tuning,
+        footsteps=_footsteps(args),
+    )
     plan = make_plan(Robot(config.robot), config.gait_params(), config.footsteps)
     sys.stdout.write(plan.to_json())
     return EXIT_OK
@@ -189,12 +221,25 @@ def cmd_push_campaign(args) -> int:
     from jismpc.app.campaign import CampaignConfig, describe_directions, run_campaign
 
     controllers = tuple(c.strip() for c in args.controllers.split(",") if c.strip())
-    config = CampaignConfig(robot=args.robot, controllers=controllers, directions=args.directions,
-                            forces=tuple(args.forces), time_s=args.time, duration_s=args.duration,
-                            speed=args.speed, mode=args.mode)
+    config = CampaignConfig(
+        robot=args.robot,
+        controllers=controllers,
+        directions=args.directions,
+        forces=tuple(args.forces),
+        time_s=args.time,
+        duration_s=args.duration,
+        speed=args.speed,
+        mode=args.mode,
+    )
     with _run_folder(args, "campaign") as folder:
-        result = run_campaign(config, folder.work, workers=args.workers, quiet=args.quiet, executor=args.executor,
-                              scheduler=args.scheduler)
+        result = run_campaign(
+            config,
+            folder.work,
+            workers=args.workers,
+            quiet=args.quiet,
+            executor=args.executor,
+            scheduler=args.scheduler,
+        )
     print(describe_directions(result))
     print(f"results in {folder.target}/ (campaign.json, radial.png)")
     return EXIT_OK
@@ -218,11 +263,21 @@ def cmd_reach(args) -> int:
     with folder:
         rows = _reach_rows(args, robot, gait, heights, target, problem)
         if args.out:
-            write_json(folder.work / "reach.json", {
-                "robot": robot.name, "gait": args.gait, "step_length_m": gait.step_length,
-                "step_duration_s": gait.step_duration, "single_support_s": gait.single_support,
-                "pelvis_yaw_rad": args.pelvis_yaw, "arm_range_rad": args.arm_range, "heel_toe_rad": args.heel_toe,
-                "target_com_height_m": target, "rows": rows})
+            write_json(
+                folder.work / "reach.json",
+                {
+                    "robot": robot.name,
+                    "gait": args.gait,
+                    "step_length_m": gait.step_length,
+                    "step_duration_s": gait.step_duration,
+                    "single_support_s": gait.single_support,
+                    "pelvis_yaw_rad": args.pelvis_yaw,
+                    "arm_range_rad": args.arm_range,
+                    "heel_toe_rad": args.heel_toe,
+                    "target_com_height_m": target,
+                    "rows": rows,
+                },
+            )
     if args.out:
         print(f"results in {folder.target}/reach.json")
     target_row = min(rows, key=lambda r: abs(r["com_height_m"] - target))
@@ -233,8 +288,10 @@ def _reach_rows(args, robot, gait, heights, target, problem) -> list[dict]:
     from jismpc.control.reach import HEADER, describe_row, describe_summary, stride_reach
 
     soles = f"on toe and heel (<= {args.heel_toe} rad)" if args.heel_toe else "flat"
-    print(f"{robot.name}: soles {soles} {gait.step_length:.3f} m apart, torso upright, pelvis yaw <= {args.pelvis_yaw} rad, "
-          f"arms within {args.arm_range} rad; CoM where the LIP's periodic gait puts it")
+    print(
+        f"{robot.name}: soles {soles} {gait.step_length:.3f} m apart, torso upright, pelvis yaw <= {args.pelvis_yaw} rad, "
+        f"arms within {args.arm_range} rad; CoM where the LIP's periodic gait puts it"
+    )
     print(HEADER, flush=True)
     rows = []
     for z in heights:  # a row at a time (a few seconds each)
@@ -250,8 +307,16 @@ def cmd_experiment(args) -> int:
     if args.name == "push-campaign" and args.sim != "dart":  # before the run folder: bad input writes nothing
         raise ConfigError("--sim: the push campaign needs DART (the ideal loop applies no forces)")
     with _run_folder(args, f"experiment-{args.name}") as folder:
-        run_experiment(args.name, folder.work, workers=args.workers, quiet=args.quiet, robot=args.robot,
-                       executor=args.executor, scheduler=args.scheduler, simulator=args.sim)
+        run_experiment(
+            args.name,
+            folder.work,
+            workers=args.workers,
+            quiet=args.quiet,
+            robot=args.robot,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            simulator=args.sim,
+        )
     print(f"results in {folder.target}/ ({args.name}.json, {args.name}.png)")
     return EXIT_OK
 
@@ -259,15 +324,32 @@ def cmd_experiment(args) -> int:
 def cmd_sweep(args) -> int:
     from jismpc.app.sweep import SweepConfig, run_sweep
 
-    config = SweepConfig(robot=args.robot, controller=args.controller, speeds=args.speeds,
-                         step_durations=args.step_durations, single_support_fractions=args.single_support_fractions,
-                         max_stride=args.max_stride, steps=args.steps, simulator=args.sim, mpc=args.mpc)
+    config = SweepConfig(
+        robot=args.robot,
+        controller=args.controller,
+        speeds=args.speeds,
+        step_durations=args.step_durations,
+        single_support_fractions=args.single_support_fractions,
+        max_stride=args.max_stride,
+        steps=args.steps,
+        simulator=args.sim,
+        mpc=args.mpc,
+    )
     command = " ".join(["jismpc", *(sys.argv[1:] if args.argv is None else args.argv)])
     with _run_folder(args, "sweep") as folder:
-        region = run_sweep(config, folder.work, workers=args.workers, quiet=args.quiet, executor=args.executor,
-                           scheduler=args.scheduler, command=command)
+        region = run_sweep(
+            config,
+            folder.work,
+            workers=args.workers,
+            quiet=args.quiet,
+            executor=args.executor,
+            scheduler=args.scheduler,
+            command=command,
+        )
     out = folder.target
-    print(f"{region['walked']} of {region['gaits_run']} gaits walked "
-          f"({len(region['gaits']) - region['gaits_run']} skipped: stride > {config.max_stride:g} m)")
+    print(
+        f"{region['walked']} of {region['gaits_run']} gaits walked "
+        f"({len(region['gaits']) - region['gaits_run']} skipped: stride > {config.max_stride:g} m)"
+    )
     print(f"results in {out}/ (region.json, region.png, gaits/)")
     return EXIT_OK

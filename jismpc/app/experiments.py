@@ -60,8 +60,10 @@ def joint_margin(robot: Robot, log: dict) -> tuple[dict, Trace]:
     margin = np.minimum(q - robot.q_min[:, None], robot.q_max[:, None] - q)
     j = int(np.argmin(margin.min(axis=1)))
     name = robot.joint_names[j]
-    return (dict(tightest_joint=name, tightest_margin_rad=float(margin[j].min())),
-            (t, margin[j], "margin to the nearest joint limit (rad)"))
+    return (
+        dict(tightest_joint=name, tightest_margin_rad=float(margin[j].min())),
+        (t, margin[j], "margin to the nearest joint limit (rad)"),
+    )
 
 
 def torso_pitch(robot: Robot, log: dict) -> np.ndarray:
@@ -87,8 +89,11 @@ def torso_tilt(robot: Robot, log: dict) -> tuple[dict, Trace]:
     pin.framesForwardKinematics(robot.model, data, robot.q0)
     standing = pin.rpy.matrixToRpy(data.oMf[robot.frame_id(robot.torso)].rotation)[1]
     tilt = np.degrees(torso_pitch(robot, log) - standing)
-    numbers = dict(torso_pitch_rms_deg=float(np.sqrt(np.mean(tilt**2))), torso_pitch_min_deg=float(tilt.min()),
-                   torso_pitch_max_deg=float(tilt.max()))
+    numbers = dict(
+        torso_pitch_rms_deg=float(np.sqrt(np.mean(tilt**2))),
+        torso_pitch_min_deg=float(tilt.min()),
+        torso_pitch_max_deg=float(tilt.max()),
+    )
     return numbers, (np.asarray(log["t"], dtype=np.float64), tilt, "torso pitch vs standing (deg, < 0 = back)")
 
 
@@ -114,23 +119,48 @@ class Experiment:
 EXPERIMENTS: dict[str, Experiment] = {
     "gaits": Experiment(
         "standard, long-step and short-step gaits with JIS-MPC and IS-MPC (Sect. VII-A, Figs. 2-3)",
-        {f"{gait}-{c}": WalkConfig(gait=gait, controller=c)
-         for gait in ("standard", "long-step", "short-step") for c in ("jis", "is")},
-        "arm_swing"),
+        {
+            f"{gait}-{c}": WalkConfig(gait=gait, controller=c)
+            for gait in ("standard", "long-step", "short-step")
+            for c in ("jis", "is")
+        },
+        "arm_swing",
+    ),
     "joint-limits": Experiment(
         "long-step gait with JIS-MPC, with and without the joint-limit constraints (16) (Sect. VII-A)",
-        {"with-limits": WalkConfig(gait="long-step"), "without-limits": WalkConfig(gait="long-step", joint_limits=False)},
-        "joint_margin", compare=("with-limits", "without-limits")),
+        {
+            "with-limits": WalkConfig(gait="long-step"),
+            "without-limits": WalkConfig(gait="long-step", joint_limits=False),
+        },
+        "joint_margin",
+        compare=("with-limits", "without-limits"),
+    ),
     "tracking": Experiment(
         "short-step gait with JIS-MPC tracking the feasibility-region center or the ZMP-box center (Sect. VII-B)",
-        {"feasibility": WalkConfig(gait="short-step", track="feasibility"),
-         "zmp": WalkConfig(gait="short-step", track="zmp")},
-        "torso_tilt", compare=("feasibility", "zmp")),
+        {
+            "feasibility": WalkConfig(gait="short-step", track="feasibility"),
+            "zmp": WalkConfig(gait="short-step", track="zmp"),
+        },
+        "torso_tilt",
+        compare=("feasibility", "zmp"),
+    ),
 }
 NAMES = (*EXPERIMENTS, "push-campaign")
-ROW_KEYS = ("robot", "controller", "joint_limits", "track", "fell", "steps_completed", "steps_planned",
-            "sim_time_s", "qp_failures", "max_zmp_violation_m", "joint_limit_violation_rad", "iter_ms",
-            "first_qp_failure")  # when and why the first QP failed (time, status, conflicting constraints)
+ROW_KEYS = (
+    "robot",
+    "controller",
+    "joint_limits",
+    "track",
+    "fell",
+    "steps_completed",
+    "steps_planned",
+    "sim_time_s",
+    "qp_failures",
+    "max_zmp_violation_m",
+    "joint_limit_violation_rad",
+    "iter_ms",
+    "first_qp_failure",
+)  # when and why the first QP failed (time, status, conflicting constraints)
 _DESCRIPTIVE = ("label", "gait", "speed", "step_duration", "com_height", *ROW_KEYS, "error")
 
 
@@ -149,7 +179,9 @@ def run_walk(job: WalkJob) -> dict:
     try:
         result = walk(job.config, out_dir=job.run_dir)
     except JisMpcError as exc:
-        return dict(row=dict(label=job.label, fell=True, error=f"{type(exc).__name__}: {exc}"), trace=None, summary=None)
+        return dict(
+            row=dict(label=job.label, fell=True, error=f"{type(exc).__name__}: {exc}"), trace=None, summary=None
+        )
     write_walk_plots(Path(job.run_dir), result.log, result.summary)
     s = result.summary
     numbers, trace = {}, None
@@ -157,13 +189,29 @@ def run_walk(job: WalkJob) -> dict:
         numbers, (t, y, ylabel) = METRICS[job.metric](Robot(job.config.robot), result.log)
         trace = dict(t=t.tolist(), y=y.tolist(), ylabel=ylabel)
     gait = s["gait"]
-    row = dict(label=job.label, gait=job.config.gait, speed=gait["speed"], step_duration=gait["step_duration"],
-               com_height=gait["com_height"], **{k: s[k] for k in ROW_KEYS}, **numbers, error=None)
+    row = dict(
+        label=job.label,
+        gait=job.config.gait,
+        speed=gait["speed"],
+        step_duration=gait["step_duration"],
+        com_height=gait["com_height"],
+        **{k: s[k] for k in ROW_KEYS},
+        **numbers,
+        error=None,
+    )
     return dict(row=row, trace=trace, summary=s)
 
 
-def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: bool = False, robot: str | RobotPreset = "g1",
-                   executor: str = "process", scheduler: str | None = None, simulator: str = "dart") -> dict:
+def run_experiment(
+    name: str,
+    out_dir: Path,
+    workers: int | None = None,
+    quiet: bool = False,
+    robot: str | RobotPreset = "g1",
+    executor: str = "process",
+    scheduler: str | None = None,
+    simulator: str = "dart",
+) -> dict:
     """Run experiment ``name`` (one of NAMES) on ``robot``, in DART or the ideal loop (``simulator``, see
     jismpc.sim.ideal); write its json and png into ``out_dir``."""
     if name not in NAMES:
@@ -175,21 +223,31 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
     if out_dir.exists() and not out_dir.is_dir():
         raise ConfigError(f"out_dir: {out_dir} exists and is not a folder")
     if name == "push-campaign":
-        return run_campaign(CampaignConfig(robot=robot), out_dir, workers=workers, quiet=quiet, executor=executor,
-                            scheduler=scheduler)
+        return run_campaign(
+            CampaignConfig(robot=robot), out_dir, workers=workers, quiet=quiet, executor=executor, scheduler=scheduler
+        )
     exp = EXPERIMENTS[name]
     # WalkConfig validates ``simulator`` (before anything is written)
-    jobs = [WalkJob(label, dataclasses.replace(cfg, robot=robot, simulator=simulator), exp.metric, str(out_dir / name / label))
-            for label, cfg in exp.runs.items()]
+    jobs = [
+        WalkJob(
+            label, dataclasses.replace(cfg, robot=robot, simulator=simulator), exp.metric, str(out_dir / name / label)
+        )
+        for label, cfg in exp.runs.items()
+    ]
     progress = Progress(f"experiment {name}", len(jobs), quiet)
     results: dict[str, dict] = {}
 
     def on_result(job: WalkJob, result: dict) -> list:
         results[job.label] = result
         row = result["row"]
-        progress.tick(f"{job.label}: {outcome(row)}"
-                      + (f" {row['steps_completed']}/{row['steps_planned']} steps" if row.get("error") is None else
-                         f" ({row['error']})"))
+        progress.tick(
+            f"{job.label}: {outcome(row)}"
+            + (
+                f" {row['steps_completed']}/{row['steps_planned']} steps"
+                if row.get("error") is None
+                else f" ({row['error']})"
+            )
+        )
         return []
 
     t0 = time.perf_counter()
@@ -197,15 +255,34 @@ def run_experiment(name: str, out_dir: Path, workers: int | None = None, quiet: 
     try:
         run_jobs(run_walk, jobs, on_result, executor=executor, workers=workers, scheduler=scheduler)
     except KeyboardInterrupt:  # the rows of the runs done, then pass it on
-        write_json(out_dir / f"{name}.json", dict(experiment=name, robot=str(robot), simulator=simulator, interrupted=True,
-                                                  rows=[results[label]["row"] for label in exp.runs if label in results]))
+        write_json(
+            out_dir / f"{name}.json",
+            dict(
+                experiment=name,
+                robot=str(robot),
+                simulator=simulator,
+                interrupted=True,
+                rows=[results[label]["row"] for label in exp.runs if label in results],
+            ),
+        )
         raise
     rows = [results[label]["row"] for label in exp.runs]
-    table = dict(experiment=name, description=exp.description, robot=str(robot), simulator=simulator, rows=rows,
-                 difference=_difference(exp, {r["label"]: r for r in rows}), wall_time_s=time.perf_counter() - t0)
+    table = dict(
+        experiment=name,
+        description=exp.description,
+        robot=str(robot),
+        simulator=simulator,
+        rows=rows,
+        difference=_difference(exp, {r["label"]: r for r in rows}),
+        wall_time_s=time.perf_counter() - t0,
+    )
     write_json(out_dir / f"{name}.json", table)
-    plot_traces({label: results[label]["trace"] for label in exp.runs}, {r["label"]: r for r in rows},
-                out_dir / f"{name}.png", f"{robot}{' (ideal loop)' if simulator == 'ideal' else ''}: {exp.description}")
+    plot_traces(
+        {label: results[label]["trace"] for label in exp.runs},
+        {r["label"]: r for r in rows},
+        out_dir / f"{name}.png",
+        f"{robot}{' (ideal loop)' if simulator == 'ideal' else ''}: {exp.description}",
+    )
     return table
 
 

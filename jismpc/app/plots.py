@@ -33,8 +33,10 @@ def _title(summary: dict) -> str:
     and the outcome."""
     g = summary["gait"]
     plan = (summary.get("footsteps") or {}).get("text") or f"{g['speed']} m/s, {g['step_duration']} s steps"
-    return (f"{summary['robot']} / {summary['controller']}-MPC, {plan}: "
-            f"{outcome(summary)} ({summary['steps_completed']}/{summary['steps_planned']} steps)")
+    return (
+        f"{summary['robot']} / {summary['controller']}-MPC, {plan}: "
+        f"{outcome(summary)} ({summary['steps_completed']}/{summary['steps_planned']} steps)"
+    )
 
 
 # the top view's shape: equal axes, at least this much y per x (a long straight walk is no thin strip), at most
@@ -79,8 +81,12 @@ def _topview(out_dir: Path, c: dict, summary: dict) -> Path:
         k = int(np.argmax(np.abs(c["push_fx"]) + np.abs(c["push_fy"])))
         f = np.array([c["push_fx"][k], c["push_fy"][k]])
         s = 0.15 / max(np.linalg.norm(f), 1e-9)
-        ax.annotate("", xy=(c["com_x"][k], c["com_y"][k]), xytext=(c["com_x"][k] - s * f[0], c["com_y"][k] - s * f[1]),
-                    arrowprops=dict(arrowstyle="->", color="tab:purple", lw=2))
+        ax.annotate(
+            "",
+            xy=(c["com_x"][k], c["com_y"][k]),
+            xytext=(c["com_x"][k] - s * f[0], c["com_y"][k] - s * f[1]),
+            arrowprops=dict(arrowstyle="->", color="tab:purple", lw=2),
+        )
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal", adjustable="box")
@@ -96,9 +102,19 @@ def _topview(out_dir: Path, c: dict, summary: dict) -> Path:
     return path
 
 
-def _time_plot(out_dir: Path, name: str, c: dict, y: np.ndarray, ylabel: str, title: str,
-               reference: float | None = None, label: str | None = None, ref_label: str | None = None,
-               caption: str | None = None, below: str | None = None) -> Path:
+def _time_plot(
+    out_dir: Path,
+    name: str,
+    c: dict,
+    y: np.ndarray,
+    ylabel: str,
+    title: str,
+    reference: float | None = None,
+    label: str | None = None,
+    ref_label: str | None = None,
+    caption: str | None = None,
+    below: str | None = None,
+) -> Path:
     """One quantity over time, with an optional horizontal reference line, a caption under the axes and
     (``below``) the region under the reference shaded and labeled."""
     plt = _plt()
@@ -109,8 +125,9 @@ def _time_plot(out_dir: Path, name: str, c: dict, y: np.ndarray, ylabel: str, ti
         if below:
             lo = min(float(np.nanmin(y)) if np.any(np.isfinite(y)) else reference, reference)
             top = max(float(np.nanmax(y)) if np.any(np.isfinite(y)) else reference, reference)
-            ax.set_ylim(min(lo, reference - 0.15 * (top - lo + 1e-9)) - 0.05 * (top - lo + 1e-9),
-                        top + 0.1 * (top - lo + 1e-9))
+            ax.set_ylim(
+                min(lo, reference - 0.15 * (top - lo + 1e-9)) - 0.05 * (top - lo + 1e-9), top + 0.1 * (top - lo + 1e-9)
+            )
             ax.axhspan(ax.get_ylim()[0], reference, color="tab:red", alpha=0.08, lw=0, label=below)
     ax.set_xlabel("t (s)")
     ax.set_ylabel(ylabel)
@@ -128,36 +145,63 @@ def _time_plot(out_dir: Path, name: str, c: dict, y: np.ndarray, ylabel: str, ti
 
 
 def _com_height(out_dir: Path, c: dict, summary: dict) -> Path:
-    return _time_plot(out_dir, "com_height.png", c, c["com_z"], "z (m)", _title(summary),
-                      summary["gait"]["com_height"], "CoM height (measured)", "reference $z_{c,d}$")
+    return _time_plot(
+        out_dir,
+        "com_height.png",
+        c,
+        c["com_z"],
+        "z (m)",
+        _title(summary),
+        summary["gait"]["com_height"],
+        "CoM height (measured)",
+        "reference $z_{c,d}$",
+    )
 
 
-MARGIN_CAPTION = ("feasibility margin: distance of the feasibility variable f = a x_c + b xdot_c (Sect. VI) to the "
-                  "nearest bound of its region F, the smaller of x and y (log.csv: feasibility_margin).\n"
-                  "Positive: f inside F; negative: f outside F by that much. An indicator, not the fall test: a "
-                  "walk that lands every step can dip below zero around its steps (docs/outputs.md).")
+MARGIN_CAPTION = (
+    "feasibility margin: distance of the feasibility variable f = a x_c + b xdot_c (Sect. VI) to the "
+    "nearest bound of its region F, the smaller of x and y (log.csv: feasibility_margin).\n"
+    "Positive: f inside F; negative: f outside F by that much. An indicator, not the fall test: a "
+    "walk that lands every step can dip below zero around its steps (docs/outputs.md)."
+)
 
 
 def _margin(out_dir: Path, c: dict, summary: dict) -> Path:
-    return _time_plot(out_dir, "feasibility.png", c, 100 * c["feasibility_margin"],
-                      "margin (cm)\n< 0: f outside F", _title(summary) + "\nfeasibility margin of $f^k$ in $F^k$",
-                      0.0, "margin (CoM-position units)", "0: f on the border of F",
-                      caption=MARGIN_CAPTION, below="below 0: f outside F")
+    return _time_plot(
+        out_dir,
+        "feasibility.png",
+        c,
+        100 * c["feasibility_margin"],
+        "margin (cm)\n< 0: f outside F",
+        _title(summary) + "\nfeasibility margin of $f^k$ in $F^k$",
+        0.0,
+        "margin (CoM-position units)",
+        "0: f on the border of F",
+        caption=MARGIN_CAPTION,
+        below="below 0: f outside F",
+    )
 
 
 def _feet(out_dir: Path, c: dict, summary: dict) -> Path:
     """Each sole's height against the swing reference the controller tracks, its measured load shaded."""
     plt = _plt()
     fig, axes = plt.subplots(2, 1, figsize=(10.5, 4.6), dpi=110, sharex=True)
-    loaded_label = ("foot loaded (within 2 mm\nof the ground)" if summary.get("simulator") == "ideal"
-                    else "foot loaded (DART)")
+    loaded_label = (
+        "foot loaded (within 2 mm\nof the ground)" if summary.get("simulator") == "ideal" else "foot loaded (DART)"
+    )
     for ax, side in zip(axes, ("left", "right")):
         loaded = c[f"{side}_contact"] > 0.5
-        ax.fill_between(c["t"], 0, 1, where=loaded, color="0.88", transform=ax.get_xaxis_transform(), lw=0,
-                        label=loaded_label)
+        ax.fill_between(
+            c["t"], 0, 1, where=loaded, color="0.88", transform=ax.get_xaxis_transform(), lw=0, label=loaded_label
+        )
         ax.plot(c["t"], 100 * c[f"{side}_sole_z_ref"], "--", color="tab:orange", lw=1.0, label="swing reference")
-        ax.plot(c["t"], 100 * c[f"{side}_sole_z"], color="tab:blue" if side == "left" else "tab:red", lw=1.4,
-                label=f"{side} sole (measured)")
+        ax.plot(
+            c["t"],
+            100 * c[f"{side}_sole_z"],
+            color="tab:blue" if side == "left" else "tab:red",
+            lw=1.4,
+            label=f"{side} sole (measured)",
+        )
         for s in summary.get("swings", []):
             if s["foot"] == side and s["touchdown_s"] is not None:
                 ax.plot(s["touchdown_s"], 0, "kv", ms=5)

@@ -28,6 +28,7 @@ GAIT_UNITS = {"speed": " m/s", "step_duration": " s", "single_support": " s", "c
 
 # ----------------------------------------------------------------------------------------------- run folder
 
+
 @dataclass(frozen=True)
 class RunLog:
     """A `jismpc walk` run folder: its summary, the numeric columns of its log, and its robot."""
@@ -55,8 +56,11 @@ class RunLog:
     def title(self) -> str:
         """One line naming robot, controller and gait (and a footstep list's source)."""
         s = self.summary
-        gait = " · ".join(f"{k.replace('_', ' ')} {v:.3g}{GAIT_UNITS.get(k, '')}" if is_number(v) else f"{v}"
-                          for k, v in s["gait"].items() if v is not None)
+        gait = " · ".join(
+            f"{k.replace('_', ' ')} {v:.3g}{GAIT_UNITS.get(k, '')}" if is_number(v) else f"{v}"
+            for k, v in s["gait"].items()
+            if v is not None
+        )
         robot = s["robot"].upper() if len(s["robot"]) <= 3 else s["robot"].capitalize()
         plan = s.get("footsteps")
         if isinstance(plan, dict) and plan.get("kind") not in (None, "straight") and isinstance(plan.get("text"), str):
@@ -68,8 +72,10 @@ def load_run(run_dir: str | Path) -> RunLog:
     """Read and validate a run folder written by `jismpc walk`."""
     path = Path(run_dir)
     if not path.is_dir():
-        raise ConfigError(f"run_dir {str(path)!r} is not a folder; expected a `jismpc walk --out` folder "
-                          f"holding log.csv and summary.json")
+        raise ConfigError(
+            f"run_dir {str(path)!r} is not a folder; expected a `jismpc walk --out` folder "
+            f"holding log.csv and summary.json"
+        )
     summary = read_summary(path / "summary.json")
     robot = Robot(run_preset(summary, path / "summary.json"))
     return RunLog(path, summary, read_log(path / "log.csv", robot.joint_names), robot)
@@ -91,6 +97,7 @@ def frame_rows(t: np.ndarray, fps: float) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------------- visual scene
+
 
 @dataclass(frozen=True)
 class Mesh:
@@ -208,8 +215,15 @@ def _full_visual_scene(key: str, preset: RobotPreset) -> VisualScene:
                 keys[shape] = len(meshes)
                 meshes.append(_outward(geometry_mesh(g)))
             placement = g.placement.homogeneous @ np.diag(np.append(g.meshScale, 1.0))
-            visuals.append(Visual(g.name, keys[shape], joints.index(g.parentJoint), placement,
-                                  np.asarray(g.meshColor[:3], dtype=np.float64)))
+            visuals.append(
+                Visual(
+                    g.name,
+                    keys[shape],
+                    joints.index(g.parentJoint),
+                    placement,
+                    np.asarray(g.meshColor[:3], dtype=np.float64),
+                )
+            )
         _SCENES[key] = VisualScene(tuple(meshes), tuple(visuals), tuple(joints))
     return _SCENES[key]
 
@@ -232,11 +246,13 @@ def geometry_mesh(g: pin.GeometryObject) -> Mesh:
         return _cylinder(shape.radius, shape.halfLength)
     if isinstance(shape, coal.BVHModelBase):
         tri = shape.tri_indices
-        flat = np.fromiter((tri(i)[k] for i in range(shape.num_tris) for k in range(3)),
-                           dtype=np.int64, count=3 * shape.num_tris)
+        flat = np.fromiter(
+            (tri(i)[k] for i in range(shape.num_tris) for k in range(3)), dtype=np.int64, count=3 * shape.num_tris
+        )
         return Mesh(np.array(shape.vertices(), dtype=np.float64), flat.reshape(-1, 3))
-    raise ConfigError(f"visual {g.name!r}: geometry type {type(shape).__name__} is not supported; "
-                      f"supported: meshes, Box, Cylinder")
+    raise ConfigError(
+        f"visual {g.name!r}: geometry type {type(shape).__name__} is not supported; supported: meshes, Box, Cylinder"
+    )
 
 
 def _outward(mesh: Mesh) -> Mesh:
@@ -249,24 +265,46 @@ def _outward(mesh: Mesh) -> Mesh:
 
 def _box(half: np.ndarray) -> Mesh:
     corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=np.float64) * half
-    faces = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    faces = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
     return Mesh(corners, faces)
 
 
 def _cylinder(radius: float, half_length: float, segments: int = 24) -> Mesh:
     a = 2 * np.pi * np.arange(segments) / segments
     ring = np.stack([radius * np.cos(a), radius * np.sin(a), np.zeros(segments)], axis=1)
-    vertices = np.vstack([ring - [0, 0, half_length], ring + [0, 0, half_length],
-                          [[0, 0, -half_length], [0, 0, half_length]]])
+    vertices = np.vstack(
+        [ring - [0, 0, half_length], ring + [0, 0, half_length], [[0, 0, -half_length], [0, 0, half_length]]]
+    )
     i, j = np.arange(segments), (np.arange(segments) + 1) % segments
     n = segments
-    faces = np.vstack([np.stack([i, j, n + j], 1), np.stack([i, n + j, n + i], 1),
-                       np.stack([np.full(n, 2 * n), j, i], 1), np.stack([np.full(n, 2 * n + 1), n + i, n + j], 1)])
+    faces = np.vstack(
+        [
+            np.stack([i, j, n + j], 1),
+            np.stack([i, n + j, n + i], 1),
+            np.stack([np.full(n, 2 * n), j, i], 1),
+            np.stack([np.full(n, 2 * n + 1), n + i, n + j], 1),
+        ]
+    )
     return Mesh(vertices, faces)
 
 
 # ------------------------------------------------------------------------------------------------ snapshots
+
 
 @dataclass(frozen=True)
 class SnapshotStyle:
@@ -350,22 +388,30 @@ class _View:
         return np.stack([p[..., 0], p @ self.up], axis=-1)
 
 
-def _draw_panel(ax, run: RunLog, scene: VisualScene, view: _View, poses: np.ndarray, row: int,
-                height: float) -> None:
+def _draw_panel(ax, run: RunLog, scene: VisualScene, view: _View, poses: np.ndarray, row: int, height: float) -> None:
     vertices = scene.world_vertices(poses)
     _draw_ground(ax, run, view)
-    ax.add_collection(PolyCollection(_shadow(scene, vertices, view), facecolors=SHADOW, edgecolors="none",
-                                     antialiaseds=False), autolim=False)
+    ax.add_collection(
+        PolyCollection(_shadow(scene, vertices, view), facecolors=SHADOW, edgecolors="none", antialiaseds=False),
+        autolim=False,
+    )
     polygons, colors = _shaded_triangles(scene, vertices, view)
-    ax.add_collection(PolyCollection(polygons, facecolors=colors, edgecolors=colors, linewidths=0.25),
-                      autolim=False)
+    ax.add_collection(PolyCollection(polygons, facecolors=colors, edgecolors=colors, linewidths=0.25), autolim=False)
     com = np.stack([run.columns[f"com_{a}"][: row + 1] for a in "xyz"], axis=1)
     trace = view.project(com)
     ax.plot(trace[:, 0], trace[:, 1], color=COM_COLOR, lw=1.4, alpha=0.9, solid_capstyle="round")
     ax.plot(*trace[-1], "o", ms=5, mfc=COM_COLOR, mec="white", mew=1.0)
     _draw_push(ax, run, view, row, height)
-    ax.text(0.05, 0.975, f"t = {run.t[row]:.1f} s", transform=ax.transAxes, ha="left", va="top",
-            fontsize=11, color="#222222")
+    ax.text(
+        0.05,
+        0.975,
+        f"t = {run.t[row]:.1f} s",
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=11,
+        color="#222222",
+    )
 
 
 def _draw_ground(ax, run: RunLog, view: _View) -> None:
@@ -380,8 +426,16 @@ def _draw_ground(ax, run: RunLog, view: _View) -> None:
     for x, y, yaw, side in run.summary["footsteps_planned"]:
         c, s = np.cos(yaw), np.sin(yaw)
         xy = corners @ np.array([[c, s], [-s, c]]) + [x, y]
-        ax.add_patch(Polygon(view.project(np.column_stack([xy, np.zeros(4)])), closed=True,
-                             facecolor=FOOT_COLORS[side], alpha=0.35, edgecolor=FOOT_COLORS[side], lw=0.8))
+        ax.add_patch(
+            Polygon(
+                view.project(np.column_stack([xy, np.zeros(4)])),
+                closed=True,
+                facecolor=FOOT_COLORS[side],
+                alpha=0.35,
+                edgecolor=FOOT_COLORS[side],
+                lw=0.8,
+            )
+        )
 
 
 def _shadow(scene: VisualScene, vertices: list[np.ndarray], view: _View) -> np.ndarray:
@@ -423,10 +477,27 @@ def _draw_push(ax, run: RunLog, view: _View, row: int, height: float) -> None:
     direction = force / np.linalg.norm(force)
     tip = torso - 0.1 * height * direction
     tail = tip - 0.004 * np.linalg.norm(force) * direction
-    ax.add_patch(FancyArrowPatch(view.project(tail), view.project(tip), arrowstyle="-|>", mutation_scale=18,
-                                 lw=2.5, color=PUSH_COLOR, zorder=5))
-    ax.text(0.05, 0.92, f"push {np.linalg.norm(force):.0f} N", transform=ax.transAxes, ha="left", va="top",
-            fontsize=10, color=PUSH_COLOR)
+    ax.add_patch(
+        FancyArrowPatch(
+            view.project(tail),
+            view.project(tip),
+            arrowstyle="-|>",
+            mutation_scale=18,
+            lw=2.5,
+            color=PUSH_COLOR,
+            zorder=5,
+        )
+    )
+    ax.text(
+        0.05,
+        0.92,
+        f"push {np.linalg.norm(force):.0f} N",
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=10,
+        color=PUSH_COLOR,
+    )
 
 
 def _torso_position(robot: Robot, q: np.ndarray) -> np.ndarray:

@@ -120,8 +120,11 @@ def _trace(node, mg, points: np.ndarray, color: int) -> None:
     keep = ok[:-1] & ok[1:]
     pairs = np.stack([points[:-1][keep], points[1:][keep]], axis=1).reshape(-1, 3)
     if len(pairs):
-        node.set_object(mg.LineSegments(mg.PointsGeometry(pairs.T.astype(np.float32)),
-                                        mg.LineBasicMaterial(color=color, linewidth=2)))
+        node.set_object(
+            mg.LineSegments(
+                mg.PointsGeometry(pairs.T.astype(np.float32)), mg.LineBasicMaterial(color=color, linewidth=2)
+            )
+        )
 
 
 def _arrow(node, mg) -> None:
@@ -200,8 +203,11 @@ def _record_push(at: list, run: RunLog, rows: np.ndarray, qs: np.ndarray, style:
         length = magnitude * style.push_scale
         tail = data.oMf[fid].translation - d * (PUSH_GAP + length)
         arrow.set_property("position", "vector3", [float(v) for v in tail])
-        arrow.set_property("quaternion", "quaternion", _quaternion(
-            pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), d).toRotationMatrix()))
+        arrow.set_property(
+            "quaternion",
+            "quaternion",
+            _quaternion(pin.Quaternion.FromTwoVectors(np.array([0.0, 1.0, 0.0]), d).toRotationMatrix()),
+        )
         arrow.set_property("scale", "vector3", [length] * 3)
 
 
@@ -209,8 +215,7 @@ def _record_camera(at: list, com: np.ndarray, height: float) -> None:
     """The orbit target (and so the camera) on the CoM's ground track at the mean CoM height."""
     for frame, p in zip(at, com):
         if np.all(np.isfinite(p[:2])):
-            frame["/Cameras/default"].set_property(
-                "position", "vector3", [float(p[0]), float(p[1]), height])
+            frame["/Cameras/default"].set_property("position", "vector3", [float(p[0]), float(p[1]), height])
 
 
 def _with_hud(page: str, run: RunLog) -> str:
@@ -234,8 +239,9 @@ def _info(run: RunLog) -> list[str]:
         lines.append("the robot FELL" if s["fell"] else "the robot stayed up")
     if s.get("push"):
         p = s["push"]
-        lines.append(f"push {p['force_n']:g} N from {p['angle_deg']:g}° at t = {p['time_s']:g} s "
-                     f"for {p['duration_s']:g} s")
+        lines.append(
+            f"push {p['force_n']:g} N from {p['angle_deg']:g}° at t = {p['time_s']:g} s for {p['duration_s']:g} s"
+        )
     return lines
 
 

@@ -15,12 +15,48 @@ from jismpc.plan.footstep_plan import FootstepPlan
 
 REAL_TIME_BUDGET_MS = 8.0  # a 100 Hz loop's share for the controller (MPCParams.deadline_ms's default)
 TIMING_PARTS = ("linearize", "assemble", "solve", "other")  # MPCOutput.timings_ms: parts of one step()
-LOG_BASE = ["t", "base_x", "base_y", "base_z", "base_roll", "base_pitch", "base_yaw", "com_x", "com_y", "com_z",
-            "zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin",
-            "qp_status", "iter_ms", *(f"ms_{part}" for part in TIMING_PARTS), "push_fx", "push_fy", "push_fz", "zmp_pred_x", "zmp_pred_y",
-            "left_contact", "right_contact", "torso_err_rad", "l_x", "l_y", "l_z", "qp_iterations",
-            "left_sole_x", "left_sole_y", "left_sole_z", "right_sole_x", "right_sole_y", "right_sole_z",
-            "left_sole_z_ref", "right_sole_z_ref"]
+LOG_BASE = [
+    "t",
+    "base_x",
+    "base_y",
+    "base_z",
+    "base_roll",
+    "base_pitch",
+    "base_yaw",
+    "com_x",
+    "com_y",
+    "com_z",
+    "zmp_x",
+    "zmp_y",
+    "zmp_min_x",
+    "zmp_max_x",
+    "zmp_min_y",
+    "zmp_max_y",
+    "feasibility_margin",
+    "qp_status",
+    "iter_ms",
+    *(f"ms_{part}" for part in TIMING_PARTS),
+    "push_fx",
+    "push_fy",
+    "push_fz",
+    "zmp_pred_x",
+    "zmp_pred_y",
+    "left_contact",
+    "right_contact",
+    "torso_err_rad",
+    "l_x",
+    "l_y",
+    "l_z",
+    "qp_iterations",
+    "left_sole_x",
+    "left_sole_y",
+    "left_sole_z",
+    "right_sole_x",
+    "right_sole_y",
+    "right_sole_z",
+    "left_sole_z_ref",
+    "right_sole_z_ref",
+]
 
 
 def applied_tuning(config) -> dict | None:
@@ -72,8 +108,11 @@ def _convex_hull(pts: np.ndarray) -> list[tuple[float, float]]:
     def half(points):
         out = []
         for p in points:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0:
+            while (
+                len(out) >= 2
+                and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]))
+                <= 0
+            ):
                 out.pop()
             out.append(p)
         return out
@@ -85,14 +124,36 @@ def _convex_hull(pts: np.ndarray) -> list[tuple[float, float]]:
 def _log_row(log, m, out, robot, sim, q, ms) -> None:
     force = sim.push.force if (sim.push is not None and m.push_active) else np.zeros(3)
     row = dict(
-        t=m.t, base_x=m.base_pos[0], base_y=m.base_pos[1], base_z=m.base_pos[2],
-        base_roll=m.base_rpy[0], base_pitch=m.base_rpy[1], base_yaw=m.base_rpy[2],
-        com_x=m.com[0], com_y=m.com[1], com_z=m.com[2], zmp_x=m.zmp[0], zmp_y=m.zmp[1],
-        zmp_min_x=out.zmp_box[0][0], zmp_max_x=out.zmp_box[1][0], zmp_min_y=out.zmp_box[0][1],
-        zmp_max_y=out.zmp_box[1][1], feasibility_margin=out.feasibility_margin, qp_status=out.status,
-        iter_ms=ms, push_fx=force[0], push_fy=force[1], push_fz=force[2], zmp_pred_x=out.zmp_pred[0],
-        zmp_pred_y=out.zmp_pred[1], left_contact=int(m.feet_in_contact[0]), right_contact=int(m.feet_in_contact[1]),
-        torso_err_rad=out.task_errors.get("torso_rad", math.nan), l_x=out.l[0], l_y=out.l[1], l_z=out.l[2],
+        t=m.t,
+        base_x=m.base_pos[0],
+        base_y=m.base_pos[1],
+        base_z=m.base_pos[2],
+        base_roll=m.base_rpy[0],
+        base_pitch=m.base_rpy[1],
+        base_yaw=m.base_rpy[2],
+        com_x=m.com[0],
+        com_y=m.com[1],
+        com_z=m.com[2],
+        zmp_x=m.zmp[0],
+        zmp_y=m.zmp[1],
+        zmp_min_x=out.zmp_box[0][0],
+        zmp_max_x=out.zmp_box[1][0],
+        zmp_min_y=out.zmp_box[0][1],
+        zmp_max_y=out.zmp_box[1][1],
+        feasibility_margin=out.feasibility_margin,
+        qp_status=out.status,
+        iter_ms=ms,
+        push_fx=force[0],
+        push_fy=force[1],
+        push_fz=force[2],
+        zmp_pred_x=out.zmp_pred[0],
+        zmp_pred_y=out.zmp_pred[1],
+        left_contact=int(m.feet_in_contact[0]),
+        right_contact=int(m.feet_in_contact[1]),
+        torso_err_rad=out.task_errors.get("torso_rad", math.nan),
+        l_x=out.l[0],
+        l_y=out.l[1],
+        l_z=out.l[2],
         qp_iterations=out.iterations,
         **{f"ms_{part}": out.timings_ms.get(part, math.nan) for part in TIMING_PARTS},
     )
@@ -109,8 +170,9 @@ def _log_soles(log, soles: dict, plan: FootstepPlan, t: float) -> None:
         log[f"{side}_sole_z_ref"].append(float(plan.foot_references(side, np.array([t]))[0][0, 2]))
 
 
-def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,
-             q_start=None) -> dict:
+def _summary(
+    config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall, q_start=None
+) -> dict:
     q, _ = sim.state()
     qj = np.array([log[f"q_{n}"] for n in robot.joint_names])
     viol = np.maximum(0.0, np.maximum(robot.q_min[:, None] - qj, qj - robot.q_max[:, None]))
@@ -118,24 +180,37 @@ def _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, 
     completed = _steps_taken(plan, log)
     status = ctrl.status()
     return dict(
-        robot=robot.name, controller=config.controller, simulator=config.simulator,
-        gait=dict(speed=gait.speed if config.velocity_schedule is None and (config.footsteps is None
-                                                                            or config.footsteps.uses_speed) else None,
-                  step_duration=gait.step_duration, single_support=gait.single_support,
-                  steps=gait.steps, com_height=gait.target_com_height(robot.com_height)),
+        robot=robot.name,
+        controller=config.controller,
+        simulator=config.simulator,
+        gait=dict(
+            speed=gait.speed
+            if config.velocity_schedule is None and (config.footsteps is None or config.footsteps.uses_speed)
+            else None,
+            step_duration=gait.step_duration,
+            single_support=gait.single_support,
+            steps=gait.steps,
+            com_height=gait.target_com_height(robot.com_height),
+        ),
         footsteps=footsteps_report(config.footsteps, gait, config.velocity_schedule),
-        joint_limits=config.joint_limits, track=config.track,
+        joint_limits=config.joint_limits,
+        track=config.track,
         **status.settings,
-        gait_tuning=applied_tuning(config), fell=bool(fell),
+        gait_tuning=applied_tuning(config),
+        fell=bool(fell),
         steps_planned=plan.footstep_count if hasattr(plan, "footstep_count") else gait.steps,
-        steps_completed=completed, sim_time_s=float(sim.time), wall_time_s=float(wall),
+        steps_completed=completed,
+        sim_time_s=float(sim.time),
+        wall_time_s=float(wall),
         real_time_factor=float(sim.time / wall) if wall > 0 else math.nan,
         iterations=status.iterations,
         iter_ms=dict(median=float(np.median(ms)), p95=float(np.percentile(ms, 95)), max=float(ms.max())),
         iter_parts_ms=_part_medians(log),
         over_budget_steps=int(np.count_nonzero(ms[1:] > REAL_TIME_BUDGET_MS)),  # the first: the solver's setup
-        qp_failures=status.qp_failures, deadline_misses=status.deadline_misses,
-        fallbacks=status.fallbacks, max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
+        qp_failures=status.qp_failures,
+        deadline_misses=status.deadline_misses,
+        fallbacks=status.fallbacks,
+        max_zmp_violation_m=float(max(zmp_violation, default=0.0)),
         pivot_nodes=status.pivot_nodes,  # (17) node blocks held at a sole's edge (heel_off)
         joint_limit_violation_rad=float(viol.max(initial=0.0)),
         feasibility_margin_min_m=float(min(margins, default=math.nan)),
@@ -170,11 +245,14 @@ def posture_report(log: dict, com_height_target: float) -> dict:
     z = np.asarray(log["com_z"], dtype=float)
     finite = np.isfinite(torso)
     return dict(
-        torso_error_rad=dict(rms=float(np.sqrt(np.mean(torso[finite] ** 2))) if finite.any() else math.nan,
-                             max=float(torso[finite].max()) if finite.any() else math.nan),
+        torso_error_rad=dict(
+            rms=float(np.sqrt(np.mean(torso[finite] ** 2))) if finite.any() else math.nan,
+            max=float(torso[finite].max()) if finite.any() else math.nan,
+        ),
         pelvis_tilt_max_rad=float(tilt.max(initial=0.0)),
-        com_height_m=dict(min=float(z.min(initial=math.inf)), max=float(z.max(initial=-math.inf)),
-                          target=float(com_height_target)),
+        com_height_m=dict(
+            min=float(z.min(initial=math.inf)), max=float(z.max(initial=-math.inf)), target=float(com_height_target)
+        ),
     )
 
 

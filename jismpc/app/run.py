@@ -102,8 +102,10 @@ class WalkConfig:
                     raise ConfigError(f"{name}: the velocity schedule sets the steps and strides; drop the override")
         if src is not None:
             if "steps" in self.gait_overrides and not isinstance(src, fsteps.Repeat):
-                raise ConfigError(f"steps: the footstep {'file' if isinstance(src, fsteps.PlanFile) else 'target'} "
-                                  f"sets the number of steps; drop the override")
+                raise ConfigError(
+                    f"steps: the footstep {'file' if isinstance(src, fsteps.PlanFile) else 'target'} "
+                    f"sets the number of steps; drop the override"
+                )
             if "speed" in self.gait_overrides and not src.uses_speed:
                 raise ConfigError("speed: a footstep file or repeat sets the strides itself; drop the override")
         # validates the overrides, then their bounds (the push against the plan's duration below, for a footstep list)
@@ -140,8 +142,12 @@ def controller_params(config: WalkConfig):
     if config.controller == "jis":
         from jismpc.control.mpc import MPCParams
 
-        return MPCParams.for_preset(preset_of(config.robot), joint_limits=config.joint_limits, track=config.track,
-                                    **{"deadline_ms": config.deadline_ms, **config.tuning().mpc, **config.mpc_overrides})
+        return MPCParams.for_preset(
+            preset_of(config.robot),
+            joint_limits=config.joint_limits,
+            track=config.track,
+            **{"deadline_ms": config.deadline_ms, **config.tuning().mpc, **config.mpc_overrides},
+        )
     from jismpc.control.ismpc import ISMPCParams
 
     return ISMPCParams(joint_limits=config.joint_limits, **config.mpc_overrides)
@@ -154,7 +160,9 @@ def check_tuning(preset) -> None:
 
     unknown = sorted(set(preset.gaits) - set(GAITS))
     if unknown:
-        raise ConfigError(f"RobotPreset {preset.name}: gaits {unknown} are not gait presets; valid gaits: {sorted(GAITS)}")
+        raise ConfigError(
+            f"RobotPreset {preset.name}: gaits {unknown} are not gait presets; valid gaits: {sorted(GAITS)}"
+        )
     for gait, tuning in preset.gaits.items():
         checks.fields_of(f"RobotPreset {preset.name}: gaits[{gait!r}].gait", tuning.gait, GaitParams)
         checks.fields_of(f"RobotPreset {preset.name}: gaits[{gait!r}].mpc", tuning.mpc, MPCParams)
@@ -195,9 +203,13 @@ class WalkResult:
     out_dir: Path | None
 
 
-def walk(config: WalkConfig, out_dir: str | Path | None = None,
-         progress: Callable[[float, float], None] | None = None, sim_config=None,
-         on_step: Callable[[float, np.ndarray], None] | None = None) -> WalkResult:
+def walk(
+    config: WalkConfig,
+    out_dir: str | Path | None = None,
+    progress: Callable[[float, float], None] | None = None,
+    sim_config=None,
+    on_step: Callable[[float, np.ndarray], None] | None = None,
+) -> WalkResult:
     """Simulate ``config`` (in DART, or the ideal loop) until the plan ends or the robot falls; write
     results to ``out_dir``. ``sim_config``: a SimConfig (DART) or IdealConfig (ideal loop). ``on_step(t, q)``
     after each control step (a live viewer): the simulated time and configuration; it must not modify q."""
@@ -221,8 +233,9 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     wall0 = time.perf_counter()
     interrupted = False
     try:
-        fell = _run_loop(config, robot, plan, ctrl, sim, kf, log, iter_ms, zmp_violation, margins,
-                         progress, failures := [], on_step)
+        fell = _run_loop(
+            config, robot, plan, ctrl, sim, kf, log, iter_ms, zmp_violation, margins, progress, failures := [], on_step
+        )
     except KeyboardInterrupt:  # SIGINT/SIGTERM: write what was run (summary "interrupted"), then pass it on
         interrupted, fell = True, False
         _trim(log, iter_ms, zmp_violation, margins)
@@ -230,11 +243,20 @@ def walk(config: WalkConfig, out_dir: str | Path | None = None,
     gait = plan.gait  # re-planned by velocity commands: the steps walked
     wall = time.perf_counter() - wall0
     if interrupted and not iter_ms:  # nothing ran: what the run was, and that it was interrupted
-        summary = dict(robot=robot.name, controller=config.controller, simulator=config.simulator, fell=False,
-                       steps_planned=gait.steps, steps_completed=0, sim_time_s=0.0, qp_failures=0)
+        summary = dict(
+            robot=robot.name,
+            controller=config.controller,
+            simulator=config.simulator,
+            fell=False,
+            steps_planned=gait.steps,
+            steps_completed=0,
+            sim_time_s=0.0,
+            qp_failures=0,
+        )
     else:
-        summary = _summary(config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall,
-                           q_start)
+        summary = _summary(
+            config, robot, plan, gait, ctrl, sim, log, iter_ms, zmp_violation, margins, fell, wall, q_start
+        )
     summary["interrupted"] = interrupted
     summary["robot_preset"] = preset_record(robot.preset)  # how to rebuild the robot (jismpc.app.render.load_run)
     summary["first_qp_failure"] = _failure_report(first_failure, ctrl, config.diagnose_failure and not interrupted)
@@ -258,8 +280,9 @@ def _trim(log: dict[str, list], *lists: list) -> None:
         del column[rows:]
 
 
-def _run_loop(config, robot, plan, ctrl, sim, kf, log, iter_ms, zmp_violation, margins, progress,
-              failures, on_step=None) -> bool:
+def _run_loop(
+    config, robot, plan, ctrl, sim, kf, log, iter_ms, zmp_violation, margins, progress, failures, on_step=None
+) -> bool:
     """The closed loop of :func:`walk` until the plan ends (a velocity command moves its end), appending to its
     lists; True if the robot fell (or the simulator's state stopped being finite: a blow-up is a fall)."""
     fell, com_acc = False, np.zeros(3)

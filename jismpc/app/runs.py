@@ -56,8 +56,9 @@ def check_target(target: object, overwrite: bool = False) -> Path:
         if not path.is_dir():
             raise ConfigError(f"out: {path} exists and is not a folder")
         if any(path.iterdir()) and not overwrite:
-            raise ConfigError(f"out: {path} exists and is not empty; name a new folder or pass --overwrite "
-                              f"(which replaces it whole)")
+            raise ConfigError(
+                f"out: {path} exists and is not empty; name a new folder or pass --overwrite (which replaces it whole)"
+            )
     return path
 
 
@@ -96,8 +97,9 @@ class RunFolder:
             if any(self.target.iterdir()):
                 if not self.overwrite:
                     kept = self.abandon()
-                    raise ConfigError(f"out: {self.target} was written by another run meanwhile; these results "
-                                      f"are in {kept}")
+                    raise ConfigError(
+                        f"out: {self.target} was written by another run meanwhile; these results are in {kept}"
+                    )
                 old = self.target.parent / f".{self.target.name}.old-{secrets.token_hex(4)}"
                 os.rename(self.target, old)
             else:

@@ -46,18 +46,25 @@ class SweepConfig:
     max_stride: float = 0.4
     steps: int = 8
     simulator: str = "dart"
-    mpc: dict = field(default_factory=dict)  # the controller's params overrides for every gait (MPCParams / ISMPCParams)
+    mpc: dict = field(
+        default_factory=dict
+    )  # the controller's params overrides for every gait (MPCParams / ISMPCParams)
 
     def __post_init__(self):
-        object.__setattr__(self, "robot", canonical(self.robot))  # a name, or a custom RobotPreset (jismpc.model.presets)
+        object.__setattr__(
+            self, "robot", canonical(self.robot)
+        )  # a name, or a custom RobotPreset (jismpc.model.presets)
         if self.controller not in CONTROLLERS:
             raise ConfigError(f"controller: unknown {self.controller!r}; valid: {list(CONTROLLERS)}")
         if self.simulator not in SIMULATORS:
             raise ConfigError(f"simulator: unknown {self.simulator!r}; valid: {list(SIMULATORS)}")
         if not isinstance(self.mpc, dict):
             raise ConfigError(f"mpc: expected a dict of the controller's params, got {self.mpc!r}")
-        for name, bound in (("speeds", bounds.SPEED), ("step_durations", bounds.STEP_DURATION),
-                            ("single_support_fractions", bounds.FRACTION)):
+        for name, bound in (
+            ("speeds", bounds.SPEED),
+            ("step_durations", bounds.STEP_DURATION),
+            ("single_support_fractions", bounds.FRACTION),
+        ):
             values = getattr(self, name)
             if not isinstance(values, tuple) or not values:
                 raise ConfigError(f"{name}: expected a non-empty tuple of numbers, got {values!r}")
@@ -84,50 +91,93 @@ class SweepConfig:
 
     def gaits(self) -> list[dict]:
         """Every gait of the grid (fractions, then step durations, then speeds), with ``skipped``."""
-        return [dict(label=f"v{v:g}-T{T:g}-ss{f:g}", speed=v, step_duration=T, single_support=round(f * T, 12),
-                     fraction=f, stride=round(v * T, 12), skipped=_skipped(v * T, self.max_stride))
-                for f in self.single_support_fractions for T in self.step_durations for v in self.speeds]
+        return [
+            dict(
+                label=f"v{v:g}-T{T:g}-ss{f:g}",
+                speed=v,
+                step_duration=T,
+                single_support=round(f * T, 12),
+                fraction=f,
+                stride=round(v * T, 12),
+                skipped=_skipped(v * T, self.max_stride),
+            )
+            for f in self.single_support_fractions
+            for T in self.step_durations
+            for v in self.speeds
+        ]
 
     def walk_config(self, gait: dict) -> WalkConfig:
-        overrides = dict(speed=gait["speed"], step_duration=gait["step_duration"],
-                         single_support=gait["single_support"], steps=self.steps)
-        return WalkConfig(robot=self.robot, gait=SWEEP_GAIT, gait_overrides=overrides, controller=self.controller,
-                          simulator=self.simulator, mpc_overrides=dict(self.mpc))
+        overrides = dict(
+            speed=gait["speed"],
+            step_duration=gait["step_duration"],
+            single_support=gait["single_support"],
+            steps=self.steps,
+        )
+        return WalkConfig(
+            robot=self.robot,
+            gait=SWEEP_GAIT,
+            gait_overrides=overrides,
+            controller=self.controller,
+            simulator=self.simulator,
+            mpc_overrides=dict(self.mpc),
+        )
 
 
 def _skipped(stride: float, max_stride: float) -> bool:
     return stride > max_stride + 1e-9
 
 
-def run_sweep(config: SweepConfig, out_dir: Path, workers: int | None = None, quiet: bool = False,
-              executor: str = "process", scheduler: str | None = None, command: str | None = None) -> dict:
+def run_sweep(
+    config: SweepConfig,
+    out_dir: Path,
+    workers: int | None = None,
+    quiet: bool = False,
+    executor: str = "process",
+    scheduler: str | None = None,
+    command: str | None = None,
+) -> dict:
     """Walk every gait of ``config`` not skipped; write region.json and region.png into ``out_dir``."""
     if not isinstance(config, SweepConfig):
         raise ConfigError(f"config: expected a SweepConfig, got {type(config).__name__}")
     out_dir = Path(out_dir)
     gaits = config.gaits()
-    jobs = [WalkJob(g["label"], config.walk_config(g), None, str(out_dir / "gaits" / g["label"]))
-            for g in gaits if not g["skipped"]]  # WalkConfig validates every gait before anything runs
+    jobs = [
+        WalkJob(g["label"], config.walk_config(g), None, str(out_dir / "gaits" / g["label"]))
+        for g in gaits
+        if not g["skipped"]
+    ]  # WalkConfig validates every gait before anything runs
     records = {g["label"]: _record(g, None) for g in gaits}
     progress = Progress(f"sweep {config.robot} {config.controller}", len(jobs), quiet)
 
     def on_result(job: WalkJob, result: dict) -> list:
         gait = next(g for g in gaits if g["label"] == job.label)
         record = records[job.label] = _record(gait, result)
-        progress.tick(f"{job.label}: {record['status']}"
-                      + (f" at step {record['fell_at_step']}" if record["fell"] else
-                         f" {record['steps_completed']}/{record['steps_planned']} steps"))
+        progress.tick(
+            f"{job.label}: {record['status']}"
+            + (
+                f" at step {record['fell_at_step']}"
+                if record["fell"]
+                else f" {record['steps_completed']}/{record['steps_planned']} steps"
+            )
+        )
         return []
 
     t0 = time.perf_counter()
 
     def table(interrupted: bool) -> dict:
-        return dict(robot=robot_name(config.robot), controller=config.controller, simulator=config.simulator,
-                    robot_preset=preset_record(preset_of(config.robot)),
-                    grid=asdict(config) | dict(robot=robot_name(config.robot), gait_preset=SWEEP_GAIT), command=command,
-                    walked=sum(r["walked"] for r in records.values()), gaits_run=len(jobs),
-                    wall_time_s=time.perf_counter() - t0, interrupted=interrupted,
-                    gaits=[records[g["label"]] for g in gaits])
+        return dict(
+            robot=robot_name(config.robot),
+            controller=config.controller,
+            simulator=config.simulator,
+            robot_preset=preset_record(preset_of(config.robot)),
+            grid=asdict(config) | dict(robot=robot_name(config.robot), gait_preset=SWEEP_GAIT),
+            command=command,
+            walked=sum(r["walked"] for r in records.values()),
+            gaits_run=len(jobs),
+            wall_time_s=time.perf_counter() - t0,
+            interrupted=interrupted,
+            gaits=[records[g["label"]] for g in gaits],
+        )
 
     (out_dir / "gaits").mkdir(parents=True, exist_ok=True)
     try:
@@ -148,8 +198,19 @@ def _record(gait: dict, result: dict | None) -> dict:
     """One gait's line of region.json from run_walk's result (None: skipped)."""
     keys = ("label", "speed", "step_duration", "single_support", "fraction", "stride")
     record = {k: gait[k] for k in keys} | dict(
-        status="skipped", walked=False, fell=False, steps_completed=None, steps_planned=None, fell_at_step=None,
-        qp_failures=None, swings=None, iter_ms=None, max_zmp_violation_m=None, run_dir=None, error=None)
+        status="skipped",
+        walked=False,
+        fell=False,
+        steps_completed=None,
+        steps_planned=None,
+        fell_at_step=None,
+        qp_failures=None,
+        swings=None,
+        iter_ms=None,
+        max_zmp_violation_m=None,
+        run_dir=None,
+        error=None,
+    )
     if result is None:
         return record
     record["run_dir"] = f"gaits/{gait['label']}"
@@ -157,11 +218,18 @@ def _record(gait: dict, result: dict | None) -> dict:
     if s is None:  # the controller or the simulator raised: a fall, with its message
         return record | dict(status="fell", fell=True, error=result["row"]["error"])
     walked = not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"]
-    record.update(walked=walked, fell=s["fell"], steps_completed=s["steps_completed"],
-                  steps_planned=s["steps_planned"], qp_failures=s["qp_failures"], iter_ms=s["iter_ms"],
-                  max_zmp_violation_m=s["max_zmp_violation_m"], swings=worst_swing(s["swings"]),
-                  fell_at_step=s["steps_completed"] + 1 if s["fell"] else None,
-                  status="walked" if walked else "fell" if s["fell"] else "not walked")
+    record.update(
+        walked=walked,
+        fell=s["fell"],
+        steps_completed=s["steps_completed"],
+        steps_planned=s["steps_planned"],
+        qp_failures=s["qp_failures"],
+        iter_ms=s["iter_ms"],
+        max_zmp_violation_m=s["max_zmp_violation_m"],
+        swings=worst_swing(s["swings"]),
+        fell_at_step=s["steps_completed"] + 1 if s["fell"] else None,
+        status="walked" if walked else "fell" if s["fell"] else "not walked",
+    )
     return record
 
 
@@ -174,12 +242,13 @@ def worst_swing(swings: list[dict]) -> dict:
         return max(values) if values else None
 
     return dict(
-        swings=len(swings), without_touchdown=sum(r["touchdown_s"] is None for r in swings),
-        apex_error_m=worst(abs(r["apex_m"] - r["apex_planned_m"]) if r["apex_m"] is not None else None
-                           for r in swings),
+        swings=len(swings),
+        without_touchdown=sum(r["touchdown_s"] is None for r in swings),
+        apex_error_m=worst(abs(r["apex_m"] - r["apex_planned_m"]) if r["apex_m"] is not None else None for r in swings),
         height_at_land_m=worst(r["height_at_land_m"] for r in swings),
         touchdown_delay_s=worst(r["touchdown_delay_s"] for r in swings),
-        landing_error_m=worst(r["landing_error_m"] for r in swings))
+        landing_error_m=worst(r["landing_error_m"] for r in swings),
+    )
 
 
 COLORS = {"walked": "#4caf50", "fell": "#e53935", "not walked": "#fb8c00", "skipped": "#d0d0d0"}
@@ -197,8 +266,13 @@ def plot_region(region: dict, path: Path) -> Path:
     grid = region["grid"]
     speeds, durations, fractions = grid["speeds"], grid["step_durations"], grid["single_support_fractions"]
     cmap = ListedColormap([COLORS[s] for s in STATUSES])
-    fig, axes = plt.subplots(1, len(fractions), figsize=(1.2 + 0.75 * len(speeds) * len(fractions),
-                                                         1.6 + 0.55 * len(durations)), dpi=110, squeeze=False)
+    fig, axes = plt.subplots(
+        1,
+        len(fractions),
+        figsize=(1.2 + 0.75 * len(speeds) * len(fractions), 1.6 + 0.55 * len(durations)),
+        dpi=110,
+        squeeze=False,
+    )
     by_key = {(r["fraction"], r["step_duration"], r["speed"]): r for r in region["gaits"]}
     for ax, f in zip(axes[0], fractions):
         cells = [[STATUSES.index(by_key[(f, T, v)]["status"]) for v in speeds] for T in durations]
@@ -212,8 +286,11 @@ def plot_region(region: dict, path: Path) -> Path:
         ax.set_title(f"single support {f:g} T", fontsize=9)
     axes[0][0].set_ylabel("step duration T (s)")
     sim = " (ideal loop)" if region["simulator"] == "ideal" else ""
-    fig.suptitle(f"{region['robot']}, {region['controller']}{sim}: {region['walked']} of {region['gaits_run']} "
-                 f"gaits walked (stride <= {grid['max_stride']:g} m, {grid['steps']}-step plans)", fontsize=9)
+    fig.suptitle(
+        f"{region['robot']}, {region['controller']}{sim}: {region['walked']} of {region['gaits_run']} "
+        f"gaits walked (stride <= {grid['max_stride']:g} m, {grid['steps']}-step plans)",
+        fontsize=9,
+    )
     fig.legend(handles=[Patch(color=COLORS[s], label=s) for s in STATUSES], loc="lower center", ncol=4, fontsize=8)
     fig.tight_layout(rect=(0, 0.08, 1, 0.95))
     fig.savefig(path)

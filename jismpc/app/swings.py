@@ -37,17 +37,28 @@ def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
         loaded = np.asarray(log[f"{side}_contact"], dtype=float) > 0.5
         window = (t >= step.t_lift) & (t <= step.t_land + g.double_support)
         after = np.flatnonzero((t > step.t_lift + 0.5 * g.single_support) & loaded)
-        record = dict(foot=side, t_lift=float(step.t_lift), t_land=float(step.t_land),
-                      apex_planned_m=float(g.swing_height), apex_m=float(sole[window, 2].max(initial=-np.inf)),
-                      touchdown_s=None, touchdown_delay_s=None, touchdown_speed_m_s=None, landing_error_m=None,
-                      height_at_land_m=None)
+        record = dict(
+            foot=side,
+            t_lift=float(step.t_lift),
+            t_land=float(step.t_land),
+            apex_planned_m=float(g.swing_height),
+            apex_m=float(sole[window, 2].max(initial=-np.inf)),
+            touchdown_s=None,
+            touchdown_delay_s=None,
+            touchdown_speed_m_s=None,
+            landing_error_m=None,
+            height_at_land_m=None,
+        )
         if step.t_land <= t[-1]:
             record["height_at_land_m"] = float(sole[np.argmin(np.abs(t - step.t_land)), 2])
         if after.size and after[0] >= 2:
             k = after[0]
-            record.update(touchdown_s=float(t[k]), touchdown_delay_s=float(t[k] - step.t_land),
-                          touchdown_speed_m_s=float((sole[k - 2, 2] - sole[k - 1, 2]) / dt),
-                          landing_error_m=float(np.linalg.norm(sole[k, :2] - step.position[:2])))
+            record.update(
+                touchdown_s=float(t[k]),
+                touchdown_delay_s=float(t[k] - step.t_land),
+                touchdown_speed_m_s=float((sole[k - 2, 2] - sole[k - 1, 2]) / dt),
+                landing_error_m=float(np.linalg.norm(sole[k, :2] - step.position[:2])),
+            )
         records.append(record)
     return records
 

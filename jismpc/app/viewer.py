@@ -37,8 +37,10 @@ def import_meshcat():
             import meshcat.geometry
             from pinocchio.visualize import MeshcatVisualizer
     except Exception as e:  # not installed, or an install that fails on import
-        raise ConfigError(f"the 3-D viewer needs the meshcat package (pip install meshcat); importing it failed: "
-                          f"{type(e).__name__}: {e}") from e
+        raise ConfigError(
+            f"the 3-D viewer needs the meshcat package (pip install meshcat); importing it failed: "
+            f"{type(e).__name__}: {e}"
+        ) from e
     return meshcat, MeshcatVisualizer
 
 
@@ -49,12 +51,15 @@ def meshcat_server() -> Iterator:
     meshcat, _ = import_meshcat()
     said = io.StringIO()
     try:
-        with contextlib.redirect_stdout(said):  # it prints its URL (the live view says it itself), or its server's output
+        with contextlib.redirect_stdout(
+            said
+        ):  # it prints its URL (the live view says it itself), or its server's output
             vis = meshcat.Visualizer()
     except Exception as e:
         output = " ".join(said.getvalue().split())[-500:]
-        raise ConfigError(f"meshcat's server did not start: {type(e).__name__}: {e}"
-                          + (f"; it said: {output}" if output else "")) from e
+        raise ConfigError(
+            f"meshcat's server did not start: {type(e).__name__}: {e}" + (f"; it said: {output}" if output else "")
+        ) from e
     try:
         socket = vis.window.zmq_socket
         socket.setsockopt(_zmq().RCVTIMEO, REPLY_TIMEOUT_MS)  # a dead server raises instead of hanging
@@ -103,8 +108,9 @@ def visual_model(robot_name: str, cell: float | None) -> pin.GeometryModel:
         bvh.addVertices(np.asarray(mesh.vertices, dtype=np.float64))
         bvh.addTriangles(np.asarray(mesh.triangles, dtype=np.int64))
         bvh.endModel()
-        copy = pin.GeometryObject(g.name, g.parentJoint, g.parentFrame, g.placement, bvh, "", np.ones(3),
-                                  g.overrideMaterial, g.meshColor)
+        copy = pin.GeometryObject(
+            g.name, g.parentJoint, g.parentFrame, g.placement, bvh, "", np.ones(3), g.overrideMaterial, g.meshColor
+        )
         out.addGeometryObject(copy)
     return out
 
@@ -183,8 +189,11 @@ class LiveView:
             add_ground(vis, np.zeros(2))
             set_camera(vis, np.array([1.6, -2.6, 0.5]))
             self._show(self.robot.q0)
-            print(f"live view: open {vis.url()} in a browser (it closes when the walk's command ends)",
-                  file=self.out, flush=True)
+            print(
+                f"live view: open {vis.url()} in a browser (it closes when the walk's command ends)",
+                file=self.out,
+                flush=True,
+            )
         except BaseException:
             self._server.__exit__(*sys.exc_info())
             raise

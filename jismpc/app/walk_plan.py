@@ -26,16 +26,18 @@ def make_plan(robot: Robot, gait: GaitParams, footsteps=None) -> FootstepPlan:
     left, right = (*lin.lf_pos[0, :2], yaw[0]), (*lin.rf_pos[0, :2], yaw[1])
     src = fsteps.source(footsteps)
     if src is None:
-        return FootstepPlan(gait, left, right, robot.sole_length, robot.sole_width, tuple(robot.zmp_box),
-                            robot.preset.zmp_margin)
+        return FootstepPlan(
+            gait, left, right, robot.sole_length, robot.sole_width, tuple(robot.zmp_box), robot.preset.zmp_margin
+        )
     prints = src.build(gait, left, right)
     if isinstance(src, fsteps.PlanFile):
         _check_start(robot, src, {"left": left, "right": right})
     from jismpc.control.reach import check_strides
 
     try:
-        plan = FootstepPlan.from_footsteps(gait, prints, robot.sole_length, robot.sole_width,
-                                           tuple(robot.zmp_box), robot.preset.zmp_margin)
+        plan = FootstepPlan.from_footsteps(
+            gait, prints, robot.sole_length, robot.sole_width, tuple(robot.zmp_box), robot.preset.zmp_margin
+        )
         check_strides(robot, plan.footprints, gait.target_com_height(robot.com_height))
     except ConfigError as exc:
         raise ConfigError(f"{src.path}: {exc}" if isinstance(src, fsteps.PlanFile) else str(exc)) from None
@@ -65,9 +67,11 @@ def check_velocity(config) -> None:
     bounds.check_walk(plan.gait, config.push)
     heel_off = {**config.tuning().mpc, **config.mpc_overrides}.get("heel_off") if config.controller == "jis" else None
     if heel_off is not None and any(abs(f.yaw) > 1e-9 for f in plan.footprints):
-        raise ConfigError(f"{schedule.source}: heel_off (the robot's tuning of this gait, or mpc_overrides) needs "
-                          f"every footprint at yaw 0, the schedule turns; turn without it (--no-gait-tuning, "
-                          f"gait_tuning=False)")
+        raise ConfigError(
+            f"{schedule.source}: heel_off (the robot's tuning of this gait, or mpc_overrides) needs "
+            f"every footprint at yaw 0, the schedule turns; turn without it (--no-gait-tuning, "
+            f"gait_tuning=False)"
+        )
 
 
 def check_footsteps(config) -> None:
@@ -77,26 +81,33 @@ def check_footsteps(config) -> None:
     bounds.check_walk(plan.gait, config.push)
     heel_off = {**config.tuning().mpc, **config.mpc_overrides}.get("heel_off") if config.controller == "jis" else None
     if heel_off is not None and any(abs(f.yaw) > 1e-9 for f in plan.footprints):
-        raise ConfigError("footsteps: heel_off (the robot's tuning of this gait, or mpc_overrides) needs every "
-                          "footprint at yaw 0; turn without it (--no-gait-tuning, gait_tuning=False)")
+        raise ConfigError(
+            "footsteps: heel_off (the robot's tuning of this gait, or mpc_overrides) needs every "
+            "footprint at yaw 0; turn without it (--no-gait-tuning, gait_tuning=False)"
+        )
 
 
 def _check_start(robot: Robot, src, soles: dict) -> None:
     for i, f in enumerate(src.prints[:2]):
         x, y, yaw = soles[f.side]
         if max(abs(f.x - x), abs(f.y - y)) > START_TOLERANCE[0] or abs(f.yaw - yaw) > START_TOLERANCE[1]:
-            raise ConfigError(f"{src.path}: footsteps[{i}]: {robot.name}'s {f.side} sole stands at ({x:.4f}, {y:.4f}, "
-                              f"{yaw:.3f}), the file has ({f.x:.4f}, {f.y:.4f}, {f.yaw:.3f}); the first two entries are "
-                              f"the robot's standing soles (`jismpc plan` writes them)")
+            raise ConfigError(
+                f"{src.path}: footsteps[{i}]: {robot.name}'s {f.side} sole stands at ({x:.4f}, {y:.4f}, "
+                f"{yaw:.3f}), the file has ({f.x:.4f}, {f.y:.4f}, {f.yaw:.3f}); the first two entries are "
+                f"the robot's standing soles (`jismpc plan` writes them)"
+            )
 
 
 def footsteps_report(src, gait: GaitParams, schedule=None) -> dict:
     """Where the plan's footprints came from (``kind``: straight, repeat, to_pose, file or velocity, with its
     parameters) and ``text``, the words a title gives it."""
     if schedule is not None:
-        return dict(kind="velocity", source=schedule.source, rows=len(schedule.rows),
-                    text=f"{gait.steps} steps steered by {len(schedule.rows)} velocity commands, "
-                         f"{gait.step_duration} s each")
+        return dict(
+            kind="velocity",
+            source=schedule.source,
+            rows=len(schedule.rows),
+            text=f"{gait.steps} steps steered by {len(schedule.rows)} velocity commands, {gait.step_duration} s each",
+        )
     if src is None:
         return dict(kind="straight", text=f"{gait.speed} m/s, {gait.step_duration} s steps")
     return dict(src.as_dict(), text=f"{src.describe(gait.steps)}, {gait.step_duration} s each")
@@ -111,6 +122,7 @@ def final_base_pose_error(plan: FootstepPlan, q_start: np.ndarray, q_end: np.nda
     """The final base against where the plan leaves it: its standing pose relative to the midpoint and heading
     of the initial footprints, carried to those of the last two. ``position_m`` (xy distance), ``x_m``,
     ``y_m`` (world frame) and ``yaw_rad`` (wrapped to [-pi, pi))."""
+
     def feet(a, b):
         return (a.xy + b.xy) / 2, fsteps.mean_yaw(a.yaw, b.yaw)
 

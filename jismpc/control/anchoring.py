@@ -22,12 +22,15 @@ def split(lin, C: int) -> tuple:
     """A :class:`~jismpc.model.robot.Linearization` of the auxiliary samples k..k+C into the samples k..k+C-1 (where the accelerations
     act, (7)) and the nodes k+1..k+C (where the tasks are predicted)."""
     cls = type(lin)  # jismpc.model.robot.Linearization
-    return (cls(**{name: value[:C] for name, value in lin.__dict__.items()}),
-            cls(**{name: value[1 : C + 1] for name, value in lin.__dict__.items()}))
+    return (
+        cls(**{name: value[:C] for name, value in lin.__dict__.items()}),
+        cls(**{name: value[1 : C + 1] for name, value in lin.__dict__.items()}),
+    )
 
 
-def defect(K: np.ndarray, J: np.ndarray, d: np.ndarray, w: np.ndarray, free: np.ndarray,
-           exact: np.ndarray) -> np.ndarray:
+def defect(
+    K: np.ndarray, J: np.ndarray, d: np.ndarray, w: np.ndarray, free: np.ndarray, exact: np.ndarray
+) -> np.ndarray:
     """``exact - (free + K (J w + d))`` (C, m): how far (8) from the same start, driven by the auxiliary
     accelerations ``w`` (C, nv), lands from the auxiliary trajectory's values ``exact`` at the nodes."""
     return exact - free - K @ (np.einsum("cij,cj->ci", J, w) + d)

@@ -27,8 +27,9 @@ def _without(W: np.ndarray, nodes: list[int]) -> np.ndarray:
     return W
 
 
-def _strike_reference(theta: np.ndarray, rate: np.ndarray, hard: np.ndarray, half_sole: float,
-                      pos: np.ndarray, vel: np.ndarray) -> None:
+def _strike_reference(
+    theta: np.ndarray, rate: np.ndarray, hard: np.ndarray, half_sole: float, pos: np.ndarray, vel: np.ndarray
+) -> None:
     """The swing's pose errors ``pos``, ``vel`` (C, 6) against a reference that ends toe-up on its heel edge
     (heel-strike): pitched by ``theta`` (rate ``rate``, per node) about the heel edge, which stays on the
     nominal path; nothing where the sole is held down (``hard``)."""
@@ -65,7 +66,6 @@ def _pose_errors(lin, tag: str, targets: np.ndarray, depth: float = 0.0) -> np.n
     return out
 
 
-
 class ContactRows:
     """JIS-MPC's (17) blocks (a mixin of :class:`jismpc.control.mpc.JISMPC`, whose state they read)."""
 
@@ -82,8 +82,9 @@ class ContactRows:
         depth = self._press(lin, tag)
         pos += _pose_errors(lin, tag, targets, depth)
         if nodes is not None:  # anchored: the sole's velocity and pose error at the auxiliary nodes
-            self._anchor_sole(nodes, tag, J, d, targets[:, 2], np.column_stack([targets[:, :2], np.full(C, -depth)]),
-                              pos, vel)
+            self._anchor_sole(
+                nodes, tag, J, d, targets[:, 2], np.column_stack([targets[:, :2], np.full(C, -depth)]), pos, vel
+            )
         gain = self._contact_gains
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
 
@@ -93,7 +94,9 @@ class ContactRows:
         exact = anchoring.sole_poses(getattr(nodes, f"{tag}_pos"), getattr(nodes, f"{tag}_rot"), yaw)
         exact[:, :3] -= origin
         pos += anchoring.defect(self.Psi, J, d, self._w_shift, pos, exact)
-        vel += anchoring.defect(self.Psi_v, J, d, self._w_shift, vel, anchoring.velocities(getattr(nodes, f"{tag}_J"), nodes.v))
+        vel += anchoring.defect(
+            self.Psi_v, J, d, self._w_shift, vel, anchoring.velocities(getattr(nodes, f"{tag}_J"), nodes.v)
+        )
 
     def _press(self, lin, tag: str) -> float:
         """The depth (17)'s height is fed back to: contact_press, or deeper for a landing sole (planned in
@@ -128,8 +131,13 @@ class ContactRows:
         (:func:`heel_off.planned_pitch`) and heel edge (:func:`heel_off.strike_pitch`)."""
         p = self.params
         times = t + p.delta * np.arange(1, p.C + 1)
-        return {foot: {edge: np.array([pitch(self._strides, p.heel_off, foot, ti) for ti in times]).T
-                       for edge, pitch in (("toe", planned_pitch), ("heel", strike_pitch))} for foot in FEET}
+        return {
+            foot: {
+                edge: np.array([pitch(self._strides, p.heel_off, foot, ti) for ti in times]).T
+                for edge, pitch in (("toe", planned_pitch), ("heel", strike_pitch))
+            }
+            for foot in FEET
+        }
 
     def _pivot_nodes(self, tg: dict, prints: dict, edges: dict | None) -> dict[str, dict[str, list[int]]]:
         """Nodes (0 = k+1) where (17) holds a sole's edge (heel_off), per foot: "toe" where the sole is held
@@ -165,9 +173,7 @@ class ContactRows:
             hi[6 * i + 4] = np.inf if edge == "toe" else lo[6 * i + 4]
         self.pivot_nodes += len(nodes)
 
-
     @property
     def anchors(self) -> dict[str, np.ndarray | None]:
         """(x, y, yaw) where each sole in contact first was down (None while it swings): heel-off's toe edges."""
         return {foot: None if a is None else a.copy() for foot, a in self._anchors.items()}
-

@@ -33,8 +33,13 @@ def feasibility(A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> str:
     ``UNDECIDED`` (each of ``LP_METHODS`` failed numerically)."""
     eq = lo == hi
     upper, lower = np.isfinite(hi) & ~eq, np.isfinite(lo) & ~eq
-    lp = dict(A_ub=np.vstack([A[upper], -A[lower]]), b_ub=np.concatenate([hi[upper], -lo[lower]]),
-              A_eq=A[eq] if eq.any() else None, b_eq=lo[eq] if eq.any() else None, bounds=(None, None))
+    lp = dict(
+        A_ub=np.vstack([A[upper], -A[lower]]),
+        b_ub=np.concatenate([hi[upper], -lo[lower]]),
+        A_eq=A[eq] if eq.any() else None,
+        b_eq=lo[eq] if eq.any() else None,
+        bounds=(None, None),
+    )
     for method in LP_METHODS:
         verdict = {0: FEASIBLE, 2: INFEASIBLE}.get(linprog(np.zeros(A.shape[1]), method=method, **lp).status)
         if verdict is not None:
@@ -56,10 +61,13 @@ class Conflict:
         return [name for name, v in verdicts.items() if v == FEASIBLE]
 
     def as_dict(self) -> dict:
-        return dict(verdict=self.verdict, feasible_without=self.culprits(),
-                    infeasible_without=[n for n, v in self.without.items() if v == INFEASIBLE],
-                    undecided_without=[n for n, v in self.without.items() if v == UNDECIDED],
-                    feasible_without_group=self.culprits("groups"))
+        return dict(
+            verdict=self.verdict,
+            feasible_without=self.culprits(),
+            infeasible_without=[n for n, v in self.without.items() if v == INFEASIBLE],
+            undecided_without=[n for n, v in self.without.items() if v == UNDECIDED],
+            feasible_without_group=self.culprits("groups"),
+        )
 
     def describe(self) -> str:
         if self.verdict == FEASIBLE:

@@ -78,9 +78,7 @@ class CentroidalFeasibility:
         self.a, self.b = k.feasibility_state_map(self.Phi_u, self.M, C, self.delta, self.eta)
         self._y = k.dcm_zmp_weights(self.Phi_u, self.M)
         # x~_u of (14) is linear in the ZMP reference samples: keep its weights.
-        self.tail_weights = np.array(
-            [k.anticipative_tail(e, C, H, self.delta, self.eta) for e in np.eye(H - C + 1)]
-        )
+        self.tail_weights = np.array([k.anticipative_tail(e, C, H, self.delta, self.eta) for e in np.eye(H - C + 1)])
 
     @property
     def preview(self) -> int:
@@ -89,7 +87,10 @@ class CentroidalFeasibility:
 
     def f(self, com_xy: np.ndarray, com_vel_xy: np.ndarray) -> np.ndarray:
         """``f^k`` of Sect. VI-A from the CoM position and velocity (x, y)."""
-        com_xy, com_vel_xy = checks.finite_vector("com_xy", com_xy, 2), checks.finite_vector("com_vel_xy", com_vel_xy, 2)
+        com_xy, com_vel_xy = (
+            checks.finite_vector("com_xy", com_xy, 2),
+            checks.finite_vector("com_vel_xy", com_vel_xy, 2),
+        )
         return self.a * com_xy + self.b * com_vel_xy
 
     def regions(self, lo: np.ndarray, hi: np.ndarray, z_ref: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
@@ -104,7 +105,7 @@ class CentroidalFeasibility:
                 raise ConfigError(f"{name}: expected shape (>= {need}, 2), got {arr.shape}")
         C, H = self.C, self.H
         win = np.lib.stride_tricks.sliding_window_view
-        tail = np.einsum("j,rcj->rc", self.tail_weights, win(z_ref[C : need], H - C + 1, axis=0)[:count])
+        tail = np.einsum("j,rcj->rc", self.tail_weights, win(z_ref[C:need], H - C + 1, axis=0)[:count])
         lo_w = win(lo[: count - 1 + C], C, axis=0)[:count]  # (count, 2, C)
         hi_w = win(hi[: count - 1 + C], C, axis=0)[:count]
         f_min = tail - lo_w @ self._y

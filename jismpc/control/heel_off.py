@@ -83,7 +83,7 @@ def long_strides(plan, cfg: HeelOff) -> tuple[Stride, ...]:
     for k, swing in enumerate(steps[2:]):
         stance = [s for s in steps[: k + 2] if s.foot != swing.foot][-1]
         if swing.position[0] - stance.position[0] >= cfg.min_stride:
-            later = [s for s in steps[k + 3:] if s.foot == stance.foot]
+            later = [s for s in steps[k + 3 :] if s.foot == stance.foot]
             out.append(Stride(stance, swing, later[0].t_lift if later else plan.duration))
     return tuple(out)
 
@@ -123,8 +123,16 @@ def pivot_offset(theta: np.ndarray, rate: np.ndarray, half_sole: float):
     return (dx, dz), (half_sole * np.abs(np.sin(theta)) * rate, sign * half_sole * np.cos(theta) * rate)
 
 
-def slide_boxes(strides, cfg: HeelOff, times: np.ndarray, lo: np.ndarray, hi: np.ndarray, z: np.ndarray,
-                box_x: float, half_sole: float) -> None:
+def slide_boxes(
+    strides,
+    cfg: HeelOff,
+    times: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    z: np.ndarray,
+    box_x: float,
+    half_sole: float,
+) -> None:
     """The toe-strip boxes of the module docstring, written in place into the x column of the moving
     box ``lo``, ``hi`` (N, 2) and its center ``z`` at ``times`` (N,); ``box_x`` is the box's length."""
     bx = box_x / 2
@@ -160,5 +168,11 @@ def edge_linearization(lin, tag: str, offset: np.ndarray) -> SimpleNamespace:
         Je[i, :3] -= pin.skew(r) @ J[i, 3:]
         de[i, :3] += np.cross(d[i, 3:], r) + np.cross(omega, np.cross(omega, r))
         pe[i] += r
-    return SimpleNamespace(**{f"{tag}_rot": R, f"{tag}_J": np.ascontiguousarray(Je),
-                              f"{tag}_d": np.ascontiguousarray(de), f"{tag}_pos": pe})
+    return SimpleNamespace(
+        **{
+            f"{tag}_rot": R,
+            f"{tag}_J": np.ascontiguousarray(Je),
+            f"{tag}_d": np.ascontiguousarray(de),
+            f"{tag}_pos": pe,
+        }
+    )

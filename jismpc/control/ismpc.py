@@ -93,8 +93,7 @@ class ISMPCParams:
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
     def __post_init__(self):
-        for name in ("delta", "control_dt", "w_zmp_vel", "w_zmp", "w_reg", "contact_time_constant",
-                     "limit_horizon"):
+        for name in ("delta", "control_dt", "w_zmp_vel", "w_zmp", "w_reg", "contact_time_constant", "limit_horizon"):
             _check(name, getattr(self, name))
         checks.horizon(self.C, self.H, self.delta, self.control_dt)
         for name in ("com", "swing_foot", "torso", "momentum", "posture"):
@@ -229,8 +228,9 @@ class KinematicTracker:
         names = tuple(self.blocks)
         return QP(H, g, A, lo, hi, names, tuple(self.blocks[n] for n in names))
 
-    def solve(self, t: float, q, v, lin, com_ref: CoMReference, plan: FootstepPlan,
-              nu_guess: np.ndarray) -> TrackerSolution:
+    def solve(
+        self, t: float, q, v, lin, com_ref: CoMReference, plan: FootstepPlan, nu_guess: np.ndarray
+    ) -> TrackerSolution:
         """``nu_dot`` at ``(q, v)``; ``nu_guess`` warm-starts OSQP and is returned when it fails."""
         tasks, errors = self.tasks(t, q, v, lin, com_ref, plan)
         qp = self.qp(t, q, v, tasks, lin, plan)
@@ -249,10 +249,14 @@ class ISMPC(VelocityControl):
     ``f`` is the DCM ``x_u^k`` and ``f_min``/``f_max`` the LIP problem's region (:meth:`LIPMPC.region`).
     """
 
-    def __init__(self, robot: Robot, plan: FootstepPlan, params: ISMPCParams = ISMPCParams(),
-                 com_height: float | None = None):
-        for name, value, kind in (("robot", robot, Robot), ("plan", plan, FootstepPlan),
-                                  ("params", params, ISMPCParams)):
+    def __init__(
+        self, robot: Robot, plan: FootstepPlan, params: ISMPCParams = ISMPCParams(), com_height: float | None = None
+    ):
+        for name, value, kind in (
+            ("robot", robot, Robot),
+            ("plan", plan, FootstepPlan),
+            ("params", params, ISMPCParams),
+        ):
             if not isinstance(value, kind):
                 raise ConfigError(f"{name}: expected a {kind.__name__}, got {type(value).__name__}")
         self.robot, self.plan, self.params = robot, plan, params
@@ -272,8 +276,11 @@ class ISMPC(VelocityControl):
 
     def status(self) -> ControllerStatus:
         """The counters so far (jismpc.control.controller.Controller): no deadline, no fallback plan, flat soles."""
-        return ControllerStatus(iterations=self.iterations, qp_failures=self.failures,
-                                settings=dict(qp_solver="osqp", zmp_height="constant", heel_off=None))
+        return ControllerStatus(
+            iterations=self.iterations,
+            qp_failures=self.failures,
+            settings=dict(qp_solver="osqp", zmp_height="constant", heel_off=None),
+        )
 
     def row_groups(self) -> None:
         """No finer row groups than the QP's named blocks."""
@@ -318,8 +325,9 @@ class ISMPC(VelocityControl):
         self._U, self._grid = lip.U, self.lip.grid_index(t)
         s_next = self.lip.advance(s0, hz, lip.U, p.control_dt)
         # feedforward: the LIP's mean CoM acceleration over the coming control period
-        com_ref = CoMReference(np.append(com_xy, self.z_c), np.append(com_vel_xy, 0.0),
-                               np.append((s_next[1] - s0[1]) / p.control_dt, 0.0))
+        com_ref = CoMReference(
+            np.append(com_xy, self.z_c), np.append(com_vel_xy, 0.0), np.append((s_next[1] - s0[1]) / p.control_dt, 0.0)
+        )
         trk = self.tracker.solve(t, q, v, lin, com_ref, self.plan, self._nu_dot)
         t2 = time.perf_counter()
         self._nu_dot, self._zmp = trk.nu_dot, s_next[2].copy()
@@ -329,14 +337,23 @@ class ISMPC(VelocityControl):
         solve_ms = lip.sol.solve_ms + trk.sol.solve_ms
         lo, hi = self.plan.zmp_box(np.array([t]))
         return MPCOutput(
-            joint_acc=trk.nu_dot[6:].copy(), nu_dot=trk.nu_dot.copy(),
-            status=_status(lip.sol, trk.sol), ok=ok, iterations=lip.sol.iterations + trk.sol.iterations,
-            feasibility_margin=region.margin(x_u), f=x_u, f_min=region.f_min, f_max=region.f_max,
-            zmp_pred=s0[2].copy(), zmp_box=(lo[0], hi[0]),
+            joint_acc=trk.nu_dot[6:].copy(),
+            nu_dot=trk.nu_dot.copy(),
+            status=_status(lip.sol, trk.sol),
+            ok=ok,
+            iterations=lip.sol.iterations + trk.sol.iterations,
+            feasibility_margin=region.margin(x_u),
+            f=x_u,
+            f_min=region.f_min,
+            f_max=region.f_max,
+            zmp_pred=s0[2].copy(),
+            zmp_box=(lo[0], hi[0]),
             timings_ms={"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * (t2 - t1) - solve_ms, "solve": solve_ms},
             task_errors=trk.errors,
-            active={"zmp": _active(lip.qp, lip.U.T.reshape(-1), *self.lip.blocks["zmp"]),
-                    "joint_limits": _active(trk.qp, trk.nu_dot, *self.tracker.blocks.get("joint_limits", (0, 0)))},
+            active={
+                "zmp": _active(lip.qp, lip.U.T.reshape(-1), *self.lip.blocks["zmp"]),
+                "joint_limits": _active(trk.qp, trk.nu_dot, *self.tracker.blocks.get("joint_limits", (0, 0))),
+            },
             qp=lip.qp if (keep_qp or not lip.sol.ok) else (trk.qp if not trk.sol.ok else None),
         )
 

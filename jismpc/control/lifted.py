@@ -107,8 +107,15 @@ class LiftedQP:
 
     def _row_blocks(self) -> None:
         s, C = self.spec, self.spec.C
-        sizes = [("velocity", C * self.m_all), ("position", C * self.m_pos), ("zmp_definition", 2 * C),
-                 ("stability", 2), ("zmp", 2 * C), ("contact_left", 6 * C), ("contact_right", 6 * C)]
+        sizes = [
+            ("velocity", C * self.m_all),
+            ("position", C * self.m_pos),
+            ("zmp_definition", 2 * C),
+            ("stability", 2),
+            ("zmp", 2 * C),
+            ("contact_left", 6 * C),
+            ("contact_right", 6 * C),
+        ]
         if s.q_limits is not None:
             sizes.append(("joint_limits", C * s.nj))
         starts = np.cumsum([0] + [n for _, n in sizes])
@@ -154,11 +161,18 @@ class LiftedQP:
             now, prev = z0 + 2 * nodes + axis, z0 + 2 * (later + 1) + axis
             add(now, self.Z(nodes, axis), 1.0)
             add(prev, self.P(later, com + axis), -1.0)
-            groups = [("acc", now, self.V(nodes, com + axis)), ("acc_prev", prev, self.V(later, com + axis)),
-                      ("l", now, self.V(nodes, l + l_row)), ("l_prev", prev, self.V(later, l + l_row))]
+            groups = [
+                ("acc", now, self.V(nodes, com + axis)),
+                ("acc_prev", prev, self.V(later, com + axis)),
+                ("l", now, self.V(nodes, l + l_row)),
+                ("l_prev", prev, self.V(later, l + l_row)),
+            ]
             if varying:
-                groups += [("zdd", now, self.V(nodes, com + 2)), ("zdd_prev", prev, self.V(later, com + 2)),
-                           ("z", prev, self.P(later, com + 2))]
+                groups += [
+                    ("zdd", now, self.V(nodes, com + 2)),
+                    ("zdd_prev", prev, self.V(later, com + 2)),
+                    ("z", prev, self.P(later, com + 2)),
+                ]
             for name, r, c in groups:
                 first = sum(x.size for x in rows)
                 add(r, c, np.nan)
@@ -178,7 +192,11 @@ class LiftedQP:
             add(row, self.P(nodes, self.task[tag].start + six), s.contact_gains[None, :])
         if s.q_limits is not None:
             joints = np.arange(s.nj)[None, :]
-            add(self.blocks["joint_limits"][0] + nodes * s.nj + joints, self.P(nodes, self.task["joints"].start + joints), 1.0)
+            add(
+                self.blocks["joint_limits"][0] + nodes * s.nj + joints,
+                self.P(nodes, self.task["joints"].start + joints),
+                1.0,
+            )
         rows, cols, vals = (np.concatenate(x) for x in (rows, cols, vals))
         tags = np.arange(1, rows.size + 1, dtype=float)  # where each entry lands in CSC order
         A = sp.csc_matrix((tags, (rows, cols)), shape=(self.m, self.n))
@@ -221,9 +239,14 @@ class LiftedQP:
         t, d, com, l = self.terms, self.spec.delta, self.task["com"].start, self.task["l"].start
         out = np.empty(2)
         for axis, l_row in enumerate((1, 0)):
-            out[axis] = (t.k_0[axis, 0] + p0[com + axis] - t.k_acc[axis, 0] * rd0[com + axis] / d
-                         + t.k_z[axis, 0] * p0[com + 2] - t.k_zdd[axis, 0] * rd0[com + 2] / d
-                         - t.k_l[axis, 0] * rd0[l + l_row] / d)
+            out[axis] = (
+                t.k_0[axis, 0]
+                + p0[com + axis]
+                - t.k_acc[axis, 0] * rd0[com + axis] / d
+                + t.k_z[axis, 0] * p0[com + 2]
+                - t.k_zdd[axis, 0] * rd0[com + 2] / d
+                - t.k_l[axis, 0] * rd0[l + l_row] / d
+            )
         return out
 
     def _build_P(self) -> None:
@@ -246,13 +269,30 @@ class LiftedQP:
                 vals.append(np.full(C, s.w_f * a * b))
         else:
             diag[self.off_Z :] += s.w_f
-        self.P_matrix = sp.csc_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                                      shape=(self.n, self.n))
+        self.P_matrix = sp.csc_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(self.n, self.n)
+        )
         self.P_matrix.sort_indices()
 
     # ------------------------------------------------------------------ per-iteration values
-    def fill(self, kernels, J, d, rd0, p0, w, *, zmp0, tail, box, contacts, targets_pos, targets_vel,
-             f_center=None, zmp_center=None) -> None:
+    def fill(
+        self,
+        kernels,
+        J,
+        d,
+        rd0,
+        p0,
+        w,
+        *,
+        zmp0,
+        tail,
+        box,
+        contacts,
+        targets_pos,
+        targets_vel,
+        f_center=None,
+        zmp_center=None,
+    ) -> None:
         """Write this iteration's values of A (the -delta J_i), q, l and u in place, and the warm start ``x0``.
 
         ``J`` (C, m_all, nv), ``d`` (C, m_all): the stacked task Jacobians and drifts; ``rd0``
@@ -269,8 +309,13 @@ class LiftedQP:
         (va, vb), (pa, pb) = self.blocks["velocity"], self.blocks["position"]
         V, P = x0[self.off_V : self.off_P], x0[self.off_P : self.off_Z]
         fill = self._filler(kernels, J, d)
-        for name, value in (("rd0", rd0), ("p0", p0), ("w", w), ("target_pos", targets_pos),
-                            ("target_vel", targets_vel)):
+        for name, value in (
+            ("rd0", rd0),
+            ("p0", p0),
+            ("w", w),
+            ("target_pos", targets_pos),
+            ("target_vel", targets_vel),
+        ):
             np.copyto(self._inputs[name], value)
         fill()
         hi[va:vb], hi[pa:pb] = lo[va:vb], lo[pa:pb]
@@ -307,13 +352,36 @@ class LiftedQP:
         if self._bound is None or self._bound[0] != key:
             s, C = self.spec, self.spec.C
             (va, vb), (pa, pb) = self.blocks["velocity"], self.blocks["position"]
-            self._inputs = dict(rd0=np.zeros(self.m_all), p0=np.zeros(self.m_pos), w=np.zeros((C, s.nv)),
-                                target_pos=np.zeros((C, self.m_pos)), target_vel=np.zeros((C, self.m_all)))
+            self._inputs = dict(
+                rd0=np.zeros(self.m_all),
+                p0=np.zeros(self.m_pos),
+                w=np.zeros((C, s.nv)),
+                target_pos=np.zeros((C, self.m_pos)),
+                target_vel=np.zeros((C, self.m_all)),
+            )
             i = self._inputs
-            args = (J, d, i["rd0"], i["p0"], self.mask, s.delta, i["w"], s.W_pos, s.W_vel, i["target_pos"],
-                    i["target_vel"])
-            out = (self.Ax[: self.nnz_nu], self.lo[va:vb], self.lo[pa:pb], self.q[self.off_P : self.off_Z],
-                   self.q[self.off_V : self.off_P], self.x0[self.off_V : self.off_P], self.x0[self.off_P : self.off_Z])
+            args = (
+                J,
+                d,
+                i["rd0"],
+                i["p0"],
+                self.mask,
+                s.delta,
+                i["w"],
+                s.W_pos,
+                s.W_vel,
+                i["target_pos"],
+                i["target_vel"],
+            )
+            out = (
+                self.Ax[: self.nnz_nu],
+                self.lo[va:vb],
+                self.lo[pa:pb],
+                self.q[self.off_P : self.off_Z],
+                self.q[self.off_V : self.off_P],
+                self.x0[self.off_V : self.off_P],
+                self.x0[self.off_P : self.off_Z],
+            )
             bind = getattr(kernels, "bind", None)  # mpc's timed kernels time each call
             fill = bind("LiftedFill", *args, out=out) if bind else kernels.LiftedFill(*args, out=out)
             self._bound = (key, fill, J, d)  # J, d kept alive: their ids stay theirs
@@ -325,12 +393,23 @@ class LiftedQP:
         dV = V - np.vstack([rd0, V[:-1]])
         Z = np.empty((self.spec.C, 2))
         for axis, l_row in enumerate((1, 0)):
-            Z[:, axis] = (t.k_0[axis] + t.k_acc[axis] * dV[:, com + axis] / d + t.k_zdd[axis] * dV[:, com + 2] / d
-                          + t.k_l[axis] * dV[:, l + l_row] / d)
+            Z[:, axis] = (
+                t.k_0[axis]
+                + t.k_acc[axis] * dV[:, com + axis] / d
+                + t.k_zdd[axis] * dV[:, com + 2] / d
+                + t.k_l[axis] * dV[:, l + l_row] / d
+            )
             Z[1:, axis] += P[:-1, com + axis] + t.k_z[axis, 1:] * P[:-1, com + 2]
             # node k: its states at k are in zmp0 (with k_0), the rest as above
-            Z[0, axis] = zmp0[axis] + (t.k_acc[axis, 0] * V[0, com + axis] + t.k_zdd[axis, 0] * V[0, com + 2]
-                                       + t.k_l[axis, 0] * V[0, l + l_row]) / d
+            Z[0, axis] = (
+                zmp0[axis]
+                + (
+                    t.k_acc[axis, 0] * V[0, com + axis]
+                    + t.k_zdd[axis, 0] * V[0, com + 2]
+                    + t.k_l[axis, 0] * V[0, l + l_row]
+                )
+                / d
+            )
         return Z
 
     def states(self, w, J, d, rd0, p0, zmp0) -> np.ndarray:

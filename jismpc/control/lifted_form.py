@@ -23,9 +23,14 @@ class LiftedForm:
         model, robot = self.robot.model, self.robot
         joints = np.zeros((nj, nv), dtype=bool)
         joints[:, 6:] = np.eye(nj, dtype=bool)
-        masks = dict(torso=support_mask(model, robot._torso_id, 3), lf=support_mask(model, robot._lf_id, 6),
-                     rf=support_mask(model, robot._rf_id, 6), com=np.ones((3, nv), dtype=bool), joints=joints,
-                     l=np.ones((3, nv), dtype=bool))
+        masks = dict(
+            torso=support_mask(model, robot._torso_id, 3),
+            lf=support_mask(model, robot._lf_id, 6),
+            rf=support_mask(model, robot._rf_id, 6),
+            com=np.ones((3, nv), dtype=bool),
+            joints=joints,
+            l=np.ones((3, nv), dtype=bool),
+        )
         m_pos = 18 + nj
         W_pos, W_vel = np.zeros((C, m_pos)), np.zeros((C, m_pos + 3))
         W_pos[:, 0:3] = W["torso"]
@@ -36,10 +41,23 @@ class LiftedForm:
         W_vel[:, 18 + self._reg] = W["joint_vel"]
         W_vel[:, m_pos:] = W["l"]
         spec = LiftedSpec(
-            C=C, nv=nv, nj=nj, delta=p.delta, eta=self.eta, masks=masks, W_pos=W_pos, W_vel=W_vel,
-            w_acc=p.w_acc, w_f=p.w_f, f_map=(self.feas.a, self.feas.b), zmp_gains=(self.g_ly, self.g_lx),
-            contact_gains=self._contact_gains[:6].copy(), track=p.track, zmp_height=p.zmp_height,
-            q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None)
+            C=C,
+            nv=nv,
+            nj=nj,
+            delta=p.delta,
+            eta=self.eta,
+            masks=masks,
+            W_pos=W_pos,
+            W_vel=W_vel,
+            w_acc=p.w_acc,
+            w_f=p.w_f,
+            f_map=(self.feas.a, self.feas.b),
+            zmp_gains=(self.g_ly, self.g_lx),
+            contact_gains=self._contact_gains[:6].copy(),
+            track=p.track,
+            zmp_height=p.zmp_height,
+            q_limits=(self.robot.q_min, self.robot.q_max) if p.joint_limits else None,
+        )
         self._lifted = L = LiftedQP(spec)
         self._J_all = np.zeros((C, L.m_all, nv))
         self._J_all[:, L.task["joints"]] = self._S
@@ -49,8 +67,13 @@ class LiftedForm:
         """This iteration's values of the lifted QP (same tasks and constraints as :meth:`_assemble`)."""
         p, C, L = self.params, self.params.C, self._lifted
         task, J, d = L.task, self._J_all, self._d_all
-        for name, Jt, dt in (("torso", lin.J_torso, lin.d_torso), ("lf", lin.lf_J, lin.lf_d),
-                             ("rf", lin.rf_J, lin.rf_d), ("com", lin.J_com, lin.d_com), ("l", lin.A_l, lin.d_l)):
+        for name, Jt, dt in (
+            ("torso", lin.J_torso, lin.d_torso),
+            ("lf", lin.lf_J, lin.lf_d),
+            ("rf", lin.rf_J, lin.rf_d),
+            ("com", lin.J_com, lin.d_com),
+            ("l", lin.A_l, lin.d_l),
+        ):
             J[:, task[name]] = Jt
             d[:, task[name]] = dt
         e_t = pin.log3(lin.torso_rot[0] @ tg["torso"]["R"][0].T)
@@ -77,11 +100,26 @@ class LiftedForm:
             L.set_zmp_terms(self._zmp_terms(lin))
         zmp0 = L.zmp_rhs0(rd0, p0)
         f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
-        centers = dict(f_center=0.5 * (f_min[1:] + f_max[1:])) if p.track == "feasibility" else \
-            dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))
-        L.fill(self.k, J, d, rd0, p0, self._w_shift, zmp0=zmp0, tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
-               box=(tg["lo"][:C], tg["hi"][:C]), contacts=contacts, targets_pos=targets_pos,
-               targets_vel=targets_vel, **centers)
+        centers = (
+            dict(f_center=0.5 * (f_min[1:] + f_max[1:]))
+            if p.track == "feasibility"
+            else dict(zmp_center=0.5 * (tg["lo"][:C] + tg["hi"][:C]))
+        )
+        L.fill(
+            self.k,
+            J,
+            d,
+            rd0,
+            p0,
+            self._w_shift,
+            zmp0=zmp0,
+            tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
+            box=(tg["lo"][:C], tg["hi"][:C]),
+            contacts=contacts,
+            targets_pos=targets_pos,
+            targets_vel=targets_vel,
+            **centers,
+        )
         x0 = L.x0.copy()
         return dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, errors=errors, x0=x0)
 
@@ -91,4 +129,3 @@ class LiftedForm:
         if L is None or self._last is None:
             raise ConfigError("sparse_qp: needs formulation='sparse' and one iteration run")
         return SparseQP(L.P_matrix, L.q.copy(), L.A.copy(), L.lo.copy(), L.hi.copy())
-

@@ -65,8 +65,17 @@ class LIPMPC:
     constraints: stability ``x_u^{k+C} = x~_u^{k+C}`` (2 rows), ZMP in the box at the samples (2C).
     """
 
-    def __init__(self, C: int, H: int, delta: float, com_height: float, w_zmp_vel: float = 1.0,
-                 w_zmp: float = 100.0, backend: str = "core", osqp: OSQPSettings = OSQPSettings()):
+    def __init__(
+        self,
+        C: int,
+        H: int,
+        delta: float,
+        com_height: float,
+        w_zmp_vel: float = 1.0,
+        w_zmp: float = 100.0,
+        backend: str = "core",
+        osqp: OSQPSettings = OSQPSettings(),
+    ):
         self.feas = CentroidalFeasibility(C, H, delta, com_height, backend=backend)
         self.C, self.H, self.delta = C, H, float(delta)
         self.eta = float(np.sqrt(GRAVITY / com_height))
@@ -75,8 +84,9 @@ class LIPMPC:
         self._powers = [np.linalg.matrix_power(A_d, i) for i in range(C)]
         self.blocks = {"stability": (0, 2), "zmp": (2, 2 + 2 * C)}
         lower = np.tril(np.ones((C, C), dtype=bool))
-        mask = np.vstack([np.kron(np.eye(2, dtype=bool), np.ones((1, C), dtype=bool)),
-                          np.kron(np.eye(2, dtype=bool), lower)])
+        mask = np.vstack(
+            [np.kron(np.eye(2, dtype=bool), np.ones((1, C), dtype=bool)), np.kron(np.eye(2, dtype=bool), lower)]
+        )
         self._solver = OSQPSolver(2 * C, mask, osqp)
         self._y_dual: np.ndarray | None = None
 
@@ -97,8 +107,9 @@ class LIPMPC:
         y = -scipy.linalg.solve_triangular(D.T, Phi_U, lower=False)
         lo, hi = plan.zmp_box(times)
         z_tail = plan.zmp_reference(times[-1] + delta * np.arange(self.H - C + 1))
-        return LIPHorizon(times, tau, phi, Phi_U, D, y, lo, hi, plan.zmp_reference(times),
-                          self.feas.tail_weights @ z_tail)
+        return LIPHorizon(
+            times, tau, phi, Phi_U, D, y, lo, hi, plan.zmp_reference(times), self.feas.tail_weights @ z_tail
+        )
 
     def region(self, s0: np.ndarray, hz: LIPHorizon) -> tuple[np.ndarray, FeasibilityRegion]:
         """The DCM ``x_u^k`` (2,) and the LIP problem's feasibility region, an interval per axis.

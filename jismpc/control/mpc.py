@@ -149,7 +149,6 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             mask[a:b] = self._P_q != 0
         self._A_mask = mask
 
-
     # ------------------------------------------------------------------ auxiliary trajectory
     def _auxiliary(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shift the previous solution by one control period and integrate it from the measured state: the
@@ -183,10 +182,15 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         z_ref = self.plan.zmp_reference(times)
         lo, hi = self.plan.zmp_box(times)  # the moving box, shrunk where a turned sole needs it (jismpc.plan.sole_box)
         if p.heel_off is not None:
-            slide_boxes(self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2)
+            slide_boxes(
+                self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2
+            )
         heading = self.plan.heading_at(nodes)
-        torso_ref = dict(R=torso.references(self.R_torso_ref, heading), turn=torso.turns(heading),
-                         rate=torso.heading_rates(self.plan.heading_at, nodes[1:]))
+        torso_ref = dict(
+            R=torso.references(self.R_torso_ref, heading),
+            turn=torso.turns(heading),
+            rate=torso.heading_rates(self.plan.heading_at, nodes[1:]),
+        )
         return dict(feet=feet, contact=contact, hard=contact, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
 
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
@@ -203,13 +207,21 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         anchor, w_bar = self._nodes, self._w_shift
         pos, vel = k.free_evolution(e_t, lin.J_torso[0] @ v, C, p.delta)
         if anchor is not None:
-            pos += anchoring.defect(self.Psi, lin.J_torso, lin.d_torso, w_bar, pos,
-                                    anchoring.orientation_errors(anchor.torso_rot, R_ref[1:]))
+            pos += anchoring.defect(
+                self.Psi,
+                lin.J_torso,
+                lin.d_torso,
+                w_bar,
+                pos,
+                anchoring.orientation_errors(anchor.torso_rot, R_ref[1:]),
+            )
         else:
             pos -= tg["torso"]["turn"]
         self._lsq(H, g, self.Psi, lin.J_torso, lin.d_torso, pos, self._W["torso"])
-        prints = {foot: self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
-                  for foot, tag in zip(FEET, ("lf", "rf"))}
+        prints = {
+            foot: self._footprints(foot, lin, tag, tg["feet"][foot], tg["contact"][foot])
+            for foot, tag in zip(FEET, ("lf", "rf"))
+        }
         edges = self._edge_pitches(t) if p.heel_off is not None else None
         pivots = self._pivot_nodes(tg, prints, edges)
         r0 = {}
@@ -232,8 +244,9 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         pos, _ = k.free_evolution(np.array([z0 - self.z_c]), np.array([zd0]), C, p.delta)
         dz = None
         if anchor is not None:
-            dz = anchoring.defect(self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], w_bar, pos,
-                                  anchor.com[:, 2:3] - self.z_c)[:, 0]
+            dz = anchoring.defect(
+                self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], w_bar, pos, anchor.com[:, 2:3] - self.z_c
+            )[:, 0]
             pos += dz[:, None]
         self._lsq(H, g, self.Psi, lin.J_com[:, 2:3], lin.d_com[:, 2:3], pos, self._W["com_z"])
         S = np.broadcast_to(self._S[self._reg], (C, self._reg.size, nv))
@@ -254,8 +267,11 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         defects = None  # the CoM's (position, velocity, height) at the nodes
         if anchor is not None:  # measured from the model's CoM, applied from the (filtered) com_xy
             fp, fv = k.free_evolution(lin.com[0, :2], lin.com_vel[0, :2], C, p.delta)
-            defects = (anchoring.defect(self.Psi, Jxy, dxy, w_bar, fp, anchor.com[:, :2]),
-                       anchoring.defect(self.Psi_v, Jxy, dxy, w_bar, fv, anchor.com_vel[:, :2]), dz)
+            defects = (
+                anchoring.defect(self.Psi, Jxy, dxy, w_bar, fp, anchor.com[:, :2]),
+                anchoring.defect(self.Psi_v, Jxy, dxy, w_bar, fv, anchor.com_vel[:, :2]),
+                dz,
+            )
         P_z, p_z = self._zmp_rows(lin, com_xy, com_vel_xy, defects)
         if p.track == "feasibility":
             pos, vel = k.free_evolution(com_xy, com_vel_xy, C, p.delta)
@@ -293,7 +309,9 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             hi[a:b] = np.where(on, rhs, np.inf)
             for edge, nodes in pivots[foot].items():
                 if nodes:
-                    self._pivot_rows(lin, v, tag, prints[foot], edge, nodes, edges[foot][edge], A[a:b], lo[a:b], hi[a:b])
+                    self._pivot_rows(
+                        lin, v, tag, prints[foot], edge, nodes, edges[foot][edge], A[a:b], lo[a:b], hi[a:b]
+                    )
         if p.joint_limits:
             a, b = self._blocks["joint_limits"]
             A[a:b] = self._P_q
@@ -323,7 +341,6 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
         return f_min, f_max, f_now, margin
 
-
     def condensed_qp(self) -> QP:
         """The paper's condensed QP of the last iteration (built on demand under formulation="sparse")."""
         if self._last is None:
@@ -334,15 +351,21 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             self.k.seconds = seconds
         return self._last_qp
 
-
     def status(self) -> ControllerStatus:
         """The counters so far and the settings a run report names (jismpc.control.controller.Controller)."""
         p = self.params
         return ControllerStatus(
-            iterations=self.iterations, qp_failures=self.failures, deadline_misses=self.deadline_misses,
-            fallbacks=self.fallbacks, pivot_nodes=self.pivot_nodes,
-            settings=dict(qp_solver=p.qp_solver, zmp_height=p.zmp_height,
-                          heel_off=None if p.heel_off is None else asdict(p.heel_off)))
+            iterations=self.iterations,
+            qp_failures=self.failures,
+            deadline_misses=self.deadline_misses,
+            fallbacks=self.fallbacks,
+            pivot_nodes=self.pivot_nodes,
+            settings=dict(
+                qp_solver=p.qp_solver,
+                zmp_height=p.zmp_height,
+                heel_off=None if p.heel_off is None else asdict(p.heel_off),
+            ),
+        )
 
     def row_groups(self) -> dict[str, np.ndarray]:
         """Finer row groups of :meth:`condensed_qp`, for :func:`jismpc.control.diagnosis.diagnose`: each
@@ -354,7 +377,9 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             groups.update({f"contact_{foot} at node {i + 1}": a + 6 * i + np.arange(6) for i in range(C)})
         if self.params.joint_limits:
             a, _ = self._blocks["joint_limits"]
-            groups.update({f"limits of {name}": a + j + nj * np.arange(C) for j, name in enumerate(self.robot.joint_names)})
+            groups.update(
+                {f"limits of {name}": a + j + nj * np.arange(C) for j, name in enumerate(self.robot.joint_names)}
+            )
             groups.update({f"joint limits at node {i + 1}": a + nj * i + np.arange(nj) for i in range(C)})
         return groups
 
@@ -404,11 +429,13 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             self._last_qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
             if self._N is None:
                 t2 = time.perf_counter()
+
                 def solve():
                     return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
             else:
                 reduced = self._blocked(self._last_qp)
                 t2 = time.perf_counter()
+
                 def solve():
                     sol = self._solver.solve_qp(reduced, w_shift[self._first].reshape(-1), self._y)
                     if sol.ok:  # back to one acceleration per node
@@ -418,15 +445,23 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             extra = self._assemble_lifted(q, v, lin, com_xy, com_vel_xy, tg)
             L = self._lifted
             t2 = time.perf_counter()
+
             def solve():
                 return self._solver.solve(L.q, L.Ax, L.lo, L.hi, extra["x0"], self._y)
+
         sol, stopped = self._solve_in_time(solve, 1e3 * (t2 - t0))
         t3 = time.perf_counter()
         self.iterations += 1
         w = self._accept(sol, w_shift, stopped, extra)
-        self.deadline_misses += bool(p.deadline_ms) and self.iterations > 1 and 1e3 * (time.perf_counter() - t0) > p.deadline_ms
-        timings = {"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * self.k.seconds, "solve": 1e3 * (t3 - t2),
-                   "other": 1e3 * (t2 - t1 - self.k.seconds)}
+        self.deadline_misses += (
+            bool(p.deadline_ms) and self.iterations > 1 and 1e3 * (time.perf_counter() - t0) > p.deadline_ms
+        )
+        timings = {
+            "linearize": 1e3 * (t1 - t0),
+            "assemble": 1e3 * self.k.seconds,
+            "solve": 1e3 * (t3 - t2),
+            "other": 1e3 * (t2 - t1 - self.k.seconds),
+        }
         if self._lifted is None:
             zmp = extra["P_z"][[0, self.params.C]] @ w.reshape(-1) + extra["p_z"][[0, self.params.C]]
             n_act = self._active(self._last_qp.A, self._last_qp.lo, self._last_qp.hi, self._blocks, w.reshape(-1))
@@ -438,12 +473,26 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             sparse_qp = self.sparse_qp() if keep_qp else None
         qp = self.condensed_qp() if (keep_qp or not sol.ok) else None
         return MPCOutput(
-            joint_acc=w[0, 6:].copy(), nu_dot=w[0].copy(),
-            status=sol.status if sol.ok else f"fallback:{sol.status}", ok=sol.ok, iterations=sol.iterations,
-            feasibility_margin=extra["margin"], f=extra["f"], f_min=extra["f_min"], f_max=extra["f_max"],
-            zmp_pred=zmp, zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()), timings_ms=timings,
-            task_errors=extra["errors"], active=n_act, qp=qp, l=lin.l[0].copy(), w=w.copy(), polished=sol.polished,
-            refined_by=sol.refined_by, sparse_qp=sparse_qp,
+            joint_acc=w[0, 6:].copy(),
+            nu_dot=w[0].copy(),
+            status=sol.status if sol.ok else f"fallback:{sol.status}",
+            ok=sol.ok,
+            iterations=sol.iterations,
+            feasibility_margin=extra["margin"],
+            f=extra["f"],
+            f_min=extra["f_min"],
+            f_max=extra["f_max"],
+            zmp_pred=zmp,
+            zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()),
+            timings_ms=timings,
+            task_errors=extra["errors"],
+            active=n_act,
+            qp=qp,
+            l=lin.l[0].copy(),
+            w=w.copy(),
+            polished=sol.polished,
+            refined_by=sol.refined_by,
+            sparse_qp=sparse_qp,
         )
 
     def _solve_in_time(self, solve, spent_ms: float) -> tuple[QPSolution, bool]:
@@ -454,14 +503,23 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             return solve(), False
         left = deadline - spent_ms
         if left <= 0:
-            return QPSolution(x=np.zeros(0), y=np.zeros(0), status=f"deadline: {spent_ms:.1f} ms spent before the solve",
-                              ok=False, iterations=0, prim_res=np.inf, dual_res=np.inf), True
+            return QPSolution(
+                x=np.zeros(0),
+                y=np.zeros(0),
+                status=f"deadline: {spent_ms:.1f} ms spent before the solve",
+                ok=False,
+                iterations=0,
+                prim_res=np.inf,
+                dual_res=np.inf,
+            ), True
         self._solver.time_limit_ms = left
         t0 = time.perf_counter()
         sol = solve()  # OSQP's status "run time limit reached", DAQP's, ProxQP's and PIQP's "time limit"
         return sol, not sol.ok and ("time limit" in sol.status or 1e3 * (time.perf_counter() - t0) >= left)
 
-    def _accept(self, sol: QPSolution, w_shift: np.ndarray, stopped: bool = False, extra: dict | None = None) -> np.ndarray:
+    def _accept(
+        self, sol: QPSolution, w_shift: np.ndarray, stopped: bool = False, extra: dict | None = None
+    ) -> np.ndarray:
         """Keep the QP solution, or fall back to the shifted previous plan when the solve failed or was
         stopped by the deadline (not counted as a QP failure), checked against this iteration's QP rows."""
         if sol.ok:
@@ -485,6 +543,8 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         """Inequality rows at a bound, per block (the ZMP box, contacts off, joint limits)."""
         Ax = A @ x
         act = (lo < hi) & ((Ax - lo < tol) | (hi - Ax < tol))
-        return {name: int(act[a:b].sum()) for name, (a, b) in blocks.items()
-                if name in ("zmp", "contact_left", "contact_right", "joint_limits")}
-
+        return {
+            name: int(act[a:b].sum())
+            for name, (a, b) in blocks.items()
+            if name in ("zmp", "contact_left", "contact_right", "joint_limits")
+        }

@@ -112,8 +112,11 @@ class MPCParams:
         if not (np.isfinite(self.w_feet_vel) and self.w_feet_vel >= 0):
             raise ConfigError(f"w_feet_vel: expected a nonnegative number, got {self.w_feet_vel!r}")
         if not isinstance(self.joint_weights, dict) or not all(
-                isinstance(w, (int, float)) and np.isfinite(w) and w >= 0 for w in self.joint_weights.values()):
-            raise ConfigError(f"joint_weights: expected a dict of joint names to weights >= 0, got {self.joint_weights!r}")
+            isinstance(w, (int, float)) and np.isfinite(w) and w >= 0 for w in self.joint_weights.values()
+        ):
+            raise ConfigError(
+                f"joint_weights: expected a dict of joint names to weights >= 0, got {self.joint_weights!r}"
+            )
         if len(self.w_l) != 3 or min(self.w_l) < 0:
             raise ConfigError(f"w_l: expected three nonnegative weights, got {self.w_l!r}")
         if self.prediction not in PREDICTIONS:
@@ -129,32 +132,43 @@ class MPCParams:
             groups = tuple(self.blocking)
         except TypeError:
             groups = None
-        if groups is None or not all(isinstance(b, numbers.Integral) and not isinstance(b, bool) and b > 0
-                                     for b in groups) or (groups and sum(groups) != self.C):
-            raise ConfigError(f"blocking: expected positive whole group sizes summing to C={self.C} (or ()), "
-                              f"got {self.blocking!r}")
+        if (
+            groups is None
+            or not all(isinstance(b, numbers.Integral) and not isinstance(b, bool) and b > 0 for b in groups)
+            or (groups and sum(groups) != self.C)
+        ):
+            raise ConfigError(
+                f"blocking: expected positive whole group sizes summing to C={self.C} (or ()), got {self.blocking!r}"
+            )
         object.__setattr__(self, "blocking", tuple(int(b) for b in groups))
         if not (np.isfinite(self.deadline_ms) and self.deadline_ms >= 0):
             raise ConfigError(f"deadline_ms: expected a time >= 0 ms (0: none), got {self.deadline_ms!r}")
         object.__setattr__(self, "heel_off", HeelOff.of(self.heel_off))
         if self.formulation == "auto":
-            sparse = (self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper"
-                      and not self.blocking)
+            sparse = (
+                self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper" and not self.blocking
+            )
             object.__setattr__(self, "formulation", "sparse" if sparse else "condensed")
         if self.formulation not in FORMULATIONS:
             raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
         if self.formulation == "sparse" and self.qp_solver != "osqp":
-            raise ConfigError(f"formulation: 'sparse' is solved by OSQP only; qp_solver {self.qp_solver!r} "
-                              "needs formulation='condensed'")
+            raise ConfigError(
+                f"formulation: 'sparse' is solved by OSQP only; qp_solver {self.qp_solver!r} "
+                "needs formulation='condensed'"
+            )
         if self.formulation == "sparse" and self.prediction != "paper":
-            raise ConfigError("formulation: prediction='anchored' is written in the condensed QP only; use "
-                              "formulation='condensed' (or 'auto')")
+            raise ConfigError(
+                "formulation: prediction='anchored' is written in the condensed QP only; use "
+                "formulation='condensed' (or 'auto')"
+            )
         if self.formulation == "sparse" and self.blocking:
-            raise ConfigError("formulation: blocking groups the condensed QP's accelerations; use "
-                              "formulation='condensed' (or 'auto')")
+            raise ConfigError(
+                "formulation: blocking groups the condensed QP's accelerations; use formulation='condensed' (or 'auto')"
+            )
         if self.formulation == "sparse" and self.heel_off is not None:
-            raise ConfigError("formulation: heel_off has pivot rows in the condensed QP only; use "
-                              "formulation='condensed' (or 'auto')")
+            raise ConfigError(
+                "formulation: heel_off has pivot rows in the condensed QP only; use formulation='condensed' (or 'auto')"
+            )
 
 
 @dataclass
@@ -185,7 +199,9 @@ class MPCOutput:
     def summary(self) -> str:
         """A status dump a person can read."""
         lines = [f"QP {self.status} in {self.iterations} it ({'ok' if self.ok else 'FAILED'})"]
-        lines.append(f"feasibility margin {self.feasibility_margin * 100:+.2f} cm (CoM units)  f = {np.round(self.f, 4)}")
+        lines.append(
+            f"feasibility margin {self.feasibility_margin * 100:+.2f} cm (CoM units)  f = {np.round(self.f, 4)}"
+        )
         lines.append(
             f"ZMP pred ({self.zmp_pred[0]:+.3f}, {self.zmp_pred[1]:+.3f}) m in box "
             f"[{self.zmp_box[0][0]:+.3f}, {self.zmp_box[1][0]:+.3f}] x [{self.zmp_box[0][1]:+.3f}, {self.zmp_box[1][1]:+.3f}]"
@@ -194,7 +210,6 @@ class MPCOutput:
         lines.append("  active: " + ", ".join(f"{k} {v}" for k, v in self.active.items()))
         lines.append("  timings: " + ", ".join(f"{k} {v:.2f} ms" for k, v in self.timings_ms.items()))
         return "\n".join(lines)
-
 
 
 def joint_weights(robot, overrides: dict) -> np.ndarray:
@@ -206,4 +221,3 @@ def joint_weights(robot, overrides: dict) -> np.ndarray:
     for name, weight in overrides.items():
         w[robot.joint_index(name)] = weight
     return w
-

@@ -54,16 +54,28 @@ class QP:
     def load(cls, path: str | Path) -> QP:
         """A QP written by :meth:`save`, checked (shapes, finiteness, blocks: jismpc.files.read_qp_arrays)."""
         a = read_qp_arrays(Path(path))
-        return cls(a["H"].astype(np.float64), a["g"].astype(np.float64), a["A"].astype(np.float64),
-                   a["lo"].astype(np.float64), a["hi"].astype(np.float64), tuple(str(s) for s in a["row_names"]),
-                   tuple((int(b[0]), int(b[1])) for b in a["blocks"]))
+        return cls(
+            a["H"].astype(np.float64),
+            a["g"].astype(np.float64),
+            a["A"].astype(np.float64),
+            a["lo"].astype(np.float64),
+            a["hi"].astype(np.float64),
+            tuple(str(s) for s in a["row_names"]),
+            tuple((int(b[0]), int(b[1])) for b in a["blocks"]),
+        )
 
     def save(self, path: str | Path) -> Path:
         """Write the problem to ``path`` (.npz) so a failure can be replayed offline."""
         path = Path(path)
         np.savez_compressed(
-            path, H=self.H, g=self.g, A=self.A, lo=self.lo, hi=self.hi,
-            row_names=np.array(self.row_names), blocks=np.array(self.blocks, dtype=int).reshape(-1, 2),
+            path,
+            H=self.H,
+            g=self.g,
+            A=self.A,
+            lo=self.lo,
+            hi=self.hi,
+            row_names=np.array(self.row_names),
+            blocks=np.array(self.blocks, dtype=int).reshape(-1, 2),
         )
         return path
 
@@ -90,10 +102,18 @@ class OSQPSettings:
 
     def as_kwargs(self) -> dict:
         return dict(
-            eps_abs=self.eps_abs, eps_rel=self.eps_rel, max_iter=self.max_iter,
-            adaptive_rho=self.adaptive_rho, adaptive_rho_interval=self.adaptive_rho_interval, polishing=self.polish,
-            scaling=self.scaling, rho=self.rho, sigma=self.sigma,
-            check_termination=self.check_termination, warm_starting=True, verbose=False,
+            eps_abs=self.eps_abs,
+            eps_rel=self.eps_rel,
+            max_iter=self.max_iter,
+            adaptive_rho=self.adaptive_rho,
+            adaptive_rho_interval=self.adaptive_rho_interval,
+            polishing=self.polish,
+            scaling=self.scaling,
+            rho=self.rho,
+            sigma=self.sigma,
+            check_termination=self.check_termination,
+            warm_starting=True,
+            verbose=False,
         )
 
 
@@ -121,8 +141,16 @@ def clip_to_infinity(lo: np.ndarray, hi: np.ndarray, infinity: float) -> tuple[n
 
 def _rejected(reason: str, n: int, m: int, x0: np.ndarray | None, t0: float) -> QPSolution:
     x = np.array(x0, dtype=float) if x0 is not None else np.zeros(n)
-    return QPSolution(x=x, y=np.zeros(m), status=f"invalid data: {reason}", ok=False, iterations=0,
-                      prim_res=np.inf, dual_res=np.inf, solve_ms=1e3 * (time.perf_counter() - t0))
+    return QPSolution(
+        x=x,
+        y=np.zeros(m),
+        status=f"invalid data: {reason}",
+        ok=False,
+        iterations=0,
+        prim_res=np.inf,
+        dual_res=np.inf,
+        solve_ms=1e3 * (time.perf_counter() - t0),
+    )
 
 
 def _update(solver: osqp.OSQP, q, lo, hi, Px=None, Ax=None) -> str:
@@ -150,8 +178,9 @@ def _setup(P: sp.csc_matrix, q, A: sp.csc_matrix, lo, hi, **settings) -> tuple[o
     return solver, ""
 
 
-def _workspace(solver: osqp.OSQP | None, P: sp.csc_matrix, Px, A: sp.csc_matrix, Ax, q, lo, hi,
-               settings: dict) -> tuple[osqp.OSQP | None, str]:
+def _workspace(
+    solver: osqp.OSQP | None, P: sp.csc_matrix, Px, A: sp.csc_matrix, Ax, q, lo, hi, settings: dict
+) -> tuple[osqp.OSQP | None, str]:
     """The OSQP workspace holding this QP: set up on first use (``P``'s pattern with the values ``Px`` when
     given, ``A``'s with ``Ax``), updated in place after that; ``(None, why)`` when OSQP refuses either, so
     that the next QP is set up anew rather than solved against stale data."""
@@ -178,10 +207,21 @@ class OSQPSolver:
             raise ConfigError(f"A_mask: expected shape (m, {n}), got {A_mask.shape}")
         self.n, self.m, self.settings = n, A_mask.shape[0], settings
         s = settings
-        self._adapter = OSQPAdapter(Settings(
-            eps_abs=s.eps_abs, eps_rel=s.eps_rel, max_iter=s.max_iter, rho=s.rho, sigma=s.sigma,
-            adaptive_rho=s.adaptive_rho, adaptive_rho_interval=s.adaptive_rho_interval, polishing=s.polish,
-            scaling=s.scaling, check_termination=s.check_termination), A_mask=A_mask)
+        self._adapter = OSQPAdapter(
+            Settings(
+                eps_abs=s.eps_abs,
+                eps_rel=s.eps_rel,
+                max_iter=s.max_iter,
+                rho=s.rho,
+                sigma=s.sigma,
+                adaptive_rho=s.adaptive_rho,
+                adaptive_rho_interval=s.adaptive_rho_interval,
+                polishing=s.polish,
+                scaling=s.scaling,
+                check_termination=s.check_termination,
+            ),
+            A_mask=A_mask,
+        )
 
     def solve(self, qp: QP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
         """Solve ``qp`` (same pattern every call), warm-started from ``(x0, y0)`` when given."""
@@ -254,8 +294,15 @@ class SparseOSQPSolver:
         self._solver: osqp.OSQP | None = None
         self._infty = osqp.constant("OSQP_INFTY")
 
-    def solve(self, q: np.ndarray, Ax: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-              x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
+    def solve(
+        self,
+        q: np.ndarray,
+        Ax: np.ndarray,
+        lo: np.ndarray,
+        hi: np.ndarray,
+        x0: np.ndarray | None = None,
+        y0: np.ndarray | None = None,
+    ) -> QPSolution:
         """Solve with new ``q``, A values ``Ax`` (CSC order of the pattern) and bounds; warm-started from ``(x0, y0)``."""
         if Ax.shape != (self.A_pattern.nnz,):
             raise ConfigError(f"Ax: expected {self.A_pattern.nnz} values, got shape {Ax.shape}")
@@ -263,8 +310,9 @@ class SparseOSQPSolver:
         if reason := invalid_data(lo, hi, q=q, A=Ax):
             return _rejected(reason, self.n, self.m, x0, t0)
         lo, hi = clip_to_infinity(lo, hi, self._infty)
-        self._solver, reason = _workspace(self._solver, self.P, None, self.A_pattern, Ax, q, lo, hi,
-                                          self.settings.as_kwargs())
+        self._solver, reason = _workspace(
+            self._solver, self.P, None, self.A_pattern, Ax, q, lo, hi, self.settings.as_kwargs()
+        )
         if reason:
             return _rejected(reason, self.n, self.m, x0, t0)
         if x0 is not None:
@@ -274,9 +322,16 @@ class SparseOSQPSolver:
         x = np.asarray(res.x, dtype=float)
         polished = int(res.info.status_polish) == 1
         return QPSolution(
-            x=x, y=np.asarray(res.y, dtype=float), status=status, ok=status in _OK and bool(np.all(np.isfinite(x))),
-            iterations=int(res.info.iter), prim_res=float(res.info.prim_res), dual_res=float(res.info.dual_res),
-            solve_ms=1e3 * (time.perf_counter() - t0), polished=polished, refined_by="osqp" if polished else "",
+            x=x,
+            y=np.asarray(res.y, dtype=float),
+            status=status,
+            ok=status in _OK and bool(np.all(np.isfinite(x))),
+            iterations=int(res.info.iter),
+            prim_res=float(res.info.prim_res),
+            dual_res=float(res.info.dual_res),
+            solve_ms=1e3 * (time.perf_counter() - t0),
+            polished=polished,
+            refined_by="osqp" if polished else "",
         )
 
     def solve_qp(self, qp: SparseQP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:

@@ -23,8 +23,7 @@ from jismpc.model.robot import Robot
 GRAVITY = 9.81
 
 
-def lip_events(step_length: float, step_duration: float, single_support: float,
-               com_height: float) -> dict[str, float]:
+def lip_events(step_length: float, step_duration: float, single_support: float, com_height: float) -> dict[str, float]:
     """CoM ahead of the rear sole at touchdown and at the rear foot's lift-off (and its velocity then),
     in the LIP's periodic gait: the ZMP at the support sole's center in single support, sliding to
     the next one in double support."""
@@ -68,10 +67,20 @@ class StanceProblem:
     distance w (m; default: the standing stance's).
     """
 
-    def __init__(self, robot: Robot, pelvis_yaw: float = 0.0, arm_range: float = 0.0, heel_toe: float = 0.0,
-                 tol: float = 1e-6, width: float | None = None):
-        for name, value, top in (("pelvis_yaw", pelvis_yaw, np.pi), ("arm_range", arm_range, np.pi),
-                                 ("heel_toe", heel_toe, np.pi / 2)):
+    def __init__(
+        self,
+        robot: Robot,
+        pelvis_yaw: float = 0.0,
+        arm_range: float = 0.0,
+        heel_toe: float = 0.0,
+        tol: float = 1e-6,
+        width: float | None = None,
+    ):
+        for name, value, top in (
+            ("pelvis_yaw", pelvis_yaw, np.pi),
+            ("arm_range", arm_range, np.pi),
+            ("heel_toe", heel_toe, np.pi / 2),
+        ):
             if not (np.isfinite(value) and 0 <= value <= top):
                 raise ConfigError(f"{name} must be in [0, {top:.4g}] rad, got {value!r}")
         self.robot, self.tol, self.heel_toe = robot, tol, float(heel_toe)
@@ -83,7 +92,9 @@ class StanceProblem:
         pin.framesForwardKinematics(m, self._data, q0)
         self._R_torso = self._data.oMf[self._torso].rotation.copy()
         soles = robot.sole_placements(q0)
-        self.width = float(abs(soles["lf"][0][1] - soles["rf"][0][1])) if width is None else checks.positive("width", width)
+        self.width = (
+            float(abs(soles["lf"][0][1] - soles["rf"][0][1])) if width is None else checks.positive("width", width)
+        )
         chain = set()
         for fid in (*self._fids, self._torso):
             chain.update(m.supports[m.frames[fid].parentJoint])
@@ -119,11 +130,17 @@ class StanceProblem:
             if self.heel_toe:  # the toe (rear) or heel (front) edge on the ground, turning about the sole's y only
                 R, offset = placement.rotation, np.array([edge * self.robot.sole_length / 2, 0.0, 0.0])
                 lift = np.arcsin(np.clip(-edge * R[2, 0], -1.0, 1.0))  # the heel's (rear) or toe's (front) rise
-                out += [placement.translation + R @ offset - (target[0] + offset[0], target[1], 0.0),
-                        R[:, 1] - (0.0, 1.0, 0.0), [max(-lift, 0.0) + max(lift - self.heel_toe, 0.0)]]
+                out += [
+                    placement.translation + R @ offset - (target[0] + offset[0], target[1], 0.0),
+                    R[:, 1] - (0.0, 1.0, 0.0),
+                    [max(-lift, 0.0) + max(lift - self.heel_toe, 0.0)],
+                ]
             else:
                 out += [placement.translation - (*target, 0.0), pin.log3(placement.rotation)]
-        out += [np.array([com[0] - com_ahead, com[2] - com_height]), pin.log3(d.oMf[self._torso].rotation @ self._R_torso.T)]
+        out += [
+            np.array([com[0] - com_ahead, com[2] - com_height]),
+            pin.log3(d.oMf[self._torso].rotation @ self._R_torso.T),
+        ]
         return np.concatenate(out)
 
     def solve(self, step_length: float, com_ahead: float, com_height: float, starts: int = 4) -> Stance:
@@ -147,8 +164,9 @@ class StanceProblem:
                 break
         return self._stance(*best)
 
-    def window(self, step_length: float, com_height: float, start: float, step: float = 0.01,
-               resolution: float = 0.002) -> tuple[Stance, Stance] | None:
+    def window(
+        self, step_length: float, com_height: float, start: float, step: float = 0.01, resolution: float = 0.002
+    ) -> tuple[Stance, Stance] | None:
         """The stances at the two ends of the interval of CoM places ahead of the rear sole that have
         one at ``com_height``, traced from ``start`` outwards ``step`` at a time (each search starting
         from the last stance, then as :meth:`solve`), each end then bisected to ``resolution`` (from
@@ -180,13 +198,15 @@ class StanceProblem:
         s = self.solve(step_length, com_ahead, com_height)
         return s.x if s.reachable else None
 
-    def _search(self, x0: np.ndarray, step_length: float, com_ahead: float, com_height: float
-                ) -> tuple[float, np.ndarray]:
+    def _search(
+        self, x0: np.ndarray, step_length: float, com_ahead: float, com_height: float
+    ) -> tuple[float, np.ndarray]:
         """One bounded least-squares solve from the free variables ``x0``: (residual norm, solution)."""
         x0 = np.clip(x0, self.lo + 1e-10, self.hi - 1e-10)
         args = (step_length, com_ahead, com_height)
-        sol = least_squares(self.residual, x0, bounds=(self.lo, self.hi), args=args,
-                            xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=300)
+        sol = least_squares(
+            self.residual, x0, bounds=(self.lo, self.hi), args=args, xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=300
+        )
         return float(np.linalg.norm(self.residual(sol.x, *args))), sol.x
 
     def _stance(self, err: float, x: np.ndarray) -> Stance:
@@ -200,8 +220,14 @@ EVENTS = ("touchdown", "lift_off")
 HEIGHT_TOL = 5e-4  # m: a table row this close to a gait's target height is that height's
 
 
-def stride_reach(robot: Robot, step_length: float, step_duration: float, single_support: float,
-                 heights, problem: StanceProblem | None = None) -> list[dict]:
+def stride_reach(
+    robot: Robot,
+    step_length: float,
+    step_duration: float,
+    single_support: float,
+    heights,
+    problem: StanceProblem | None = None,
+) -> list[dict]:
     """Per CoM height: at touchdown and at lift-off (CoM from :func:`lip_events` at that height),
     whether a stance exists, its residual and the joints at their limits; and the window of CoM places
     with a stance (:meth:`StanceProblem.window` from the middle of the double support) with its
@@ -213,14 +239,21 @@ def stride_reach(robot: Robot, step_length: float, step_duration: float, single_
         row = {"com_height_m": float(z)}
         for event in EVENTS:
             s = problem.solve(step_length, events[event], z)
-            row[event] = {"com_ahead_m": events[event], "reachable": s.reachable, "residual": s.residual,
-                          "at_limits": list(s.at_limits)}
+            row[event] = {
+                "com_ahead_m": events[event],
+                "reachable": s.reachable,
+                "residual": s.residual,
+                "at_limits": list(s.at_limits),
+            }
         row.update(window_m=None, window_at_limits=None, margin_m=None)
         ends = problem.window(step_length, z, 0.5 * (events["touchdown"] + events["lift_off"]))
         if ends is not None:
             lo, hi = (float(robot.com(e.q)[0]) for e in ends)
-            row.update(window_m=[lo, hi], window_at_limits=[list(e.at_limits) for e in ends],
-                       margin_m=min(events["touchdown"] - lo, hi - events["lift_off"]))
+            row.update(
+                window_m=[lo, hi],
+                window_at_limits=[list(e.at_limits) for e in ends],
+                margin_m=min(events["touchdown"] - lo, hi - events["lift_off"]),
+            )
         rows.append(row)
     return rows
 
@@ -244,27 +277,38 @@ def check_strides(robot: Robot, footprints, com_height: float) -> None:
             problem = problems.setdefault(side, StanceProblem(robot, width=max(side, 1e-3)))
             seen[(ahead, side)] = problem.solve(ahead, ahead / 2, com_height).reachable
         if not seen[(ahead, side)]:
-            raise ConfigError(f"footsteps[{i}] (step {i - 1}, {f.side}): {robot.name}'s legs cannot span its stride, "
-                              f"{ahead:.3f} m ahead of the {support.side} sole and {side:.3f} m beside it: no stance "
-                              f"with both soles flat, the CoM midway at {com_height:.3f} m and the joints in their limits")
+            raise ConfigError(
+                f"footsteps[{i}] (step {i - 1}, {f.side}): {robot.name}'s legs cannot span its stride, "
+                f"{ahead:.3f} m ahead of the {support.side} sole and {side:.3f} m beside it: no stance "
+                f"with both soles flat, the CoM midway at {com_height:.3f} m and the joints in their limits"
+            )
 
 
 # the table's fixed-width columns (name, width, alignment); the joints at their limits follow, free width
-COLUMNS = (("CoM height", 10, ">"), ("CoM window", 16, "<"), ("margin", 8, ">"), ("touchdown CoM", 13, ">"),
-           ("touchdown", 22, "<"), ("lift-off CoM", 12, ">"), ("lift-off", 22, "<"))
+COLUMNS = (
+    ("CoM height", 10, ">"),
+    ("CoM window", 16, "<"),
+    ("margin", 8, ">"),
+    ("touchdown CoM", 13, ">"),
+    ("touchdown", 22, "<"),
+    ("lift-off CoM", 12, ">"),
+    ("lift-off", 22, "<"),
+)
 GAP = "  "
 HEADER = GAP.join(f"{name:{align}{width}s}" for name, width, align in COLUMNS) + GAP + "at limits"
-LEGEND = ("CoM window: where a stance exists, the CoM ahead of the rear sole (traced from mid double support); "
-          "margin: how far inside it the LIP's travel from touchdown to lift-off stays (< 0: beyond it); "
-          "touchdown, lift-off CoM: the CoM ahead of the rear sole at that instant; no (N mm/mrad off): the "
-          "closest stance misses by N mm and mrad")
+LEGEND = (
+    "CoM window: where a stance exists, the CoM ahead of the rear sole (traced from mid double support); "
+    "margin: how far inside it the LIP's travel from touchdown to lift-off stays (< 0: beyond it); "
+    "touchdown, lift-off CoM: the CoM ahead of the rear sole at that instant; no (N mm/mrad off): the "
+    "closest stance misses by N mm and mrad"
+)
 
 
 def _cells(cells: list[str]) -> str:
     """``cells`` in :data:`COLUMNS`' widths (a cell that does not fit is cut, ending in "~")."""
     out = []
     for text, (_, width, align) in zip(cells, COLUMNS):
-        out.append(f"{text if len(text) <= width else text[:width - 1] + '~':{align}{width}s}")
+        out.append(f"{text if len(text) <= width else text[: width - 1] + '~':{align}{width}s}")
     return GAP.join(out)
 
 
@@ -272,12 +316,18 @@ def describe_row(row: dict, target: float | None = None) -> str:
     """One line of the table `jismpc reach` prints (:data:`HEADER`): fixed-width columns, then the joints at
     their limits and the gait's target mark."""
     w = row["window_m"]
-    cells = [f"{row['com_height_m']:.3f} m", "none" if w is None else f"{w[0]:+.3f}..{w[1]:+.3f} m",
-             "" if w is None else f"{1e3 * row['margin_m']:+.0f} mm"]
+    cells = [
+        f"{row['com_height_m']:.3f} m",
+        "none" if w is None else f"{w[0]:+.3f}..{w[1]:+.3f} m",
+        "" if w is None else f"{1e3 * row['margin_m']:+.0f} mm",
+    ]
     limits = []
     for event in EVENTS:
         e = row[event]
-        cells += [f"+{e['com_ahead_m']:.3f} m", "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)"]
+        cells += [
+            f"+{e['com_ahead_m']:.3f} m",
+            "reachable" if e["reachable"] else f"no ({1e3 * e['residual']:.0f} mm/mrad off)",
+        ]
         if names := " ".join(n.removesuffix("_joint") for n in e["at_limits"]):
             limits.append(f"{event.replace('_', '-')}: {names}")
     mark = "  <- the gait's target" if target is not None and abs(row["com_height_m"] - target) < HEIGHT_TOL else ""

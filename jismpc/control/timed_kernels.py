@@ -28,4 +28,3 @@ class TimedKernels:
     def bind(self, name: str, *args, **kwargs):
         """A kernel bound once to fixed buffers (``module.<name>(...)``), each of its calls timed."""
         return self._timed(getattr(self._module, name)(*args, **kwargs))
-

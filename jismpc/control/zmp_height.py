@@ -47,8 +47,9 @@ class ZMPTerms:
 def constant_height_terms(C: int, eta: float, gains: tuple[float, float]) -> ZMPTerms:
     """(10) as the paper writes it: ``k_acc = -1/eta^2``, ``k_l`` the M_l gains (M_ly for x, M_lx for y)."""
     zero = np.zeros((2, C))
-    return ZMPTerms(np.full((2, C), -1.0 / eta**2), zero, zero, np.repeat(np.asarray(gains, float)[:, None], C, 1),
-                    zero)
+    return ZMPTerms(
+        np.full((2, C), -1.0 / eta**2), zero, zero, np.repeat(np.asarray(gains, float)[:, None], C, 1), zero
+    )
 
 
 def varying_height_terms(lin, w: np.ndarray, gains: tuple[float, float]) -> ZMPTerms:

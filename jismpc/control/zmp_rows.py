@@ -30,11 +30,16 @@ class ZMPRows:
         Ps, ps = [], []
         for axis, l_row in enumerate((1, 0)):
             M = np.asfortranarray(S + np.diag(terms.k_acc[axis])) if varying else self.feas.M
-            P, pc = k.condense(M, np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
-                               np.ascontiguousarray(lin.d_com[:, axis : axis + 1]))
+            P, pc = k.condense(
+                M,
+                np.ascontiguousarray(lin.J_com[:, axis : axis + 1]),
+                np.ascontiguousarray(lin.d_com[:, axis : axis + 1]),
+            )
             pc = pc + k.zmp_free(com_xy[axis], com_vel_xy[axis], C, p.delta) + terms.k_0[axis]
             if varying:  # k_z z_c + k_zdd zddot_c, z_c^i = mu_z^i + (S Zddot_c)^i
-                Pz, pz = k.condense(np.asfortranarray(terms.k_z[axis][:, None] * S + np.diag(terms.k_zdd[axis])), Jz, dz)
+                Pz, pz = k.condense(
+                    np.asfortranarray(terms.k_z[axis][:, None] * S + np.diag(terms.k_zdd[axis])), Jz, dz
+                )
                 P += Pz
                 pc += pz + terms.k_z[axis] * mu_z
             A_l = lin.A_l[:, l_row]  # (C, nv): block-diagonal term M_l Ldot
@@ -47,4 +52,3 @@ class ZMPRows:
             Ps.append(P)
             ps.append(pc + terms.k_l[axis] * lin.d_l[:, l_row])
         return np.vstack(Ps), np.concatenate(ps)
-

@@ -11,8 +11,15 @@ import numpy as np
 
 from jismpc.errors import ConfigError
 
-_SEQUENCES = ("actuated_joints", "sole_offset", "right_sole_offset", "zmp_box", "balance_joints", "elbows",
-              "package_dirs")  # fields stored as tuples (a list given is converted)
+_SEQUENCES = (
+    "actuated_joints",
+    "sole_offset",
+    "right_sole_offset",
+    "zmp_box",
+    "balance_joints",
+    "elbows",
+    "package_dirs",
+)  # fields stored as tuples (a list given is converted)
 _NAMES = ("name", "urdf", "left_foot", "right_foot", "torso")  # fields that are non-empty strings
 
 
@@ -58,18 +65,25 @@ class RobotPreset:
                 raise ConfigError(f"RobotPreset {getattr(self, 'name', '?')}: {name} must be a tuple, got {value!r}")
         for name in _NAMES:
             if not isinstance(getattr(self, name), str) or not getattr(self, name):
-                raise ConfigError(f"RobotPreset {self.name!r}: {name} must be a non-empty string, "
-                                  f"got {getattr(self, name)!r}")
-        strings = (("actuated_joints", self.actuated_joints), ("balance_joints", self.balance_joints),
-                   ("elbows", self.elbows), ("package_dirs", self.package_dirs))
+                raise ConfigError(
+                    f"RobotPreset {self.name!r}: {name} must be a non-empty string, got {getattr(self, name)!r}"
+                )
+        strings = (
+            ("actuated_joints", self.actuated_joints),
+            ("balance_joints", self.balance_joints),
+            ("elbows", self.elbows),
+            ("package_dirs", self.package_dirs),
+        )
         for what, names in strings:
             if not all(isinstance(n, str) and n for n in names):
                 raise ConfigError(f"RobotPreset {self.name}: {what} must hold non-empty strings, got {names!r}")
         for what, values in (("posture", self.posture), ("joint_regulation", self.joint_regulation)):
             if not isinstance(values, dict) or not all(
-                    isinstance(k, str) and isinstance(v, numbers.Real) and np.isfinite(v) for k, v in values.items()):
-                raise ConfigError(f"RobotPreset {self.name}: {what} must map joint names to finite numbers, "
-                                  f"got {values!r}")
+                isinstance(k, str) and isinstance(v, numbers.Real) and np.isfinite(v) for k, v in values.items()
+            ):
+                raise ConfigError(
+                    f"RobotPreset {self.name}: {what} must map joint names to finite numbers, got {values!r}"
+                )
         if len(self.elbows) not in (0, 2):
             raise ConfigError(f"RobotPreset {self.name}: elbows must be () or (left, right), got {self.elbows!r}")
         if len(set(self.actuated_joints)) != len(self.actuated_joints) or not self.actuated_joints:
@@ -78,23 +92,35 @@ class RobotPreset:
             raise ConfigError(f"RobotPreset {self.name}: sole_length and sole_width must be > 0")
         for what in ("sole_offset", "right_sole_offset"):
             offset = getattr(self, what)
-            if offset is not None and not (len(offset) == 3 and all(isinstance(x, numbers.Real) for x in offset)
-                                           and np.all(np.isfinite(offset))):
+            if offset is not None and not (
+                len(offset) == 3 and all(isinstance(x, numbers.Real) for x in offset) and np.all(np.isfinite(offset))
+            ):
                 raise ConfigError(f"RobotPreset {self.name}: {what} must be a finite 3-vector (m), got {offset!r}")
-        if (len(self.zmp_box) != 2 or not all(isinstance(x, numbers.Real) and np.isfinite(x) for x in self.zmp_box)
-                or min(self.zmp_box) <= 0):
+        if (
+            len(self.zmp_box) != 2
+            or not all(isinstance(x, numbers.Real) and np.isfinite(x) for x in self.zmp_box)
+            or min(self.zmp_box) <= 0
+        ):
             raise ConfigError(f"RobotPreset {self.name}: zmp_box must be two positive sizes (x, y)")
-        if (self.zmp_box[0] + 2 * self.zmp_margin > self.sole_length + 1e-12
-                or self.zmp_box[1] + 2 * self.zmp_margin > self.sole_width + 1e-12):
+        if (
+            self.zmp_box[0] + 2 * self.zmp_margin > self.sole_length + 1e-12
+            or self.zmp_box[1] + 2 * self.zmp_margin > self.sole_width + 1e-12
+        ):
             raise ConfigError(
                 f"RobotPreset {self.name}: zmp_box {self.zmp_box} does not fit in the sole "
-                f"({self.sole_length} x {self.sole_width}) with margin {self.zmp_margin}")
-        for what, names in (("joint_regulation", self.joint_regulation), ("balance_joints", self.balance_joints),
-                            ("elbows", self.elbows)):
+                f"({self.sole_length} x {self.sole_width}) with margin {self.zmp_margin}"
+            )
+        for what, names in (
+            ("joint_regulation", self.joint_regulation),
+            ("balance_joints", self.balance_joints),
+            ("elbows", self.elbows),
+        ):
             unknown = sorted(set(names) - set(self.actuated_joints))
             if unknown:
-                raise ConfigError(f"RobotPreset {self.name}: {what} names non-actuated joints {unknown}; "
-                                  f"valid: {list(self.actuated_joints)}")
+                raise ConfigError(
+                    f"RobotPreset {self.name}: {what} names non-actuated joints {unknown}; "
+                    f"valid: {list(self.actuated_joints)}"
+                )
         if any(w < 0 for w in self.joint_regulation.values()):
             raise ConfigError(f"RobotPreset {self.name}: joint_regulation weights must be >= 0")
         # the keys of mpc and of each GaitTuning are checked by the layers that read them (MPCParams.for_robot,

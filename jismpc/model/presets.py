@@ -34,8 +34,7 @@ _SOURCE = "_jismpc_source"  # attribute a loaded preset carries: where it came f
 
 
 def valid_robots() -> str:
-    return (f"valid robots: {sorted(ROBOTS)}, a Python file defining a RobotPreset (PATH.py) "
-            f"or package.module:NAME")
+    return f"valid robots: {sorted(ROBOTS)}, a Python file defining a RobotPreset (PATH.py) or package.module:NAME"
 
 
 def canonical(robot: RobotPreset | str) -> RobotPreset | str:
@@ -45,12 +44,15 @@ def canonical(robot: RobotPreset | str) -> RobotPreset | str:
         preset_of(robot)  # known name, or a ConfigError listing the valid ones
         return robot
     if not isinstance(robot, RobotPreset):
-        raise ConfigError(f"robot: expected a preset name or a RobotPreset, got {type(robot).__name__}; "
-                          f"{valid_robots()}")
+        raise ConfigError(
+            f"robot: expected a preset name or a RobotPreset, got {type(robot).__name__}; {valid_robots()}"
+        )
     if robot.name in ROBOTS:
         if robot != ROBOTS[robot.name]:
-            raise ConfigError(f"robot: RobotPreset {robot.name!r} differs from the built-in preset of that name; "
-                              f"give it a name of its own (dataclasses.replace(preset, name=...))")
+            raise ConfigError(
+                f"robot: RobotPreset {robot.name!r} differs from the built-in preset of that name; "
+                f"give it a name of its own (dataclasses.replace(preset, name=...))"
+            )
         return robot.name
     _MET[robot.name] = robot
     return robot
@@ -134,7 +136,9 @@ def _line(exc: BaseException, file: Path) -> str:
 def _pick(module, what: str) -> RobotPreset:
     if hasattr(module, "PRESET"):
         if not isinstance(module.PRESET, RobotPreset):
-            raise ConfigError(f"{what}: PRESET must be a jismpc.model.robot.RobotPreset, got {type(module.PRESET).__name__}")
+            raise ConfigError(
+                f"{what}: PRESET must be a jismpc.model.robot.RobotPreset, got {type(module.PRESET).__name__}"
+            )
         return module.PRESET
     found = {k: v for k, v in vars(module).items() if isinstance(v, RobotPreset) and not k.startswith("_")}
     if len(found) != 1:
@@ -146,7 +150,12 @@ def _pick(module, what: str) -> RobotPreset:
 def load_preset_module(spec: str) -> RobotPreset:
     """``package.module:NAME``: the RobotPreset NAME of an importable module."""
     module_name, _, attr = spec.partition(":")
-    if not module_name or not attr or not all(p.isidentifier() for p in module_name.split(".")) or not attr.isidentifier():
+    if (
+        not module_name
+        or not attr
+        or not all(p.isidentifier() for p in module_name.split("."))
+        or not attr.isidentifier()
+    ):
         raise ConfigError(f"robot {spec!r}: expected package.module:NAME; {valid_robots()}")
     try:
         module = importlib.import_module(module_name)
@@ -178,8 +187,9 @@ def preset_record(preset: RobotPreset) -> dict:
 def preset_from_record(record: object, where: str) -> RobotPreset:
     """The RobotPreset a ``robot_preset`` record describes (a built-in one: the built-in preset itself)."""
     if not isinstance(record, dict) or record.get("source") not in SOURCES or not isinstance(record.get("name"), str):
-        raise ConfigError(f"{where}: robot_preset must be an object with a name and a source in {list(SOURCES)}, "
-                          f"got {record!r}")
+        raise ConfigError(
+            f"{where}: robot_preset must be an object with a name and a source in {list(SOURCES)}, got {record!r}"
+        )
     if record["source"] == "builtin" and record["name"] in ROBOTS:
         return ROBOTS[record["name"]]
     model = record.get("model")

@@ -43,8 +43,10 @@ def urdf_path(preset: RobotPreset) -> pathlib.Path:
         return path
     robots = package_share_dir() / "example-robot-data" / "robots"
     if not (robots / path).is_file():
-        raise ConfigError(f"preset {preset.name}: URDF {preset.urdf!r} not found in example-robot-data's "
-                          f"{robots}; a URDF of your own: give its absolute path")
+        raise ConfigError(
+            f"preset {preset.name}: URDF {preset.urdf!r} not found in example-robot-data's "
+            f"{robots}; a URDF of your own: give its absolute path"
+        )
     return robots / path
 
 
@@ -128,12 +130,15 @@ class Robot:
         self.urdf_path = urdf_path(self.preset)
         # package name -> folder, for the URDF's package:// meshes; package_dirs: their parents (Pinocchio's)
         self.packages = package_folders(self.preset, self.urdf_path)
-        self.package_dirs = [str(pathlib.Path(d).expanduser()) for d in self.preset.package_dirs] + [str(self.package_dir)]
+        self.package_dirs = [str(pathlib.Path(d).expanduser()) for d in self.preset.package_dirs] + [
+            str(self.package_dir)
+        ]
         try:
             full = pin.buildModelFromUrdf(str(self.urdf_path), pin.JointModelFreeFlyer())
         except (RuntimeError, ValueError) as exc:
-            raise ConfigError(f"preset {self.name}: Pinocchio cannot read the URDF {self.urdf_path}: "
-                              f"{str(exc).strip()}") from None
+            raise ConfigError(
+                f"preset {self.name}: Pinocchio cannot read the URDF {self.urdf_path}: {str(exc).strip()}"
+            ) from None
         self.model, self.locked_joints = self._reduce(full)
         _sole_frames(self.model, self.preset)
         self.data = self.model.createData()
@@ -151,7 +156,8 @@ class Robot:
         self.q_max = self.model.upperPositionLimit[7:].copy()
         self.v_max = self.model.velocityLimit[6:].copy()
         self.joint_regulation_weights = np.array(
-            [self.preset.joint_regulation.get(n, 0.0) for n in self.joint_names], dtype=np.float64)
+            [self.preset.joint_regulation.get(n, 0.0) for n in self.joint_names], dtype=np.float64
+        )
         self.mass = float(pin.computeTotalMass(self.model))
         self.q0 = self._standing_configuration()
         self.com_height = float(self.com(self.q0)[2])
@@ -203,8 +209,10 @@ class Robot:
                 return q
             J = np.vstack(jacobian + [J_com[0] - J_mid_x])[:, columns]
             q[[c + 1 for c in columns]] -= np.linalg.lstsq(J, r, rcond=None)[0]
-        raise ConfigError(f"preset {self.name}: balance_joints {self.preset.balance_joints} cannot make the "
-                          f"soles flat with the CoM over them from this posture (residual {np.linalg.norm(r):.2e})")
+        raise ConfigError(
+            f"preset {self.name}: balance_joints {self.preset.balance_joints} cannot make the "
+            f"soles flat with the CoM over them from this posture (residual {np.linalg.norm(r):.2e})"
+        )
 
     def frame_id(self, name: str) -> int:
         """Index of a frame of the reduced model."""
@@ -228,18 +236,37 @@ class Robot:
         from forward kinematics alone."""
         q = self._configuration(q)
         pin.forwardKinematics(self.model, self.data, q)
-        return {tag: (placement.translation.copy(), placement.rotation.copy())
-                for tag, fid in (("lf", self._lf_id), ("rf", self._rf_id))
-                for placement in [pin.updateFramePlacement(self.model, self.data, fid)]}
+        return {
+            tag: (placement.translation.copy(), placement.rotation.copy())
+            for tag, fid in (("lf", self._lf_id), ("rf", self._rf_id))
+            for placement in [pin.updateFramePlacement(self.model, self.data, fid)]
+        }
 
     def linearize(self, qs: np.ndarray, vs: np.ndarray) -> Linearization:
         """Per sample: r, J_r and J̇_r ν̄ of CoM, soles and torso; l, A_l and Ȧ_l ν̄ (paper (4)-(9))."""
         qs, vs = self._samples(qs, vs)
         N, nv = qs.shape[0], self.nv
         vec, rot, jac6, jac3 = (N, 3), (N, 3, 3), (N, 6, nv), (N, 3, nv)
-        arrays = dict(com=vec, com_vel=vec, J_com=jac3, d_com=vec, torso_rot=rot, J_torso=jac3, d_torso=vec,
-                      l=vec, A_l=jac3, d_l=vec, lf_pos=vec, lf_rot=rot, lf_J=jac6, lf_d=(N, 6),
-                      rf_pos=vec, rf_rot=rot, rf_J=jac6, rf_d=(N, 6))
+        arrays = dict(
+            com=vec,
+            com_vel=vec,
+            J_com=jac3,
+            d_com=vec,
+            torso_rot=rot,
+            J_torso=jac3,
+            d_torso=vec,
+            l=vec,
+            A_l=jac3,
+            d_l=vec,
+            lf_pos=vec,
+            lf_rot=rot,
+            lf_J=jac6,
+            lf_d=(N, 6),
+            rf_pos=vec,
+            rf_rot=rot,
+            rf_J=jac6,
+            rf_d=(N, 6),
+        )
         lin = Linearization(qj=qs[:, 7:].copy(), v=vs.copy(), **{k: np.empty(shape) for k, shape in arrays.items()})
         for i in range(N):
             self._sample(qs[i], vs[i], lin, i)
@@ -269,8 +296,10 @@ class Robot:
         lin.l[i] = Ag[3:] @ v
         lin.d_l[i] = dAg[3:] @ v
         pin.forwardKinematics(model, data, q, v, self._zero_v)
-        for pos, R, J, d, fid in ((lin.lf_pos, lin.lf_rot, lin.lf_J, lin.lf_d, self._lf_id),
-                                  (lin.rf_pos, lin.rf_rot, lin.rf_J, lin.rf_d, self._rf_id)):
+        for pos, R, J, d, fid in (
+            (lin.lf_pos, lin.lf_rot, lin.lf_J, lin.lf_d, self._lf_id),
+            (lin.rf_pos, lin.rf_rot, lin.rf_J, lin.rf_d, self._rf_id),
+        ):
             placement = pin.updateFramePlacement(model, data, fid)
             pos[i] = placement.translation
             R[i] = placement.rotation
@@ -308,7 +337,6 @@ class Robot:
     def _check_quaternion(name: str, quat: np.ndarray) -> None:
         if np.any(np.abs(np.linalg.norm(quat, axis=-1) - 1.0) > 1e-6):
             raise ConfigError(f"{name}: the base quaternion q[3:7] must have unit norm")
-
 
     def _configuration(self, q) -> np.ndarray:
         q = finite_vector("q", q, self.nq)

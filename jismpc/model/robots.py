@@ -5,9 +5,14 @@ from __future__ import annotations
 from jismpc.model.preset import GaitTuning, RobotPreset
 
 
-def _paper_regulation(chest_pitch: str | None, chest_yaw: str, shoulder_pitch: tuple[str, str],
-                      shoulder_roll: tuple[str, str], elbow: tuple[str, str],
-                      hip_yaw: tuple[str, str]) -> dict[str, float]:
+def _paper_regulation(
+    chest_pitch: str | None,
+    chest_yaw: str,
+    shoulder_pitch: tuple[str, str],
+    shoulder_roll: tuple[str, str],
+    elbow: tuple[str, str],
+    hip_yaw: tuple[str, str],
+) -> dict[str, float]:
     """W_qj of paper Sect. VII: 1e-3 x {chest pitch 10, yaw 5, shoulder pitch 10, roll 50, elbow 5, hip yaw 5}
     (``chest_pitch`` None: a robot without one)."""
     weights = {chest_pitch: 10.0, chest_yaw: 5.0}
@@ -42,8 +47,14 @@ _ROMEO_ARMS = _sides(("ShoulderPitch", "ShoulderYaw", "ElbowYaw"))
 # within 1-2 cm (the ZMP row assumes it constant), the angular-momentum weights (3e-3) stop the whole body
 # pitching forward in the final double support, the torso weight (3) and the swing-velocity term keep the
 # posture.
-_WALK_WEIGHTS = {"w_acc": 1e-2, "w_feet": 3e3, "w_feet_vel": 50.0, "w_torso": 3.0, "w_com_height": 100.0,
-                 "w_l": (3e-3, 3e-3, 1.0)}
+_WALK_WEIGHTS = {
+    "w_acc": 1e-2,
+    "w_feet": 3e3,
+    "w_feet_vel": 50.0,
+    "w_torso": 3.0,
+    "w_com_height": 100.0,
+    "w_l": (3e-3, 3e-3, 1.0),
+}
 
 ROBOTS: dict[str, RobotPreset] = {
     "g1": RobotPreset(
@@ -62,42 +73,65 @@ ROBOTS: dict[str, RobotPreset] = {
         sole_offset=(0.038, 0.0, -0.035),
         torso="torso_link",
         posture={
-            "left_hip_pitch_joint": -0.42, "right_hip_pitch_joint": -0.42,
-            "left_knee_joint": 0.85, "right_knee_joint": 0.85,
-            "left_ankle_pitch_joint": -0.43, "right_ankle_pitch_joint": -0.43,
-            "left_shoulder_roll_joint": 0.2, "right_shoulder_roll_joint": -0.2,
-            "left_elbow_joint": 0.3, "right_elbow_joint": 0.3,
+            "left_hip_pitch_joint": -0.42,
+            "right_hip_pitch_joint": -0.42,
+            "left_knee_joint": 0.85,
+            "right_knee_joint": 0.85,
+            "left_ankle_pitch_joint": -0.43,
+            "right_ankle_pitch_joint": -0.43,
+            "left_shoulder_roll_joint": 0.2,
+            "right_shoulder_roll_joint": -0.2,
+            "left_elbow_joint": 0.3,
+            "right_elbow_joint": 0.3,
         },
         # the paper's W_qj, the waist pitch 50x stronger: with 1e-2 the pelvis pitches forward a little more
         # at every step (0.5 rad after 7 steps, measured in DART), the waist pitch saturates and the torso
         # follows it down
-        joint_regulation={**_paper_regulation(
-            "waist_pitch_joint", "waist_yaw_joint",
-            ("left_shoulder_pitch_joint", "right_shoulder_pitch_joint"),
-            ("left_shoulder_roll_joint", "right_shoulder_roll_joint"),
-            ("left_elbow_joint", "right_elbow_joint"),
-            ("left_hip_yaw_joint", "right_hip_yaw_joint")), "waist_pitch_joint": 0.5},
+        joint_regulation={
+            **_paper_regulation(
+                "waist_pitch_joint",
+                "waist_yaw_joint",
+                ("left_shoulder_pitch_joint", "right_shoulder_pitch_joint"),
+                ("left_shoulder_roll_joint", "right_shoulder_roll_joint"),
+                ("left_elbow_joint", "right_elbow_joint"),
+                ("left_hip_yaw_joint", "right_hip_yaw_joint"),
+            ),
+            "waist_pitch_joint": 0.5,
+        },
         zmp_box=(0.1, 0.065),
-        balance_joints=("left_hip_pitch_joint", "right_hip_pitch_joint",
-                        "left_ankle_pitch_joint", "right_ankle_pitch_joint"),
+        balance_joints=(
+            "left_hip_pitch_joint",
+            "right_hip_pitch_joint",
+            "left_ankle_pitch_joint",
+            "right_ankle_pitch_joint",
+        ),
         elbows=("left_elbow_joint", "right_elbow_joint"),
         # JIS-MPC regulates the hip yaws 100x the paper's W_qj: with 5e-3 nothing holds the pelvis's yaw (the
         # torso task holds the torso's, the waist yaw turns between them); it wandered 0.3 rad in the standard
         # gait and 0.7 in the short-step, which fell after 11 steps (DART, 14- and 20-step plans; 5e-2: +-0.5
         # rad). The IS-MPC baseline's tracker keeps the preset's (its posture task falls over with these)
         mpc={**_WALK_WEIGHTS, "joint_weights": {"left_hip_yaw_joint": 0.5, "right_hip_yaw_joint": 0.5}},
-        gaits={"long-step": GaitTuning(
-            gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
-            mpc={"heel_off": {"theta": 0.5, "pivot_tolerance": 0.005}, "zmp_height": "varying", "qp_solver": "daqp",
-                 "delta": 0.05, "C": 20, "H": 40, "landing_speed": 0.05},
-            why="G1's flat soles barely span a 0.5 m stride, and only with the CoM 4-6 cm low (jismpc reach): "
+        gaits={
+            "long-step": GaitTuning(
+                gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
+                mpc={
+                    "heel_off": {"theta": 0.5, "pivot_tolerance": 0.005},
+                    "zmp_height": "varying",
+                    "qp_solver": "daqp",
+                    "delta": 0.05,
+                    "C": 20,
+                    "H": 40,
+                    "landing_speed": 0.05,
+                },
+                why="G1's flat soles barely span a 0.5 m stride, and only with the CoM 4-6 cm low (jismpc reach): "
                 "the CoM 5 cm low (0.607 m) and the rear sole rising on its toe once the ZMP box is on its "
                 "toe strip (heel_off) with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it "
                 "in DART, with the horizon sampled every 0.05 s (docs/walking-region.md, section 9: without "
                 "the swing's lower cubic apex, the varying height or these heel-off settings it falls; G1's own "
                 "weights do as well as the 3e4 feet and W_l 1e-2 this tuning had); DAQP finishes the heel-off "
                 "QPs, OSQP does not",
-        )},
+            )
+        },
     ),
     "talos": RobotPreset(
         name="talos",
@@ -111,19 +145,27 @@ ROBOTS: dict[str, RobotPreset] = {
         sole_offset=(0.0, 0.0, -0.11),
         torso="torso_2_link",
         posture={
-            "leg_left_3_joint": -0.45, "leg_right_3_joint": -0.45,
-            "leg_left_4_joint": 0.9, "leg_right_4_joint": 0.9,
-            "leg_left_5_joint": -0.45, "leg_right_5_joint": -0.45,
-            "arm_left_1_joint": 0.2, "arm_right_1_joint": -0.2,
-            "arm_left_2_joint": 0.2, "arm_right_2_joint": -0.2,
-            "arm_left_4_joint": -0.5, "arm_right_4_joint": -0.5,
+            "leg_left_3_joint": -0.45,
+            "leg_right_3_joint": -0.45,
+            "leg_left_4_joint": 0.9,
+            "leg_right_4_joint": 0.9,
+            "leg_left_5_joint": -0.45,
+            "leg_right_5_joint": -0.45,
+            "arm_left_1_joint": 0.2,
+            "arm_right_1_joint": -0.2,
+            "arm_left_2_joint": 0.2,
+            "arm_right_2_joint": -0.2,
+            "arm_left_4_joint": -0.5,
+            "arm_right_4_joint": -0.5,
         },
         joint_regulation=_paper_regulation(
-            "torso_2_joint", "torso_1_joint",
+            "torso_2_joint",
+            "torso_1_joint",
             ("arm_left_1_joint", "arm_right_1_joint"),
             ("arm_left_2_joint", "arm_right_2_joint"),
             ("arm_left_4_joint", "arm_right_4_joint"),
-            ("leg_left_1_joint", "leg_right_1_joint")),
+            ("leg_left_1_joint", "leg_right_1_joint"),
+        ),
         zmp_box=(0.1, 0.1),
         balance_joints=("leg_left_3_joint", "leg_right_3_joint", "leg_left_5_joint", "leg_right_5_joint"),
         elbows=("arm_left_4_joint", "arm_right_4_joint"),
@@ -150,17 +192,36 @@ ROBOTS: dict[str, RobotPreset] = {
         torso="torso",
         posture={
             # knees 0.85 rad (the SRDF's half_sitting: 0.70), the SRDF's arms (wrists, forearm turns locked there)
-            "LHipPitch": -0.425, "RHipPitch": -0.425, "LKneePitch": 0.85, "RKneePitch": 0.85,
-            "LAnklePitch": -0.425, "RAnklePitch": -0.425,
-            "LShoulderPitch": 1.5, "RShoulderPitch": 1.5, "LShoulderYaw": 0.6, "RShoulderYaw": -0.6,
-            "LElbowRoll": -0.5, "RElbowRoll": 0.5, "LElbowYaw": -1.05, "RElbowYaw": 1.05,
-            "LWristRoll": -0.4, "RWristRoll": -0.4, "LWristYaw": -0.3, "RWristYaw": -0.3,
-            "LWristPitch": -0.2, "RWristPitch": -0.2,
+            "LHipPitch": -0.425,
+            "RHipPitch": -0.425,
+            "LKneePitch": 0.85,
+            "RKneePitch": 0.85,
+            "LAnklePitch": -0.425,
+            "RAnklePitch": -0.425,
+            "LShoulderPitch": 1.5,
+            "RShoulderPitch": 1.5,
+            "LShoulderYaw": 0.6,
+            "RShoulderYaw": -0.6,
+            "LElbowRoll": -0.5,
+            "RElbowRoll": 0.5,
+            "LElbowYaw": -1.05,
+            "RElbowYaw": 1.05,
+            "LWristRoll": -0.4,
+            "RWristRoll": -0.4,
+            "LWristYaw": -0.3,
+            "RWristYaw": -0.3,
+            "LWristPitch": -0.2,
+            "RWristPitch": -0.2,
         },
         # the paper's W_qj; Romeo's trunk turns about its yaw axis only (no chest pitch joint)
         joint_regulation=_paper_regulation(
-            None, "TrunkYaw", ("LShoulderPitch", "RShoulderPitch"), ("LShoulderYaw", "RShoulderYaw"),
-            ("LElbowYaw", "RElbowYaw"), ("LHipYaw", "RHipYaw")),
+            None,
+            "TrunkYaw",
+            ("LShoulderPitch", "RShoulderPitch"),
+            ("LShoulderYaw", "RShoulderYaw"),
+            ("LElbowYaw", "RElbowYaw"),
+            ("LHipYaw", "RHipYaw"),
+        ),
         zmp_box=(0.1, 0.08),
         balance_joints=("LHipPitch", "RHipPitch", "LAnklePitch", "RAnklePitch"),
         elbows=("LElbowYaw", "RElbowYaw"),

@@ -82,13 +82,18 @@ class GaitParams:
     def __post_init__(self) -> None:
         if checks.real("speed", self.speed) < 0.0:
             raise ConfigError(f"speed must be >= 0, got {self.speed!r}")
-        for name in ("step_duration", "single_support", "initial_double_support",
-                     "final_double_support", "swing_height"):
+        for name in (
+            "step_duration",
+            "single_support",
+            "initial_double_support",
+            "final_double_support",
+            "swing_height",
+        ):
             checks.positive(name, getattr(self, name))
         if self.single_support >= self.step_duration:
             raise ConfigError(
-                f"single_support must be inside (0, step_duration={self.step_duration}), "
-                f"got {self.single_support!r}")
+                f"single_support must be inside (0, step_duration={self.step_duration}), got {self.single_support!r}"
+            )
         if isinstance(self.steps, bool) or not isinstance(self.steps, numbers.Integral) or self.steps < 0:
             raise ConfigError(f"steps must be an integer >= 0, got {self.steps!r}")
         if self.com_height is not None:
@@ -172,16 +177,30 @@ class FootstepPlan:
     """Footsteps, swing-foot references and the moving ZMP box of a walk: the straight walk of ``gait`` from
     the two initial soles, or (:meth:`from_footsteps`) a list of footprints (jismpc.plan.footsteps)."""
 
-    def __init__(self, gait: GaitParams, left_sole: tuple[float, float, float],
-                 right_sole: tuple[float, float, float], sole_length: float, sole_width: float,
-                 zmp_box: tuple[float, float] = (0.1, 0.1), zmp_margin: float = 0.0):
+    def __init__(
+        self,
+        gait: GaitParams,
+        left_sole: tuple[float, float, float],
+        right_sole: tuple[float, float, float],
+        sole_length: float,
+        sole_width: float,
+        zmp_box: tuple[float, float] = (0.1, 0.1),
+        zmp_margin: float = 0.0,
+    ):
         self._sizes(gait, sole_length, sole_width, zmp_box, zmp_margin)
         poses = {"left": _pose("left_sole", left_sole), "right": _pose("right_sole", right_sole)}
         self._build(gait, footsteps.check(footsteps.straight(gait, poses["left"], poses["right"]), *self.sole_size))
 
     @classmethod
-    def from_footsteps(cls, gait: GaitParams, prints, sole_length: float, sole_width: float,
-                       zmp_box: tuple[float, float] = (0.1, 0.1), zmp_margin: float = 0.0) -> FootstepPlan:
+    def from_footsteps(
+        cls,
+        gait: GaitParams,
+        prints,
+        sole_length: float,
+        sole_width: float,
+        zmp_box: tuple[float, float] = (0.1, 0.1),
+        zmp_margin: float = 0.0,
+    ) -> FootstepPlan:
         """The plan of a footstep list: the two initial soles (the first entry's foot swings first), then one
         footprint per step, sides alternating; each a jismpc.plan.footsteps.Footprint or ``(x, y, yaw, side)``.
         The gait gives the timing and the swing; its ``steps`` and ``first_swing`` become the list's, its
@@ -197,16 +216,19 @@ class FootstepPlan:
         """Sole and box sizes and the margin, checked: the box must fit the unturned sole with the margin."""
         if not isinstance(gait, GaitParams):
             raise ConfigError(f"gait must be a GaitParams, got {type(gait).__name__}")
-        self.sole_size = np.array([checks.positive("sole_length", sole_length),
-                                   checks.positive("sole_width", sole_width)])
+        self.sole_size = np.array(
+            [checks.positive("sole_length", sole_length), checks.positive("sole_width", sole_width)]
+        )
         box = np.asarray(zmp_box, dtype=np.float64)
         if box.shape != (2,) or not np.all(np.isfinite(box)) or np.any(box <= 0.0):
             raise ConfigError(f"zmp_box must be two positive sizes (bx, by), got {zmp_box!r}")
         if checks.real("zmp_margin", zmp_margin) < 0.0:
             raise ConfigError(f"zmp_margin must be >= 0, got {zmp_margin!r}")
         if not sole_box.fits(box, self.sole_size, 0.0, zmp_margin):
-            raise ConfigError(f"zmp_box {tuple(float(x) for x in box)} does not fit inside the sole (sole_length="
-                              f"{sole_length}, sole_width={sole_width}) with zmp_margin={zmp_margin}, even unturned")
+            raise ConfigError(
+                f"zmp_box {tuple(float(x) for x in box)} does not fit inside the sole (sole_length="
+                f"{sole_length}, sole_width={sole_width}) with zmp_margin={zmp_margin}, even unturned"
+            )
         self.box_size = box  # the preset's box: every footprint's where it fits (at yaw 0 at least)
         self.zmp_margin = float(zmp_margin)
 
@@ -219,7 +241,9 @@ class FootstepPlan:
         self.footsteps = [Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, -math.inf, -math.inf) for f in first]
         for k, f in enumerate(self.footprints[2:]):
             t_lift = gait.initial_double_support + k * gait.step_duration
-            self.footsteps.append(Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + gait.single_support))
+            self.footsteps.append(
+                Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + gait.single_support)
+            )
         n = gait.steps
         walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
         self.duration = gait.initial_double_support + walking + gait.final_double_support
@@ -245,10 +269,12 @@ class FootstepPlan:
         kept = 2 + self.steps_lifted(t)
         prints = [footsteps.Footprint.of(f, f"footsteps[{i}]") for i, f in enumerate(prints)]
         if len(prints) < kept or prints[:kept] != self.footprints[:kept]:
-            raise ConfigError(f"replan at t = {t:g} s: the first {kept} footprints (the initial soles and the steps "
-                              f"lifted off by then) must stay as they are")
+            raise ConfigError(
+                f"replan at t = {t:g} s: the first {kept} footprints (the initial soles and the steps "
+                f"lifted off by then) must stay as they are"
+            )
         try:  # the steps from the last two kept on (the kept ones were checked): a re-plan a step, at any length
-            prints = prints[: kept - 2] + footsteps.check(prints[kept - 2:], *self.sole_size)
+            prints = prints[: kept - 2] + footsteps.check(prints[kept - 2 :], *self.sole_size)
         except ConfigError:
             footsteps.check(prints, *self.sole_size)  # the error, naming the entry in the whole list
             raise
@@ -260,9 +286,11 @@ class FootstepPlan:
         after = new._references(now)
         for name in before:
             if not np.allclose(before[name], after[name], rtol=0.0, atol=1e-9):
-                raise ConfigError(f"replan at t = {t:g} s: the {name} reference would jump from "
-                                  f"{np.round(before[name], 4).tolist()} to {np.round(after[name], 4).tolist()} "
-                                  f"(a walk whose stop is under way cannot restart)")
+                raise ConfigError(
+                    f"replan at t = {t:g} s: the {name} reference would jump from "
+                    f"{np.round(before[name], 4).tolist()} to {np.round(after[name], 4).tolist()} "
+                    f"(a walk whose stop is under way cannot restart)"
+                )
         self.__dict__.update(new.__dict__)
 
     def _references(self, times: np.ndarray) -> dict[str, np.ndarray]:
@@ -287,21 +315,27 @@ class FootstepPlan:
         """The ZMP box (steps + 2, 2) of each footprint (jismpc.plan.sole_box.fitted_box): the preset's where it fits the
         turned sole with the margin, else shrunk; ConfigError naming the footprint if a side is under MIN_BOX_SIDE."""
         n = len(self.footprints) - 2
-        boxes = np.array([sole_box.fitted_box(self.box_size, self.sole_size, f.yaw, self.zmp_margin)
-                          for f in self.footprints])
+        boxes = np.array(
+            [sole_box.fitted_box(self.box_size, self.sole_size, f.yaw, self.zmp_margin) for f in self.footprints]
+        )
         for i, (f, box) in enumerate(zip(self.footprints, boxes)):
             if box.min() < sole_box.MIN_BOX_SIDE and np.any(box != self.box_size):  # a given small box stands
                 raise ConfigError(
                     f"{footsteps.entry(i, n, f.side)}: at yaw {f.yaw:.3f} rad the world-aligned ZMP box "
                     f"{tuple(float(x) for x in self.box_size)} shrinks to ({box[0]:.4f}, {box[1]:.4f}) m to fit inside "
                     f"the {f.side} sole (sole_length={self.sole_size[0]}, sole_width={self.sole_size[1]}, "
-                    f"zmp_margin={self.zmp_margin}), under MIN_BOX_SIDE = {sole_box.MIN_BOX_SIDE} m")
+                    f"zmp_margin={self.zmp_margin}), under MIN_BOX_SIDE = {sole_box.MIN_BOX_SIDE} m"
+                )
         return boxes
 
     def _foot_track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         prints = [f for f in self.footsteps if f.foot == foot]
-        return (np.array([f.position for f in prints]), np.array([f.yaw for f in prints]),
-                np.array([f.t_lift for f in prints[1:]]), np.array([f.t_land for f in prints[1:]]))
+        return (
+            np.array([f.position for f in prints]),
+            np.array([f.yaw for f in prints]),
+            np.array([f.t_lift for f in prints[1:]]),
+            np.array([f.t_land for f in prints[1:]]),
+        )
 
     def _box_knots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Knots (times, centers, sizes) of the piecewise-linear moving box (paper IV-A): on the support footprint,
@@ -396,8 +430,9 @@ class FootstepPlan:
         p, v, a, yaw = self.foot_references(foot, np.array([t], dtype=np.float64))
         return p[0], v[0], a[0], float(yaw[0])
 
-    def foot_references(self, foot: str, times: np.ndarray, lead: float = 0.0
-                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def foot_references(
+        self, foot: str, times: np.ndarray, lead: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Swing profile of Sect. VII at N times: a straight x/y segment and a parabola in z,
         ``z = 4 h s (1 - s)``, both as functions of the path parameter ``s(tau)``, the quintic
         ``10 tau^3 - 15 tau^4 + 6 tau^5`` of the swing's time fraction ``tau`` (or the gait's

@@ -40,8 +40,7 @@ FEET = ("left", "right")
 # inward hip-yaw range (0.35 rad a hip) over both hips; G1's hip yaws reach 2.76 rad each way.
 MAX_STEP_YAW = 0.5
 TURN_STEP = 0.2  # rad, the per-step turn of to_pose's turns in place (default)
-TIMING_FIELDS = ("step_duration", "single_support", "initial_double_support", "final_double_support",
-                 "swing_height")
+TIMING_FIELDS = ("step_duration", "single_support", "initial_double_support", "final_double_support", "swing_height")
 _PATH_SAMPLES = 9  # poses of the swing sole checked along its straight path
 
 
@@ -110,6 +109,7 @@ def overlap(a: np.ndarray, b: np.ndarray) -> bool:
 
 # --- checks ---------------------------------------------------------------------------------------------
 
+
 def entry(i: int, n: int, side: str) -> str:
     """The name of entry ``i`` of a list of ``n`` steps in messages: ``footsteps[i] (step k of n, side)``."""
     what = "the initial " + side if i < 2 else f"step {i - 1} of {n}, {side}"
@@ -123,8 +123,10 @@ def check(footprints, sole_length: float, sole_width: float) -> list[Footprint]:
         raise ConfigError(f"footsteps: expected a list of (x, y, yaw, side), got {type(footprints).__name__}")
     prints = [Footprint.of(f, f"footsteps[{i}]") for i, f in enumerate(footprints)]
     if len(prints) < 2:
-        raise ConfigError(f"footsteps: expected the two initial soles then one footprint per step, got {len(prints)} "
-                          f"entr{'y' if len(prints) == 1 else 'ies'}")
+        raise ConfigError(
+            f"footsteps: expected the two initial soles then one footprint per step, got {len(prints)} "
+            f"entr{'y' if len(prints) == 1 else 'ies'}"
+        )
     half = np.array([checks.positive("sole_length", sole_length), checks.positive("sole_width", sole_width)]) / 2
     n = len(prints) - 2
     for i in range(1, len(prints)):
@@ -138,14 +140,20 @@ def check(footprints, sole_length: float, sole_width: float) -> list[Footprint]:
         local = rotation(prev.yaw).T @ (f.xy - prev.xy)  # in the frame of the foot it lands beside
         if (local[1] <= 0.0) if f.side == "left" else (local[1] >= 0.0):
             away = "right" if f.side == "left" else "left"
-            raise ConfigError(f"{where}: lands {abs(local[1]):.3f} m to the {away} of the {prev.side} sole "
-                              f"(footsteps[{i - 1}], in its frame): the feet cross")
+            raise ConfigError(
+                f"{where}: lands {abs(local[1]):.3f} m to the {away} of the {prev.side} sole "
+                f"(footsteps[{i - 1}], in its frame): the feet cross"
+            )
         if overlap(corners(f.xy, f.yaw, half), corners(prev.xy, prev.yaw, half)):
-            raise ConfigError(f"{where}: the sole overlaps the {prev.side} sole (footsteps[{i - 1}]), "
-                              f"{np.linalg.norm(local):.3f} m apart")
+            raise ConfigError(
+                f"{where}: the sole overlaps the {prev.side} sole (footsteps[{i - 1}]), "
+                f"{np.linalg.norm(local):.3f} m apart"
+            )
         if abs(f.yaw - prev.yaw) > MAX_STEP_YAW + 1e-12:
-            raise ConfigError(f"{where}: turned {f.yaw - prev.yaw:+.3f} rad from the {prev.side} sole "
-                              f"(footsteps[{i - 1}]), beyond MAX_STEP_YAW = {MAX_STEP_YAW} rad")
+            raise ConfigError(
+                f"{where}: turned {f.yaw - prev.yaw:+.3f} rad from the {prev.side} sole "
+                f"(footsteps[{i - 1}]), beyond MAX_STEP_YAW = {MAX_STEP_YAW} rad"
+            )
         if i >= 2:
             _check_path(prints[i - 2], f, prev, half, where, i)
     return prints
@@ -157,11 +165,14 @@ def _check_path(start: Footprint, end: Footprint, support: Footprint, half: np.n
     for s in np.linspace(0.0, 1.0, _PATH_SAMPLES)[1:-1]:
         xy = start.xy + s * (end.xy - start.xy)
         if overlap(corners(xy, start.yaw + s * (end.yaw - start.yaw), half), stance):
-            raise ConfigError(f"{where}: its swing from footsteps[{i - 2}] passes over the {support.side} sole "
-                              f"(footsteps[{i - 1}]) at {xy.round(3).tolist()}")
+            raise ConfigError(
+                f"{where}: its swing from footsteps[{i - 2}] passes over the {support.side} sole "
+                f"(footsteps[{i - 1}]) at {xy.round(3).tolist()}"
+            )
 
 
 # --- generators -----------------------------------------------------------------------------------------
+
 
 def _poses(left, right) -> dict[str, np.ndarray]:
     poses = {}
@@ -216,8 +227,9 @@ def _frame(poses: dict[str, np.ndarray], first_swing: str) -> tuple[np.ndarray, 
     return mid + ((poses[_other(first_swing)][:2] - mid) @ d) * d, theta0
 
 
-def _walk(left, right, first_swing: str, moves: list[tuple[float, float, float]], first: float = 0.0
-          ) -> list[Footprint]:
+def _walk(
+    left, right, first_swing: str, moves: list[tuple[float, float, float]], first: float = 0.0
+) -> list[Footprint]:
     """The initial soles, then one step per move of a walking frame (:func:`_frame`): the first step's frame
     is the start advanced by ``first`` times ``moves[0]``, each next one the previous advanced by its move
     ``(dx, dy, dyaw)`` (dx, dy in the current heading frame), and the last step closes beside the previous
@@ -246,8 +258,16 @@ def _walk(left, right, first_swing: str, moves: list[tuple[float, float, float]]
     return prints
 
 
-def repeat(left, right, dx: float, dy: float = 0.0, dyaw: float = 0.0, steps: int = 10,
-           first_swing: str = "right", first_step: float = 0.0) -> list[Footprint]:
+def repeat(
+    left,
+    right,
+    dx: float,
+    dy: float = 0.0,
+    dyaw: float = 0.0,
+    steps: int = 10,
+    first_swing: str = "right",
+    first_step: float = 0.0,
+) -> list[Footprint]:
     """``steps`` steps, each footprint displaced from the previous one (the other foot's) by ``(dx, dy)`` in
     the current heading frame and turned by ``dyaw``, the feet keeping their lateral separation; as the
     straight walk, the first step lands ``first_step`` times that ahead (0: beside the support foot) and the
@@ -261,8 +281,9 @@ def repeat(left, right, dx: float, dy: float = 0.0, dyaw: float = 0.0, steps: in
     return _walk(left, right, first_swing, [(float(dx), float(dy), float(dyaw))] * steps, float(first_step))
 
 
-def to_pose(left, right, x: float, y: float, yaw: float, stride: float, turn: float = TURN_STEP,
-            first_swing: str = "right") -> list[Footprint]:
+def to_pose(
+    left, right, x: float, y: float, yaw: float, stride: float, turn: float = TURN_STEP, first_swing: str = "right"
+) -> list[Footprint]:
     """Turn in place toward the target (x, y) (world frame), walk to it (backward when it lies behind, which
     turns less), turn in place to ``yaw``: the feet's midpoint ends at (x, y) with heading ``yaw``. Each
     turn step at most ``turn`` rad, each stride at most ``stride`` m; a first step in place and a closing
@@ -295,8 +316,10 @@ def to_pose(left, right, x: float, y: float, yaw: float, stride: float, turn: fl
         moves.extend([(sign * dist / count, 0.0, 0.0)] * count)
     turn_by(_wrap(yaw - facing))
     if len(moves) + 2 > bounds.STEPS.hi:
-        raise ConfigError(f"to_pose: {len(moves) + 2} steps to the target ({dist:.3f} m with strides up to {stride:g} m), "
-                          f"more than a plan's {bounds.STEPS.hi}")
+        raise ConfigError(
+            f"to_pose: {len(moves) + 2} steps to the target ({dist:.3f} m with strides up to {stride:g} m), "
+            f"more than a plan's {bounds.STEPS.hi}"
+        )
     if not moves:
         return _walk(left, right, first_swing, [])
     # the walking frame moves once per step between the first (in place) and the closing one
@@ -304,6 +327,7 @@ def to_pose(left, right, x: float, y: float, yaw: float, stride: float, turn: fl
 
 
 # --- sources: what a walk (jismpc.app.run.WalkConfig.footsteps) builds its footprints from ----------------------
+
 
 @dataclass(frozen=True)
 class Repeat:
@@ -399,11 +423,14 @@ def source(value: object):
         return PlanFile(Path(value))
     if isinstance(value, (tuple, list)) and len(value) == 3:
         return Repeat(*value)
-    raise ConfigError(f"footsteps: expected None, a plan file's path, a (dx, dy, dyaw) repeat or one of "
-                      f"{[c.__name__ for c in SOURCES]}, got {value!r}")
+    raise ConfigError(
+        f"footsteps: expected None, a plan file's path, a (dx, dy, dyaw) repeat or one of "
+        f"{[c.__name__ for c in SOURCES]}, got {value!r}"
+    )
 
 
 # --- the file -------------------------------------------------------------------------------------------
+
 
 def to_json(footprints, timing: dict | None = None) -> str:
     """The plan file's text: ``{"footsteps": [...], <timing fields>}`` (:data:`TIMING_FIELDS`), one footprint a
@@ -420,7 +447,7 @@ def to_json(footprints, timing: dict | None = None) -> str:
     lines = [json.dumps({"x": number(f.x), "y": number(f.y), "yaw": number(f.yaw), "side": f.side}) for f in rows]
     fields = [f'"{k}": {json.dumps(float(timing[k]))}' for k in TIMING_FIELDS if k in timing]
     body = ",\n".join(['"footsteps": [\n  ' + ",\n  ".join(lines) + "\n ]", *fields])
-    return "{\n " + body.replace("\n\"", "\n \"") + "\n}\n"
+    return "{\n " + body.replace('\n"', '\n "') + "\n}\n"
 
 
 def load(path: str | os.PathLike) -> tuple[list[Footprint], dict[str, float]]:

@@ -97,8 +97,10 @@ class VelocityLimits:
             if not lo_v - 1e-12 <= value <= hi_v + 1e-12:
                 if not clamp:
                     unit, per = ("rad/s", "rad") if comp == "wz" else ("m/s", "m")
-                    raise ConfigError(f"{name}: {comp} = {value:g} {unit} is {value * T:g} {per} a {T:g} s step, beyond "
-                                      f"[{lo:g}, {hi:g}] {per} a step ([{lo_v:g}, {hi_v:g}] {unit}; VelocityLimits)")
+                    raise ConfigError(
+                        f"{name}: {comp} = {value:g} {unit} is {value * T:g} {per} a {T:g} s step, beyond "
+                        f"[{lo:g}, {hi:g}] {per} a step ([{lo_v:g}, {hi_v:g}] {unit}; VelocityLimits)"
+                    )
                 value = min(max(value, lo_v), hi_v)
             values[comp] = value
         return Command(**values)
@@ -132,8 +134,15 @@ class Stance:
         return Footprint(*(origin + rotation(theta) @ (0.0, self.offset[side])), theta + self.turn[side], side)
 
 
-def footprints(support: Footprint, last: Footprint, command: Command, step_duration: float, stance: Stance,
-               steps: int, first: float = 1.0) -> list[Footprint]:
+def footprints(
+    support: Footprint,
+    last: Footprint,
+    command: Command,
+    step_duration: float,
+    stance: Stance,
+    steps: int,
+    first: float = 1.0,
+) -> list[Footprint]:
     """The footprints after ``support`` then ``last`` (the last two of a list, of both sides): ``steps`` steps each
     moving the walking frame (:class:`Stance`, from ``last``) by ``command`` over ``step_duration`` (the first
     one ``first`` times that: 0 steps in place), then a step closing beside the previous (none if that foot is
@@ -149,8 +158,9 @@ def footprints(support: Footprint, last: Footprint, command: Command, step_durat
     if not command.zero:
         T = checks.positive("step_duration", step_duration)
         lead = "left" if command.vy > 0 else "right"
-        moves = {foot: Command(command.vx, 2.0 * command.vy if foot == lead else 0.0, command.wz).move(T)
-                 for foot in FEET}
+        moves = {
+            foot: Command(command.vx, 2.0 * command.vy if foot == lead else 0.0, command.wz).move(T) for foot in FEET
+        }
         for k in range(steps):
             s = first if k == 0 else 1.0
             dx, dy, dyaw = moves[side]
@@ -206,11 +216,14 @@ class VelocityPlanner:
         kept = 2 + plan.steps_lifted(t + LIFT_TOLERANCE)
         prints = plan.footprints[:kept]
         first = plan.gait.first_step if kept == 2 else 1.0
-        prints = prints + footprints(prints[-2], prints[-1], command, plan.gait.step_duration, self.stance,
-                                     self.ahead, first)
+        prints = prints + footprints(
+            prints[-2], prints[-1], command, plan.gait.step_duration, self.stance, self.ahead, first
+        )
         if len(prints) - 2 > bounds.STEPS.hi:
-            raise ConfigError(f"velocity: the walk would plan {len(prints) - 2} steps, more than a plan's "
-                              f"{bounds.STEPS.hi} (bounds.STEPS)")
+            raise ConfigError(
+                f"velocity: the walk would plan {len(prints) - 2} steps, more than a plan's "
+                f"{bounds.STEPS.hi} (bounds.STEPS)"
+            )
         plan.replan(t, prints)
         self._lifted = kept - 2
 
@@ -223,8 +236,9 @@ class VelocityControl:
     _velocity: VelocityPlanner | None = None
     _velocity_t: float = 0.0
 
-    def set_velocity(self, vx: float, vy: float = 0.0, wz: float = 0.0, t: float | None = None,
-                     clamp: bool = False) -> Command:
+    def set_velocity(
+        self, vx: float, vy: float = 0.0, wz: float = 0.0, t: float | None = None, clamp: bool = False
+    ) -> Command:
         """Steer the walk: the footsteps lifting off after ``t`` (default: the last ``step``'s time) re-planned
         for the command (vx, vy m/s, wz rad/s, in the heading frame); the swing in progress keeps its footprint.
         A zero command stops the walk, the feet side by side. Returns the command followed (clamped within
@@ -251,6 +265,7 @@ class VelocityControl:
 
 
 # --- schedules ------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class Schedule:
@@ -305,7 +320,9 @@ def check_rows(rows: list, source: str, where: list[str]) -> None:
     if not rows:
         raise ConfigError(f"{source}: no rows; expected rows `time vx vy wz`, the last one the stop 0 0 0")
     if rows[0][0] != 0.0:
-        raise ConfigError(f"{source}: {where[0]}: the first row's time must be 0 (the walk's start), got {rows[0][0]:g}")
+        raise ConfigError(
+            f"{source}: {where[0]}: the first row's time must be 0 (the walk's start), got {rows[0][0]:g}"
+        )
     for i in range(1, len(rows)):
         if rows[i][0] <= rows[i - 1][0]:
             raise ConfigError(f"{source}: {where[i]}: times must increase, {rows[i][0]:g} s after {rows[i - 1][0]:g} s")
@@ -364,8 +381,10 @@ def dry_run(schedule: Schedule, plan, dt: float, preview: float = 3.0, limits: V
             planner.update(t)
         except ConfigError as exc:
             row = schedule.rows[i if i < len(rows) and rows[i][0] <= t + LIFT_TOLERANCE else i_row]
-            raise ConfigError(f"{schedule.source}: at t = {t:g} s, following the row ({row[0]:g}, "
-                              f"{', '.join(f'{v:g}' for v in row[1].as_list())}): {exc}") from None
+            raise ConfigError(
+                f"{schedule.source}: at t = {t:g} s, following the row ({row[0]:g}, "
+                f"{', '.join(f'{v:g}' for v in row[1].as_list())}): {exc}"
+            ) from None
         if i == len(rows) and t >= plan.duration:
             return plan
         k += 1

@@ -91,8 +91,10 @@ class SimConfig:
             if not (np.isfinite(value) and value > 0):
                 raise ConfigError(f"SimConfig.{name} must be a finite positive number, got {value!r}")
         if self.collision_detector not in COLLISION_DETECTORS:
-            raise ConfigError(f"SimConfig.collision_detector {self.collision_detector!r} is unknown; "
-                              f"valid: {sorted(COLLISION_DETECTORS)}")
+            raise ConfigError(
+                f"SimConfig.collision_detector {self.collision_detector!r} is unknown; "
+                f"valid: {sorted(COLLISION_DETECTORS)}"
+            )
         check_fall_limits("SimConfig", self.fall_height_ratio, self.fall_tilt_deg)
         if isinstance(self.substeps, bool) or not isinstance(self.substeps, int) or self.substeps < 1:
             raise ConfigError(f"SimConfig.substeps must be an integer >= 1, got {self.substeps!r}")
@@ -155,8 +157,9 @@ def _dart_contact_functions() -> dict[str, tuple[Callable[[float], None], Callab
             setter = getattr(library, f"_ZN4dart10constraint17ContactConstraint{len(name) + 3}set{name}Ed")
             getter = getattr(library, f"_ZN4dart10constraint17ContactConstraint{len(name) + 3}get{name}Ev")
         except AttributeError as exc:
-            raise ConfigError(f"this dartpy build does not export ContactConstraint::set{name}; "
-                              "the soft contact needs dartpy 6.20") from exc
+            raise ConfigError(
+                f"this dartpy build does not export ContactConstraint::set{name}; the soft contact needs dartpy 6.20"
+            ) from exc
         setter.argtypes, setter.restype = [ctypes.c_double], None
         getter.argtypes, getter.restype = [], ctypes.c_double
         functions[name] = (setter, getter)
@@ -179,8 +182,9 @@ def _negligible_inertia() -> dart.dynamics.Inertia:
 
 
 # an <inertial> block whose mass is zero (Talos' camera frames): DART would warn about it and keep mass 0
-_ZERO_MASS_INERTIAL = re.compile(r"<inertial>(?:(?!</inertial>).)*?<mass\s+value=\"0(?:\.0*)?\"\s*/>.*?</inertial>",
-                                 re.DOTALL)
+_ZERO_MASS_INERTIAL = re.compile(
+    r"<inertial>(?:(?!</inertial>).)*?<mass\s+value=\"0(?:\.0*)?\"\s*/>.*?</inertial>", re.DOTALL
+)
 
 
 def _load_skeleton(robot: Robot) -> dart.dynamics.Skeleton:
@@ -227,8 +231,9 @@ def _sole_in_body(robot: Robot, sole: str) -> tuple[str, pin.SE3]:
     return parent.name, parent.placement.inverse() * frame.placement
 
 
-def _add_sole_box(skeleton: dart.dynamics.Skeleton, robot: Robot, side: str,
-                  config: SimConfig) -> dart.dynamics.BoxShape:
+def _add_sole_box(
+    skeleton: dart.dynamics.Skeleton, robot: Robot, side: str, config: SimConfig
+) -> dart.dynamics.BoxShape:
     """A sole-sized collision box on the foot link, its bottom face on the sole frame."""
     link, sole = _sole_in_body(robot, getattr(robot, f"{side}_sole"))
     body = _body(skeleton, link)
@@ -246,8 +251,9 @@ def _ground(config: SimConfig) -> dart.dynamics.Skeleton:
     ground = dart.dynamics.Skeleton("ground")
     _, body = ground.createWeldJointAndBodyNodePair()
     thickness = 0.1
-    node = body.createShapeNode(dart.dynamics.BoxShape(np.array([config.ground_size, config.ground_size, thickness])),
-                                "ground_box")
+    node = body.createShapeNode(
+        dart.dynamics.BoxShape(np.array([config.ground_size, config.ground_size, thickness])), "ground_box"
+    )
     node.setRelativeTransform(_isometry(pin.SE3(np.eye(3), np.array([0.0, 0.0, _GROUND_OVERLAP - thickness / 2]))))
     node.createCollisionAspect()
     node.createDynamicsAspect().setFrictionCoeff(config.friction)
@@ -287,8 +293,9 @@ class Simulation:
         self._torso = _body(self.skeleton, robot.torso)
         self._base = self.skeleton.getRootJoint()
         if self._base.getType() != "FreeJoint":
-            raise ConfigError(f"the DART root joint of {robot.urdf_path.name} is a {self._base.getType()}, "
-                              "not a FreeJoint")
+            raise ConfigError(
+                f"the DART root joint of {robot.urdf_path.name} is a {self._base.getType()}, not a FreeJoint"
+            )
         self._setup_joints()
         _dart_contact_functions()  # fail here, not in step(), on a dartpy without the symbols
         self.world = dart.simulation.World()

@@ -25,9 +25,9 @@ class KalmanConfig:
     """Sampling time [s], noise standard deviations and the covariance set by `reset`."""
 
     dt: float = 0.01
-    acc_noise: float = 1.0       # m/s^2, unmodelled CoM acceleration
-    pos_noise: float = 1e-3      # m, CoM position measurement
-    vel_noise: float = 1e-2      # m/s, CoM velocity measurement (when one is given)
+    acc_noise: float = 1.0  # m/s^2, unmodelled CoM acceleration
+    pos_noise: float = 1e-3  # m, CoM position measurement
+    vel_noise: float = 1e-2  # m/s, CoM velocity measurement (when one is given)
     initial_pos_std: float = 1e-3
     initial_vel_std: float = 0.1
 
@@ -60,9 +60,9 @@ class CoMKalmanFilter:
         dt = config.dt
         self.A = np.array([[1.0, dt], [0.0, 1.0]])
         self.B = np.array([dt * dt / 2, dt])
-        self.Q = config.acc_noise ** 2 * np.outer(self.B, self.B)
-        self._R_pos = np.array([[config.pos_noise ** 2]])
-        self._R_pos_vel = np.diag([config.pos_noise ** 2, config.vel_noise ** 2])
+        self.Q = config.acc_noise**2 * np.outer(self.B, self.B)
+        self._R_pos = np.array([[config.pos_noise**2]])
+        self._R_pos_vel = np.diag([config.pos_noise**2, config.vel_noise**2])
         self.reset(np.zeros(3))
 
     def reset(self, p: np.ndarray, v: np.ndarray | None = None) -> None:
@@ -70,7 +70,7 @@ class CoMKalmanFilter:
         p = _vector3("p", p)
         v = np.zeros(3) if v is None else _vector3("v", v)
         self.x = np.stack([p, v], axis=1)
-        self.P = np.diag([self.config.initial_pos_std ** 2, self.config.initial_vel_std ** 2])
+        self.P = np.diag([self.config.initial_pos_std**2, self.config.initial_vel_std**2])
 
     @property
     def p(self) -> np.ndarray:
@@ -101,8 +101,9 @@ class CoMKalmanFilter:
         I_KH = np.eye(2) - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T
 
-    def update(self, p_meas: np.ndarray, acc: np.ndarray,
-               v_meas: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def update(
+        self, p_meas: np.ndarray, acc: np.ndarray, v_meas: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """One filter step: predict with the acceleration applied over the last dt (what the
         controller commanded), correct with the new measurement; returns (p_est, v_est)."""
         self.predict(acc)

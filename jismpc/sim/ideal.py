@@ -101,10 +101,15 @@ class IdealLoop:
         soles = self.robot.sole_placements(self._q)
         on_ground = tuple(bool(soles[tag][0][2] < self.config.contact_height) for tag in ("lf", "rf"))
         return Measurement(
-            t=self.time, zmp=self._zmp.copy() if any(on_ground) else np.full(2, np.nan),
-            contact_normal_force=self._f_z, feet_in_contact=on_ground,
-            base_pos=self._q[:3].copy(), base_rpy=self.robot.base_rpy(self._q), com=self.robot.com(self._q),
-            push_active=False, foot_forces={side: np.full(3, np.nan) for side in ("left", "right")},
+            t=self.time,
+            zmp=self._zmp.copy() if any(on_ground) else np.full(2, np.nan),
+            contact_normal_force=self._f_z,
+            feet_in_contact=on_ground,
+            base_pos=self._q[:3].copy(),
+            base_rpy=self.robot.base_rpy(self._q),
+            com=self.robot.com(self._q),
+            push_active=False,
+            foot_forces={side: np.full(3, np.nan) for side in ("left", "right")},
         )
 
     def fallen(self) -> bool:
@@ -114,4 +119,6 @@ class IdealLoop:
         model, data = self.robot.model, self.robot.data
         pin.framesForwardKinematics(model, data, self._q)
         up = data.oMf[self._torso_id].rotation[2, 2]
-        return fall_detected(self._q[2], self._base_height0, up, self.config.fall_height_ratio, self.config.fall_tilt_deg)
+        return fall_detected(
+            self._q[2], self._base_height0, up, self.config.fall_height_ratio, self.config.fall_tilt_deg
+        )

@@ -45,16 +45,28 @@ class QPSolution:
     prim_res: float
     dual_res: float
     solve_ms: float = field(default=0.0)
-    polished: bool = False  # an exact active-set solution (OSQP's polishing, an active-set solver, the core's refinement)
-    refined_by: str = ""  # lifted form only: "core" (jismpc.control.qp.ActiveSetRefinement), "osqp" (its polishing) or ""
+    polished: bool = (
+        False  # an exact active-set solution (OSQP's polishing, an active-set solver, the core's refinement)
+    )
+    refined_by: str = (
+        ""  # lifted form only: "core" (jismpc.control.qp.ActiveSetRefinement), "osqp" (its polishing) or ""
+    )
     working_set: str = ""  # lifted form only: where the core's working set came from, "warm" or "osqp"
 
 
 def failed(status: str, n: int, m: int, x0: np.ndarray | None, t0: float) -> QPSolution:
     """A solve that did not run or did not finish: ``x0`` (or zeros) returned, not ok."""
     x = np.array(x0, dtype=float) if x0 is not None else np.zeros(n)
-    return QPSolution(x=x, y=np.zeros(m), status=status, ok=False, iterations=0, prim_res=np.inf,
-                      dual_res=np.inf, solve_ms=1e3 * (time.perf_counter() - t0))
+    return QPSolution(
+        x=x,
+        y=np.zeros(m),
+        status=status,
+        ok=False,
+        iterations=0,
+        prim_res=np.inf,
+        dual_res=np.inf,
+        solve_ms=1e3 * (time.perf_counter() - t0),
+    )
 
 
 def invalid(qp: DenseQP) -> str:
@@ -121,8 +133,10 @@ class QPSolver(ABC):
         if not self._ready:
             return self.setup(qp)
         if qp.A.shape != (self.m, self.n) or qp.H.shape != (self.n, self.n):
-            raise ConfigError(f"{self.name}: update expects H {(self.n, self.n)} and A {(self.m, self.n)}, "
-                              f"got H {qp.H.shape} and A {qp.A.shape}; set up a new solver for a new shape")
+            raise ConfigError(
+                f"{self.name}: update expects H {(self.n, self.n)} and A {(self.m, self.n)}, "
+                f"got H {qp.H.shape} and A {qp.A.shape}; set up a new solver for a new shape"
+            )
         self._update(qp)
 
     def solve(self, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
@@ -153,8 +167,9 @@ class QPSolver(ABC):
             return max_iter
         return max(1, min(max_iter, int(self.time_limit_ms / self._ms_per_iteration)))
 
-    def _unsolved(self, status: str, x: np.ndarray, x0, t0: float, iterations: int,
-                  capped: bool = False) -> QPSolution | None:
+    def _unsolved(
+        self, status: str, x: np.ndarray, x0, t0: float, iterations: int, capped: bool = False
+    ) -> QPSolution | None:
         """None when ``status`` is "solved" and ``x`` finite; else the failed solution (status "time limit"
         when ``capped``: the solver stopped at the iteration cap a time limit set)."""
         if status == "solved" and np.all(np.isfinite(x)):
@@ -173,8 +188,9 @@ class QPSolver(ABC):
     def _solve(self, x0: np.ndarray | None, y0: np.ndarray | None) -> QPSolution: ...
 
 
-def validate(settings, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = (),
-             counts: tuple[str, ...] = ()) -> None:
+def validate(
+    settings, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = (), counts: tuple[str, ...] = ()
+) -> None:
     """A settings dataclass's fields checked: finite and > 0 (``positive``), finite and >= 0 (``nonnegative``),
     integers >= 1 (``counts``); a ConfigError naming the solver and the field otherwise."""
     who = type(settings).__name__

@@ -17,8 +17,17 @@ import numpy as np
 
 from .base import DenseQP, QPSolution, QPSolver, residuals, validate
 
-_STATUS = {1: "solved", 2: "solved", -1: "primal infeasible", -2: "cycling", -3: "unbounded",
-           -4: "iteration limit", -5: "nonconvex", -6: "overdetermined initial active set", -7: "time limit"}
+_STATUS = {
+    1: "solved",
+    2: "solved",
+    -1: "primal infeasible",
+    -2: "cycling",
+    -3: "unbounded",
+    -4: "iteration limit",
+    -5: "nonconvex",
+    -6: "overdetermined initial active set",
+    -7: "time limit",
+}
 _EQUALITY, _ACTIVE, _LOWER = 5, 1, 2  # DAQP sense bits: IMMUTABLE|ACTIVE, ACTIVE, LOWER
 
 
@@ -43,17 +52,22 @@ class DAQPAdapter(QPSolver):
     def _data(self, qp: DenseQP):
         self._qp = qp
         self._eq = qp.lo == qp.hi
-        return (np.ascontiguousarray(qp.H, dtype=float), np.ascontiguousarray(qp.g, dtype=float),
-                np.ascontiguousarray(qp.A, dtype=float), np.ascontiguousarray(qp.hi, dtype=float),
-                np.ascontiguousarray(qp.lo, dtype=float))
+        return (
+            np.ascontiguousarray(qp.H, dtype=float),
+            np.ascontiguousarray(qp.g, dtype=float),
+            np.ascontiguousarray(qp.A, dtype=float),
+            np.ascontiguousarray(qp.hi, dtype=float),
+            np.ascontiguousarray(qp.lo, dtype=float),
+        )
 
     def _setup(self, qp: DenseQP) -> None:
         H, g, A, hi, lo = self._data(qp)
         self._model = self.lib.Model()
         self._model.setup(H, g, A, hi, lo, self._sense(None))
         s = self.settings
-        self._model.settings = dict(primal_tol=s.primal_tol, dual_tol=s.dual_tol, iter_limit=s.iter_limit,
-                                    time_limit=self.time_limit_ms * 1e-3)
+        self._model.settings = dict(
+            primal_tol=s.primal_tol, dual_tol=s.dual_tol, iter_limit=s.iter_limit, time_limit=self.time_limit_ms * 1e-3
+        )
 
     def _update(self, qp: DenseQP) -> None:
         H, g, A, hi, lo = self._data(qp)
@@ -88,5 +102,14 @@ class DAQPAdapter(QPSolver):
             return bad
         y = np.asarray(info["lam"], dtype=float)
         prim, dual = residuals(self._qp, x, y)
-        return QPSolution(x=x, y=y, status="solved", ok=True, iterations=int(info["iterations"]), prim_res=prim,
-                          dual_res=dual, solve_ms=1e3 * (time.perf_counter() - t0), polished=True)
+        return QPSolution(
+            x=x,
+            y=y,
+            status="solved",
+            ok=True,
+            iterations=int(info["iterations"]),
+            prim_res=prim,
+            dual_res=dual,
+            solve_ms=1e3 * (time.perf_counter() - t0),
+            polished=True,
+        )

@@ -41,6 +41,7 @@ def solve_passing_interrupts(solver: osqp.OSQP):
         raise KeyboardInterrupt
     return res
 
+
 _OK = {"solved", "solved inaccurate"}
 
 
@@ -62,8 +63,20 @@ class OSQPSettings:
     check_termination: int = 5
 
     def __post_init__(self):
-        validate(self, nonnegative=("eps_abs", "eps_rel", "rho", "sigma", "adaptive_rho_interval", "polish_refine_iter",
-                                      "scaling", "check_termination"), counts=("max_iter",))
+        validate(
+            self,
+            nonnegative=(
+                "eps_abs",
+                "eps_rel",
+                "rho",
+                "sigma",
+                "adaptive_rho_interval",
+                "polish_refine_iter",
+                "scaling",
+                "check_termination",
+            ),
+            counts=("max_iter",),
+        )
 
 
 class OSQPAdapter(QPSolver):
@@ -85,7 +98,9 @@ class OSQPAdapter(QPSolver):
 
     def _kwargs(self) -> dict:
         kw = asdict(self.settings)
-        kw.update(warm_starting=True, verbose=False, time_limit=self.time_limit_ms * 1e-3 if self.time_limit_ms else 1e10)
+        kw.update(
+            warm_starting=True, verbose=False, time_limit=self.time_limit_ms * 1e-3 if self.time_limit_ms else 1e10
+        )
         return kw
 
     def _setup(self, qp: DenseQP) -> None:
@@ -123,7 +138,8 @@ class OSQPAdapter(QPSolver):
         self._q, self._lo, self._hi = qp.g, self._clip(qp.lo), self._clip(qp.hi)
         low = self._solver._solver  # the C workspace: its exit codes, which the Python wrapper drops
         if low.update_data_vec(q=self._q, l=self._lo, u=self._hi) or low.update_data_mat(
-                P_x=self._Px, P_i=None, A_x=self._Ax, A_i=None):
+            P_x=self._Px, P_i=None, A_x=self._Ax, A_i=None
+        ):
             self.resetups += 1  # rejected: never solve the previous data
             self._P.data[:], self._A.data[:] = self._Px, self._Ax
             self._setup(qp)
@@ -141,6 +157,14 @@ class OSQPAdapter(QPSolver):
         status = str(res.info.status)
         x = np.asarray(res.x, dtype=float)
         ok = status in _OK and bool(np.all(np.isfinite(x)))
-        return QPSolution(x=x, y=np.asarray(res.y, dtype=float), status=status, ok=ok, iterations=int(res.info.iter),
-                          prim_res=float(res.info.prim_res), dual_res=float(res.info.dual_res),
-                          solve_ms=1e3 * (time.perf_counter() - t0), polished=int(res.info.status_polish) == 1)
+        return QPSolution(
+            x=x,
+            y=np.asarray(res.y, dtype=float),
+            status=status,
+            ok=ok,
+            iterations=int(res.info.iter),
+            prim_res=float(res.info.prim_res),
+            dual_res=float(res.info.dual_res),
+            solve_ms=1e3 * (time.perf_counter() - t0),
+            polished=int(res.info.status_polish) == 1,
+        )

@@ -35,8 +35,9 @@ class PIQPAdapter(QPSolver):
         self._qp, self._rows = qp, Rows.of(qp)
         r = self._rows
         F = np.asfortranarray
-        return dict(P=F(qp.H), c=qp.g, A=F(qp.A[r.eq]), b=qp.lo[r.eq], G=F(qp.A[r.ineq]), h_l=qp.lo[r.ineq],
-                    h_u=qp.hi[r.ineq])
+        return dict(
+            P=F(qp.H), c=qp.g, A=F(qp.A[r.eq]), b=qp.lo[r.eq], G=F(qp.A[r.ineq]), h_l=qp.lo[r.ineq], h_u=qp.hi[r.ineq]
+        )
 
     def _setup(self, qp: DenseQP) -> None:
         parts = self._parts(qp)
@@ -68,5 +69,13 @@ class PIQPAdapter(QPSolver):
         # PIQP: P x + c + A^T y + G^T (z_u - z_l) = 0 -> OSQP's y on G's rows is z_u - z_l
         y = self._rows.full_y(self.m, np.asarray(res.y), np.asarray(res.z_u) - np.asarray(res.z_l))
         prim, dual = residuals(self._qp, x, y)
-        return QPSolution(x=x, y=y, status=name, ok=True, iterations=int(res.info.iter), prim_res=prim, dual_res=dual,
-                          solve_ms=1e3 * (time.perf_counter() - t0))
+        return QPSolution(
+            x=x,
+            y=y,
+            status=name,
+            ok=True,
+            iterations=int(res.info.iter),
+            prim_res=prim,
+            dual_res=dual,
+            solve_ms=1e3 * (time.perf_counter() - t0),
+        )

@@ -39,7 +39,12 @@ class ProxQPAdapter(QPSolver):
     def _setup(self, qp: DenseQP) -> None:
         self._ws = self.lib.proxqp.dense.QP(self.n, 0, self.m)
         s = self._ws.settings
-        s.eps_abs, s.eps_rel, s.max_iter, s.verbose = self.settings.eps_abs, self.settings.eps_rel, self.settings.max_iter, False
+        s.eps_abs, s.eps_rel, s.max_iter, s.verbose = (
+            self.settings.eps_abs,
+            self.settings.eps_rel,
+            self.settings.max_iter,
+            False,
+        )
         H, g, lo, hi = self._data(qp)
         self._ws.init(H, g, None, None, qp.A, lo, hi)
 
@@ -68,6 +73,13 @@ class ProxQPAdapter(QPSolver):
         capped = outer < self.settings.max_iter and int(res.info.iter_ext) >= outer
         if bad := self._unsolved(status, x, x0, t0, int(res.info.iter), capped):
             return bad
-        return QPSolution(x=x, y=np.array(res.z, dtype=float), status=status, ok=True, iterations=int(res.info.iter),
-                          prim_res=float(res.info.pri_res), dual_res=float(res.info.dua_res),
-                          solve_ms=1e3 * (time.perf_counter() - t0))
+        return QPSolution(
+            x=x,
+            y=np.array(res.z, dtype=float),
+            status=status,
+            ok=True,
+            iterations=int(res.info.iter),
+            prim_res=float(res.info.pri_res),
+            dual_res=float(res.info.dua_res),
+            solve_ms=1e3 * (time.perf_counter() - t0),
+        )

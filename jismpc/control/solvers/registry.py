@@ -46,5 +46,6 @@ def make_solver(name: str, settings=None, **options) -> QPSolver:
         adapter = getattr(importlib.import_module(f"{__package__}.{module}"), cls)
         return adapter(**options) if settings is None else adapter(settings, **options)
     except ImportError as exc:
-        raise ConfigError(f"qp_solver {name!r}: needs the {package!r} package (pip install {package}); "
-                          f"installed: {list(available())}") from exc
+        raise ConfigError(
+            f"qp_solver {name!r}: needs the {package!r} package (pip install {package}); installed: {list(available())}"
+        ) from exc
