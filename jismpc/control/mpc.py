@@ -22,8 +22,10 @@ from jismpc.control import anchoring, torso
 from jismpc.control.blocking import MoveBlocking
 from jismpc.control.contacts import ContactRows, _held, _sole_pose, _strike_reference, _without
 from jismpc.control.controller import ControllerStatus
+from jismpc.control.deadline import Deadline
 from jismpc.control.feasibility import CentroidalFeasibility, kernels
 from jismpc.control.heel_off import long_strides, slide_boxes
+from jismpc.control.layout import QPLayout
 from jismpc.control.lifted import LiftedQP
 from jismpc.control.lifted_form import LiftedForm
 from jismpc.control.params import (  # noqa: F401  (re-exported: jismpc.control.mpc is where users find them)
@@ -35,7 +37,7 @@ from jismpc.control.params import (  # noqa: F401  (re-exported: jismpc.control.
     MPCParams,
     joint_weights,
 )
-from jismpc.control.qp import QP, QPSolution, SparseOSQPSolver
+from jismpc.control.qp import QP, SparseOSQPSolver
 from jismpc.control.solvers import make_solver
 from jismpc.control.timed_kernels import TimedKernels
 from jismpc.control.zmp_height import constant_height_terms
@@ -46,7 +48,7 @@ from jismpc.plan.velocity import VelocityControl
 from jismpc.reference import angular_momentum_zmp_gains
 
 
-class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
+class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, LiftedForm, Deadline):
     """Joint-Level IS-MPC for a :class:`~jismpc.model.robot.Robot` walking a :class:`~jismpc.plan.footstep_plan.FootstepPlan`."""
 
     def __init__(self, robot, plan, params: MPCParams | None = None, com_height: float | None = None):
@@ -125,30 +127,6 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
         self._strides = long_strides(self.plan, heel_off) if heel_off is not None else ()
 
     # ------------------------------------------------------------------ layout
-    def _layout(self) -> None:
-        """Constraint rows: stability (2, eq), ZMP (2C), contact (6C per foot, eq), joint limits (C nj)."""
-        C, nv, nj = self.params.C, self.nv, self.nj
-        sizes = [("stability", 2), ("zmp", 2 * C), ("contact_left", 6 * C), ("contact_right", 6 * C)]
-        if self.params.joint_limits:
-            sizes.append(("joint_limits", C * nj))
-        starts = np.cumsum([0] + [s for _, s in sizes])
-        self._blocks = {name: (int(starts[i]), int(starts[i + 1])) for i, (name, _) in enumerate(sizes)}
-        self.m = int(starts[-1])
-        mask = np.zeros((self.m, self.n), dtype=bool)
-        lower = np.kron(np.tril(np.ones((C, C), dtype=bool)), np.ones((1, nv), dtype=bool))  # (C, C nv)
-        a, b = self._blocks["stability"]
-        mask[a:b] = True
-        a, b = self._blocks["zmp"]
-        mask[a:b] = np.vstack([lower, lower])
-        for foot in FEET:
-            a, b = self._blocks[f"contact_{foot}"]
-            mask[a:b] = np.repeat(lower, 6, axis=0)
-        if self.params.joint_limits:
-            a, b = self._blocks["joint_limits"]
-            self._P_q = np.kron(self.Psi, self._S)  # (C nj, C nv), constant
-            mask[a:b] = self._P_q != 0
-        self._A_mask = mask
-
     # ------------------------------------------------------------------ auxiliary trajectory
     def _auxiliary(self, q: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shift the previous solution by one control period and integrate it from the measured state: the
@@ -367,22 +345,6 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             ),
         )
 
-    def row_groups(self) -> dict[str, np.ndarray]:
-        """Finer row groups of :meth:`condensed_qp`, for :func:`jismpc.control.diagnosis.diagnose`: each
-        foot's contact rows at each node, each joint's limits at every node, all limits at each node."""
-        C, nj = self.params.C, self.nj
-        groups = {}
-        for foot in FEET:
-            a, _ = self._blocks[f"contact_{foot}"]
-            groups.update({f"contact_{foot} at node {i + 1}": a + 6 * i + np.arange(6) for i in range(C)})
-        if self.params.joint_limits:
-            a, _ = self._blocks["joint_limits"]
-            groups.update(
-                {f"limits of {name}": a + j + nj * np.arange(C) for j, name in enumerate(self.robot.joint_names)}
-            )
-            groups.update({f"joint limits at node {i + 1}": a + nj * i + np.arange(nj) for i in range(C)})
-        return groups
-
     # ------------------------------------------------------------------ the iteration
     def _check_state(self, q, v, com_xy, com_vel_xy):
         q = checks.real_array("q", q)
@@ -494,57 +456,3 @@ class JISMPC(VelocityControl, ContactRows, ZMPRows, MoveBlocking, LiftedForm):
             refined_by=sol.refined_by,
             sparse_qp=sparse_qp,
         )
-
-    def _solve_in_time(self, solve, spent_ms: float) -> tuple[QPSolution, bool]:
-        """``solve()`` with what is left of ``deadline_ms`` as the solver's time limit; ``(solution, stopped)``:
-        stopped when there was no time left (not solved) or the solver ran into its limit."""
-        deadline = self.params.deadline_ms
-        if not deadline or self.iterations == 0:  # the first step sets the solver up
-            return solve(), False
-        left = deadline - spent_ms
-        if left <= 0:
-            return QPSolution(
-                x=np.zeros(0),
-                y=np.zeros(0),
-                status=f"deadline: {spent_ms:.1f} ms spent before the solve",
-                ok=False,
-                iterations=0,
-                prim_res=np.inf,
-                dual_res=np.inf,
-            ), True
-        self._solver.time_limit_ms = left
-        t0 = time.perf_counter()
-        sol = solve()  # OSQP's status "run time limit reached", DAQP's, ProxQP's and PIQP's "time limit"
-        return sol, not sol.ok and ("time limit" in sol.status or 1e3 * (time.perf_counter() - t0) >= left)
-
-    def _accept(
-        self, sol: QPSolution, w_shift: np.ndarray, stopped: bool = False, extra: dict | None = None
-    ) -> np.ndarray:
-        """Keep the QP solution, or fall back to the shifted previous plan when the solve failed or was
-        stopped by the deadline (not counted as a QP failure), checked against this iteration's QP rows."""
-        if sol.ok:
-            self._w = sol.x[: self.n].reshape(self.params.C, self.nv)
-            self._y = sol.y
-            return self._w
-        self.failures += not stopped
-        self.fallbacks += 1
-        self._w = w_shift
-        self._y = None
-        if self._lifted is None and self._last_qp is not None:
-            self.fallback_violation = float(self._last_qp.violation(w_shift.reshape(-1)).max(initial=0.0))
-        elif self._lifted is not None and extra is not None:
-            L = self._lifted
-            z = L.A @ extra["x0"]
-            self.fallback_violation = float(np.maximum(0.0, np.maximum(L.lo - z, z - L.hi)).max(initial=0.0))
-        return self._w
-
-    @staticmethod
-    def _active(A, lo, hi, blocks, x: np.ndarray, tol: float = 1e-6) -> dict[str, int]:
-        """Inequality rows at a bound, per block (the ZMP box, contacts off, joint limits)."""
-        Ax = A @ x
-        act = (lo < hi) & ((Ax - lo < tol) | (hi - Ax < tol))
-        return {
-            name: int(act[a:b].sum())
-            for name, (a, b) in blocks.items()
-            if name in ("zmp", "contact_left", "contact_right", "joint_limits")
-        }
