@@ -28,14 +28,13 @@ from jismpc.errors import ConfigError
 from jismpc.app.render import (
     LOG_COLUMNS,
     Mesh,
-    SnapshotStyle,
     frame_rows,
     load_run,
     reduced_visual_model,
     simplify,
     visual_scene,
-    write_snapshots,
 )
+from jismpc.app.snapshots import SnapshotStyle, write_snapshots
 from jismpc.app import replay as replay_module
 from jismpc.app.replay import ReplayStyle, write_replay
 from jismpc.app.viewer import LiveView, meshcat_server

@@ -111,8 +111,8 @@ def cmd_walk(args) -> int:
         bar.close()
         write_walk_plots(folder.work, result.log, result.summary)
         if not args.no_replay:
-            from jismpc.app.render import write_snapshots
             from jismpc.app.replay import write_replay
+            from jismpc.app.snapshots import write_snapshots
 
             write_replay(folder.work)
             write_snapshots(folder.work)
@@ -209,8 +209,8 @@ def cmd_diagnose(args) -> int:
 
 
 def cmd_replay(args) -> int:
-    from jismpc.app.render import write_snapshots
     from jismpc.app.replay import write_replay
+    from jismpc.app.snapshots import write_snapshots
 
     html, png = write_replay(args.run_dir), write_snapshots(args.run_dir)
     print(f"wrote {html} and {png}")
