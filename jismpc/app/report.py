@@ -10,35 +10,18 @@ import numpy as np
 
 from jismpc.app.swings import swing_report
 from jismpc.app.walk_plan import final_base_pose_error, footsteps_report
+from jismpc.files import LOG_COLUMNS
 from jismpc.model.robot import Robot
 from jismpc.plan.footstep_plan import FootstepPlan
 
 REAL_TIME_BUDGET_MS = 8.0  # a 100 Hz loop's share for the controller (MPCParams.deadline_ms's default)
 TIMING_PARTS = ("linearize", "assemble", "solve", "other")  # MPCOutput.timings_ms: parts of one step()
+_REPLAYED = LOG_COLUMNS.index("iter_ms") + 1  # the columns a replay reads (jismpc.files.LOG_COLUMNS) end here
+# log.csv's columns before the joints' q_<name>: the replay's, the step's time split, then the diagnostics
 LOG_BASE = [
-    "t",
-    "base_x",
-    "base_y",
-    "base_z",
-    "base_roll",
-    "base_pitch",
-    "base_yaw",
-    "com_x",
-    "com_y",
-    "com_z",
-    "zmp_x",
-    "zmp_y",
-    "zmp_min_x",
-    "zmp_max_x",
-    "zmp_min_y",
-    "zmp_max_y",
-    "feasibility_margin",
-    "qp_status",
-    "iter_ms",
+    *LOG_COLUMNS[:_REPLAYED],
     *(f"ms_{part}" for part in TIMING_PARTS),
-    "push_fx",
-    "push_fy",
-    "push_fz",
+    *LOG_COLUMNS[_REPLAYED:],
     "zmp_pred_x",
     "zmp_pred_y",
     "left_contact",
