@@ -411,7 +411,7 @@ def _push(time_s: float):
 
 
 def test_the_final_base_pose_error_is_against_where_the_plan_leaves_the_base():
-    from jismpc.app.run import final_base_pose_error, footsteps_report
+    from jismpc.app.walk_plan import final_base_pose_error, footsteps_report
 
     plan = plan_of(repeat(LEFT, RIGHT, 0.1, 0.05, 0.1, steps=6))
     start = np.array([0.25, -0.2, 0.7, 0.0, 0.0, 0.0, 1.0])  # standing 5 cm behind the feet's midpoint, yaw 0
