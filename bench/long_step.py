@@ -18,7 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 
-from jismpc.app.cli import _fresh_dir
+from jismpc.app.runs import fresh_name
 from jismpc.app.run import WalkConfig, outcome, walk
 
 
@@ -58,7 +58,7 @@ def main() -> None:
             last[0] = t
             print(f"t = {t:.1f} of {duration:.1f} s", flush=True)
 
-    result = walk(config, out_dir=args.out or _fresh_dir("long-step"), progress=progress)
+    result = walk(config, out_dir=args.out or fresh_name("long-step"), progress=progress)
     s = result.summary
     print(
         f"{outcome(s)}: {s['steps_completed']}/{s['steps_planned']} steps, {s['sim_time_s']:.2f} s simulated, "
