@@ -18,8 +18,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from jismpc.app.runs import fresh_name
 from jismpc.app.run import WalkConfig, outcome, walk
+from jismpc.app.runs import fresh_name
 
 
 def main() -> None:
