@@ -288,7 +288,7 @@ def check(argv: list[str]) -> int:
 
 @contextlib.contextmanager
 def _serial_pool(executor="process", workers=None, scheduler=None):
-    from jismpc.app.campaign import _check_executor
+    from jismpc.app.jobs import _check_executor
 
     _check_executor(executor, workers, scheduler)
 
@@ -349,10 +349,12 @@ def _stride_reach_stand_in(robot, step_length, step_duration, single_support, he
 def stand_ins(monkeypatch):
     import jismpc.app.campaign as campaign
     import jismpc.app.experiments as experiments
+    import jismpc.app.jobs as jobs
     import jismpc.app.sweep as sweep
     import jismpc.control.reach as reach
 
     monkeypatch.setattr(campaign, "job_pool", _serial_pool)
+    monkeypatch.setattr(jobs, "job_pool", _serial_pool)  # run_jobs's (the sweep's and the experiments')
     monkeypatch.setattr(campaign, "walk", _walk_stand_in)
     monkeypatch.setattr(sweep, "run_walk", _run_walk_stand_in)
     monkeypatch.setattr(experiments, "run_walk", _run_walk_stand_in)
