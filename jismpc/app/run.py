@@ -112,7 +112,7 @@ class WalkConfig:
         steered = self.velocity_schedule is not None
         bounds.check_walk(self.gait_params(), self.push if src is None and not steered else None)
         bounds.check_options(self.controller, self.track, self.mpc_overrides, _settings(self.controller))
-        self.controller_params()  # their values: the params are built (and checked) now, not when the walk starts
+        controller_params(self)  # their values: the params are built (and checked) now, not when the walk starts
         if src is not None:
             check_footsteps(self)
         if steered:
@@ -126,10 +126,6 @@ class WalkConfig:
         if isinstance(src, fsteps.PlanFile):
             gait = gait.replace(steps=len(src.prints) - 2, first_swing=src.prints[0].side)
         return gait
-
-    def controller_params(self):
-        """The controller's params (MPCParams or ISMPCParams) this walk runs with."""
-        return controller_params(self)
 
     def tuning(self) -> GaitTuning:
         """What the robot preset changes in this gait preset (none with ``gait_tuning=False``)."""
@@ -188,12 +184,10 @@ def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
     """JIS-MPC or the IS-MPC baseline (jismpc.control.controller.Controller) with :func:`controller_params`."""
     z_c = config.gait_params().target_com_height(robot.com_height)
     if config.controller == "jis":
-        from jismpc.control.mpc import JISMPC
-
-        return JISMPC(robot, plan, controller_params(config), com_height=z_c)
-    from jismpc.control.ismpc import ISMPC
-
-    return ISMPC(robot, plan, controller_params(config), com_height=z_c)
+        from jismpc.control.mpc import JISMPC as controller
+    else:
+        from jismpc.control.ismpc import ISMPC as controller
+    return controller(robot, plan, controller_params(config), com_height=z_c)
 
 
 @dataclass
