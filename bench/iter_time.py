@@ -56,6 +56,7 @@ if importlib.util.find_spec("jismpc") is None:  # run from a source checkout wit
 import numpy as np
 
 import jismpc.app.run as run
+from jismpc import reference
 from jismpc.control.mpc import MPCParams
 from jismpc.control.qp import QP, OSQPSettings, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
 from jismpc.control.solvers import SOLVERS as ADAPTERS
@@ -215,7 +216,7 @@ def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline:
     and (with ``baseline`` MPCParams overrides) the A/B controller, else None."""
     plan = run.make_plan(robot, GAITS["standard"].replace(steps=steps))
 
-    def make(**mpc):
+    def make(kernels=None, **mpc):
         return run.make_controller(
             run.WalkConfig(
                 robot=robot.name,
@@ -224,9 +225,10 @@ def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline:
             ),
             robot,
             plan,
+            kernels,
         )
 
-    return make(), make(backend="numpy"), (None if baseline is None else make(**baseline))
+    return make(), make(reference), (None if baseline is None else make(**baseline))
 
 
 def _copy(x) -> np.ndarray | None:

@@ -38,6 +38,22 @@ def time(name: str, t: object) -> float:
     return bounds.TIME.check(name, t)
 
 
+def measured_state(nq: int, nv: int, q, v, com_xy=None, com_vel_xy=None):
+    """A controller's measured state: ``q`` (nq,) and ``v`` (nv,) finite, the optional filtered CoM position and
+    velocity (x, y) finite pairs; ConfigError naming the bad one."""
+    q, v = real_array("q", q), real_array("v", v)
+    for name, arr, size in (("q", q, nq), ("v", v, nv)):
+        if arr.shape != (size,):
+            raise ConfigError(f"{name}: expected shape ({size},), got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise ConfigError(f"{name}: contains NaN or inf")
+    com = [
+        None if arr is None else finite_vector(name, arr, 2)
+        for name, arr in (("com_xy", com_xy), ("com_vel_xy", com_vel_xy))
+    ]
+    return q, v, com[0], com[1]
+
+
 def horizon(C, H, delta: float, control_dt: float) -> None:
     """The MPC grid: ``C >= 2`` control steps, a preview ``H > C`` (both within jismpc.bounds.HORIZON_NODES),
     ``0 < control_dt <= delta``."""

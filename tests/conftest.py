@@ -11,6 +11,15 @@ import pytest
 os.environ.setdefault("JISMPC_DEADLINE_MS", "0")
 
 
+@pytest.fixture(scope="session", params=["core", "numpy"])
+def kernels(request):
+    """The condensed model's kernels: the C++ core, then its NumPy twin (jismpc.reference); a controller
+    built with either (``kernels=``) must compute the same thing."""
+    from jismpc import _core, reference
+
+    return {"core": _core, "numpy": reference}[request.param]
+
+
 @pytest.fixture(scope="session")
 def shoved_run(tmp_path_factory):
     """One DART run in which the QPs fail: G1 shoved with 300 N from behind for 0.1 s at t = 0.2 s,

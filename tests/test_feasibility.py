@@ -19,9 +19,9 @@ def plan():
     return FootstepPlan(gait, (0.0, 0.12, 0.0), (0.0, -0.12, 0.0), 0.17, 0.05, (0.1, 0.04))
 
 
-@pytest.fixture(scope="module", params=["numpy", "core"])
-def feas(request):
-    return CentroidalFeasibility(C, H, DELTA, ZC, backend=request.param)
+@pytest.fixture(scope="module")
+def feas(kernels):
+    return CentroidalFeasibility(C, H, DELTA, ZC, kernels)
 
 
 def osqp_feasible(A: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:

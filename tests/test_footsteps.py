@@ -11,7 +11,7 @@ import pytest
 
 from jismpc import bounds
 from jismpc.errors import ConfigError
-from jismpc.plan import footsteps, sole_box
+from jismpc.plan import footsteps, sole_box, sources
 from jismpc.plan.footstep_plan import FEET, GAITS, FootstepPlan
 from jismpc.plan.footsteps import Footprint, repeat, straight, to_pose
 
@@ -245,15 +245,15 @@ def test_the_plan_file_round_trips(tmp_path):
     doc = json.loads(path.read_text())
     assert sorted(doc) == sorted(["footsteps", *footsteps.TIMING_FIELDS])
     assert doc["footsteps"][0] == {"x": 0.3, "y": -0.3, "yaw": 0.0, "side": "right"}
-    prints, timing = footsteps.load(path)
+    prints, timing = sources.load(path)
     assert timing == {k: getattr(gait, k) for k in footsteps.TIMING_FIELDS}
     again = plan_of(prints, GAITS["standard"].replace(**timing))
     for a, b in zip(plan.footprints, prints, strict=True):
         assert (a.side, a.x, a.y, a.yaw) == pytest.approx((b.side, b.x, b.y, b.yaw), abs=5e-10)  # rounded to 1e-9
     assert_same_plan(plan, again, atol=1e-7)  # (the swing accelerations: ~1e-9 / single_support**2)
-    assert footsteps.to_json(prints, timing) == path.read_text()  # written again: the same text
-    path.write_text(footsteps.to_json(prints[:4]))
-    assert footsteps.load(path) == (prints[:4], {})
+    assert sources.to_json(prints, timing) == path.read_text()  # written again: the same text
+    path.write_text(sources.to_json(prints[:4]))
+    assert sources.load(path) == (prints[:4], {})
 
 
 BAD_FILES = [
@@ -291,30 +291,30 @@ def test_a_bad_plan_file_is_one_error_naming_the_file_and_the_field(tmp_path, te
     path = tmp_path / "bad.json"
     path.write_text(text.replace("S", '{"x": 0, "y": 0.1, "yaw": 0, "side": "left"}'))
     with pytest.raises(ConfigError, match=match) as info:
-        footsteps.load(path)
+        sources.load(path)
     assert str(info.value).startswith(f"{path}: ")
     with pytest.raises(ConfigError, match="no plan file at"):
-        footsteps.load(tmp_path / "missing.json")
+        sources.load(tmp_path / "missing.json")
     path.write_bytes(b"\xff\xfe")
     with pytest.raises(ConfigError, match="not UTF-8"):
-        footsteps.load(path)
+        sources.load(path)
 
 
 def test_a_plan_file_of_too_many_steps_is_refused(tmp_path):
     prints = repeat(LEFT, RIGHT, 0.1, steps=bounds.STEPS.hi + 1)
     path = tmp_path / "long.json"
-    path.write_text(footsteps.to_json(prints))
+    path.write_text(sources.to_json(prints))
     with pytest.raises(ConfigError, match="footsteps must be a list of 2 to 202 footprints .* got 203 entries"):
-        footsteps.load(path)
+        sources.load(path)
 
 
 def test_sources_and_their_checks(tmp_path):
-    assert footsteps.source(None) is None
-    assert footsteps.source((0.1, 0.0, 0.05)) == footsteps.Repeat(0.1, 0.0, 0.05)
+    assert sources.source(None) is None
+    assert sources.source((0.1, 0.0, 0.05)) == sources.Repeat(0.1, 0.0, 0.05)
     path = tmp_path / "p.json"
-    path.write_text(footsteps.to_json(START))
-    src = footsteps.source(str(path))
-    assert isinstance(src, footsteps.PlanFile) and src.prints == tuple(Footprint(*f) for f in START)
+    path.write_text(sources.to_json(START))
+    src = sources.source(str(path))
+    assert isinstance(src, sources.PlanFile) and src.prints == tuple(Footprint(*f) for f in START)
     for bad, match in (
         ((0.1, 0.0), "footsteps: expected None, a plan file's path"),
         ((3.0, 0.0, 0.0), r"dx: expected a finite number in \[-2, 2\] m"),
@@ -322,11 +322,11 @@ def test_sources_and_their_checks(tmp_path):
         ((0.1, math.nan, 0.0), "dy"),
     ):
         with pytest.raises(ConfigError, match=match):
-            footsteps.source(bad)
+            sources.source(bad)
     with pytest.raises(ConfigError, match=r"yaw: expected a finite number in \[-3.14159, 3.14159\] rad"):
-        footsteps.ToPose(1.0, 0.0, 4.0)
+        sources.ToPose(1.0, 0.0, 4.0)
     with pytest.raises(ConfigError, match="turn: expected at most MAX_STEP_YAW"):
-        footsteps.ToPose(1.0, 0.0, 0.0, turn=0.6)
+        sources.ToPose(1.0, 0.0, 0.0, turn=0.6)
 
 
 # --- with the robot: jismpc.app.run ---------------------------------------------------------------------------
@@ -358,7 +358,7 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
     turn = make_plan(g1, GAITS["standard"].replace(steps=4), (0.1, 0.0, 0.15))  # refused before: beyond 0.104 rad
     assert turn.zmp_margin == g1.preset.zmp_margin and turn.boxes[-1] == pytest.approx((0.0709, 0.0461), abs=1e-4)
     path = tmp_path / "moved.json"
-    path.write_text(footsteps.to_json([(0.0, -0.1185, 0.0, "right"), (0.02, 0.1185, 0.0, "left")]))
+    path.write_text(sources.to_json([(0.0, -0.1185, 0.0, "right"), (0.02, 0.1185, 0.0, "left")]))
     with pytest.raises(
         ConfigError,
         match=rf"{path}: footsteps\[1\]: g1's left sole stands at \(0.0000, 0.1185, 0.000\), "
@@ -366,7 +366,7 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
     ):
         WalkConfig(footsteps=path)
     path.write_text(
-        footsteps.to_json(
+        sources.to_json(
             [(0.0, -0.1185, 0.0, "right"), (0.0, 0.1185, 0.0, "left"), (0.3, 0.1685, 0.0, "right")],
             {"step_duration": 0.8, "single_support": 0.5},
         )
@@ -374,7 +374,7 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
     with pytest.raises(ConfigError, match=rf"{path}: footsteps\[2\] \(step 1 of 1, right\): lands 0.050 m to the left"):
         WalkConfig(footsteps=path)
     path.write_text(
-        footsteps.to_json(
+        sources.to_json(
             [(0.0, -0.1185, 0.0, "right"), (0.0, 0.1185, 0.0, "left"), (0.1, -0.1185, 0.0, "right")],
             {"step_duration": 0.8, "single_support": 0.5},
         )
@@ -388,7 +388,7 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
     for kwargs, match in (
         (dict(footsteps=path, gait_overrides={"steps": 3}), "steps: the footstep file sets"),
         (dict(footsteps=(0.1, 0.0, 0.0), gait_overrides={"speed": 0.2}), "speed: a footstep file or repeat"),
-        (dict(footsteps=footsteps.ToPose(1.0, 0.0, 0.0), gait_overrides={"steps": 3}), "steps: the footstep target"),
+        (dict(footsteps=sources.ToPose(1.0, 0.0, 0.0), gait_overrides={"steps": 3}), "steps: the footstep target"),
         (
             dict(footsteps=(0.1, 0.0, 0.0), gait_overrides={"steps": 2}, simulator="dart", push=_push(3.7)),
             r"push time_s: expected a start in \[0, 3.7\) s",
@@ -426,7 +426,7 @@ def test_the_final_base_pose_error_is_against_where_the_plan_leaves_the_base():
     e = final_base_pose_error(plan, start, end)
     assert e == pytest.approx(dict(position_m=0.05, x_m=0.03, y_m=-0.04, yaw_rad=-0.1), abs=1e-12)
     assert footsteps_report(None, GAITS["standard"]) == dict(kind="straight", text="0.3 m/s, 1.0 s steps")
-    report = footsteps_report(footsteps.Repeat(0.0, 0.05, 0.0), GAITS["standard"].replace(steps=6))
+    report = footsteps_report(sources.Repeat(0.0, 0.05, 0.0), GAITS["standard"].replace(steps=6))
     assert report == dict(
         kind="repeat", dx=0.0, dy=0.05, dyaw=0.0, text="6 steps of (+0 m, +0.05 m, +0 rad), 1.0 s each"
     )

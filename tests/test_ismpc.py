@@ -16,13 +16,6 @@ from jismpc.plan.footstep_plan import GAITS, FootstepPlan
 from jismpc.reference import GRAVITY, anticipative_tail
 from jismpc.sim.ideal import motion_zmp
 
-try:
-    from jismpc import _core  # noqa: F401
-
-    BACKEND = "core"
-except Exception:  # the C++ core is not built: its NumPy twin computes the same tail weights
-    BACKEND = "numpy"
-
 DT = 0.01
 STEPS = 4
 
@@ -51,7 +44,7 @@ def plan(robot) -> FootstepPlan:
 
 @pytest.fixture(scope="module")
 def lip(robot) -> LIPMPC:
-    return LIPMPC(10, 20, 0.1, robot.com_height, backend=BACKEND)
+    return LIPMPC(10, 20, 0.1, robot.com_height)
 
 
 # --- LIP model --------------------------------------------------------------------------
@@ -181,7 +174,7 @@ def _kinematic_walk(robot, plan, params):
 
 @pytest.fixture(scope="module")
 def walk(robot, plan):
-    return _kinematic_walk(robot, plan, ISMPCParams(backend=BACKEND))
+    return _kinematic_walk(robot, plan, ISMPCParams())
 
 
 def test_walk_every_solve_succeeds_inside_the_region(walk):
@@ -243,7 +236,7 @@ def test_momentum_damping_keeps_the_real_zmp_near_the_lips(walk, robot, plan):
     """The LIP's ZMP assumes a constant angular momentum: the multibody ZMP (CoM acceleration and
     angular momentum rate) strays from it at each lift-off unless the tracker damps the momentum
     (measured on G1: up to 20 cm undamped, 6 cm damped)."""
-    undamped = ISMPCParams(backend=BACKEND, momentum=TaskGains(1e-12, 0.0, 0.0))
+    undamped = ISMPCParams(momentum=TaskGains(1e-12, 0.0, 0.0))
     off = {}
     for name, (_, rows, _) in (("damped", walk), ("undamped", _kinematic_walk(robot, plan, undamped))):
         off[name] = max(np.linalg.norm(r["zmp"] - r["out"].zmp_pred) for r in rows)
@@ -300,7 +293,6 @@ def test_tracker_solution_is_the_exact_qp_optimum(walk, robot, plan):
         (dict(control_dt=0.2), "control_dt"),
         (dict(w_zmp=-1.0), "w_zmp"),
         (dict(limit_horizon=float("nan")), "limit_horizon"),
-        (dict(backend="gpu"), "backend"),
         (dict(com=(1.0, 2.0, 3.0)), "com"),
         (dict(joint_limits="yes"), "joint_limits"),
         (dict(contact_time_constant=0), "contact_time_constant"),
@@ -332,7 +324,7 @@ def test_bad_controller_inputs_raise(robot, plan):
         ISMPC("g1", plan)
     with pytest.raises(ConfigError, match="params"):
         ISMPC(robot, plan, params=dataclasses.asdict(ISMPCParams()))
-    ctrl = ISMPC(robot, plan, ISMPCParams(backend=BACKEND))
+    ctrl = ISMPC(robot, plan, ISMPCParams())
     q, v = robot.q0, np.zeros(robot.nv)
     for args, word in (
         ((0.0, q[:-1], v), "q"),

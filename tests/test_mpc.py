@@ -212,3 +212,45 @@ def test_swing_velocity_task_tracks_the_plan_velocity(robot, rollout):
     assert errors[50.0] < 0.9 * errors[0.0], errors
     with pytest.raises(ValueError, match="w_feet_vel"):
         MPCParams(w_feet_vel=-1.0)
+
+
+@pytest.fixture(scope="module")
+def twin_qps(robot):
+    """The condensed QP of a walk's iterations (standing, single support) from the C++ core and its twin."""
+    from jismpc import _core, reference
+
+    plan = make_plan(robot, GAITS["standard"].replace(steps=2))
+    params = MPCParams.for_robot(robot, formulation="condensed", qp_solver="osqp")
+    mpcs = [JISMPC(robot, plan, params, kernels=k) for k in (_core, reference)]
+    q, v = robot.q0.copy(), np.zeros(robot.nv)
+    pairs = []
+    for k in range(121):
+        outs = [m.step(k * DT, q, v, keep_qp=(k % 40 == 0)) for m in mpcs]
+        if k % 40 == 0:
+            pairs.append((outs[0].qp, outs[1].qp))
+        q, v = robot.integrate(q, v, outs[0].nu_dot, DT)
+    return pairs
+
+
+def test_core_assembles_the_qp_its_numpy_twin_does(twin_qps):
+    """Every matrix of the paper's condensed QP: the C++ core = jismpc.reference to 1e-10 (relative to its size)."""
+    for core, twin in twin_qps:
+        assert core.row_names == twin.row_names and core.blocks == twin.blocks
+        for name in ("H", "g", "A", "lo", "hi"):
+            a, b = getattr(core, name), getattr(twin, name)
+            finite = np.isfinite(a)
+            assert np.array_equal(finite, np.isfinite(b)), name
+            scale = 1.0 + np.abs(b[finite]).max()
+            assert np.abs(a[finite] - b[finite]).max() <= 1e-10 * scale, name
+
+
+def test_kernels_must_be_the_core_or_a_twin_with_its_functions(robot):
+    import types
+
+    from jismpc.errors import ConfigError
+
+    plan = make_plan(robot, GAITS["standard"].replace(steps=1))
+    with pytest.raises(ConfigError, match="missing .*condense"):
+        JISMPC(robot, plan, kernels=types.ModuleType("half"))
+    with pytest.raises(ConfigError, match="kernels: expected jismpc._core"):
+        JISMPC(robot, plan, kernels="numpy")

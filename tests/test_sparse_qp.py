@@ -112,9 +112,9 @@ def test_a_turning_plan_gives_the_condensed_qp_too(robot):
     lifted torso targets are the condensed task's turns, the l targets ``(0, 0, I_zz psi_dot_i)``, at a state
     turned half the heading's way (so the error at k is not zero either)."""
     from jismpc.control import torso
-    from jismpc.plan import footsteps
+    from jismpc.plan import sources
 
-    plan = make_plan(robot, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
+    plan = make_plan(robot, GAITS["standard"].replace(steps=4), sources.Repeat(0.1, 0.0, 0.05))
     t = plan.footsteps[3].t_lift + 0.3  # a swing turning 0.05 rad, the next one starting in the horizon
     mpc = JISMPC(robot, plan, MPCParams(formulation="sparse", qp_solver="osqp"))
     heading = plan.heading_at(t + mpc.params.delta * np.arange(mpc.params.C + 1))
@@ -197,9 +197,8 @@ def test_fill_in_the_core_matches_its_twin_and_the_warm_start(robot):
     from jismpc import _core, reference
 
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
-    mpcs = [
-        JISMPC(robot, plan, MPCParams(backend=b, formulation="sparse", qp_solver="osqp")) for b in ("core", "numpy")
-    ]
+    params = MPCParams(formulation="sparse", qp_solver="osqp")
+    mpcs = [JISMPC(robot, plan, params, kernels=k) for k in (_core, reference)]
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     for k in range(25):
         outs = [m.step(k * DT, q, v) for m in mpcs]

@@ -14,7 +14,7 @@ from jismpc.app.run import make_plan
 from jismpc.control import torso
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
-from jismpc.plan import footsteps
+from jismpc.plan import sources
 from jismpc.plan.footstep_plan import GAITS, FootstepPlan
 from jismpc.plan.footsteps import repeat
 
@@ -92,7 +92,7 @@ def test_the_torso_error_is_zero_at_a_state_turned_by_the_heading(g1):
     from jismpc.control.ismpc import ISMPC
     from jismpc.control.mpc import JISMPC, MPCParams
 
-    plan = make_plan(g1, GAITS["standard"].replace(steps=4), footsteps.Repeat(0.1, 0.0, 0.05))
+    plan = make_plan(g1, GAITS["standard"].replace(steps=4), sources.Repeat(0.1, 0.0, 0.05))
     t = plan.footsteps[3].t_lift + 0.35  # mid-swing, turning
     psi = float(plan.heading_at(np.array([t]))[0])
     assert 0.01 < psi < 0.04

@@ -101,8 +101,8 @@ def _triple(text: str, names: str) -> tuple[float, float, float]:
 
 
 def step(text: str):
-    """DX,DY,DYAW: a repeated step (jismpc.plan.footsteps.Repeat)."""
-    from jismpc.plan.footsteps import Repeat
+    """DX,DY,DYAW: a repeated step (jismpc.plan.sources.Repeat)."""
+    from jismpc.plan.sources import Repeat
 
     try:
         return Repeat(*_triple(text, "DX,DY,DYAW"))
@@ -111,8 +111,8 @@ def step(text: str):
 
 
 def target(text: str):
-    """X,Y,YAW: a target pose in the world frame (jismpc.plan.footsteps.ToPose)."""
-    from jismpc.plan.footsteps import ToPose
+    """X,Y,YAW: a target pose in the world frame (jismpc.plan.sources.ToPose)."""
+    from jismpc.plan.sources import ToPose
 
     try:
         return ToPose(*_triple(text, "X,Y,YAW"))

@@ -30,9 +30,8 @@ from dataclasses import asdict, dataclass, field
 from functools import partial
 from pathlib import Path
 
-import numpy as np
-
 from jismpc import bounds
+from jismpc.app import plots
 from jismpc.app.jobs import (  # noqa: F401  (Progress, run_jobs, default_workers: re-exported)
     EXECUTORS,
     Progress,
@@ -406,7 +405,7 @@ def run_campaign(
         raise
     result = table(interrupted=False)
     write_json(out_dir / "campaign.json", result)
-    plot_radial(
+    plots.plot_radial(
         result,
         out_dir / "radial.png",
         title=f"{config.robot}: largest push survived ({config.duration_s:g} s"
@@ -418,37 +417,3 @@ def run_campaign(
 def _run_item(runner: Callable[[PushJob], dict], item: tuple) -> dict:
     """Worker side of run_campaign: item = (search key, force index, job)."""
     return runner(item[2])
-
-
-def plot_radial(result: dict, path: Path, title: str = "largest push survived") -> Path:
-    """Paper Fig. 4: per controller, a filled polar region of the max force survived per direction."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    theta = np.deg2rad(np.asarray(result["directions_deg"], dtype=np.float64))
-    fig = plt.figure(figsize=(6.2, 6.2), dpi=110)
-    ax = fig.add_subplot(projection="polar")
-    ax.set_theta_zero_location("N")  # 0 deg = from the front, i.e. the walking direction, at the top
-    ax.set_theta_direction(1)  # counter-clockwise seen from above: 90 deg = from the left
-    colors = {"jis": "tab:blue", "is": "tab:orange"}
-    for controller, forces in result["max_force_n"].items():
-        r = np.asarray(forces, dtype=np.float64)
-        closed_t, closed_r = np.append(theta, theta[:1]), np.append(r, r[:1])
-        color = colors.get(controller, None)
-        label = f"{'JIS' if controller == 'jis' else 'IS'}-MPC"
-        ax.fill(closed_t, closed_r, alpha=0.3, color=color)
-        ax.plot(closed_t, closed_r, "o-", color=color, lw=1.5, ms=4, label=label)
-    ax.set_rmin(0.0)
-    ax.set_rmax(max(result["forces_n"]))
-    ticks = np.arange(0, 360, 30)
-    ax.set_xticks(np.deg2rad(ticks))
-    sides = {0: "front", 90: "left", 180: "rear", 270: "right"}
-    ax.set_xticklabels([f"{t}°\n{sides[t]}" if t in sides else f"{t}°" for t in ticks])
-    ax.set_title(title + "\nangle: where the push comes from (0 = front, counter-clockwise); radius: N", fontsize=9)
-    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path

@@ -215,3 +215,37 @@ def _feet(out_dir: Path, c: dict, summary: dict) -> Path:
     fig.savefig(path, bbox_inches="tight")
     plt.close(fig)
     return path
+
+
+def plot_radial(result: dict, path: Path, title: str = "largest push survived") -> Path:
+    """Paper Fig. 4: per controller, a filled polar region of the max force survived per direction."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    theta = np.deg2rad(np.asarray(result["directions_deg"], dtype=np.float64))
+    fig = plt.figure(figsize=(6.2, 6.2), dpi=110)
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")  # 0 deg = from the front, i.e. the walking direction, at the top
+    ax.set_theta_direction(1)  # counter-clockwise seen from above: 90 deg = from the left
+    colors = {"jis": "tab:blue", "is": "tab:orange"}
+    for controller, forces in result["max_force_n"].items():
+        r = np.asarray(forces, dtype=np.float64)
+        closed_t, closed_r = np.append(theta, theta[:1]), np.append(r, r[:1])
+        color = colors.get(controller, None)
+        label = f"{'JIS' if controller == 'jis' else 'IS'}-MPC"
+        ax.fill(closed_t, closed_r, alpha=0.3, color=color)
+        ax.plot(closed_t, closed_r, "o-", color=color, lw=1.5, ms=4, label=label)
+    ax.set_rmin(0.0)
+    ax.set_rmax(max(result["forces_n"]))
+    ticks = np.arange(0, 360, 30)
+    ax.set_xticks(np.deg2rad(ticks))
+    sides = {0: "front", 90: "left", 180: "rear", 270: "right"}
+    ax.set_xticklabels([f"{t}°\n{sides[t]}" if t in sides else f"{t}°" for t in ticks])
+    ax.set_title(title + "\nangle: where the push comes from (0 = front, counter-clockwise); radius: N", fontsize=9)
+    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path

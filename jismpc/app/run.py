@@ -37,8 +37,7 @@ from jismpc.app.walk_plan import (
 from jismpc.errors import ConfigError
 from jismpc.model.presets import canonical, preset_of, preset_record
 from jismpc.model.robot import GaitTuning, Robot, RobotPreset
-from jismpc.plan import footsteps as fsteps
-from jismpc.plan import velocity
+from jismpc.plan import sources, velocity
 from jismpc.plan.footstep_plan import GAITS, FootstepPlan, GaitParams
 from jismpc.sim.estimation import CoMKalmanFilter, KalmanConfig
 
@@ -65,8 +64,8 @@ class WalkConfig:
     # has it, with the robot's own weights
     gait_tuning: bool = True
     # where the footprints come from (jismpc.plan.footsteps): None, the gait's straight walk; a plan file's path (its
-    # timing fields override the gait preset's), a (dx, dy, dyaw) repeat of the gait's steps (footsteps.Repeat)
-    # or a footsteps.ToPose. Checked with the robot when the config is made (its soles, the ZMP box, the legs' reach)
+    # timing fields override the gait preset's), a (dx, dy, dyaw) repeat of the gait's steps (sources.Repeat)
+    # or a sources.ToPose. Checked with the robot when the config is made (its soles, the ZMP box, the legs' reach)
     footsteps: object = None
     # ms, JIS-MPC's deadline per step() in this simulated loop (MPCParams.deadline_ms). 0, the default: none, the
     # simulator waits for the controller, so a run's outcome does not depend on the machine's load; > 0 emulates
@@ -91,7 +90,7 @@ class WalkConfig:
         bounds.DEADLINE.check("deadline_ms", self.deadline_ms)
         if self.deadline_ms and self.controller != "jis":
             raise ConfigError("deadline_ms: JIS-MPC's option; the IS-MPC baseline has no deadline")
-        object.__setattr__(self, "footsteps", fsteps.source(self.footsteps))
+        object.__setattr__(self, "footsteps", sources.source(self.footsteps))
         src = self.footsteps
         if self.velocity_schedule is not None:
             object.__setattr__(self, "velocity_schedule", velocity.Schedule.of(self.velocity_schedule))
@@ -101,9 +100,9 @@ class WalkConfig:
                 if name in self.gait_overrides:
                     raise ConfigError(f"{name}: the velocity schedule sets the steps and strides; drop the override")
         if src is not None:
-            if "steps" in self.gait_overrides and not isinstance(src, fsteps.Repeat):
+            if "steps" in self.gait_overrides and not isinstance(src, sources.Repeat):
                 raise ConfigError(
-                    f"steps: the footstep {'file' if isinstance(src, fsteps.PlanFile) else 'target'} "
+                    f"steps: the footstep {'file' if isinstance(src, sources.PlanFile) else 'target'} "
                     f"sets the number of steps; drop the override"
                 )
             if "speed" in self.gait_overrides and not src.uses_speed:
@@ -121,9 +120,9 @@ class WalkConfig:
     def gait_params(self) -> GaitParams:
         """The gait preset with the robot's tuning, a plan file's timing (and step count) and the overrides."""
         src = self.footsteps
-        timing = src.timing if isinstance(src, fsteps.PlanFile) else {}
+        timing = src.timing if isinstance(src, sources.PlanFile) else {}
         gait = GAITS[self.gait].replace(**{**self.tuning().gait, **timing, **self.gait_overrides})
-        if isinstance(src, fsteps.PlanFile):
+        if isinstance(src, sources.PlanFile):
             gait = gait.replace(steps=len(src.prints) - 2, first_swing=src.prints[0].side)
         return gait
 
@@ -180,14 +179,15 @@ def gait_preset(robot: str, gait: str) -> GaitParams:
     return WalkConfig(robot=robot, gait=gait).gait_params()
 
 
-def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan):
-    """JIS-MPC or the IS-MPC baseline (jismpc.control.controller.Controller) with :func:`controller_params`."""
+def make_controller(config: WalkConfig, robot: Robot, plan: FootstepPlan, kernels=None):
+    """JIS-MPC or the IS-MPC baseline (jismpc.control.controller.Controller) with :func:`controller_params`;
+    ``kernels``: the condensed model's module, the C++ core (None) or its NumPy twin (the bench's A/B)."""
     z_c = config.gait_params().target_com_height(robot.com_height)
     if config.controller == "jis":
         from jismpc.control.mpc import JISMPC as controller
     else:
         from jismpc.control.ismpc import ISMPC as controller
-    return controller(robot, plan, controller_params(config), com_height=z_c)
+    return controller(robot, plan, controller_params(config), com_height=z_c, kernels=kernels)
 
 
 @dataclass

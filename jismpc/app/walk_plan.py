@@ -7,30 +7,34 @@ import math
 
 import numpy as np
 
-from jismpc import bounds
+from jismpc import bounds, checks
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
 from jismpc.plan import footsteps as fsteps
+from jismpc.plan import sources
 from jismpc.plan.footstep_plan import FootstepPlan, GaitParams
 
 START_TOLERANCE = (0.005, 0.01)  # m, rad: how far a plan file's initial soles may be from the robot's
 
 
-def make_plan(robot: Robot, gait: GaitParams, footsteps=None) -> FootstepPlan:
-    """The footstep plan that starts from the robot's standing posture ``q0``: the straight walk of ``gait``,
-    or the footprints of ``footsteps`` (a source of :func:`jismpc.plan.footsteps.source`) with the gait's timing. A
-    plan file's initial soles must be the robot's (within :data:`START_TOLERANCE`); every step's stride within
-    the legs' reach (:func:`jismpc.control.reach.check_strides`)."""
-    lin = robot.linearize(robot.q0[None], np.zeros((1, robot.nv)))
+def make_plan(robot: Robot, gait: GaitParams, footsteps=None, q: np.ndarray | None = None) -> FootstepPlan:
+    """The footstep plan that starts from the soles where they stand at ``q`` (default: the standing posture
+    ``q0``; a walk that stopped restarts from its measured ``q``, Controller.reset): the straight walk of
+    ``gait`` along the feet's heading, or the footprints of ``footsteps`` (a source of
+    :func:`jismpc.plan.sources.source`) with the gait's timing. A plan file's initial soles must be those
+    (within :data:`START_TOLERANCE`); every step's stride within the legs' reach
+    (:func:`jismpc.control.reach.check_strides`)."""
+    q = robot.q0 if q is None else checks.measured_state(robot.nq, robot.nv, q, np.zeros(robot.nv))[0]
+    lin = robot.linearize(q[None], np.zeros((1, robot.nv)))
     yaw = [float(np.arctan2(R[1, 0], R[0, 0])) for R in (lin.lf_rot[0], lin.rf_rot[0])]
     left, right = (*lin.lf_pos[0, :2], yaw[0]), (*lin.rf_pos[0, :2], yaw[1])
-    src = fsteps.source(footsteps)
+    src = sources.source(footsteps)
     if src is None:
         return FootstepPlan(
             gait, left, right, robot.sole_length, robot.sole_width, tuple(robot.zmp_box), robot.preset.zmp_margin
         )
     prints = src.build(gait, left, right)
-    if isinstance(src, fsteps.PlanFile):
+    if isinstance(src, sources.PlanFile):
         _check_start(robot, src, {"left": left, "right": right})
     from jismpc.control.reach import check_strides
 
@@ -40,14 +44,14 @@ def make_plan(robot: Robot, gait: GaitParams, footsteps=None) -> FootstepPlan:
         )
         check_strides(robot, plan.footprints, gait.target_com_height(robot.com_height))
     except ConfigError as exc:
-        raise ConfigError(f"{src.path}: {exc}" if isinstance(src, fsteps.PlanFile) else str(exc)) from None
+        raise ConfigError(f"{src.path}: {exc}" if isinstance(src, sources.PlanFile) else str(exc)) from None
     return plan
 
 
 def velocity_plan(robot: Robot, gait: GaitParams) -> FootstepPlan:
     """The plan a velocity walk starts from: the robot standing on its soles, no step yet (a command, the
     controller's set_velocity, re-plans it in place: jismpc.plan.velocity)."""
-    return make_plan(robot, gait.replace(steps=0), fsteps.Repeat(0.0))
+    return make_plan(robot, gait.replace(steps=0), sources.Repeat(0.0))
 
 
 def check_velocity(config) -> None:

@@ -23,18 +23,36 @@ from jismpc import bounds, checks
 from jismpc.errors import ConfigError
 from jismpc.reference import GRAVITY
 
+KERNELS = (  # what the C++ core computes (jismpc._core), and its NumPy twin (jismpc.reference) as well
+    "prediction_matrices",
+    "free_evolution",
+    "zmp_matrix",
+    "zmp_free",
+    "dcm_row",
+    "dcm_free",
+    "anticipative_tail",
+    "dcm_zmp_weights",
+    "feasibility_bounds",
+    "feasibility_state_map",
+    "condense",
+    "accumulate_lsq",
+)
 
-def kernels(backend: str) -> ModuleType:
-    """The module that computes the condensed model: the C++ core or its NumPy twin."""
-    if backend == "core":
+
+def kernels(module: ModuleType | None = None) -> ModuleType:
+    """The module that computes the condensed model: the C++ core (``None``), or a twin with its functions
+    (``jismpc.reference``, the NumPy twin the tests check the core against)."""
+    if module is None:
         from jismpc import _core
 
         return _core
-    if backend == "numpy":
-        from jismpc import reference
-
-        return reference
-    raise ConfigError(f"backend: expected 'core' or 'numpy', got {backend!r}")
+    missing = [name for name in KERNELS if not callable(getattr(module, name, None))]
+    if not isinstance(module, ModuleType) or missing:
+        raise ConfigError(
+            f"kernels: expected jismpc._core or a module with {', '.join(KERNELS)}, got {module!r}"
+            + (f" (missing {', '.join(missing)})" if isinstance(module, ModuleType) else "")
+        )
+    return module
 
 
 @dataclass(frozen=True)
@@ -60,7 +78,7 @@ class FeasibilityRegion:
 class CentroidalFeasibility:
     """The matrices of (15) and (18) for a control horizon ``C`` and preview ``H`` (steps of ``delta``)."""
 
-    def __init__(self, C: int, H: int, delta: float, com_height: float, backend: str = "core"):
+    def __init__(self, C: int, H: int, delta: float, com_height: float, kernels_module: ModuleType | None = None):
         if not (isinstance(C, int) and C >= 1):
             raise ConfigError(f"C: expected a positive integer, got {C!r}")
         if not (isinstance(H, int) and H >= C):
@@ -72,7 +90,7 @@ class CentroidalFeasibility:
             raise ConfigError(f"com_height: expected a positive height, got {com_height!r}")
         self.C, self.H, self.delta = C, H, float(delta)
         self.eta = float(np.sqrt(GRAVITY / com_height))
-        k = kernels(backend)
+        k = kernels(kernels_module)
         self.M = k.zmp_matrix(C, self.delta, self.eta)
         self.Phi_u = k.dcm_row(C, self.delta, self.eta)
         self.a, self.b = k.feasibility_state_map(self.Phi_u, self.M, C, self.delta, self.eta)
@@ -92,6 +110,13 @@ class CentroidalFeasibility:
             checks.finite_vector("com_vel_xy", com_vel_xy, 2),
         )
         return self.a * com_xy + self.b * com_vel_xy
+
+    def now(self, lo, hi, z_ref, count: int, com_xy, com_vel_xy) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+        """The bounds (18) of ``count`` regions from k (:meth:`regions`), f^k now, and the margin: how far the
+        CoM (at rest) is inside the border of F^k, in CoM-position units (negative: outside)."""
+        f_min, f_max = self.regions(lo, hi, z_ref, count)
+        f_now = self.f(com_xy, com_vel_xy)
+        return f_min, f_max, f_now, float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.a
 
     def regions(self, lo: np.ndarray, hi: np.ndarray, z_ref: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
         """Bounds (18) for ``count`` consecutive times k, k+1, ...: returns f_min, f_max, each (count, 2).

@@ -25,13 +25,14 @@ from __future__ import annotations
 import numbers
 import time
 from dataclasses import dataclass, field
+from types import ModuleType
 
 import numpy as np
 import pinocchio as pin
 
 from jismpc import checks
 from jismpc.control import torso
-from jismpc.control.controller import ControllerStatus
+from jismpc.control.controller import ControllerStatus, Restart
 from jismpc.control.lip import LIPMPC, LIPHorizon, LIPSolution, lip_discretization  # noqa: F401
 from jismpc.control.mpc import FEET, MPCOutput
 from jismpc.control.qp import QP, OSQPSettings, OSQPSolver, QPSolution
@@ -89,7 +90,6 @@ class ISMPCParams:
     contact_time_constant: float = 0.05  # s, a support sole above its footprint is brought down
     joint_limits: bool = True
     limit_horizon: float = 0.05  # s, look-ahead of the joint-limit acceleration bounds
-    backend: str = "core"  # "core" (C++) or "numpy": computes the anticipative-tail weights
     osqp: OSQPSettings = field(default_factory=OSQPSettings)
 
     def __post_init__(self):
@@ -101,8 +101,6 @@ class ISMPCParams:
                 raise ConfigError(f"{name}: expected a TaskGains, got {getattr(self, name)!r}")
         if not isinstance(self.joint_limits, bool):
             raise ConfigError(f"joint_limits: expected True or False, got {self.joint_limits!r}")
-        if self.backend not in ("core", "numpy"):
-            raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         if not isinstance(self.osqp, OSQPSettings):
             raise ConfigError(f"osqp: expected an OSQPSettings, got {self.osqp!r}")
 
@@ -242,7 +240,7 @@ class KinematicTracker:
         return TrackerSolution(nu_dot, sol, qp, errors)
 
 
-class ISMPC(VelocityControl):
+class ISMPC(Restart, VelocityControl):
     """The IS-MPC baseline for a :class:`~jismpc.model.robot.Robot` walking a :class:`~jismpc.plan.footstep_plan.FootstepPlan`.
 
     Same ``step`` API and :class:`~jismpc.control.mpc.MPCOutput` as :class:`~jismpc.control.mpc.JISMPC`; there
@@ -250,7 +248,12 @@ class ISMPC(VelocityControl):
     """
 
     def __init__(
-        self, robot: Robot, plan: FootstepPlan, params: ISMPCParams = ISMPCParams(), com_height: float | None = None
+        self,
+        robot: Robot,
+        plan: FootstepPlan,
+        params: ISMPCParams = ISMPCParams(),
+        com_height: float | None = None,
+        kernels: ModuleType | None = None,  # the C++ core (None) or its NumPy twin (jismpc.reference): tests
     ):
         for name, value, kind in (
             ("robot", robot, Robot),
@@ -263,8 +266,14 @@ class ISMPC(VelocityControl):
         self.z_c = float(com_height if com_height is not None else robot.com_height)
         if not (np.isfinite(self.z_c) and 0.1 < self.z_c < 3.0):
             raise ConfigError(f"com_height: expected a height in (0.1, 3) m, got {com_height!r}")
-        p = params
-        self.lip = LIPMPC(p.C, p.H, p.delta, self.z_c, p.w_zmp_vel, p.w_zmp, p.backend, p.osqp)
+        self._kernels = kernels
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        """The LIP QP and the tracker with fresh warm starts, the previous solution, the counters (at
+        construction, and by :meth:`reset`)."""
+        p, robot = self.params, self.robot
+        self.lip = LIPMPC(p.C, p.H, p.delta, self.z_c, p.w_zmp_vel, p.w_zmp, self._kernels, p.osqp)
         self.eta = self.lip.eta
         self.tracker = KinematicTracker(robot, p)
         self._U = np.zeros((p.C, 2))  # previous ZMP velocities
@@ -286,17 +295,6 @@ class ISMPC(VelocityControl):
         """No finer row groups than the QP's named blocks."""
         return None
 
-    def _check_state(self, t, q, v, com_xy, com_vel_xy):
-        checks.time("t", t)
-        q, v = checks.real_array("q", q), checks.real_array("v", v)
-        for name, arr, size in (("q", q, self.robot.nq), ("v", v, self.robot.nv)):
-            if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-                raise ConfigError(f"{name}: expected {size} finite numbers, got shape {arr.shape}")
-        out = []
-        for name, arr in (("com_xy", com_xy), ("com_vel_xy", com_vel_xy)):
-            out.append(None if arr is None else checks.finite_vector(name, arr, 2))
-        return q, v, out[0], out[1]
-
     def _guess(self, t: float) -> np.ndarray:
         """Previous ZMP velocities, shifted by the grid intervals elapsed since the last step."""
         n = 0 if self._grid is None else min(max(self.lip.grid_index(t) - self._grid, 0), self.params.C)
@@ -308,7 +306,8 @@ class ISMPC(VelocityControl):
         ``com_xy``/``com_vel_xy``: the filtered CoM (x, y) state when an estimator runs; by
         default the model's CoM at ``(q, v)``. ``keep_qp`` returns the LIP QP in the output.
         """
-        q, v, com_xy, com_vel_xy = self._check_state(t, q, v, com_xy, com_vel_xy)
+        t = self._plan_time(t)
+        q, v, com_xy, com_vel_xy = checks.measured_state(self.robot.nq, self.robot.nv, q, v, com_xy, com_vel_xy)
         self._follow_velocity(t)  # a velocity command (set_velocity) tops the plan up
         p = self.params
         t0 = time.perf_counter()

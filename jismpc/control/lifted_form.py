@@ -99,7 +99,7 @@ class LiftedForm:
         if p.zmp_height == "varying":
             L.set_zmp_terms(self._zmp_terms(lin))
         zmp0 = L.zmp_rhs0(rd0, p0)
-        f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
+        f_min, f_max, f_now, margin = self.feas.now(tg["lo"], tg["hi"], tg["z_ref"], C + 1, com_xy, com_vel_xy)
         centers = (
             dict(f_center=0.5 * (f_min[1:] + f_max[1:]))
             if p.track == "feasibility"

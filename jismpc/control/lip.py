@@ -5,6 +5,7 @@ constraint with JIS-MPC's anticipative tail; one OSQP QP, set up once, values up
 from __future__ import annotations
 
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 import scipy.linalg
@@ -73,10 +74,10 @@ class LIPMPC:
         com_height: float,
         w_zmp_vel: float = 1.0,
         w_zmp: float = 100.0,
-        backend: str = "core",
+        kernels: ModuleType | None = None,  # the C++ core (None) or its NumPy twin (jismpc.reference)
         osqp: OSQPSettings = OSQPSettings(),
     ):
-        self.feas = CentroidalFeasibility(C, H, delta, com_height, backend=backend)
+        self.feas = CentroidalFeasibility(C, H, delta, com_height, kernels)
         self.C, self.H, self.delta = C, H, float(delta)
         self.eta = float(np.sqrt(GRAVITY / com_height))
         self.w_zmp_vel, self.w_zmp = w_zmp_vel, w_zmp

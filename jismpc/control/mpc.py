@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict
+from types import ModuleType
 
 import numpy as np
 import pinocchio as pin
@@ -21,9 +22,10 @@ from jismpc import checks
 from jismpc.control import anchoring, torso
 from jismpc.control.blocking import MoveBlocking
 from jismpc.control.contacts import ContactRows, _held, _sole_pose, _strike_reference, _without
-from jismpc.control.controller import ControllerStatus
+from jismpc.control.controller import ControllerStatus, Restart
 from jismpc.control.deadline import Deadline
-from jismpc.control.feasibility import CentroidalFeasibility, kernels
+from jismpc.control.feasibility import CentroidalFeasibility
+from jismpc.control.feasibility import kernels as kernels_of
 from jismpc.control.heel_off import long_strides, slide_boxes
 from jismpc.control.layout import QPLayout
 from jismpc.control.lifted import LiftedQP
@@ -48,10 +50,17 @@ from jismpc.plan.velocity import VelocityControl
 from jismpc.reference import angular_momentum_zmp_gains
 
 
-class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, LiftedForm, Deadline):
+class JISMPC(Restart, VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, LiftedForm, Deadline):
     """Joint-Level IS-MPC for a :class:`~jismpc.model.robot.Robot` walking a :class:`~jismpc.plan.footstep_plan.FootstepPlan`."""
 
-    def __init__(self, robot, plan, params: MPCParams | None = None, com_height: float | None = None):
+    def __init__(
+        self,
+        robot,
+        plan,
+        params: MPCParams | None = None,
+        com_height: float | None = None,
+        kernels: ModuleType | None = None,  # the C++ core (None) or its NumPy twin (jismpc.reference): tests
+    ):
         from jismpc.model.robot import Robot  # lazy: robot.py's presets import MPCParams
 
         if isinstance(robot, Robot) and params is None:  # the robot preset's weights, not the paper's
@@ -64,10 +73,10 @@ class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, Lift
         if not (np.isfinite(self.z_c) and 0.1 < self.z_c < 3.0):
             raise ConfigError(f"com_height: expected a height in (0.1, 3) m, got {com_height!r}")
         p = params
-        self.k = TimedKernels(kernels(p.backend))
+        self.k = TimedKernels(kernels_of(kernels))
         self.nv, self.nj = robot.nv, robot.nj
         self.n = p.C * self.nv
-        self.feas = CentroidalFeasibility(p.C, p.H, p.delta, self.z_c, backend=p.backend)
+        self.feas = CentroidalFeasibility(p.C, p.H, p.delta, self.z_c, kernels)
         self.eta = self.feas.eta
         self.Psi, self.Psi_v = self.k.prediction_matrices(p.C, p.delta)
         self.K_f = np.asfortranarray(self.feas.a * self.Psi + self.feas.b * self.Psi_v)
@@ -100,6 +109,13 @@ class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, Lift
         self._lifted: LiftedQP | None = None
         if p.formulation == "sparse":
             self._setup_lifted()
+        self._reset_state()
+
+    def _reset_state(self) -> None:
+        """What a walk changes: the solver's warm start, the previous solution, the soles' contact memory,
+        the counters (at construction, and by :meth:`reset`)."""
+        p = self.params
+        if self._lifted is not None:
             self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp)
         else:
             # blocked: a row touches a group where it touches one of its nodes
@@ -241,7 +257,7 @@ class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, Lift
         errors = self._task_errors(q, lin, tg, e_t, r0)
         # -- centroidal quantities: CoM x/y state, ZMP rows (11), DCM row (15), feasibility (18)
         Jxy, dxy = lin.J_com[:, :2], lin.d_com[:, :2]
-        f_min, f_max, f_now, margin = self._feasibility_now(com_xy, com_vel_xy, tg)
+        f_min, f_max, f_now, margin = self.feas.now(tg["lo"], tg["hi"], tg["z_ref"], p.C + 1, com_xy, com_vel_xy)
         defects = None  # the CoM's (position, velocity, height) at the nodes
         if anchor is not None:  # measured from the model's CoM, applied from the (filtered) com_xy
             fp, fv = k.free_evolution(lin.com[0, :2], lin.com_vel[0, :2], C, p.delta)
@@ -311,14 +327,6 @@ class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, Lift
         errors["angular_momentum"] = float(np.linalg.norm(lin.l[0]))
         return errors
 
-    def _feasibility_now(self, com_xy, com_vel_xy, tg):
-        """F^k's bounds (18) over the horizon, f^k now, and the margin: how far the CoM (at rest) is
-        from the border of F^k, in CoM-position units."""
-        f_min, f_max = self.feas.regions(tg["lo"], tg["hi"], tg["z_ref"], self.params.C + 1)
-        f_now = self.feas.f(com_xy, com_vel_xy)
-        margin = float(np.min(np.minimum(f_now - f_min[0], f_max[0] - f_now))) / self.feas.a
-        return f_min, f_max, f_now, margin
-
     def condensed_qp(self) -> QP:
         """The paper's condensed QP of the last iteration (built on demand under formulation="sparse")."""
         if self._last is None:
@@ -346,31 +354,15 @@ class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, Lift
         )
 
     # ------------------------------------------------------------------ the iteration
-    def _check_state(self, q, v, com_xy, com_vel_xy):
-        q = checks.real_array("q", q)
-        v = checks.real_array("v", v)
-        for name, arr, size in (("q", q, self.robot.nq), ("v", v, self.nv)):
-            if arr.shape != (size,):
-                raise ConfigError(f"{name}: expected shape ({size},), got {arr.shape}")
-            if not np.all(np.isfinite(arr)):
-                raise ConfigError(f"{name}: contains NaN or inf")
-        out = []
-        for name, arr in (("com_xy", com_xy), ("com_vel_xy", com_vel_xy)):
-            if arr is None:
-                out.append(None)
-                continue
-            out.append(checks.finite_vector(name, arr, 2))
-        return q, v, out[0], out[1]
-
     def step(self, t: float, q, v, com_xy=None, com_vel_xy=None, keep_qp: bool = False) -> MPCOutput:
         """One MPC iteration at time ``t`` from the measured ``(q, v)`` (Pinocchio convention).
 
         ``com_xy``/``com_vel_xy``: the filtered CoM (x, y) state when an estimator runs; by
         default the model's CoM at ``(q, v)``.
         """
-        t = checks.time("t", t)
+        t = self._plan_time(t)
         p = self.params
-        q, v, com_xy, com_vel_xy = self._check_state(q, v, com_xy, com_vel_xy)
+        q, v, com_xy, com_vel_xy = checks.measured_state(self.robot.nq, self.nv, q, v, com_xy, com_vel_xy)
         self._follow_velocity(t)  # a velocity command (set_velocity) tops the plan up
         t0 = time.perf_counter()
         qs, vs, w_shift = self._auxiliary(q, v)

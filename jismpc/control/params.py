@@ -70,7 +70,6 @@ class MPCParams:
     # heel-off for long strides (jismpc.control.heel_off; a HeelOff or a dict of its fields): the rear sole turns
     # about its toe edge. None: flat soles, the paper's (17). Condensed formulation only
     heel_off: HeelOff | None = None
-    backend: str = "core"  # "core" (C++) or "numpy" (reference twin)
     # an adapter of jismpc.control.solvers: "osqp", "daqp", "proxqp", "piqp". OSQP ("auto": on the lifted form) is the
     # one that walks every gait tested; DAQP and ProxQP are faster on the condensed QP, which G1's short-step
     # falls with in DART (docs/solvers.md)
@@ -125,8 +124,6 @@ class MPCParams:
             raise ConfigError(f"track: expected 'feasibility' or 'zmp', got {self.track!r}")
         if self.zmp_height not in ZMP_HEIGHTS:
             raise ConfigError(f"zmp_height: expected one of {list(ZMP_HEIGHTS)}, got {self.zmp_height!r}")
-        if self.backend not in ("core", "numpy"):
-            raise ConfigError(f"backend: expected 'core' or 'numpy', got {self.backend!r}")
         check_name(self.qp_solver)
         try:
             groups = tuple(self.blocking)

@@ -27,7 +27,7 @@ import numpy as np
 
 from jismpc import checks
 from jismpc.errors import ConfigError
-from jismpc.plan import footsteps, sole_box
+from jismpc.plan import footsteps, sole_box, sources
 from jismpc.plan.gait import GAITS, SWING_TIME_LAWS, GaitParams  # noqa: F401  (re-exported: the plans' gaits)
 
 FEET = ("left", "right")
@@ -201,7 +201,7 @@ class FootstepPlan:
 
     def to_json(self) -> str:
         """The plan as a footstep file (jismpc.plan.footsteps): its footprints and the gait's timing."""
-        return footsteps.to_json(self.footprints, {k: getattr(self.gait, k) for k in footsteps.TIMING_FIELDS})
+        return sources.to_json(self.footprints, {k: getattr(self.gait, k) for k in footsteps.TIMING_FIELDS})
 
     @property
     def footstep_count(self) -> int:

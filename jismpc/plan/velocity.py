@@ -234,19 +234,21 @@ class VelocityControl:
 
     velocity_limits: VelocityLimits | None = None  # None: VelocityLimits()
     _velocity: VelocityPlanner | None = None
-    _velocity_t: float = 0.0
+    _velocity_t: float = 0.0  # the plan's time at the last step
+    _t_start: float = 0.0  # the loop's time at the plan's time 0 (a controller's reset moves it)
 
     def set_velocity(
         self, vx: float, vy: float = 0.0, wz: float = 0.0, t: float | None = None, clamp: bool = False
     ) -> Command:
-        """Steer the walk: the footsteps lifting off after ``t`` (default: the last ``step``'s time) re-planned
+        """Steer the walk: the footsteps lifting off after ``t`` (the loop's time; default: the last ``step``'s) re-planned
         for the command (vx, vy m/s, wz rad/s, in the heading frame); the swing in progress keeps its footprint.
         A zero command stops the walk, the feet side by side. Returns the command followed (clamped within
         ``velocity_limits`` with ``clamp``, else refused beyond them: ConfigError, the plan unchanged)."""
         if self._velocity is None:
             p = self.params
             self._velocity = VelocityPlanner(self.plan, (p.C + p.H) * p.delta, self.velocity_limits)
-        command = self._velocity.set(Command(vx, vy, wz), self._velocity_t if t is None else t, clamp)
+        t_plan = self._velocity_t if t is None else t - self._t_start
+        command = self._velocity.set(Command(vx, vy, wz), t_plan, clamp)
         self._plan_changed()
         return command
 

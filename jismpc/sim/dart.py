@@ -49,7 +49,14 @@ import pinocchio as pin
 from jismpc.checks import finite_vector
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
-from jismpc.sim.measurement import Measurement, check_fall_limits, fall_detected
+from jismpc.sim.measurement import (
+    MIN_NORMAL_FORCE,
+    Measurement,
+    check_fall_limits,
+    fall_detected,
+    ground_zmp,
+    wrench_of_force,
+)
 
 COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] = {
     "dart": dart.collision.DARTCollisionDetector,
@@ -59,7 +66,6 @@ COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] =
 }
 
 _SIDES = ("left", "right")
-_MIN_NORMAL_FORCE = 1e-6  # N; below this a foot is not considered loaded
 _TIME_EPS = 1e-9
 # DART reports no contact at exactly zero distance: soles resting at z = 0 would free-fall in the
 # first step. Raising the ground top by 10 um makes them touch from the first step.
@@ -267,15 +273,6 @@ def _dof_index(skeleton: dart.dynamics.Skeleton, joint: str) -> int:
     return node.getIndexInSkeleton(0)
 
 
-def _zmp(wrench: np.ndarray) -> np.ndarray:
-    """ZMP on the ground plane z = 0 from the ground wrench (f, tau) about the world origin: the
-    point where the horizontal moment vanishes; NaN without a normal force."""
-    f, tau = wrench[:3], wrench[3:]
-    if f[2] <= _MIN_NORMAL_FORCE:
-        return np.full(2, np.nan)
-    return np.array([-tau[1] / f[2], tau[0] / f[2]])
-
-
 class Simulation:
     """A DART world with `robot` on flat ground, driven by joint accelerations (paper Sect. VII)."""
 
@@ -407,7 +404,7 @@ class Simulation:
             if side is None:
                 continue
             force = sign * np.asarray(contact.force, dtype=np.float64)
-            wrenches[_SIDES.index(side)] += _force_and_moment(np.asarray(contact.point, dtype=np.float64), force)
+            wrenches[_SIDES.index(side)] += wrench_of_force(np.asarray(contact.point, dtype=np.float64), force)
         return wrenches
 
     def _limited(self, ddq: np.ndarray) -> np.ndarray:
@@ -428,9 +425,9 @@ class Simulation:
         base = self.skeleton.getRootBodyNode().getWorldTransform()
         return Measurement(
             t=self.time,
-            zmp=_zmp(total),
+            zmp=ground_zmp(total),
             contact_normal_force=float(total[2]),
-            feet_in_contact=tuple(bool(per_foot[s][2] > _MIN_NORMAL_FORCE) for s in _SIDES),
+            feet_in_contact=tuple(bool(per_foot[s][2] > MIN_NORMAL_FORCE) for s in _SIDES),
             base_pos=np.asarray(base.translation(), dtype=np.float64).copy(),
             base_rpy=pin.rpy.matrixToRpy(base.rotation()),
             com=np.asarray(self.skeleton.getCOM(), dtype=np.float64).copy(),
@@ -453,9 +450,3 @@ class Simulation:
         base_z = self.skeleton.getRootBodyNode().getWorldTransform().translation()[2]
         up = self._torso.getWorldTransform().rotation()[2, 2]
         return fall_detected(base_z, self._base_height0, up, self.config.fall_height_ratio, self.config.fall_tilt_deg)
-
-
-def _force_and_moment(p: np.ndarray, f: np.ndarray) -> np.ndarray:
-    """(f, p x f): a point force as a wrench about the origin (np.cross's arithmetic, without its overhead)."""
-    (px, py, pz), (fx, fy, fz) = p.tolist(), f.tolist()
-    return np.array([fx, fy, fz, py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx])

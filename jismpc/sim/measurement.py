@@ -9,6 +9,8 @@ import numpy as np
 
 from jismpc.errors import ConfigError
 
+MIN_NORMAL_FORCE = 1e-6  # N; below this a foot is not considered loaded
+
 
 @dataclass(frozen=True)
 class Measurement:
@@ -46,3 +48,18 @@ def check_fall_limits(owner: str, height_ratio: float, tilt_deg: float) -> None:
         raise ConfigError(f"{owner}.fall_height_ratio must be in (0, 1), got {height_ratio!r}")
     if not 0 < tilt_deg < 180:
         raise ConfigError(f"{owner}.fall_tilt_deg must be in (0, 180), got {tilt_deg!r}")
+
+
+def ground_zmp(wrench: np.ndarray) -> np.ndarray:
+    """ZMP on the ground plane z = 0 from the ground wrench (f, tau) about the world origin: the
+    point where the horizontal moment vanishes; NaN without a normal force."""
+    f, tau = wrench[:3], wrench[3:]
+    if f[2] <= MIN_NORMAL_FORCE:
+        return np.full(2, np.nan)
+    return np.array([-tau[1] / f[2], tau[0] / f[2]])
+
+
+def wrench_of_force(p: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """(f, p x f): a point force as a wrench about the origin (np.cross's arithmetic, without its overhead)."""
+    (px, py, pz), (fx, fy, fz) = p.tolist(), f.tolist()
+    return np.array([fx, fy, fz, py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx])
