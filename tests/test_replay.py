@@ -35,9 +35,11 @@ from jismpc.app.render import (
     visual_scene,
 )
 from jismpc.app.snapshots import SnapshotStyle, write_snapshots
+from jismpc.app import render
 from jismpc.app import replay as replay_module
 from jismpc.app.replay import ReplayStyle, write_replay
 from jismpc.app.viewer import LiveView, meshcat_server
+from jismpc.model.presets import preset_of
 from jismpc.model.robot import Robot
 
 DURATION, SPEED = 1.5, 0.2
@@ -564,3 +566,19 @@ def test_replay_style_is_validated(bad):
 def test_snapshot_style_is_validated(bad):
     with pytest.raises(ConfigError):
         SnapshotStyle(**bad)
+
+
+@pytest.mark.parametrize("name", ["talos", "g1"])
+def test_snapshot_meshes_apply_each_visuals_scale_once(name):
+    """Each visual of the snapshots' scene (its stored mesh under its placement, URDF scale folded in) is the
+    mesh Pinocchio loaded for it (meshScale already applied) under its rigid placement: Talos's mirrored
+    right-side meshes are not mirrored back, whichever side's visual came first."""
+    preset = preset_of(name)
+    scene = render._full_visual_scene(render._model_key(preset), preset)
+    geom = reduced_visual_model(name)
+    assert len(scene.visuals) == geom.ngeoms
+    for g, visual in zip(geom.geometryObjects, scene.visuals):
+        M, P = visual.placement, g.placement.homogeneous
+        drawn = scene.meshes[visual.mesh].vertices @ M[:3, :3].T + M[:3, 3]
+        loaded = render.geometry_mesh(g).vertices @ P[:3, :3].T + P[:3, 3]
+        np.testing.assert_allclose(drawn, loaded, atol=1e-9, err_msg=g.name)  # the same file: the same vertex order

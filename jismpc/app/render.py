@@ -208,7 +208,10 @@ def _full_visual_scene(key: str, preset: RobotPreset) -> VisualScene:
             shape = _shape_key(g)
             if shape not in keys:
                 keys[shape] = len(meshes)
-                meshes.append(_outward(geometry_mesh(g)))
+                # the loaded vertices carry this visual's meshScale: store the file's own, so that every
+                # visual of the mesh applies its own scale once (Talos's right-side meshes are mirrored)
+                mesh = geometry_mesh(g)
+                meshes.append(_outward(Mesh(mesh.vertices / g.meshScale, mesh.triangles)))
             placement = g.placement.homogeneous @ np.diag(np.append(g.meshScale, 1.0))
             visuals.append(
                 Visual(
