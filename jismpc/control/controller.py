@@ -42,7 +42,15 @@ class Controller(Protocol):
 
     plan: object
 
-    def step(self, t: float, q: np.ndarray, v: np.ndarray, com_xy=None, com_vel_xy=None, keep_qp: bool = False):
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        com_xy: np.ndarray | None = None,
+        com_vel_xy: np.ndarray | None = None,
+        keep_qp: bool = False,
+    ):
         """One control step: the command (an MPCOutput) for the state ``(q, v)`` at time ``t``."""
         ...
 

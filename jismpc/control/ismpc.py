@@ -300,7 +300,15 @@ class ISMPC(Restart, VelocityControl):
         n = 0 if self._grid is None else min(max(self.lip.grid_index(t) - self._grid, 0), self.params.C)
         return np.vstack([self._U[n:], np.repeat(self._U[-1:], n, axis=0)])
 
-    def step(self, t: float, q, v, com_xy=None, com_vel_xy=None, keep_qp: bool = False) -> MPCOutput:
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        com_xy: np.ndarray | None = None,
+        com_vel_xy: np.ndarray | None = None,
+        keep_qp: bool = False,
+    ) -> MPCOutput:
         """One iteration at time ``t`` from the measured ``(q, v)`` (Pinocchio convention).
 
         ``com_xy``/``com_vel_xy``: the filtered CoM (x, y) state when an estimator runs; by

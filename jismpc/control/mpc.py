@@ -21,12 +21,12 @@ import pinocchio as pin
 from jismpc import checks
 from jismpc.control import anchoring, torso
 from jismpc.control.blocking import MoveBlocking
-from jismpc.control.contacts import ContactRows, _held, _sole_pose, _strike_reference, _without
+from jismpc.control.contacts import ContactRows, _sole_pose, _strike_reference, _without
 from jismpc.control.controller import ControllerStatus, Restart
 from jismpc.control.deadline import Deadline
 from jismpc.control.feasibility import CentroidalFeasibility
 from jismpc.control.feasibility import kernels as kernels_of
-from jismpc.control.heel_off import long_strides, slide_boxes
+from jismpc.control.heel_off import long_strides
 from jismpc.control.layout import QPLayout
 from jismpc.control.lifted import LiftedQP
 from jismpc.control.lifted_form import LiftedForm
@@ -41,6 +41,7 @@ from jismpc.control.params import (  # noqa: F401  (re-exported: jismpc.control.
 )
 from jismpc.control.qp import QP, SparseOSQPSolver
 from jismpc.control.solvers import make_solver
+from jismpc.control.targets import PlanTargets
 from jismpc.control.timed_kernels import TimedKernels
 from jismpc.control.zmp_height import constant_height_terms
 from jismpc.control.zmp_rows import ZMPRows
@@ -50,7 +51,7 @@ from jismpc.plan.velocity import VelocityControl
 from jismpc.reference import angular_momentum_zmp_gains
 
 
-class JISMPC(Restart, VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, LiftedForm, Deadline):
+class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRows, MoveBlocking, LiftedForm, Deadline):
     """Joint-Level IS-MPC for a :class:`~jismpc.model.robot.Robot` walking a :class:`~jismpc.plan.footstep_plan.FootstepPlan`."""
 
     def __init__(
@@ -162,31 +163,6 @@ class JISMPC(Restart, VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlock
         return qs, vs, w_shift
 
     # ------------------------------------------------------------------ assembly
-    def _targets(self, t: float) -> dict:
-        """Plan samples over the horizon: feet references and contacts at k+1..k+C, boxes at k..k+C+H, the torso's
-        reference R_ref,i (jismpc.control.torso) at k..k+C, its turns from k and the heading's rate at k+1..k+C."""
-        p = self.params
-        times = t + p.delta * np.arange(p.C + p.H + 1)  # k..k+C+H
-        nodes = times[: p.C + 1]  # k..k+C
-        feet, contact = {}, {}
-        for foot in FEET:
-            pos, vel, _, yaw = self.plan.foot_references(foot, nodes)
-            feet[foot] = dict(now=pos[0], pos=pos[1:], vel=vel[1:], yaw=yaw)  # yaw: at k..k+C
-            contact[foot] = _held(self.plan.contacts(foot, nodes))
-        z_ref = self.plan.zmp_reference(times)
-        lo, hi = self.plan.zmp_box(times)  # the moving box, shrunk where a turned sole needs it (jismpc.plan.sole_box)
-        if p.heel_off is not None:
-            slide_boxes(
-                self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2
-            )
-        heading = self.plan.heading_at(nodes)
-        torso_ref = dict(
-            R=torso.references(self.R_torso_ref, heading),
-            turn=torso.turns(heading),
-            rate=torso.heading_rates(self.plan.heading_at, nodes[1:]),
-        )
-        return dict(feet=feet, contact=contact, hard=contact, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
-
     def _lsq(self, H, g, K, J, d, e0, W) -> None:
         self.k.accumulate_lsq(K, np.ascontiguousarray(J), np.ascontiguousarray(d), np.ascontiguousarray(e0), W, H, g)
 
@@ -354,7 +330,15 @@ class JISMPC(Restart, VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlock
         )
 
     # ------------------------------------------------------------------ the iteration
-    def step(self, t: float, q, v, com_xy=None, com_vel_xy=None, keep_qp: bool = False) -> MPCOutput:
+    def step(
+        self,
+        t: float,
+        q: np.ndarray,
+        v: np.ndarray,
+        com_xy: np.ndarray | None = None,
+        com_vel_xy: np.ndarray | None = None,
+        keep_qp: bool = False,
+    ) -> MPCOutput:
         """One MPC iteration at time ``t`` from the measured ``(q, v)`` (Pinocchio convention).
 
         ``com_xy``/``com_vel_xy``: the filtered CoM (x, y) state when an estimator runs; by
