@@ -182,8 +182,14 @@ class LiftedQP:
         for axis in range(2):
             add(st + axis, self.P(C - 1, com + axis), 1.0)
             add(st + axis, self.V(C - 1, com + axis), 1.0 / s.eta)
-        # ZMP box on Z
-        add(self.blocks["zmp"][0] + 2 * nodes + np.arange(2)[None, :], self.Z(nodes, np.arange(2)[None, :]), 1.0)
+        # ZMP box (10) on Z, turned with the feet: rows (i, box axis r), columns Z(i, axis), values R(psi_i)^T
+        first = sum(x.size for x in rows)
+        add(
+            self.blocks["zmp"][0] + 2 * nodes[:, :, None] + np.arange(2)[None, :, None],
+            self.Z(nodes[:, :, None], np.arange(2)[None, None, :]),
+            np.nan,
+        )
+        self._box_entries = np.arange(first, first + 4 * C)  # in (i, r, axis) order
         # contact (17): V + gain P per sole row
         six = np.arange(6)[None, :]
         for foot, tag in (("left", "lf"), ("right", "rf")):
@@ -212,6 +218,7 @@ class LiftedQP:
         self.A = A
         self.Ax = A.data  # values in CSC order; [:nnz_nu] rewritten every iteration
         self._write_zmp_terms(constant_height_terms(s.C, s.eta, s.zmp_gains))  # (11)'s, until set otherwise
+        self._write_box_yaw(np.zeros(C))
 
     def set_zmp_terms(self, terms: ZMPTerms) -> None:
         """(11)'s terms (2, C) at k..k+C-1 into the ZMP definition's entries of A (``zmp_height="varying"``)."""
@@ -220,6 +227,11 @@ class LiftedQP:
         if terms.k_acc.shape != (2, self.spec.C):
             raise ConfigError(f"set_zmp_terms: expected terms of shape (2, {self.spec.C}), got {terms.k_acc.shape}")
         self._write_zmp_terms(terms)
+
+    def _write_box_yaw(self, psi: np.ndarray) -> None:
+        """(10)'s rows R(psi_i)^T Z^i: the box's yaw (C,) at k..k+C-1 into A's values."""
+        c, s = np.cos(psi), np.sin(psi)
+        self.Ax[self._csc_of[self._box_entries]] = np.stack([c, s, -s, c], axis=1).reshape(-1)
 
     def _write_zmp_terms(self, terms: ZMPTerms) -> None:
         d = self.spec.delta
@@ -299,7 +311,7 @@ class LiftedQP:
         (m_all,), ``p0`` (m_pos,): the tasks' velocities and positions at k; ``w`` (C, nv): the
         accelerations of the warm start (:meth:`states`); ``zmp0`` (2,): the constant part of Z^k
         (:meth:`zmp_rhs0`: x_c + xdot_c/(delta eta^2) - M_l l / delta at k, constant height); ``tail`` (2,);
-        ``box`` = (lo, hi), each (C, 2); ``contacts`` = {foot: (on (C,), rhs (C, 6))};
+        ``box`` = (psi (C,), lo, hi (C, 2)), the ZMP box turned with the feet (``R(psi)^T Z`` in [lo, hi]); ``contacts`` = {foot: (on (C,), rhs (C, 6))};
         ``targets_pos`` (C, m_pos), ``targets_vel`` (C, m_all); ``f_center`` (C, 2) at k+1..k+C
         (feasibility tracking) or ``zmp_center`` (C, 2) at k..k+C-1 (ZMP tracking). With
         ``zmp_height="varying"``, :meth:`set_zmp_terms` first (``zmp0`` is :meth:`zmp_rhs0`'s). The arithmetic
@@ -328,7 +340,8 @@ class LiftedQP:
         a, b = self.blocks["stability"]
         lo[a:b] = hi[a:b] = tail
         a, b = self.blocks["zmp"]
-        lo[a:b], hi[a:b] = box[0].reshape(-1), box[1].reshape(-1)
+        self._write_box_yaw(box[0])
+        lo[a:b], hi[a:b] = box[1].reshape(-1), box[2].reshape(-1)
         for foot, (on, rhs) in contacts.items():
             a, b = self.blocks[f"contact_{foot}"]
             on6 = np.repeat(on, 6)

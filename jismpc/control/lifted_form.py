@@ -114,7 +114,7 @@ class LiftedForm:
             self._w_shift,
             zmp0=zmp0,
             tail=self.feas.tail_weights @ tg["z_ref"][C : p.H + 1],
-            box=(tg["lo"][:C], tg["hi"][:C]),
+            box=tg["box"],
             contacts=contacts,
             targets_pos=targets_pos,
             targets_vel=targets_vel,

@@ -44,7 +44,7 @@ from jismpc.control.solvers import make_solver
 from jismpc.control.targets import PlanTargets
 from jismpc.control.timed_kernels import TimedKernels
 from jismpc.control.zmp_height import constant_height_terms
-from jismpc.control.zmp_rows import ZMPRows
+from jismpc.control.zmp_rows import ZMPRows, turned_box_rows
 from jismpc.errors import ConfigError
 from jismpc.plan.footstep_plan import FootstepPlan
 from jismpc.plan.velocity import VelocityControl
@@ -268,9 +268,7 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             lo[a:b] -= defects[0][-1] + defects[1][-1] / self.eta
             hi[a:b] = lo[a:b]
         a, b = self._blocks["zmp"]
-        A[a:b] = P_z
-        lo[a:b] = tg["lo"][:C].T.reshape(-1) - p_z
-        hi[a:b] = tg["hi"][:C].T.reshape(-1) - p_z
+        A[a:b], lo[a:b], hi[a:b] = turned_box_rows(P_z, p_z, tg["box"])
         for foot, tag in zip(FEET, ("lf", "rf")):
             a, b = self._blocks[f"contact_{foot}"]
             A[a:b], rhs = self._contact_rows(lin, v, tag, prints[foot], anchor)

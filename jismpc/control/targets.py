@@ -1,5 +1,6 @@
-"""The plan sampled on JIS-MPC's grid: what the tasks track at the nodes k..k+C and the ZMP box over the preview
-k..k+C+H (a mixin of :class:`jismpc.control.mpc.JISMPC`)."""
+"""The plan sampled on JIS-MPC's grid: what the tasks track at the nodes k..k+C, the ZMP box of (10) turned with the
+feet at k..k+C-1, and the world-aligned box over the preview k..k+C+H that the region (18) takes (a mixin of
+:class:`jismpc.control.mpc.JISMPC`)."""
 
 from __future__ import annotations
 
@@ -26,15 +27,17 @@ class PlanTargets:
             feet[foot] = dict(now=pos[0], pos=pos[1:], vel=vel[1:], yaw=yaw)  # yaw: at k..k+C
             contact[foot] = _held(self.plan.contacts(foot, nodes))
         z_ref = self.plan.zmp_reference(times)
-        lo, hi = self.plan.zmp_box(times)  # the moving box, shrunk where a turned sole needs it (jismpc.plan.sole_box)
-        if p.heel_off is not None:
+        lo, hi = self.plan.zmp_box(times)  # world-aligned, shrunk inside a turned sole: the region (18)'s
+        box = self.plan.zmp_box_turned(times[: p.C])  # (10)'s box, turned with the feet: yaw, lo, hi at k..k+C-1
+        if p.heel_off is not None:  # heel-off plans along x: the turned box is the world-aligned one, slid
             slide_boxes(
                 self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2
             )
+            box = (box[0], lo[: p.C], hi[: p.C])
         heading = self.plan.heading_at(nodes)
         torso_ref = dict(
             R=torso.references(self.R_torso_ref, heading),
             turn=torso.turns(heading),
             rate=torso.heading_rates(self.plan.heading_at, nodes[1:]),
         )
-        return dict(feet=feet, contact=contact, hard=contact, lo=lo, hi=hi, z_ref=z_ref, torso=torso_ref)
+        return dict(feet=feet, contact=contact, hard=contact, lo=lo, hi=hi, box=box, z_ref=z_ref, torso=torso_ref)

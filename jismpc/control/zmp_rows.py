@@ -8,6 +8,20 @@ import numpy as np
 from jismpc.control.zmp_height import varying_height_terms
 
 
+def turned_box_rows(P_z: np.ndarray, p_z: np.ndarray, box) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(10) in the feet's frames: the ZMP ``x_z^i = P_z w + p_z`` (x rows, then y rows) inside the box turned by
+    psi_i, ``lo_i <= R(psi_i)^T x_z^i <= hi_i``, as rows ``A w`` in [lo, hi] (the box's x axis, then its y);
+    ``box`` = (psi (C,), lo (C, 2), hi (C, 2)) (jismpc.plan.footstep_plan.FootstepPlan.zmp_box_turned). At psi = 0
+    they are the world-aligned rows."""
+    psi, lo, hi = box
+    C = psi.size
+    c, s = np.cos(psi), np.sin(psi)
+    Px, Py, px, py = P_z[:C], P_z[C:], p_z[:C], p_z[C:]
+    A = np.vstack([c[:, None] * Px + s[:, None] * Py, c[:, None] * Py - s[:, None] * Px])
+    r = np.concatenate([c * px + s * py, c * py - s * px])
+    return A, lo.T.reshape(-1) - r, hi.T.reshape(-1) - r
+
+
 class ZMPRows:
     """(11) for JIS-MPC (a mixin of :class:`jismpc.control.mpc.JISMPC`)."""
 

@@ -149,6 +149,7 @@ class FootstepPlan:
         self._turns = any(np.any(self._tracks[foot][1] != self._tracks[foot][1][0]) for foot in FEET)
         self.boxes = self._fit_boxes()
         self._knot_t, self._knot_c, self._knot_s = self._box_knots()
+        self._knot_y = self._box_yaw_knots()
         self._box_constant = bool(np.all(self._knot_s == self.box_size))
         self._lands = np.array([f.t_land for f in self.footsteps[2:]])
         self._segments = self._build_segments()
@@ -192,7 +193,8 @@ class FootstepPlan:
         self.__dict__.update(new.__dict__)
 
     def _references(self, times: np.ndarray) -> dict[str, np.ndarray]:
-        out = {"ZMP box": np.concatenate(self.zmp_box(times), axis=1), "heading": self.heading_at(times)}
+        psi, lo, hi = self.zmp_box_turned(times)
+        out = {"ZMP box": np.concatenate([psi[:, None], lo, hi], axis=1), "heading": self.heading_at(times)}
         for foot in FEET:
             pos, vel, acc, yaw = self.foot_references(foot, times)
             out[f"{foot} sole"] = np.concatenate([pos, vel, acc, yaw[:, None]], axis=1)
@@ -263,6 +265,23 @@ class FootstepPlan:
         centers.append(end)
         sizes.append(end_size)
         return np.array(times), np.array(centers), np.array(sizes)
+
+    def _box_yaw_knots(self) -> np.ndarray:
+        """The moving box's yaw at :meth:`_box_knots`' times: the support footprint's in single support, turning
+        to the next one's in double support, halfway between the two soles' before the first step and after
+        the last (the footprints' yaws are unwrapped, so the box turns the short way)."""
+        f = self.footsteps
+
+        def between(a: Footstep, b: Footstep) -> float:
+            return b.yaw + ((a.yaw - b.yaw + math.pi) % (2.0 * math.pi) - math.pi) / 2.0
+
+        start, end = between(f[0], f[1]), between(f[-1], f[-2])
+        yaws = [start, start] if self.gait.steps else [start]
+        for k in range(len(f) - 2):
+            yaws += [f[k + 1].yaw, f[k + 1].yaw]
+        if not self.gait.steps:
+            yaws.append(start)
+        return np.array(yaws + [end])
 
     def _build_segments(self) -> list[tuple[float, float, str, str | None, int]]:
         """(start, end, support, swing foot, step) of every phase, in time order."""
@@ -399,6 +418,16 @@ class FootstepPlan:
             return center - self.box_size / 2.0, center + self.box_size / 2.0
         half = self.zmp_box_size(times) / 2.0
         return center - half, center + half
+
+    def zmp_box_turned(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The moving box in its own frame, turned with the feet (paper IV-A in the feet's frames): its yaw
+        ``psi`` (N,) and the bounds ``lo``, ``hi`` (N, 2) of ``R(psi)^T x_z``, the preset's ``box_size`` about
+        :meth:`zmp_reference` turned by psi. At psi = 0 they are :meth:`zmp_box`'s, bit for bit."""
+        center = self.zmp_reference(times)
+        psi = np.interp(self._times(times), self._knot_t, self._knot_y)
+        c, s = np.cos(psi), np.sin(psi)
+        local = np.stack([c * center[:, 0] + s * center[:, 1], c * center[:, 1] - s * center[:, 0]], axis=1)
+        return psi, local - self.box_size / 2.0, local + self.box_size / 2.0
 
     def _track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if foot not in self._tracks:
