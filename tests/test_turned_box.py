@@ -1,0 +1,115 @@
+"""The ZMP box of (10) in the feet's frames: the plan's turned box (FootstepPlan.zmp_box_turned) against hand-computed
+corners, its rows in the condensed QP (jismpc.control.zmp_rows.turned_box_rows) and in the lifted one, and a turning
+walk whose ZMP stays in the turned box."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from jismpc.app.walk_plan import make_plan
+from jismpc.control.mpc import JISMPC, MPCParams
+from jismpc.control.zmp_rows import turned_box_rows
+from jismpc.model.robot import Robot
+from jismpc.plan.footstep_plan import GAITS, FootstepPlan
+
+# G1's box (0.1 x 0.065 m) about a support sole at (0.1, 0.2) turned 0.4 rad: its corners by hand, world frame,
+# center + R(0.4) (+-0.05, +-0.0325); cos 0.4 = 0.921061, sin 0.4 = 0.389418
+CORNERS = {
+    (+1, +1): (0.1 + 0.046053 - 0.012656, 0.2 + 0.019471 + 0.029934),
+    (-1, +1): (0.1 - 0.046053 - 0.012656, 0.2 - 0.019471 + 0.029934),
+    (-1, -1): (0.1 - 0.046053 + 0.012656, 0.2 - 0.019471 - 0.029934),
+    (+1, -1): (0.1 + 0.046053 + 0.012656, 0.2 + 0.019471 - 0.029934),
+}
+
+
+def _turned_plan() -> FootstepPlan:
+    """The first step's support is the left sole, at (0.1, 0.2) turned 0.4 rad (the right one beside it)."""
+    gait = GAITS["standard"].replace(steps=2)
+    prints = [(0.12, -0.02, 0.4, "right"), (0.1, 0.2, 0.4, "left"), (0.2, 0.0, 0.4, "right"), (0.18, 0.22, 0.4, "left")]
+    return FootstepPlan.from_footsteps(gait, prints, 0.2, 0.075, (0.1, 0.065), 0.005)
+
+
+def test_the_turned_box_has_the_hand_computed_corners():
+    plan = _turned_plan()
+    t = np.array([plan.footsteps[2].t_lift + 0.3])  # single support on the left sole
+    psi, lo, hi = plan.zmp_box_turned(t)
+    assert psi[0] == pytest.approx(0.4, abs=1e-12)
+    assert plan.zmp_reference(t)[0] == pytest.approx((0.1, 0.2), abs=1e-12)
+    c, s = math.cos(0.4), math.sin(0.4)
+    for (i, j), corner in CORNERS.items():
+        local = np.array([c * corner[0] + s * corner[1], c * corner[1] - s * corner[0]])  # R^T corner
+        np.testing.assert_allclose(local, [(lo, hi)[i > 0][0, 0], (lo, hi)[j > 0][0, 1]], atol=1e-6)
+    # the world-aligned box of the region (18) holds the turned box's center, inside the sole
+    w_lo, w_hi = plan.zmp_box(t)
+    assert np.all(w_lo[0] < (0.1, 0.2)) and np.all((0.1, 0.2) < w_hi[0])
+
+
+def test_rows_hold_the_corners_on_their_bounds_and_refuse_a_point_outside():
+    """turned_box_rows with the ZMP = w (P_z = I): each hand-computed corner puts two rows exactly on their bounds."""
+    plan = _turned_plan()
+    C = 4
+    t = plan.footsteps[2].t_lift + 0.3 + 0.0 * np.arange(C)
+    box = plan.zmp_box_turned(t)
+    A, lo, hi = turned_box_rows(np.eye(2 * C), np.zeros(2 * C), box)
+    for (i, j), corner in CORNERS.items():
+        w = np.concatenate([np.full(C, corner[0]), np.full(C, corner[1])])
+        rows = A @ w
+        assert np.all(rows >= lo - 1e-6) and np.all(rows <= hi + 1e-6)
+        np.testing.assert_allclose(rows[:C], (lo, hi)[i > 0][:C], atol=1e-6)  # along the sole
+        np.testing.assert_allclose(rows[C:], (lo, hi)[j > 0][C:], atol=1e-6)  # across it
+    # a point 1 cm beyond the sole's toe edge of the box, in the box's x direction, is outside
+    out = np.array([0.1 + 0.06 * math.cos(0.4), 0.2 + 0.06 * math.sin(0.4)])
+    rows = A @ np.concatenate([np.full(C, out[0]), np.full(C, out[1])])
+    assert np.all(rows[:C] > hi[:C] + 0.009)
+    # (0.045, 0.03) m from the center is inside the world-aligned box of the same size, outside the turned one:
+    # along the sole 0.921 * 0.045 + 0.389 * 0.03 = 0.0531 > 0.05
+    rows = A @ np.concatenate([np.full(C, 0.1 + 0.045), np.full(C, 0.2 + 0.03)])
+    assert np.all(rows[:C] > hi[:C] + 0.003)
+
+
+def test_at_yaw_zero_the_rows_are_the_world_aligned_ones():
+    rng = np.random.default_rng(0)
+    C, n = 5, 7
+    P, p = rng.normal(size=(2 * C, n)), rng.normal(size=2 * C)
+    lo, hi = rng.normal(size=(C, 2)), rng.normal(size=(C, 2)) + 3
+    A, l, h = turned_box_rows(P, p, (np.zeros(C), lo, hi))
+    assert np.array_equal(A, P) and np.array_equal(l, lo.T.reshape(-1) - p) and np.array_equal(h, hi.T.reshape(-1) - p)
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return Robot("g1")
+
+
+@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
+def test_a_turning_walk_keeps_its_zmp_in_the_turned_box(robot, formulation):
+    """G1, ideal loop, 0.25 rad a step: at every iteration the solution's ZMP at k is inside the box turned by the
+    plan's yaw there (10 um, OSQP's accuracy), and the box turns (its yaw reaches 0.5 rad); the lifted QP's box rows hold R(psi)^T."""
+    plan = make_plan(robot, GAITS["standard"].replace(steps=4), (0.05, 0.0, 0.25))
+    params = MPCParams.for_robot(robot, formulation=formulation, qp_solver="osqp")
+    mpc = JISMPC(robot, plan, params)
+    q, v, dt = robot.q0.copy(), np.zeros(robot.nv), params.control_dt
+    turned = 0.0
+    for k in range(int(round(plan.duration / dt))):
+        out = mpc.step(k * dt, q, v, keep_qp=(formulation == "condensed" and k == 250))
+        assert out.ok, k
+        psi, lo, hi = plan.zmp_box_turned(np.array([k * dt]))
+        c, s = math.cos(psi[0]), math.sin(psi[0])
+        z = out.zmp_pred
+        local = np.array([c * z[0] + s * z[1], c * z[1] - s * z[0]])
+        assert np.all(local >= lo[0] - 1e-5) and np.all(local <= hi[0] + 1e-5), (k, local, lo, hi)  # OSQP: 10 um
+        turned = max(turned, abs(psi[0]))
+        q, v = robot.integrate(q, v, out.nu_dot, dt)
+    assert turned == pytest.approx(0.5, abs=1e-9)
+    if formulation == "sparse":
+        L = mpc._lifted
+        a, b = L.blocks["zmp"]
+        A = L.A.tocsr()[a:b]
+        psi = plan.zmp_box_turned(mpc._last[0] + params.delta * np.arange(params.C))[0]
+        for i in range(params.C):
+            block = A[2 * i : 2 * i + 2][:, [L.Z(i, 0), L.Z(i, 1)]].toarray()
+            c, s = math.cos(psi[i]), math.sin(psi[i])
+            np.testing.assert_allclose(block, [[c, s], [-s, c]], atol=1e-15)
