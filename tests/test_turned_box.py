@@ -113,3 +113,21 @@ def test_a_turning_walk_keeps_its_zmp_in_the_turned_box(robot, formulation):
             block = A[2 * i : 2 * i + 2][:, [L.Z(i, 0), L.Z(i, 1)]].toarray()
             c, s = math.cos(psi[i]), math.sin(psi[i])
             np.testing.assert_allclose(block, [[c, s], [-s, c]], atol=1e-15)
+
+
+def test_the_ismpc_lip_keeps_its_zmp_samples_in_the_turned_box(robot):
+    """IS-MPC's LIP QP over a turned support (0.4 rad): Z = x_z^k + D U at the samples inside R(psi) box."""
+    from jismpc.control.lip import LIPMPC
+
+    plan = _turned_plan()
+    lip = LIPMPC(10, 20, 0.1, robot.com_height)
+    t = 0.0  # at rest: the box (turned 0.4 rad) held between the feet, then sliding toward the left sole
+    hz = lip.horizon(plan, t)
+    s0 = np.array([[0.11, 0.09], [0.0, 0.0], [0.11, 0.09]])  # at rest over the feet: CoM, velocity, ZMP (x, y columns)
+    sol = lip.solve(s0, hz, np.zeros((10, 2)))
+    assert sol.sol.ok
+    Z = s0[2] + hz.D @ sol.U
+    psi, lo, hi = hz.box
+    assert np.ptp(psi) == 0.0 and psi[0] == pytest.approx(0.4)
+    local = np.stack([np.cos(psi) * Z[:, 0] + np.sin(psi) * Z[:, 1], np.cos(psi) * Z[:, 1] - np.sin(psi) * Z[:, 0]], 1)
+    assert np.all(local >= lo - 1e-5) and np.all(local <= hi + 1e-5)

@@ -12,6 +12,7 @@ import scipy.linalg
 
 from jismpc.control.feasibility import CentroidalFeasibility, FeasibilityRegion
 from jismpc.control.qp import QP, OSQPSettings, OSQPSolver, QPSolution
+from jismpc.control.zmp_rows import turned_box_rows
 from jismpc.plan.footstep_plan import FootstepPlan
 from jismpc.reference import GRAVITY
 
@@ -48,6 +49,7 @@ class LIPHorizon:
     hi: np.ndarray
     center: np.ndarray
     tail: np.ndarray  # (2,) anticipative tail x~_u^{k+C} (14)
+    box: tuple  # (psi, lo, hi) at the samples: the box turned with the feet (FootstepPlan.zmp_box_turned)
 
 
 @dataclass
@@ -63,7 +65,8 @@ class LIPMPC:
     """The LIP IS-MPC QP over ZMP velocities ``(u_x^k..u_x^{k+C-1}, u_y^k..u_y^{k+C-1})``.
 
     Cost ``sum_i tau_i / delta (w_zmp_vel u_i^2 + w_zmp (x_z^{i+1} - center^{i+1})^2)`` per axis;
-    constraints: stability ``x_u^{k+C} = x~_u^{k+C}`` (2 rows), ZMP in the box at the samples (2C).
+    constraints: stability ``x_u^{k+C} = x~_u^{k+C}`` (2 rows), ZMP in the box turned with the feet at the
+    samples (2C: along the box's x axis, then its y).
     """
 
     def __init__(
@@ -85,8 +88,9 @@ class LIPMPC:
         self._powers = [np.linalg.matrix_power(A_d, i) for i in range(C)]
         self.blocks = {"stability": (0, 2), "zmp": (2, 2 + 2 * C)}
         lower = np.tril(np.ones((C, C), dtype=bool))
+        # the turned box's rows mix the axes (both blocks lower-triangular): a fixed pattern for any plan
         mask = np.vstack(
-            [np.kron(np.eye(2, dtype=bool), np.ones((1, C), dtype=bool)), np.kron(np.eye(2, dtype=bool), lower)]
+            [np.kron(np.eye(2, dtype=bool), np.ones((1, C), dtype=bool)), np.kron(np.ones((2, 2), dtype=bool), lower)]
         )
         self._solver = OSQPSolver(2 * C, mask, osqp)
         self._y_dual: np.ndarray | None = None
@@ -109,7 +113,17 @@ class LIPMPC:
         lo, hi = plan.zmp_box(times)
         z_tail = plan.zmp_reference(times[-1] + delta * np.arange(self.H - C + 1))
         return LIPHorizon(
-            times, tau, phi, Phi_U, D, y, lo, hi, plan.zmp_reference(times), self.feas.tail_weights @ z_tail
+            times,
+            tau,
+            phi,
+            Phi_U,
+            D,
+            y,
+            lo,
+            hi,
+            plan.zmp_reference(times),
+            self.feas.tail_weights @ z_tail,
+            plan.zmp_box_turned(times),
         )
 
     def region(self, s0: np.ndarray, hz: LIPHorizon) -> tuple[np.ndarray, FeasibilityRegion]:
@@ -130,10 +144,11 @@ class LIPMPC:
         P = np.kron(I2, self.w_zmp_vel * np.diag(w) + self.w_zmp * hz.D.T @ (w[:, None] * hz.D))
         z0 = s0[2]
         g = self.w_zmp * np.concatenate([hz.D.T @ (w * (z0[j] - hz.center[:, j])) for j in range(2)])
-        A = np.vstack([np.kron(I2, hz.Phi_U[None, :]), np.kron(I2, hz.D)])
+        A_z, lo_z, hi_z = turned_box_rows(np.kron(I2, hz.D), np.repeat(z0, self.C), hz.box)  # Z = x_z^k + D U
+        A = np.vstack([np.kron(I2, hz.Phi_U[None, :]), A_z])
         eq = hz.tail - hz.phi @ s0
-        lo = np.concatenate([eq, (hz.lo - z0).T.reshape(-1)])
-        hi = np.concatenate([eq, (hz.hi - z0).T.reshape(-1)])
+        lo = np.concatenate([eq, lo_z])
+        hi = np.concatenate([eq, hi_z])
         names = tuple(self.blocks)
         return QP(P, g, A, lo, hi, names, tuple(self.blocks[n] for n in names))
 
