@@ -91,3 +91,21 @@ def test_the_feasibility_plot_says_what_negative_means(figures):
 def test_the_ideal_loop_does_not_claim_dart_loads(figures):
     labels = [t.get_text() for ax in figures["feet.png"].axes for t in ax.get_legend().get_texts()]
     assert not any("DART" in label for label in labels) and any("2 mm" in label for label in labels)
+
+
+def test_the_top_view_turns_each_box_with_its_footstep(ideal_walk, tmp_path):
+    """A footstep at yaw pi/2 gets its box's corners by hand: (0.05, 0.03) half-sizes turned 90 degrees; the
+    top view draws that polygon."""
+    np.testing.assert_allclose(
+        plots.box_corners((1.0, 2.0, np.pi / 2, "left"), (0.1, 0.06)),
+        [[0.97, 2.05], [0.97, 1.95], [1.03, 1.95], [1.03, 2.05]],
+        atol=1e-12,
+    )
+    summary = dict(ideal_walk.summary, footsteps_planned=[[0.0, 0.1, 0.0, "left"], [0.2, -0.1, np.pi / 2, "right"]])
+    drawn = {}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(matplotlib.figure.Figure, "savefig", lambda fig, *a, **k: drawn.setdefault("fig", fig))
+        plots._topview(tmp_path, ideal_walk.log, summary)
+    polygons = [p.get_xy()[:4] for p in drawn["fig"].axes[0].patches]
+    np.testing.assert_allclose(polygons[1], plots.box_corners(summary["footsteps_planned"][1], summary["zmp_box_size"]))
+    assert np.ptp(polygons[1][:, 0]) == pytest.approx(summary["zmp_box_size"][1])  # turned: its width along x

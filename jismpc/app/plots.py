@@ -44,13 +44,21 @@ def _title(summary: dict) -> str:
 TOPVIEW_MIN_RATIO, TOPVIEW_MAX_RATIO, TOPVIEW_WIDTH, TOPVIEW_HEIGHT = 0.3, 1.0, 8.5, 5.5
 
 
+def box_corners(footstep, size) -> np.ndarray:
+    """The corners (4, 2) of a ZMP box of ``size`` on ``footstep`` = (x, y, yaw, side), turned with it."""
+    x, y, yaw = (float(v) for v in footstep[:3])
+    half = np.asarray(size, dtype=float) / 2 * np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]])
+    c, s = np.cos(yaw), np.sin(yaw)
+    return np.array([x, y]) + half @ np.array([[c, s], [-s, c]])
+
+
 def topview_limits(c: dict, summary: dict, pad: float = 0.05) -> tuple[tuple[float, float], tuple[float, float]]:
     """The top view's x and y limits (m): the footprints' ZMP boxes, the CoM and the ZMP with ``pad`` around, the
     shorter side widened about its center to TOPVIEW_MIN_RATIO of the longer one."""
-    bx, by = summary["zmp_box_size"]
-    feet = np.asarray([f[:2] for f in summary["footsteps_planned"]], dtype=float).reshape(-1, 2)
-    xs = np.concatenate([feet[:, 0] - bx / 2, feet[:, 0] + bx / 2, c["com_x"], c["zmp_x"]])
-    ys = np.concatenate([feet[:, 1] - by / 2, feet[:, 1] + by / 2, c["com_y"], c["zmp_y"]])
+    corners = np.concatenate([box_corners(f, summary["zmp_box_size"]) for f in summary["footsteps_planned"]] or [[]])
+    corners = corners.reshape(-1, 2)
+    xs = np.concatenate([corners[:, 0], c["com_x"], c["zmp_x"]])
+    ys = np.concatenate([corners[:, 1], c["com_y"], c["zmp_y"]])
     xs, ys = xs[np.isfinite(xs)], ys[np.isfinite(ys)]
     (x0, x1), (y0, y1) = (xs.min() - pad, xs.max() + pad), (ys.min() - pad, ys.max() + pad)
     width, height = x1 - x0, y1 - y0
@@ -69,12 +77,13 @@ def _topview(out_dir: Path, c: dict, summary: dict) -> Path:
     ratio = (y1 - y0) / (x1 - x0)
     width = min(TOPVIEW_WIDTH, TOPVIEW_HEIGHT / ratio)
     fig, ax = plt.subplots(figsize=(width + 3.0, width * ratio + 1.0), dpi=110)
-    bx, by = summary["zmp_box_size"]
-    for x, y, yaw, foot in summary["footsteps_planned"]:
-        color = "tab:blue" if foot == "left" else "tab:red"
-        ax.add_patch(plt.Rectangle((x - bx / 2, y - by / 2), bx, by, fill=False, ec=color, lw=1.0, alpha=0.8))
-        ax.plot(x, y, "+", color=color, ms=6)
-    ax.plot([], [], "s", mfc="none", mec="0.4", label="ZMP box on each footstep\n(blue left, red right)")
+    for step in summary["footsteps_planned"]:
+        color = "tab:blue" if step[3] == "left" else "tab:red"
+        ax.add_patch(plt.Polygon(box_corners(step, summary["zmp_box_size"]), fill=False, ec=color, lw=1.0, alpha=0.8))
+        ax.plot(step[0], step[1], "+", color=color, ms=6)
+    ax.plot(
+        [], [], "s", mfc="none", mec="0.4", label="ZMP box on each footstep,\nturned with it (blue left, red right)"
+    )
     ax.plot(c["zmp_x"], c["zmp_y"], ".", color="tab:green", ms=2, label="ZMP (measured)")
     ax.plot(c["com_x"], c["com_y"], color="k", lw=1.6, label="CoM")
     if np.any(np.abs(c["push_fx"]) + np.abs(c["push_fy"]) > 0):
