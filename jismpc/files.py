@@ -45,8 +45,11 @@ LOG_COLUMNS = (
     "push_fy",
     "push_fz",
 )
+# (10)'s box turned with the feet (log.csv since the turned box; a replay draws it when the columns are there)
+TURNED_BOX_COLUMNS = ("zmp_box_yaw", "zmp_box_length", "zmp_box_width")
 NAN_ALLOWED = frozenset(
     {"zmp_x", "zmp_y", "zmp_min_x", "zmp_max_x", "zmp_min_y", "zmp_max_y", "feasibility_margin", "iter_ms"}
+    | set(TURNED_BOX_COLUMNS)
 )
 TEXT_COLUMNS = frozenset({"qp_status"})
 SIDES = ("left", "right")
@@ -140,6 +143,7 @@ def read_log(file: Path, joint_names: list[str]) -> dict[str, np.ndarray]:
     missing = [c for c in needed if c not in header]
     if missing:
         raise ConfigError(f"{file}: missing columns {missing}")
+    needed += [c for c in TURNED_BOX_COLUMNS if c in header]  # optional: older logs have none
     data = rows[1:]
     if not data:
         raise ConfigError(f"{file}: no data rows after the header")

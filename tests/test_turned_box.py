@@ -131,3 +131,27 @@ def test_the_ismpc_lip_keeps_its_zmp_samples_in_the_turned_box(robot):
     assert np.ptp(psi) == 0.0 and psi[0] == pytest.approx(0.4)
     local = np.stack([np.cos(psi) * Z[:, 0] + np.sin(psi) * Z[:, 1], np.cos(psi) * Z[:, 1] - np.sin(psi) * Z[:, 0]], 1)
     assert np.all(local >= lo - 1e-5) and np.all(local <= hi + 1e-5)
+
+
+def test_a_runs_log_holds_the_turned_box_and_the_replay_draws_it(tmp_path):
+    """log.csv's zmp_box_yaw/length/width are the plan's turned box at each step; the replay's box turns."""
+    from jismpc.app.replay import ReplayStyle, write_replay
+    from jismpc.app.run import WalkConfig, walk
+
+    result = walk(
+        WalkConfig(footsteps=(0.05, 0.0, 0.25), gait_overrides={"steps": 3}, simulator="ideal"), tmp_path / "run"
+    )
+    log, summary = result.log, result.summary
+    assert summary["qp_failures"] == 0
+    yaw = np.asarray(log["zmp_box_yaw"])
+    assert yaw.max() == pytest.approx(0.25) and yaw.min() == 0.0
+    np.testing.assert_allclose(log["zmp_box_length"], summary["zmp_box_size"][0], atol=1e-12)
+    np.testing.assert_allclose(log["zmp_box_width"], summary["zmp_box_size"][1], atol=1e-12)
+    from test_replay import _commands  # the replay tests' reader of meshcat's recorded commands
+
+    page = write_replay(tmp_path / "run", ReplayStyle(fps=5)).read_text(encoding="utf-8")
+    box = _commands(page)["set_animation"]["/meshcat/run/zmp_box"]
+    _, quats = box["quaternion"]  # (x, y, z, w) per frame: a turn about z by the box's yaw
+    turned = 2 * np.arctan2(quats[:, 2], quats[:, 3])
+    assert turned.max() == pytest.approx(0.25, abs=1e-6) and np.abs(quats[:, :2]).max() < 1e-12
+    np.testing.assert_allclose(box["scale"][1][:, :2], np.broadcast_to(summary["zmp_box_size"], (len(quats), 2)))

@@ -25,6 +25,7 @@ from jismpc.app.viewer import (
     set_camera,
 )
 from jismpc.errors import ConfigError
+from jismpc.files import TURNED_BOX_COLUMNS
 
 FOOT_COLORS = {"left": 0x2A6FDB, "right": 0xE0457B}
 COM_COLOR, ZMP_COLOR, BOX_COLOR, PUSH_COLOR = 0xF28E2B, 0x7B3FB3, 0x2CA25F, 0xD62728
@@ -154,9 +155,13 @@ def _quaternion(R: np.ndarray) -> list[float]:
 
 
 def _record_markers(at: list, run: RunLog, rows: np.ndarray, com: np.ndarray, zmp: np.ndarray) -> None:
-    """The CoM and ZMP dots and the ZMP box, hidden in the frames where they are not defined."""
+    """The CoM and ZMP dots and the ZMP box (turned with the feet where the log has it, else world-aligned),
+    hidden in the frames where they are not defined."""
     c = run.columns
     box = np.stack([c["zmp_min_x"], c["zmp_max_x"], c["zmp_min_y"], c["zmp_max_y"]], axis=1)[rows]
+    turned = all(k in c for k in TURNED_BOX_COLUMNS)
+    if turned:
+        yaw, size = c["zmp_box_yaw"][rows], np.stack([c["zmp_box_length"], c["zmp_box_width"]], axis=1)[rows]
     for k, frame in enumerate(at):
         frame["run/com"].set_property("position", "vector3", [float(v) for v in com[k]])
         seen = bool(np.all(np.isfinite(zmp[k])))
@@ -168,7 +173,13 @@ def _record_markers(at: list, run: RunLog, rows: np.ndarray, com: np.ndarray, zm
         frame["run/zmp_box"].set_property("visible", "boolean", seen)
         if seen:
             frame["run/zmp_box"].set_property("position", "vector3", [float(x0 + x1) / 2, float(y0 + y1) / 2, 0.002])
-            frame["run/zmp_box"].set_property("scale", "vector3", [float(x1 - x0), float(y1 - y0), 1.0])
+            if turned and np.all(np.isfinite(size[k])) and np.isfinite(yaw[k]):
+                frame["run/zmp_box"].set_property(
+                    "quaternion", "quaternion", _quaternion(pin.rpy.rpyToMatrix(0, 0, yaw[k]))
+                )
+                frame["run/zmp_box"].set_property("scale", "vector3", [float(size[k][0]), float(size[k][1]), 1.0])
+            else:
+                frame["run/zmp_box"].set_property("scale", "vector3", [float(x1 - x0), float(y1 - y0), 1.0])
 
 
 def _strongest_push_rows(run: RunLog, rows: np.ndarray) -> np.ndarray:

@@ -8,6 +8,7 @@ from dataclasses import asdict
 
 import numpy as np
 
+from jismpc import files
 from jismpc.app.swings import swing_report
 from jismpc.app.walk_plan import final_base_pose_error, footsteps_report
 from jismpc.files import LOG_COLUMNS
@@ -31,6 +32,7 @@ LOG_BASE = [
     "l_y",
     "l_z",
     "qp_iterations",
+    *files.TURNED_BOX_COLUMNS,
     "left_sole_x",
     "left_sole_y",
     "left_sole_z",
@@ -104,6 +106,15 @@ def _convex_hull(pts: np.ndarray) -> list[tuple[float, float]]:
     return lower[:-1] + upper[:-1]
 
 
+def _turned_box_row(out) -> dict:
+    """(10)'s box at k in the log: its yaw, length (along its x axis) and width; centered as zmp_min/max's."""
+    if out.zmp_box_turned is None:  # a controller without it: the world-aligned box
+        psi, lo, hi = 0.0, *out.zmp_box
+    else:
+        psi, lo, hi = out.zmp_box_turned
+    return dict(zmp_box_yaw=psi, zmp_box_length=hi[0] - lo[0], zmp_box_width=hi[1] - lo[1])
+
+
 def _log_row(log, m, out, robot, sim, q, ms) -> None:
     force = sim.push.force if (sim.push is not None and m.push_active) else np.zeros(3)
     row = dict(
@@ -138,6 +149,7 @@ def _log_row(log, m, out, robot, sim, q, ms) -> None:
         l_y=out.l[1],
         l_z=out.l[2],
         qp_iterations=out.iterations,
+        **_turned_box_row(out),
         **{f"ms_{part}": out.timings_ms.get(part, math.nan) for part in TIMING_PARTS},
     )
     row.update({f"q_{name}": value for name, value in zip(robot.joint_names, q[7:])})

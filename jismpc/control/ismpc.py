@@ -355,6 +355,7 @@ class ISMPC(Restart, VelocityControl):
             f_max=region.f_max,
             zmp_pred=s0[2].copy(),
             zmp_box=(lo[0], hi[0]),
+            zmp_box_turned=tuple(x[0] for x in self.plan.zmp_box_turned(np.array([t]))),
             timings_ms={"linearize": 1e3 * (t1 - t0), "assemble": 1e3 * (t2 - t1) - solve_ms, "solve": solve_ms},
             task_errors=trk.errors,
             active={

@@ -420,6 +420,7 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             f_max=extra["f_max"],
             zmp_pred=zmp,
             zmp_box=(tg["lo"][0].copy(), tg["hi"][0].copy()),
+            zmp_box_turned=(float(tg["box"][0][0]), tg["box"][1][0].copy(), tg["box"][2][0].copy()),
             timings_ms=timings,
             task_errors=extra["errors"],
             active=n_act,

@@ -182,11 +182,13 @@ class MPCOutput:
     f_min: np.ndarray
     f_max: np.ndarray
     zmp_pred: np.ndarray  # (2,) predicted ZMP at k
-    zmp_box: tuple[np.ndarray, np.ndarray]  # (lo, hi) at k
+    zmp_box: tuple[np.ndarray, np.ndarray]  # (lo, hi) at k: world-aligned, the region (18)'s
     timings_ms: dict[str, float]  # linearize (Pinocchio), assemble (condensing kernels), solve, other (glue)
     task_errors: dict[str, float]
     active: dict[str, int]
     qp: QP | None = None
+    # (10)'s box at k, turned with the feet: (yaw psi, lo, hi) of R(psi)^T x_z (FootstepPlan.zmp_box_turned)
+    zmp_box_turned: tuple[float, np.ndarray, np.ndarray] | None = None
     l: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # centroidal angular momentum now
     w: np.ndarray | None = None  # (C, nv) the whole optimal sequence (or the fallback plan)
     polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
