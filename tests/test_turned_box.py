@@ -25,6 +25,9 @@ CORNERS = {
 }
 
 
+CORNER_SIGNS = ((1, 1), (-1, 1), (-1, -1), (1, -1))
+
+
 def _turned_plan() -> FootstepPlan:
     """The first step's support is the left sole, at (0.1, 0.2) turned 0.4 rad (the right one beside it)."""
     gait = GAITS["standard"].replace(steps=2)
@@ -104,6 +107,18 @@ def test_a_turning_walk_keeps_its_zmp_in_the_turned_box(robot, formulation):
         turned = max(turned, abs(psi[0]))
         q, v = robot.integrate(q, v, out.nu_dot, dt)
     assert turned == pytest.approx(0.5, abs=1e-9)
+    # the contact constraint (17) holds each sole on its turned footprint: its corners where the footprint's are,
+    # (x, y) + (+-L/2 cos psi -+ W/2 sin psi, +-L/2 sin psi +- W/2 cos psi), within 5 mm
+    L, W = robot.sole_length, robot.sole_width
+    soles = robot.sole_placements(q)
+    for step in plan.footsteps[-2:]:
+        x, y, psi = step.position[0], step.position[1], step.yaw
+        c, s = math.cos(psi), math.sin(psi)
+        by_hand = [(x + a * L / 2 * c - b * W / 2 * s, y + a * L / 2 * s + b * W / 2 * c) for a, b in CORNER_SIGNS]
+        pos, R = soles["lf" if step.foot == "left" else "rf"]
+        placed = [pos[:2] + R[:2, :2] @ (a * L / 2, b * W / 2) for a, b in CORNER_SIGNS]
+        assert abs(psi) == pytest.approx(0.5)
+        np.testing.assert_allclose(placed, by_hand, atol=5e-3, err_msg=step.foot)
     if formulation == "sparse":
         L = mpc._lifted
         a, b = L.blocks["zmp"]
