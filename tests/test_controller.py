@@ -40,7 +40,8 @@ def test_controllers_implement_the_protocol_and_count_their_steps(robot, kind):
 
 @pytest.mark.parametrize("kind", ["jis", "is"])
 def test_reset_starts_over_as_a_new_controller_on_the_loops_clock(robot, kind):
-    """After walking, reset(q0, 0, plan, t=T) and steps at T + t give what a fresh controller gives at t."""
+    """After walking, reset(q0, 0, plan, t=T) and steps at T + t give what a fresh controller gives at the plan's
+    time (T + t) - T (the same float: at a node on a phase change, 0.0999999999999996 and 0.1 differ)."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
     make = (lambda: JISMPC(robot, plan)) if kind == "jis" else (lambda: ISMPC(robot, plan))
     used, fresh = make(), make()
@@ -52,7 +53,7 @@ def test_reset_starts_over_as_a_new_controller_on_the_loops_clock(robot, kind):
     assert used.status().iterations == 0 and used.status().qp_failures == 0
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     for k in range(40):
-        a, b = used.step(7.25 + 0.01 * k, q, v), fresh.step(0.01 * k, q, v)
+        a, b = used.step(7.25 + 0.01 * k, q, v), fresh.step((7.25 + 0.01 * k) - 7.25, q, v)
         assert np.allclose(a.nu_dot, b.nu_dot, rtol=0, atol=1e-9), k
         q, v = robot.integrate(q, v, b.nu_dot, 0.01)
 

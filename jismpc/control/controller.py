@@ -88,9 +88,9 @@ class Restart:
         self._reset_state()
 
     def _plan_time(self, t: float) -> float:
-        """The plan's time at the loop's ``t``, to the nanosecond (the plan's phases switch on a grid of delta:
-        7.35 - 7.25 must be its 0.1, not 0.0999999999999996)."""
-        return round(checks.time("t", t) - self._t_start, 9)
+        """The plan's time at the loop's ``t``: ``t`` less the loop's time at the plan's start (exactly ``t``
+        without a reset)."""
+        return checks.time("t", t) - self._t_start
 
 
 def check_start(robot, plan: FootstepPlan, q: np.ndarray, tolerance=START_TOLERANCE) -> None:
