@@ -181,6 +181,7 @@ def _column(file: Path, name: str, cells: list[str]) -> np.ndarray:
 
 
 FOOTSTEP_KEYS = ("x", "y", "yaw", "side")
+STEP_TIMING_KEYS = ("step_duration", "single_support")  # a step's own timing (optional; not on the initial soles)
 # a plan file's optional timing fields (jismpc.plan.footstep_plan.GaitParams'), each inside its bound
 TIMING_BOUNDS = {
     "step_duration": bounds.STEP_DURATION,
@@ -193,9 +194,11 @@ TIMING_BOUNDS = {
 
 def read_footsteps(file: Path) -> dict:
     """A footstep plan (jismpc.plan.footsteps): a JSON object with ``footsteps``, a list of 2 to
-    ``bounds.STEPS.hi + 2`` objects ``{"x": m, "y": m, "yaw": rad, "side": "left"|"right"}``, and optional
-    timing fields (:data:`TIMING_BOUNDS`). Returns ``{"footsteps": [(x, y, yaw, side), ...], "timing":
-    {...}}``; the first bad field is a ConfigError naming the file and the field."""
+    ``bounds.STEPS.hi + 2`` objects ``{"x": m, "y": m, "yaw": rad, "side": "left"|"right"}``, each step's
+    optionally with its own ``step_duration`` and ``single_support`` (s), and optional timing fields for every
+    step (:data:`TIMING_BOUNDS`). Returns ``{"footsteps": [(x, y, yaw, side, step_duration, single_support),
+    ...], "timing": {...}}`` (None where an entry has no timing of its own); the first bad field is a
+    ConfigError naming the file and the field."""
     file = Path(file)
     if not file.is_file():
         raise ConfigError(f"footsteps: no plan file at {file}")
@@ -217,19 +220,25 @@ def read_footsteps(file: Path) -> dict:
         if not isinstance(row, dict):
             raise ConfigError(f"{file}: footsteps[{i}] must be an object with keys {list(FOOTSTEP_KEYS)}, got {row!r}")
         missing = [k for k in FOOTSTEP_KEYS if k not in row]
-        extra = sorted(set(row) - set(FOOTSTEP_KEYS))
+        extra = sorted(set(row) - set(FOOTSTEP_KEYS) - set(STEP_TIMING_KEYS))
         if missing or extra:
             raise ConfigError(
                 f"{file}: footsteps[{i}]: {'missing ' + str(missing) if missing else ''}"
                 f"{'; ' if missing and extra else ''}{'unknown ' + str(extra) if extra else ''}; "
-                f"valid keys: {list(FOOTSTEP_KEYS)}"
+                f"valid keys: {list(FOOTSTEP_KEYS)}, optional {list(STEP_TIMING_KEYS)}"
             )
         for key, bound in (("x", bounds.POSITION), ("y", bounds.POSITION), ("yaw", bounds.ANGLE)):
             if not (is_number(row[key]) and bound.contains(row[key])):
                 raise ConfigError(f"{file}: footsteps[{i}].{key}: expected {bound.describe()}, got {row[key]!r}")
         if row["side"] not in SIDES:
             raise ConfigError(f"{file}: footsteps[{i}].side: expected one of {list(SIDES)}, got {row['side']!r}")
-        footsteps.append((float(row["x"]), float(row["y"]), float(row["yaw"]), row["side"]))
+        own = []
+        for key in STEP_TIMING_KEYS:
+            bound = TIMING_BOUNDS[key]
+            if key in row and not (is_number(row[key]) and bound.contains(row[key])):
+                raise ConfigError(f"{file}: footsteps[{i}].{key}: expected {bound.describe()}, got {row[key]!r}")
+            own.append(float(row[key]) if key in row else None)
+        footsteps.append((float(row["x"]), float(row["y"]), float(row["yaw"]), row["side"], *own))
     timing = {}
     for key, bound in TIMING_BOUNDS.items():
         if key in doc:

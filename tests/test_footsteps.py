@@ -83,7 +83,10 @@ BAD = [
     ([*START, (math.nan, -0.1, 0.0, "right")], r"footsteps\[2\]: x must be a finite number, got nan"),
     ([*START, (0.3, math.inf, 0.0, "right")], r"footsteps\[2\]: y must be a finite number"),
     ([*START, (0.3, -0.1, 0.0, "middle")], r"footsteps\[2\]: side must be one of \['left', 'right'\]"),
-    ([*START, (0.3, -0.1, "right")], r"footsteps\[2\]: expected \(x, y, yaw, side\)"),
+    (
+        [*START, (0.3, -0.1, "right")],
+        r"footsteps\[2\]: expected \(x, y, yaw, side\[, step_duration, single_support\]\)",
+    ),
     ("footsteps.json", r"footsteps: expected a list"),
 ]
 

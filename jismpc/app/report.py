@@ -213,6 +213,7 @@ def _summary(
         final_base_pose_error=final_base_pose_error(plan, q if q_start is None else q_start, q),
         arm_swing_opposition=arm_swing_opposition(robot, log),
         footsteps_planned=[[float(f.position[0]), float(f.position[1]), float(f.yaw), f.foot] for f in plan.footsteps],
+        footstep_times=[[float(f.t_lift), float(f.t_land)] for f in plan.footsteps[2:]],
         push=None if config.push is None else asdict(config.push),
         velocity_schedule=None if config.velocity_schedule is None else config.velocity_schedule.as_list(),
         zmp_box_size=[float(x) for x in robot.zmp_box],

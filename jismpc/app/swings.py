@@ -29,14 +29,14 @@ def swing_report(plan: FootstepPlan, log: dict) -> list[dict]:
     dt = float(t[1] - t[0])
     g = plan.gait
     records = []
-    for step in plan.footsteps[2:]:
+    for i, step in enumerate(plan.footsteps[2:]):
         if step.t_lift >= t[-1]:
             break
         side = step.foot
         sole = np.column_stack([np.asarray(log[f"{side}_sole_{a}"], dtype=float) for a in "xyz"])
         loaded = np.asarray(log[f"{side}_contact"], dtype=float) > 0.5
-        window = (t >= step.t_lift) & (t <= step.t_land + g.double_support)
-        after = np.flatnonzero((t > step.t_lift + 0.5 * g.single_support) & loaded)
+        window = (t >= step.t_lift) & (t <= step.t_land + plan.double_support_after(i))
+        after = np.flatnonzero((t > step.t_lift + 0.5 * (step.t_land - step.t_lift)) & loaded)
         record = dict(
             foot=side,
             t_lift=float(step.t_lift),

@@ -29,6 +29,7 @@ from jismpc import checks
 from jismpc.errors import ConfigError
 from jismpc.plan import footsteps, sole_box, sources
 from jismpc.plan.gait import GAITS, SWING_TIME_LAWS, GaitParams  # noqa: F401  (re-exported: the plans' gaits)
+from jismpc.plan.moving_box import MovingBox
 
 FEET = ("left", "right")
 
@@ -71,7 +72,7 @@ def _pose(name: str, value: object) -> np.ndarray:
     return pose
 
 
-class FootstepPlan:
+class FootstepPlan(MovingBox):
     """Footsteps, swing-foot references and the moving ZMP box of a walk: the straight walk of ``gait`` from
     the two initial soles, or (:meth:`from_footsteps`) a list of footprints (jismpc.plan.footsteps)."""
 
@@ -137,14 +138,13 @@ class FootstepPlan:
         first = self.footprints[:2]
         self.heading = footsteps.mean_yaw(first[0].yaw, first[1].yaw)
         self.footsteps = [Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, -math.inf, -math.inf) for f in first]
-        for k, f in enumerate(self.footprints[2:]):
-            t_lift = gait.initial_double_support + k * gait.step_duration
-            self.footsteps.append(
-                Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + gait.single_support)
-            )
-        n = gait.steps
-        walking = (n - 1) * gait.step_duration + gait.single_support if n else 0.0
-        self.duration = gait.initial_double_support + walking + gait.final_double_support
+        t_lift = gait.initial_double_support
+        self.step_times = self._step_times(gait, self.footprints)  # (step duration, single support) per step
+        for f, (step, single) in zip(self.footprints[2:], self.step_times):
+            self.footsteps.append(Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + single))
+            t_lift += step
+        last = self.footsteps[-1].t_land if gait.steps else gait.initial_double_support
+        self.duration = last + gait.final_double_support
         self._tracks = {foot: self._foot_track(foot) for foot in FEET}
         self._turns = any(np.any(self._tracks[foot][1] != self._tracks[foot][1][0]) for foot in FEET)
         self.boxes = self._fit_boxes()
@@ -152,12 +152,30 @@ class FootstepPlan:
         self._knot_y = self._box_yaw_knots()
         self._box_constant = bool(np.all(self._knot_s == self.box_size))
         self._lands = np.array([f.t_land for f in self.footsteps[2:]])
+        self._lifts = np.array([f.t_lift for f in self.footsteps[2:]])
         self._segments = self._build_segments()
         self._seg_start = np.array([s[0] for s in self._segments])
 
+    @staticmethod
+    def _step_times(gait: GaitParams, prints) -> list[tuple[float, float]]:
+        """(step duration, single support) of each step: its footprint's own (jismpc.plan.footsteps.Footprint) or
+        the gait's, checked as a gait's are; a ConfigError naming the entry otherwise."""
+        times = []
+        n = len(prints) - 2
+        for i, f in enumerate(prints[2:], start=2):
+            step = gait.step_duration if f.step_duration is None else f.step_duration
+            single = gait.single_support if f.single_support is None else f.single_support
+            if f.timed:
+                try:
+                    gait.replace(step_duration=step, single_support=single)
+                except ConfigError as exc:
+                    raise ConfigError(f"{footsteps.entry(i, n, f.side)}: {exc}") from None
+            times.append((step, single))
+        return times
+
     def steps_lifted(self, t: float) -> int:
         """Number of planned steps whose lift-off time is <= t (the swing in progress included)."""
-        return int(np.searchsorted(self._lands - self.gait.single_support, t, side="right"))
+        return int(np.searchsorted(self._lifts, t, side="right"))
 
     def replan(self, t: float, prints) -> None:
         """Replace, in place, the footprints of the steps that lift off after ``t`` (jismpc.plan.velocity): ``prints``
@@ -211,23 +229,6 @@ class FootstepPlan:
         return self.gait.steps
 
     # --- construction -------------------------------------------------------------
-    def _fit_boxes(self) -> np.ndarray:
-        """The ZMP box (steps + 2, 2) of each footprint (jismpc.plan.sole_box.fitted_box): the preset's where it fits the
-        turned sole with the margin, else shrunk; ConfigError naming the footprint if a side is under MIN_BOX_SIDE."""
-        n = len(self.footprints) - 2
-        boxes = np.array(
-            [sole_box.fitted_box(self.box_size, self.sole_size, f.yaw, self.zmp_margin) for f in self.footprints]
-        )
-        for i, (f, box) in enumerate(zip(self.footprints, boxes)):
-            if box.min() < sole_box.MIN_BOX_SIDE and np.any(box != self.box_size):  # a given small box stands
-                raise ConfigError(
-                    f"{footsteps.entry(i, n, f.side)}: at yaw {f.yaw:.3f} rad the world-aligned ZMP box "
-                    f"{tuple(float(x) for x in self.box_size)} shrinks to ({box[0]:.4f}, {box[1]:.4f}) m to fit inside "
-                    f"the {f.side} sole (sole_length={self.sole_size[0]}, sole_width={self.sole_size[1]}, "
-                    f"zmp_margin={self.zmp_margin}), under MIN_BOX_SIDE = {sole_box.MIN_BOX_SIDE} m"
-                )
-        return boxes
-
     def _foot_track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         prints = [f for f in self.footsteps if f.foot == foot]
         return (
@@ -236,52 +237,6 @@ class FootstepPlan:
             np.array([f.t_lift for f in prints[1:]]),
             np.array([f.t_land for f in prints[1:]]),
         )
-
-    def _box_knots(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Knots (times, centers, sizes) of the piecewise-linear moving box (paper IV-A): on the support footprint,
-        its box (:meth:`_fit_boxes`), in single support; center and size sliding to the next one's in double
-        support; at the feet's midpoint, the mean of their two boxes, before the first step and after the last."""
-        f, boxes = self.footsteps, self.boxes
-        start = (f[0].position[:2] + f[1].position[:2]) / 2
-        end = (f[-1].position[:2] + f[-2].position[:2]) / 2
-        start_size, end_size = (boxes[0] + boxes[1]) / 2, (boxes[-1] + boxes[-2]) / 2
-        times, centers, sizes = [0.0], [start], [start_size]
-        if self.gait.steps:
-            # hold at the midpoint, then slide to the first support foot in one double-support
-            # time: a box leaving at t = 0 would leave a robot at rest outside its feasibility region
-            times.append(max(0.0, f[2].t_lift - self.gait.double_support))
-            centers.append(start)
-            sizes.append(start_size)
-        for k, step in enumerate(f[2:]):
-            support = f[k + 1].position[:2]
-            times += [step.t_lift, step.t_land]
-            centers += [support, support]
-            sizes += [boxes[k + 1], boxes[k + 1]]
-        if not self.gait.steps:
-            times.append(self.gait.initial_double_support)
-            centers.append(start)
-            sizes.append(start_size)
-        times.append(self.duration)
-        centers.append(end)
-        sizes.append(end_size)
-        return np.array(times), np.array(centers), np.array(sizes)
-
-    def _box_yaw_knots(self) -> np.ndarray:
-        """The moving box's yaw at :meth:`_box_knots`' times: the support footprint's in single support, turning
-        to the next one's in double support, halfway between the two soles' before the first step and after
-        the last (the footprints' yaws are unwrapped, so the box turns the short way)."""
-        f = self.footsteps
-
-        def between(a: Footstep, b: Footstep) -> float:
-            return b.yaw + ((a.yaw - b.yaw + math.pi) % (2.0 * math.pi) - math.pi) / 2.0
-
-        start, end = between(f[0], f[1]), between(f[-1], f[-2])
-        yaws = [start, start] if self.gait.steps else [start]
-        for k in range(len(f) - 2):
-            yaws += [f[k + 1].yaw, f[k + 1].yaw]
-        if not self.gait.steps:
-            yaws.append(start)
-        return np.array(yaws + [end])
 
     def _build_segments(self) -> list[tuple[float, float, str, str | None, int]]:
         """(start, end, support, swing foot, step) of every phase, in time order."""
@@ -360,19 +315,20 @@ class FootstepPlan:
         footprint (zero velocity) while in contact. With ``lead`` > 0 the time law spans the
         single support minus ``lead`` and the sole then rests on its next footprint until its
         contact starts (JIS-MPC's ``touchdown_lead``)."""
-        if not (np.isfinite(lead) and 0.0 <= lead < self.gait.single_support):
-            raise ConfigError(f"lead: expected a time in [0, single_support={self.gait.single_support}), got {lead!r}")
+        shortest = float(np.min(self._lands - self._lifts, initial=self.gait.single_support))
+        if not (np.isfinite(lead) and 0.0 <= lead < shortest):
+            raise ConfigError(f"lead: expected a time in [0, single_support={shortest}), got {lead!r}")
         t = self._times(times)
         prints, yaws, lifts, lands = self._track(foot)
         j = np.searchsorted(lifts, t, side="right") - 1
         jc = np.clip(j, 0, None)
-        T = self.gait.single_support - lead
         swinging = (j >= 0) & (t < lands[jc]) if lands.size else np.zeros(t.size, dtype=bool)
         landed = np.where(swinging, jc, j + 1)
         pos, vel, acc = prints[landed].copy(), np.zeros((t.size, 3)), np.zeros((t.size, 3))
         yaw = yaws[landed]
         if np.any(swinging):
             k = jc[swinging]
+            T = lands[k] - lifts[k] - lead  # each swing's own single support
             s, ds, dds = SWING_TIME_LAWS[self.gait.swing_time_law](np.minimum((t[swinging] - lifts[k]) / T, 1.0), T)
             p0, p1 = prints[k], prints[k + 1]
             h = self.gait.swing_height
@@ -396,38 +352,13 @@ class FootstepPlan:
         a, b = (self.foot_references(foot, times)[3] - self._track(foot)[1][0] for foot in FEET)
         return 0.5 * (a + b)
 
-    def zmp_reference(self, times: np.ndarray) -> np.ndarray:
-        """Moving-box center (N, 2): the ZMP approximation x̃_z of the anticipative tail (14)."""
-        t = self._times(times)
-        return np.stack([np.interp(t, self._knot_t, self._knot_c[:, i]) for i in (0, 1)], axis=1)
-
-    def zmp_box_size(self, times: np.ndarray) -> np.ndarray:
-        """The moving box's size (N, 2) at N times: ``box_size`` throughout unless a footprint's box shrinks
-        (jismpc.plan.sole_box), then interpolated between the footprints' boxes as the center is."""
-        t = self._times(times)
-        if self._box_constant:
-            return np.broadcast_to(self.box_size, (t.size, 2))
-        return np.stack([np.interp(t, self._knot_t, self._knot_s[:, i]) for i in (0, 1)], axis=1)
-
-    def zmp_box(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Moving box of paper IV-A: bounds (lo, hi), each (N, 2), of X_z^min/X_z^max (center
-        :meth:`zmp_reference`, size :meth:`zmp_box_size`); clamped to the initial box for t < 0 and to
-        the final one for t > duration."""
-        center = self.zmp_reference(times)
-        if self._box_constant:
-            return center - self.box_size / 2.0, center + self.box_size / 2.0
-        half = self.zmp_box_size(times) / 2.0
-        return center - half, center + half
-
-    def zmp_box_turned(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The moving box in its own frame, turned with the feet (paper IV-A in the feet's frames): its yaw
-        ``psi`` (N,) and the bounds ``lo``, ``hi`` (N, 2) of ``R(psi)^T x_z``, the preset's ``box_size`` about
-        :meth:`zmp_reference` turned by psi. At psi = 0 they are :meth:`zmp_box`'s, bit for bit."""
-        center = self.zmp_reference(times)
-        psi = np.interp(self._times(times), self._knot_t, self._knot_y)
-        c, s = np.cos(psi), np.sin(psi)
-        local = np.stack([c * center[:, 0] + s * center[:, 1], c * center[:, 1] - s * center[:, 0]], axis=1)
-        return psi, local - self.box_size / 2.0, local + self.box_size / 2.0
+    def double_support_after(self, k: int) -> float:
+        """The double support (s) after step ``k`` (0-based) lands: until the next step lifts off, or the plan ends."""
+        steps = self.footsteps[2:]
+        if not (isinstance(k, (int, np.integer)) and 0 <= k < len(steps)):
+            raise ConfigError(f"k: expected a step index in [0, {len(steps) - 1}], got {k!r}")
+        end = steps[k + 1].t_lift if k + 1 < len(steps) else self.duration
+        return end - steps[k].t_land
 
     def _track(self, foot: str) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         if foot not in self._tracks:

@@ -18,6 +18,7 @@ from (a generator's parameters, a plan file) is jismpc.plan.sources.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -32,32 +33,46 @@ FEET = ("left", "right")
 # inward hip-yaw range (0.35 rad a hip) over both hips; G1's hip yaws reach 2.76 rad each way.
 MAX_STEP_YAW = 0.5
 TURN_STEP = 0.2  # rad, the per-step turn of to_pose's turns in place (default)
+TIMED = ("step_duration", "single_support")  # a step's own timing fields (Footprint, the plan file's entries)
 TIMING_FIELDS = ("step_duration", "single_support", "initial_double_support", "final_double_support", "swing_height")
 _PATH_SAMPLES = 9  # poses of the swing sole checked along its straight path
 
 
 @dataclass(frozen=True)
 class Footprint:
-    """A sole's place on the ground: center (x, y), yaw (rad) and which foot."""
+    """A sole's place on the ground: center (x, y), yaw (rad) and which foot; for a step (not the two initial
+    soles), optionally its own timing: ``single_support`` (s, the swing landing here) and ``step_duration`` (s,
+    from its lift-off to the next step's), None for the gait's."""
 
     x: float
     y: float
     yaw: float
     side: str
+    step_duration: float | None = None
+    single_support: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("x", "y", "yaw"):
             object.__setattr__(self, name, checks.real(name, getattr(self, name)))
         if self.side not in FEET:
             raise ConfigError(f"side must be one of {list(FEET)}, got {self.side!r}")
+        for name in TIMED:
+            if getattr(self, name) is not None:
+                object.__setattr__(self, name, checks.positive(name, getattr(self, name)))
+
+    @property
+    def timed(self) -> bool:
+        """Whether it carries timing of its own."""
+        return self.step_duration is not None or self.single_support is not None
 
     @classmethod
     def of(cls, value: object, name: str = "footprint") -> Footprint:
-        """``value`` as a Footprint: a Footprint, or a sequence ``(x, y, yaw, side)``."""
+        """``value`` as a Footprint: a Footprint, or a sequence ``(x, y, yaw, side[, step_duration,
+        single_support])``."""
         if isinstance(value, Footprint):
             return value
-        if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 4:
-            raise ConfigError(f"{name}: expected (x, y, yaw, side), got {value!r}")
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) not in (4, 6):
+            raise ConfigError(f"{name}: expected (x, y, yaw, side[, step_duration, single_support]), got {value!r}")
         try:
             return cls(*value)
         except ConfigError as exc:
@@ -121,6 +136,9 @@ def check(footprints, sole_length: float, sole_width: float) -> list[Footprint]:
         )
     half = np.array([checks.positive("sole_length", sole_length), checks.positive("sole_width", sole_width)]) / 2
     n = len(prints) - 2
+    for i, f in enumerate(prints[:2]):
+        if f.timed:
+            raise ConfigError(f"{entry(i, n, f.side)}: an initial sole has no step timing (it does not swing)")
     for i in range(1, len(prints)):
         f, prev = prints[i], prints[i - 1]
         where = entry(i, n, f.side)
@@ -128,7 +146,7 @@ def check(footprints, sole_length: float, sole_width: float) -> list[Footprint]:
             raise ConfigError(f"{where}: the sides must alternate (footsteps[{i - 1}] is {prev.side} too)")
         yaw = f.yaw + 2.0 * math.pi * round((prev.yaw - f.yaw) / (2.0 * math.pi))
         if yaw != f.yaw:
-            prints[i] = f = Footprint(f.x, f.y, yaw, f.side)
+            prints[i] = f = dataclasses.replace(f, yaw=yaw)
         local = rotation(prev.yaw).T @ (f.xy - prev.xy)  # in the frame of the foot it lands beside
         if (local[1] <= 0.0) if f.side == "left" else (local[1] >= 0.0):
             away = "right" if f.side == "left" else "left"

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from jismpc import bounds, checks
 from jismpc.errors import ConfigError
-from jismpc.plan.footsteps import MAX_STEP_YAW, TIMING_FIELDS, TURN_STEP, Footprint, repeat, to_pose
+from jismpc.plan.footsteps import MAX_STEP_YAW, TIMED, TIMING_FIELDS, TURN_STEP, Footprint, repeat, to_pose
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,8 @@ def source(value: object):
 
 def to_json(footprints, timing: dict | None = None) -> str:
     """The plan file's text: ``{"footsteps": [...], <timing fields>}`` (:data:`TIMING_FIELDS`), one footprint a
-    line, lengths and angles rounded to 1e-9."""
+    line (with its own ``step_duration``, ``single_support`` where it has them), lengths and angles rounded to
+    1e-9."""
     timing = dict(timing or {})
     unknown = sorted(set(timing) - set(TIMING_FIELDS))
     if unknown:
@@ -135,7 +136,11 @@ def to_json(footprints, timing: dict | None = None) -> str:
     def number(x: float) -> float:
         return round(x, 9) + 0.0  # + 0.0: no -0.0
 
-    lines = [json.dumps({"x": number(f.x), "y": number(f.y), "yaw": number(f.yaw), "side": f.side}) for f in rows]
+    def entry(f: Footprint) -> str:
+        own = {k: getattr(f, k) for k in TIMED if getattr(f, k) is not None}
+        return json.dumps({"x": number(f.x), "y": number(f.y), "yaw": number(f.yaw), "side": f.side, **own})
+
+    lines = [entry(f) for f in rows]
     fields = [f'"{k}": {json.dumps(float(timing[k]))}' for k in TIMING_FIELDS if k in timing]
     body = ",\n".join(['"footsteps": [\n  ' + ",\n  ".join(lines) + "\n ]", *fields])
     return "{\n " + body.replace('\n"', '\n "') + "\n}\n"
