@@ -13,6 +13,7 @@ import csv
 import io
 import json
 import math
+import re
 import zipfile
 from pathlib import Path
 
@@ -80,8 +81,13 @@ def read_text(file: Path) -> str:
 def read_json_object(file: Path, what: str) -> dict:
     """The JSON object in ``file`` (strict: no NaN or Infinity), or a ConfigError saying why not; ``what`` says
     what the object should hold."""
+    text = read_text(file)
     try:
-        doc = json.loads(read_text(file), parse_constant=_no_constant)
+        doc = json.loads(text, parse_constant=_no_constant)
+    except _Constant as exc:
+        at = re.search(rf"(?<![\w\"]){re.escape(str(exc))}(?![\w\"])", text)
+        where = "" if at is None else f" at line {text.count(chr(10), 0, at.start()) + 1}"
+        raise ConfigError(f"{file}: not valid JSON ({exc}{where}: JSON has no {exc}, write a finite number)") from None
     except (json.JSONDecodeError, RecursionError) as exc:
         raise ConfigError(f"{file}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict):
@@ -128,8 +134,12 @@ def read_summary(file: Path) -> dict:
     return summary
 
 
+class _Constant(ValueError):
+    """A NaN or Infinity in a JSON text (json's parse_constant does not say where)."""
+
+
 def _no_constant(name: str):
-    raise json.JSONDecodeError(f"{name} is not JSON", name, 0)
+    raise _Constant(name)
 
 
 def read_log(file: Path, joint_names: list[str]) -> dict[str, np.ndarray]:

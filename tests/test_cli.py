@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -125,6 +126,45 @@ def test_a_plan_file_written_by_jismpc_plan_walks(tmp_path):
         "jismpc: error: bad.json: footsteps[3].yaw: expected a finite number in [-10000, 10000] rad, got 'a lot'"
     )
     assert not (tmp_path / "b").exists() and not list(tmp_path.glob(".b.*")) and not list(tmp_path.glob("b.*"))
+
+
+@pytest.mark.parametrize(
+    "case,expected",
+    [
+        ("crossing", "footsteps[3] (step 2 of 3, left): lands 0.181 m to the right of the right sole"),
+        ("1 m stride", "footsteps[3] (step 2, left): g1's legs cannot span its stride, 1.000 m ahead"),
+        ("unknown side", "footsteps[3].side: expected one of ['left', 'right'], got 'middle'"),
+        ("NaN", "not valid JSON (NaN at line {line}: JSON has no NaN, write a finite number)"),
+    ],
+)
+def test_a_bad_plan_file_is_one_line_naming_the_step_and_exit_2(tmp_path, case, expected):
+    """Issue #26's bad plans, each edited into `jismpc plan`'s file, refused before any walk."""
+    plan = subprocess.run(
+        [sys.executable, "-m", "jismpc", "plan", "--steps", "3"], capture_output=True, text=True, timeout=120
+    )
+    doc = json.loads(plan.stdout)
+    step = doc["footsteps"][3]  # step 2: the left foot's stride
+    if case == "crossing":
+        step["y"] = -0.3
+    elif case == "1 m stride":
+        step["x"] = doc["footsteps"][4]["x"] = 1.0
+    elif case == "unknown side":
+        step["side"] = "middle"
+    text = json.dumps(doc, indent=1)
+    if case == "NaN":
+        text = text.replace(f'"x": {step["x"]}', '"x": NaN', 1)
+        expected = expected.format(line=text[: text.index("NaN")].count("\n") + 1)
+    (tmp_path / "bad.json").write_text(text)
+    proc = subprocess.run(
+        [sys.executable, "-m", "jismpc", "walk", "--footsteps", "bad.json", "--out", str(tmp_path / "b")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert proc.stderr.startswith("jismpc: error: bad.json: ") and expected in proc.stderr, proc.stderr
+    assert not (tmp_path / "b").exists()
 
 
 def test_help_lists_the_commands():

@@ -270,7 +270,10 @@ BAD_FILES = [
     ('{"footsteps": [S, {"x": 0, "y": -0.1, "side": "right"}]}', r"footsteps\[1\]: missing \['yaw'\]; valid keys"),
     ('{"footsteps": [S, {"x": 0, "y": -0.1, "yaw": 0, "side": "right", "z": 0}]}', r"footsteps\[1\]: unknown \['z'\]"),
     ('{"footsteps": [S, {"x": "0", "y": -0.1, "yaw": 0, "side": "right"}]}', r"footsteps\[1\]\.x: expected a finite"),
-    ('{"footsteps": [S, {"x": NaN, "y": -0.1, "yaw": 0, "side": "right"}]}', r"not valid JSON \(NaN is not JSON"),
+    (
+        '{"footsteps": [S, {"x": NaN, "y": -0.1, "yaw": 0, "side": "right"}]}',
+        r"not valid JSON \(NaN at line 1: JSON has no NaN, write a finite number\)",
+    ),
     (
         '{"footsteps": [S, {"x": 0, "y": 1e6, "yaw": 0, "side": "right"}]}',
         r"footsteps\[1\]\.y: expected a finite number "
