@@ -85,6 +85,7 @@ class LiftedForm:
             r0[tag] = _sole_pose(lin, tag, ref["yaw"][0])
             targets_pos[:, task[tag].start : task[tag].start + 3] = ref["pos"]
             targets_vel[:, task[tag].start : task[tag].start + 3] = ref["vel"]
+            targets_pos[:, task[tag].start + 3 : task[tag].start + 6] = torso.turns(ref["yaw"])  # as mpc's
             footprints = self._footprints(foot, lin, tag, ref, tg["contact"][foot])
             pose = _pose_errors(lin, tag, footprints, self._press(lin, tag))
             contacts[foot] = (tg["hard"][foot][1:], self._contact_gains[:6] * (r0[tag] - pose))
