@@ -91,7 +91,9 @@ class OSQPSettings:
 
     eps_abs: float = 1e-6
     eps_rel: float = 1e-6
-    max_iter: int = 4000
+    # 4000 left one QP unfinished (feasible: "the solver stopped short") in G1's quarter circle and zigzag of
+    # docs/footsteps.md's walks of the footstep issue; OSQP solves those in 2350-5050 (the condensed QP saved)
+    max_iter: int = 10000
     adaptive_rho: bool = True
     adaptive_rho_interval: int = 25
     polish: bool = True
