@@ -2,7 +2,7 @@
 
 A plan file starts from its robot's standing soles, so each walk has one file per robot:
 ``examples/plans/<walk>_<robot>.json``. Run ``python examples/plans/make_plans.py`` to rewrite them all
-(``--robot`` and ``--walk`` for fewer, ``--steps`` unused: every walk has its own count).
+(``--robot`` and ``--walk`` for fewer, ``--out`` elsewhere).
 
 - ``turn_in_place``: a step in place, 6 steps turning the walking frame pi/12 each (90 degrees), the feet
   closing: 8 steps; then 6 steps turning back (-90 degrees) and the close: 15 steps in all.
@@ -103,15 +103,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robot", choices=ROBOTS, action="append", help="default: all")
     parser.add_argument("--walk", action="append", help="default: all")
-    parser.add_argument("--steps", help="unused: each walk has its own step count")
+    parser.add_argument("--out", type=Path, default=HERE, help="folder to write to (default: examples/plans)")
     args = parser.parse_args()
     for robot in args.robot or ROBOTS:
         for name, prints in walks(standing_soles(robot)).items():
             if args.walk and name not in args.walk:
                 continue
-            path = HERE / f"{name}_{robot}.json"
+            path = args.out / f"{name}_{robot}.json"
             path.write_text(fsteps.to_json(prints))
-            print(f"{path.relative_to(HERE.parents[1])}: {len(prints) - 2} steps")
+            print(f"{path}: {len(prints) - 2} steps")
 
 
 if __name__ == "__main__":
