@@ -147,17 +147,24 @@ def test_talos_turns_its_torso_with_the_feet_in_dart():
 
 
 def test_talos_pelvis_turns_with_the_plan_with_the_turning_momentum_reference(monkeypatch):
-    """0.3 rad in 5 steps, ideal loop: with l_ref,i = (0, 0, I_zz psi_dot_i) the base ends -0.032 rad off the
-    plan's heading, with l_ref = 0 (the paper's) -0.185 (the straight 5 steps: -0.014)."""
+    """0.3 rad in 5 steps, ideal loop, the hip yaws at the paper's regulation (``joint_weights`` {}, as the
+    preset was before it regulated them at 0.5): with l_ref,i = (0, 0, I_zz psi_dot_i) the base ends -0.032 rad
+    off the plan's heading, with l_ref = 0 (the paper's) -0.185 (the straight 5 steps: -0.014). The preset's
+    hip yaws hold the pelvis either way (measured +0.001 and +0.000 rad)."""
     from jismpc.app.run import WalkConfig, walk
 
-    config = WalkConfig(robot="talos", footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})
+    plan = dict(robot="talos", footsteps=(0.1, 0.0, 0.1), simulator="ideal", gait_overrides={"steps": 5})
     yaw = {}
     for name in ("turning", "zero"):
         if name == "zero":
             monkeypatch.setattr(torso, "momentum_references", lambda model, data, q, rate: np.zeros((np.size(rate), 3)))
-        s = walk(config).summary
-        assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 5
-        yaw[name] = s["final_base_pose_error"]["yaw_rad"]
-    assert abs(yaw["turning"]) < 0.07 and abs(yaw["zero"]) > 0.14
-    assert abs(yaw["zero"]) - abs(yaw["turning"]) > 0.1
+        for hips, config in (
+            ("paper", WalkConfig(**plan, mpc_overrides={"joint_weights": {}})),
+            ("preset", WalkConfig(**plan)),
+        ):
+            s = walk(config).summary
+            assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == 5
+            yaw[name, hips] = s["final_base_pose_error"]["yaw_rad"]
+    assert abs(yaw["turning", "paper"]) < 0.07 and abs(yaw["zero", "paper"]) > 0.14
+    assert abs(yaw["zero", "paper"]) - abs(yaw["turning", "paper"]) > 0.1
+    assert abs(yaw["turning", "preset"]) < 0.03 and abs(yaw["zero", "preset"]) < 0.03
