@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from jismpc.control import anchoring
+from jismpc.control import anchoring, torso
 from jismpc.control.heel_off import edge_linearization, pivot_offset, planned_pitch, strike_pitch
 from jismpc.control.params import _DOWN, _LANDED, FEET
 
@@ -87,6 +87,16 @@ class ContactRows:
             )
         gain = self._contact_gains
         return P_v + gain[:, None] * P_p, -(p_v + vel.reshape(-1) + gain * (p_p + pos.reshape(-1)))
+
+    def _sole_prediction(self, nodes, tag: str, J, d, yaw, pos, vel) -> None:
+        """The swing task's prediction (8) of sole ``tag`` (``pos``, ``vel``: (C, 6), in place) against the plan's
+        ``yaw`` at k..k+C: anchored to the auxiliary ``nodes`` (:meth:`_anchor_sole`); else (the paper's, its
+        orientation error taken against ``yaw[0]``) less the reference's turn from k to each node, as the torso's
+        (first order; 0 on a straight plan). Without it a turning swing chased its yaw and landed short."""
+        if nodes is not None:
+            self._anchor_sole(nodes, tag, J, d, yaw[1:], np.zeros((len(yaw) - 1, 3)), pos, vel)
+        else:
+            pos[:, 3:] -= torso.turns(yaw)
 
     def _anchor_sole(self, nodes, tag: str, J, d, yaw, origin, pos, vel) -> None:
         """Anchor (8)'s prediction of sole ``tag`` (``pos``, ``vel``: (C, 6), in place) to the auxiliary ``nodes``:

@@ -208,10 +208,7 @@ class JISMPC(VelocityControl, QPLayout, ContactRows, ZMPRows, MoveBlocking, Lift
             r0[tag] = _sole_pose(lin, tag, ref["yaw"][0])
             J, d = getattr(lin, f"{tag}_J"), getattr(lin, f"{tag}_d")
             pos, vel = k.free_evolution(r0[tag], J[0] @ v, C, p.delta)
-            if anchor is not None:
-                self._anchor_sole(anchor, tag, J, d, ref["yaw"][1:], np.zeros((C, 3)), pos, vel)
-            else:  # r0 is against the yaw at k: the swing's turn to each node's yaw, as the torso's (first order)
-                pos[:, 3:] -= torso.turns(ref["yaw"])
+            self._sole_prediction(anchor, tag, J, d, ref["yaw"], pos, vel)
             pos[:, :3] -= ref["pos"]
             vel[:, :3] -= ref["vel"]
             if p.heel_off is not None and p.heel_off.strike > 0:
