@@ -27,6 +27,7 @@ import numpy as np
 from jismpc.app.run import make_plan
 from jismpc.model.robot import Robot
 from jismpc.plan import footsteps as fsteps
+from jismpc.plan import sources
 from jismpc.plan.footstep_plan import GAITS
 
 HERE = Path(__file__).resolve().parent
@@ -37,7 +38,7 @@ ZIGZAG_WIDEN = 0.02
 
 def standing_soles(robot: str) -> dict[str, np.ndarray]:
     """The robot's standing soles (x, y, yaw), as `jismpc plan` starts from them."""
-    plan = make_plan(Robot(robot), GAITS["standard"].replace(steps=0), fsteps.Repeat(0.0))
+    plan = make_plan(Robot(robot), GAITS["standard"].replace(steps=0), sources.Repeat(0.0))
     return {f.side: np.array([f.x, f.y, f.yaw]) for f in plan.footprints[:2]}
 
 
@@ -110,7 +111,7 @@ def main() -> None:
             if args.walk and name not in args.walk:
                 continue
             path = args.out / f"{name}_{robot}.json"
-            path.write_text(fsteps.to_json(prints))
+            path.write_text(sources.to_json(prints))
             print(f"{path}: {len(prints) - 2} steps")
 
 
