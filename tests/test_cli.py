@@ -115,13 +115,7 @@ def test_a_plan_file_written_by_jismpc_plan_walks(tmp_path):
     assert s["final_base_pose_error"]["position_m"] < 0.05 and s["gait"]["speed"] is None
     doc["footsteps"][3]["yaw"] = "a lot"
     (tmp_path / "bad.json").write_text(json.dumps(doc))
-    proc = subprocess.run(
-        [sys.executable, "-m", "jismpc", "walk", "--footsteps", "bad.json", "--out", str(tmp_path / "b")],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        timeout=120,
-    )
+    proc = _walk_bad_file(tmp_path)
     assert proc.returncode == 2 and proc.stderr.strip() == (
         "jismpc: error: bad.json: footsteps[3].yaw: expected a finite number in [-10000, 10000] rad, got 'a lot'"
     )
@@ -155,16 +149,21 @@ def test_a_bad_plan_file_is_one_line_naming_the_step_and_exit_2(tmp_path, case, 
         text = text.replace(f'"x": {step["x"]}', '"x": NaN', 1)
         expected = expected.format(line=text[: text.index("NaN")].count("\n") + 1)
     (tmp_path / "bad.json").write_text(text)
-    proc = subprocess.run(
+    proc = _walk_bad_file(tmp_path)
+    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+    assert proc.stderr.startswith("jismpc: error: bad.json: ") and expected in proc.stderr, proc.stderr
+    assert not (tmp_path / "b").exists()
+
+
+def _walk_bad_file(tmp_path):
+    """`jismpc walk --footsteps bad.json` in tmp_path (into tmp_path/b, which a refused file never creates)."""
+    return subprocess.run(
         [sys.executable, "-m", "jismpc", "walk", "--footsteps", "bad.json", "--out", str(tmp_path / "b")],
         capture_output=True,
         text=True,
         cwd=tmp_path,
         timeout=120,
     )
-    assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
-    assert proc.stderr.startswith("jismpc: error: bad.json: ") and expected in proc.stderr, proc.stderr
-    assert not (tmp_path / "b").exists()
 
 
 def test_help_lists_the_commands():
