@@ -174,16 +174,17 @@ ROBOTS: dict[str, RobotPreset] = {
         # paper's plus w_feet_vel 50 (an earlier release's preset) the short-step falls at 3.05 s. The anchored
         # prediction (8) and the landing press walk 19 of the 23 gaits of docs/walking-region.md's grid (stride
         # <= 0.5 m) against 16 with the paper's (8), and the long-step at the paper's 0.1 s sampling (with the
-        # paper's (8) it falls in its first full stride there and needed 0.05 s). The hip yaws regulated at 0.5
-        # as G1's and Romeo's: with the paper's 5e-3 nothing holds the pelvis's yaw between the feet and the
-        # torso (its torso_1 yaw turns between them), which the closing step threw 0.2 rad off on the standard
-        # gait (final_base_pose_error yaw +0.198 rad, -0.045 with 0.5) and which lagged 0.18 rad behind a turn
-        # (docs/footsteps.md, "The walks of the footstep issue")
+        # paper's (8) it falls in its first full stride there and needed 0.05 s). The hip yaws regulated at 0.15
+        # (30x the paper's): with the paper's 5e-3 nothing holds the pelvis's yaw between the feet and the torso
+        # (its torso_1 yaw turns between them), which the closing step threw 0.2 rad off on the standard gait and
+        # which lagged 0.18 rad behind a turn; at G1's and Romeo's 0.5 the grid's 0.5 m/s x 1 s gait falls after
+        # 5 steps (18 of 23), at 0.15 the grid walks the same 19 as with 5e-3 (docs/footsteps.md, "The walks of
+        # the footstep issue")
         mpc={
             **_WALK_WEIGHTS,
             "prediction": "anchored",
             "landing_speed": 0.05,
-            "joint_weights": {"leg_left_1_joint": 0.5, "leg_right_1_joint": 0.5},
+            "joint_weights": {"leg_left_1_joint": 0.15, "leg_right_1_joint": 0.15},
         },
     ),
     "romeo": RobotPreset(
