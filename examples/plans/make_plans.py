@@ -6,8 +6,9 @@ A plan file starts from its robot's standing soles, so each walk has one file pe
 
 - ``turn_in_place``: a step in place, 6 steps turning the walking frame pi/12 each (90 degrees), the feet
   closing: 8 steps; then 6 steps turning back (-90 degrees) and the close: 15 steps in all.
-- ``quarter_circle``: a quarter of a 1 m circle, 8 chords of pi/16 (0.196 m a 1 s step: 0.196 m/s) between a
-  step in place and the close: 10 steps (the same as ``jismpc plan --step 0.196034,0,0.19635 --steps 10``).
+- ``quarter_circle``: a quarter of a 1 m circle, 8 chords of pi/16 between a step in place and the close: 10
+  steps (the footprints of ``jismpc plan --step 0.196034,0,0.19635 --steps 10``), each step pi/16 / 0.2 =
+  0.982 s long (0.7 of it on one foot), so the arc is walked at 0.2 m/s.
 - ``sidesteps``: 6 sidesteps of 0.08 m to the left, each foot 0.08 m at a step (the left foot out, the
   right one closing to the standing width, never narrower) after a step in place, the left foot in place,
   6 to the right: 14 steps.
@@ -34,6 +35,9 @@ HERE = Path(__file__).resolve().parent
 ROBOTS = ("g1", "talos", "romeo")
 # m each foot: at the standing width Talos's swing passes over the other sole turned 15 degrees in
 ZIGZAG_WIDEN = 0.02
+# s: the quarter circle's arc of pi/16 a step at 0.2 m/s, 0.7 of each step on one foot (the standard gait's share)
+QUARTER_STEP = math.pi / 16 / 0.2
+TIMING = {"quarter_circle": {"step_duration": QUARTER_STEP, "single_support": 0.7 * QUARTER_STEP}}
 
 
 def standing_soles(robot: str) -> dict[str, np.ndarray]:
@@ -111,7 +115,7 @@ def main() -> None:
             if args.walk and name not in args.walk:
                 continue
             path = args.out / f"{name}_{robot}.json"
-            path.write_text(sources.to_json(prints))
+            path.write_text(sources.to_json(prints, TIMING.get(name)))
             print(f"{path}: {len(prints) - 2} steps")
 
 
