@@ -138,13 +138,16 @@ class FootstepPlan(MovingBox):
         first = self.footprints[:2]
         self.heading = footsteps.mean_yaw(first[0].yaw, first[1].yaw)
         self.footsteps = [Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, -math.inf, -math.inf) for f in first]
-        t_lift = gait.initial_double_support
         self.step_times = self._step_times(gait, self.footprints)  # (step duration, single support) per step
-        for f, (step, single) in zip(self.footprints[2:], self.step_times):
+        # k steps of the gait's plus what the steps before k take more: exactly the gait's grid without timing of
+        # their own (a summed grid moves phase changes by an ulp, onto or off the loop's clock ticks)
+        extra = np.concatenate([[0.0], np.cumsum([step - gait.step_duration for step, _ in self.step_times])])
+        for k, (f, (_, single)) in enumerate(zip(self.footprints[2:], self.step_times)):
+            t_lift = float(gait.initial_double_support + k * gait.step_duration + extra[k])
             self.footsteps.append(Footstep(f.side, np.array([f.x, f.y, 0.0]), f.yaw, t_lift, t_lift + single))
-            t_lift += step
-        last = self.footsteps[-1].t_land if gait.steps else gait.initial_double_support
-        self.duration = last + gait.final_double_support
+        n = gait.steps
+        walking = float((n - 1) * gait.step_duration + extra[n - 1] + self.step_times[-1][1]) if n else 0.0
+        self.duration = gait.initial_double_support + walking + gait.final_double_support
         self._tracks = {foot: self._foot_track(foot) for foot in FEET}
         self._turns = any(np.any(self._tracks[foot][1] != self._tracks[foot][1][0]) for foot in FEET)
         self.boxes = self._fit_boxes()
