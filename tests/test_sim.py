@@ -10,6 +10,7 @@ from scipy.spatial import ConvexHull
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
 from jismpc.sim.dart import Push, SimConfig, Simulation, dart_contact_parameters
+from jismpc.sim.measurement import sole_corners, zmp_outside
 
 G = 9.81
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
@@ -447,3 +448,25 @@ def test_passive_base_dynamics_match_pinocchio(sim, robot):
         base = pin.getFrameClassicalAcceleration(robot.model, robot.data, robot.frame_id("pelvis"), LWA)
         np.testing.assert_allclose(dart_acc[0:3], base.angular, atol=1e-8)
         np.testing.assert_allclose(dart_acc[3:6], base.linear, atol=1e-8)
+
+
+def test_zmp_outside_soles_by_hand():
+    # a 0.2 x 0.1 sole at (1, 0) turned 90 degrees spans x 0.95..1.05, y -0.1..0.1
+    R = pin.rpy.rpyToMatrix(0.0, 0.0, np.pi / 2)
+    turned = sole_corners(np.array([1.0, 0.0, 0.0]), R, 0.2, 0.1)
+    assert np.allclose(sorted(map(tuple, turned.round(12))), [(0.95, -0.1), (0.95, 0.1), (1.05, -0.1), (1.05, 0.1)])
+    assert zmp_outside(np.array([1.04, 0.09]), [turned]) == 0.0
+    assert zmp_outside(np.array([1.08, 0.0]), [turned]) == pytest.approx(0.03, abs=1e-12)
+    assert zmp_outside(np.array([1.08, 0.14]), [turned]) == pytest.approx(0.05, abs=1e-12)  # past the corner
+    # two soles: the hull between them counts as inside; a NaN ZMP or no sole on the ground as 0
+    other = sole_corners(np.array([1.0, 0.5, 0.0]), R, 0.2, 0.1)
+    assert zmp_outside(np.array([1.0, 0.25]), [turned, other]) == 0.0
+    assert zmp_outside(np.array([1.0, 0.25]), [turned]) == pytest.approx(0.15, abs=1e-12)
+    assert zmp_outside(np.full(2, np.nan), [turned]) == 0.0 and zmp_outside(np.zeros(2), []) == 0.0
+    # against scipy's hull of random points: 0 exactly for the points inside it
+    rng = np.random.default_rng(3)
+    pts = rng.normal(size=(8, 2))
+    hull = ConvexHull(pts)
+    for p in rng.normal(size=(200, 2)):
+        inside = np.all(hull.equations[:, :2] @ p + hull.equations[:, 2] <= 0)
+        assert (zmp_outside(p, [pts]) == 0.0) == inside

@@ -22,7 +22,8 @@ def test_short_walk_in_dart(tmp_path, robot):
     assert s["qp_failures"] == 0 and s["first_qp_failure"] is None
     assert not (tmp_path / "qp_failure.npz").exists()
     assert s["steps_completed"] == s["steps_planned"] == 2  # measured: each foot in contact at its footprint
-    assert s["max_zmp_violation_m"] <= 0.01  # the ZMP from DART's contact forces stays in the soles
+    # the ZMP of DART's contact forces, against the soles where DART detected them: inside, to the contacts' depth
+    assert s["max_zmp_violation_m"] <= 1e-4
     assert s["joint_limit_violation_rad"] <= 1e-9
     # standing at the end; with the paper's weights the pelvis of Talos tilts up to ~0.4 rad
     # (docs/limitations.md), a fall tilts it past 0.8 rad (45 deg) or drops it
@@ -121,7 +122,7 @@ def test_g1_survives_a_40_n_push_from_225_deg_during_the_0_2_m_s_gait():
     np.testing.assert_allclose([fx[pushed][0], fy[pushed][0]], 40.0 * np.array([0.5**0.5, 0.5**0.5]), rtol=1e-9)
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 6
-    assert s["max_zmp_violation_m"] <= 0.01
+    assert s["max_zmp_violation_m"] <= 1e-4
 
 
 def test_g1_walks_the_default_10_step_standard_gait():
@@ -131,7 +132,7 @@ def test_g1_walks_the_default_10_step_standard_gait():
     assert (s["robot"], s["gait"]["steps"]) == ("g1", 10)
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 10
-    assert s["max_zmp_violation_m"] <= 0.01
+    assert s["max_zmp_violation_m"] <= 1e-4
     assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.5  # upright throughout
     assert s["footsteps_planned"][-1][0] == pytest.approx(2.4)  # the first step in place, then 0.3 m each
     assert s["final_base_position"][0] > 2.2
@@ -147,7 +148,7 @@ def test_walks_the_short_step_gait(robot, steps):
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == steps
-    assert s["max_zmp_violation_m"] <= 0.01
+    assert s["max_zmp_violation_m"] <= 1e-4
     assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.3
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
@@ -167,7 +168,7 @@ def test_talos_walks_the_long_step_gait_with_the_anchored_prediction():
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == 4  # the full 1.0 m swings and the closing step landed, loaded (landing_speed)
-    assert s["max_zmp_violation_m"] <= 0.01
+    assert s["max_zmp_violation_m"] <= 1e-4
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05
     assert log["base_z"][-1] > 0.9 * log["base_z"][0]
@@ -182,7 +183,7 @@ def test_g1_keeps_its_heading_through_a_long_short_step_walk():
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 14
-    assert s["max_zmp_violation_m"] <= 0.01
+    assert s["max_zmp_violation_m"] <= 1e-4
     assert np.abs(log["base_yaw"]).max() < 0.3
 
 
@@ -198,7 +199,7 @@ def test_g1_walks_the_long_step_gait_at_its_tuning():
     assert abs(s["gait"]["com_height"] - (Robot("g1").com_height - 0.05)) < 1e-12
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 8
-    assert s["max_zmp_violation_m"] <= 0.01 and s["joint_limit_violation_rad"] <= 1e-9
+    assert s["max_zmp_violation_m"] <= 1e-4 and s["joint_limit_violation_rad"] <= 1e-9
     assert s["pivot_nodes"] > 0
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert goal[0] > 2.9  # 0.5 m steps: the first in place, the closing pair 3 m ahead
@@ -216,7 +217,7 @@ def test_is_mpc_baseline_walks_the_standard_gait_in_dart(robot, steps):
     assert s["controller"] == "is"
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == steps
-    assert s["max_zmp_violation_m"] <= 0.01
+    assert s["max_zmp_violation_m"] <= 1e-4
     assert max(abs(log["base_roll"][-1]), abs(log["base_pitch"][-1])) < 0.3
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05

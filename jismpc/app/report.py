@@ -51,61 +51,6 @@ def applied_tuning(config) -> dict | None:
     return applied if applied["gait"] or applied["mpc"] else None
 
 
-def _box_violation(m, soles: dict, robot: Robot) -> float:
-    """Distance (m) of the measured ZMP outside the soles (placements ``soles``) actually in contact (0 inside)."""
-    zmp = m.zmp
-    if not np.all(np.isfinite(zmp)):
-        return 0.0
-    corners = []
-    half = np.array([robot.sole_length, robot.sole_width]) / 2
-    for inside, tag in zip(m.feet_in_contact, ("lf", "rf")):
-        if inside:
-            R = soles[tag][1][:2, :2]
-            c = soles[tag][0][:2]
-            corners += [c + R @ (half * s) for s in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
-    if not corners:
-        return 0.0
-    return _distance_outside_hull(zmp, np.array(corners))
-
-
-def _distance_outside_hull(p: np.ndarray, pts: np.ndarray) -> float:
-    """Distance from ``p`` to the convex hull of 2-D points ``pts`` (0 inside), in plain float
-    arithmetic (a handful of points per control step: NumPy's per-call overhead dominated)."""
-    px, py = (float(c) for c in p)
-    hull = _convex_hull(pts)
-    inside, best = True, math.inf
-    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1]):
-        ex, ey = bx - ax, by - ay
-        if ex * (py - ay) - ey * (px - ax) < 0:
-            inside = False
-        s = min(max(((px - ax) * ex + (py - ay) * ey) / (ex * ex + ey * ey), 0.0), 1.0)
-        dx, dy = px - (ax + s * ex), py - (ay + s * ey)
-        best = min(best, math.sqrt(dx * dx + dy * dy))
-    return 0.0 if inside else best
-
-
-def _convex_hull(pts: np.ndarray) -> list[tuple[float, float]]:
-    """Counter-clockwise convex hull (monotone chain) of 2-D points, as (x, y) tuples."""
-    points = sorted(set(map(tuple, pts.round(12).tolist())))
-    if len(points) < 3:
-        return points
-
-    def half(points):
-        out = []
-        for p in points:
-            while (
-                len(out) >= 2
-                and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]))
-                <= 0
-            ):
-                out.pop()
-            out.append(p)
-        return out
-
-    lower, upper = half(points), half(points[::-1])
-    return lower[:-1] + upper[:-1]
-
-
 def _turned_box_row(out) -> dict:
     """(10)'s box at k in the log: its yaw, length (along its x axis) and width; centered as zmp_min/max's."""
     if out.zmp_box_turned is None:  # a controller without it: the world-aligned box

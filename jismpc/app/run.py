@@ -21,7 +21,6 @@ from jismpc.app.report import (  # noqa: F401  (LOG_BASE, TIMING_PARTS, REAL_TIM
     LOG_BASE,
     REAL_TIME_BUDGET_MS,
     TIMING_PARTS,
-    _box_violation,
     _log_row,
     _log_soles,
     _summary,
@@ -312,7 +311,7 @@ def _run_loop(
         soles = robot.sole_placements(q_next)
         fell = sim.fallen()
         # not at the step that falls: its state can be anything (G1 without joint limits: the base 22 km down)
-        zmp_violation.append(0.0 if fell else _box_violation(m, soles, robot))
+        zmp_violation.append(0.0 if fell else m.zmp_outside_soles)
         _log_row(log, m, out, robot, sim, q_next, iter_ms[-1])
         _log_soles(log, soles, plan, sim.time)
         if progress is not None:

@@ -10,28 +10,9 @@ sole size (robot.sole_length x sole_width), its bottom face on the robot's sole 
 ground is a large thin box with its top at z = 0. Only the feet collide: a fall is detected
 (`fallen()`) before another link reaches the floor.
 
-Why the contact is soft and sub-stepped. With kinematic joints the only dynamic degrees of
-freedom are the base's six, so in double support the split of the contact wrench between the
-feet is undetermined: any relative foot motion the joints command must be absorbed by the
-contact. DART's contacts are rigid velocity constraints regularized only by a constraint-force
-mixing (CFM) of 1e-5 of the LCP diagonal, so a relative-velocity inconsistency of 1e-7 m/s
-between the feet (discretization, rounding) already means ~25 N of internal force. Measured on
-G1 with a kinematically consistent double-support CoM shift (acceleration-level IK holding both
-soles, `test_rigid_dart_contact_unloads_a_foot_in_double_support`): the tangential forces reach
-the friction cone within 0.1 s, the feet roll onto their edges and one foot unloads completely
-at 0.25 s, the contact ZMP 12 cm from the ZMP of the commanded motion (2 cm with 5 sub-steps).
-ODE, FCL and Bullet give the same four corner contacts per sole at equal depths, hence the same
-numbers; DART's own detector and DART's PGS solver fail the same way. DART's ContactConstraint
-CFM, ERP and maximum error-reduction velocity (process-wide static parameters that dartpy does
-not bind; set before every step through the symbols of the dartpy extension module) turn the
-contact into a stiff spring-damper: CFM 0.1 and ERP 0.5 keep both feet loaded (>= 33 N) and the
-contact ZMP within 0.5 mm of the commanded one. A soft contact lags at a 10 ms DART step: in
-single support under JIS-MPC the contact ZMP is 15 mm (median) from the commanded one, against
-2 mm for the rigid contact; 5 DART sub-steps per control period bring it to 3 mm. The joint
-command is held over the sub-steps, so a control period integrates
-q+ = q + dt v + dt^2 (N + 1) / (2 N) a (semi-implicit Euler per sub-step; the controller's model
-is dt^2 / 2). Costs: the loaded soles sink 1.2 um and creep tangentially by about 5 um per
-second per newton of sustained horizontal force (0.04 mm in 1 s under 8 N).
+The contact is soft (CFM 0.1, ERP 0.5, DART's process-wide ContactConstraint parameters) and
+sub-stepped (5 DART steps per control period): with kinematic joints DART's rigid contact turns
+tiny inconsistencies between the feet into large internal forces (docs/design.md, "The simulated contact").
 """
 
 from __future__ import annotations
@@ -56,6 +37,7 @@ from jismpc.sim.measurement import (
     fall_detected,
     ground_zmp,
     wrench_of_force,
+    zmp_outside,
 )
 
 COLLISION_DETECTORS: dict[str, Callable[[], dart.collision.CollisionDetector]] = {
@@ -239,8 +221,8 @@ def _sole_in_body(robot: Robot, sole: str) -> tuple[str, pin.SE3]:
 
 def _add_sole_box(
     skeleton: dart.dynamics.Skeleton, robot: Robot, side: str, config: SimConfig
-) -> dart.dynamics.BoxShape:
-    """A sole-sized collision box on the foot link, its bottom face on the sole frame."""
+) -> tuple[dart.dynamics.BoxShape, dart.dynamics.ShapeNode]:
+    """A sole-sized collision box on the foot link, its bottom face on the sole frame, and its node."""
     link, sole = _sole_in_body(robot, getattr(robot, f"{side}_sole"))
     body = _body(skeleton, link)
     h = config.sole_thickness
@@ -249,7 +231,7 @@ def _add_sole_box(
     node.setRelativeTransform(_isometry(sole * pin.SE3(np.eye(3), np.array([0.0, 0.0, h / 2]))))
     node.createCollisionAspect()
     node.createDynamicsAspect().setFrictionCoeff(config.friction)
-    return box
+    return box, node
 
 
 def _ground(config: SimConfig) -> dart.dynamics.Skeleton:
@@ -286,7 +268,14 @@ class Simulation:
         self.robot, self.config, self.push = robot, config, push
         self.skeleton = _load_skeleton(robot)
         # kept alive so that contacts hand back these very Python objects (compared with `is`)
-        self._sole_boxes = {side: _add_sole_box(self.skeleton, robot, side, config) for side in _SIDES}
+        boxes = {side: _add_sole_box(self.skeleton, robot, side, config) for side in _SIDES}
+        self._sole_boxes = {side: box for side, (box, _) in boxes.items()}
+        self._sole_nodes = [node for _, node in boxes.values()]
+        # the boxes' bottom-face corners in their nodes' frames, homogeneous columns
+        h, half = config.sole_thickness, np.array([robot.sole_length, robot.sole_width]) / 2
+        self._face = np.array(
+            [[sx * half[0], sy * half[1], -h / 2, 1.0] for sx, sy in ((1, 1), (1, -1), (-1, -1), (-1, 1))]
+        ).T
         self._torso = _body(self.skeleton, robot.torso)
         self._base = self.skeleton.getRootJoint()
         if self._base.getType() != "FreeJoint":
@@ -308,7 +297,7 @@ class Simulation:
         solver.setSplitImpulseEnabled(config.split_impulse)
         self._steps = 0
         self._push_applied = False
-        self._wrenches = np.zeros((len(_SIDES), 6))
+        self._wrenches, self._outside = np.zeros((len(_SIDES), 6)), 0.0
         self._base_height0 = 0.0
         self.reset()
 
@@ -359,7 +348,7 @@ class Simulation:
         self.world.getConstraintSolver().clearLastCollisionResult()
         self._steps = 0
         self._push_applied = False
-        self._wrenches = np.zeros((len(_SIDES), 6))
+        self._wrenches, self._outside = np.zeros((len(_SIDES), 6)), 0.0
         self._base_height0 = float(q[2])
 
     def state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -381,18 +370,23 @@ class Simulation:
 
     def step(self, joint_acc: np.ndarray) -> None:
         """Apply joint accelerations (robot.joint_names order) for one control period config.dt,
-        held over config.substeps DART steps; the measured contact wrenches are their average."""
+        held over config.substeps DART steps; the measured contact wrenches are their average, the ZMP's
+        distance outside the loaded soles the largest of the sub-steps'."""
         ddq = finite_vector("joint_acc", joint_acc, self.robot.nj)
         self._push_applied = self.push is not None and self.push.active(self.time)
         _set_dart_contact_parameters(self.config)  # process-wide in DART: this simulation's, now
-        wrenches = np.zeros((len(_SIDES), 6))
+        wrenches, self._outside = np.zeros((len(_SIDES), 6)), 0.0
         for _ in range(self.config.substeps):
             self._command[self._idx] = self._limited(ddq) if self.config.enforce_joint_limits else ddq
             self.skeleton.setCommands(self._command)
             if self._push_applied:
                 self._torso.addExtForce(self.push.force, self._torso.getLocalCOM(), False, True)
-            self.world.step()
-            wrenches += self._contact_wrenches()
+            faces = [(n.getWorldTransform().matrix() @ self._face)[:2].T for n in self._sole_nodes]
+            self.world.step()  # detects the contacts where the soles are now (faces), then moves them
+            step_wrenches = self._contact_wrenches()
+            wrenches += step_wrenches
+            loaded = [face for face, w in zip(faces, step_wrenches) if w[2] > MIN_NORMAL_FORCE]
+            self._outside = max(self._outside, zmp_outside(ground_zmp(step_wrenches.sum(axis=0)), loaded))
         self._wrenches = wrenches / self.config.substeps
         self._steps += 1
 
@@ -433,6 +427,7 @@ class Simulation:
             com=np.asarray(self.skeleton.getCOM(), dtype=np.float64).copy(),
             push_active=self._push_applied,
             foot_forces=per_foot,
+            zmp_outside_soles=self._outside,
         )
 
     def _foot_of(self, contact: dart.collision.Contact) -> tuple[str | None, float]:

@@ -19,7 +19,7 @@ import pinocchio as pin
 from jismpc.checks import finite_vector
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
-from jismpc.sim.measurement import Measurement, check_fall_limits, fall_detected
+from jismpc.sim.measurement import Measurement, check_fall_limits, fall_detected, sole_corners, zmp_outside
 
 
 @dataclass(frozen=True)
@@ -100,9 +100,12 @@ class IdealLoop:
         on the ground (within ``contact_height``), base pose and CoM after it."""
         soles = self.robot.sole_placements(self._q)
         on_ground = tuple(bool(soles[tag][0][2] < self.config.contact_height) for tag in ("lf", "rf"))
+        zmp = self._zmp.copy() if any(on_ground) else np.full(2, np.nan)
+        length, width = self.robot.sole_length, self.robot.sole_width
+        corners = [sole_corners(*soles[tag], length, width) for tag, down in zip(("lf", "rf"), on_ground) if down]
         return Measurement(
             t=self.time,
-            zmp=self._zmp.copy() if any(on_ground) else np.full(2, np.nan),
+            zmp=zmp,
             contact_normal_force=self._f_z,
             feet_in_contact=on_ground,
             base_pos=self._q[:3].copy(),
@@ -110,6 +113,7 @@ class IdealLoop:
             com=self.robot.com(self._q),
             push_active=False,
             foot_forces={side: np.full(3, np.nan) for side in ("left", "right")},
+            zmp_outside_soles=zmp_outside(zmp, corners),
         )
 
     def fallen(self) -> bool:

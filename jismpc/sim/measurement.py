@@ -3,6 +3,7 @@ loop (`jismpc.sim.ideal`), and the one fall test both apply."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,6 +21,9 @@ class Measurement:
     the total ground force on each sole ("left", "right"), both averaged over the DART sub-steps of
     the control period that just ended; in the ideal loop zmp is the one the commanded motion needs
     and the split between the feet is not measured (NaN). push_active tells whether the push acted.
+    zmp_outside_soles is the ZMP's distance outside the soles on the ground (0 inside): in DART the
+    largest over the sub-steps, each sub-step's contact ZMP against the soles where DART detected its
+    contacts (before that step moved them; a sole sliding 0.7 rad/s moves its corners 0.2 mm a period).
     """
 
     t: float
@@ -31,6 +35,7 @@ class Measurement:
     com: np.ndarray
     push_active: bool
     foot_forces: dict[str, np.ndarray]
+    zmp_outside_soles: float
 
 
 def fall_detected(base_z: float, base_z0: float, torso_up_z: float, height_ratio: float, tilt_deg: float) -> bool:
@@ -63,3 +68,56 @@ def wrench_of_force(p: np.ndarray, f: np.ndarray) -> np.ndarray:
     """(f, p x f): a point force as a wrench about the origin (np.cross's arithmetic, without its overhead)."""
     (px, py, pz), (fx, fy, fz) = p.tolist(), f.tolist()
     return np.array([fx, fy, fz, py * fz - pz * fy, pz * fx - px * fz, px * fy - py * fx])
+
+
+def sole_corners(position: np.ndarray, rotation: np.ndarray, length: float, width: float) -> np.ndarray:
+    """The ground projections (4 x 2) of the corners of a sole frame's length x width rectangle."""
+    half = rotation[:2, :2] * (np.array([length, width]) / 2)
+    return position[:2] + np.array([(1, 1), (1, -1), (-1, -1), (-1, 1)], dtype=np.float64) @ half.T
+
+
+def zmp_outside(zmp: np.ndarray, corners: list[np.ndarray]) -> float:
+    """Distance (m) of ``zmp`` outside the convex hull of the soles' ``corners`` (0 inside, and 0 with a
+    NaN ZMP or no sole)."""
+    if not corners or not np.all(np.isfinite(zmp)):
+        return 0.0
+    return distance_outside_hull(zmp, np.concatenate(corners))
+
+
+def distance_outside_hull(p: np.ndarray, pts: np.ndarray) -> float:
+    """Distance from ``p`` to the convex hull of 2-D points ``pts`` (0 inside), in plain float
+    arithmetic (a handful of points per step: NumPy's per-call overhead dominated)."""
+    px, py = (float(c) for c in p)
+    hull = _convex_hull(pts)
+    inside, best = len(hull) >= 3, math.inf
+    for (ax, ay), (bx, by) in zip(hull, hull[1:] + hull[:1]):
+        ex, ey = bx - ax, by - ay
+        if ex * (py - ay) - ey * (px - ax) < 0:
+            inside = False
+        length2 = ex * ex + ey * ey
+        s = min(max(((px - ax) * ex + (py - ay) * ey) / length2, 0.0), 1.0) if length2 > 0 else 0.0
+        dx, dy = px - (ax + s * ex), py - (ay + s * ey)
+        best = min(best, math.sqrt(dx * dx + dy * dy))
+    return 0.0 if inside else best
+
+
+def _convex_hull(pts: np.ndarray) -> list[tuple[float, float]]:
+    """Counter-clockwise convex hull (monotone chain) of 2-D points, as (x, y) tuples."""
+    points = sorted(set(map(tuple, pts.round(12).tolist())))
+    if len(points) < 3:
+        return points
+
+    def half(points):
+        out = []
+        for p in points:
+            while (
+                len(out) >= 2
+                and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]))
+                <= 0
+            ):
+                out.pop()
+            out.append(p)
+        return out
+
+    lower, upper = half(points), half(points[::-1])
+    return lower[:-1] + upper[:-1]
