@@ -468,3 +468,8 @@ def test_g1_walks_a_small_turn_in_dart():
     assert [f[2] for f in s["footsteps_planned"]] == pytest.approx([0, 0, 0, 0.05, 0.1, 0.1])
     assert s["final_base_pose_error"]["position_m"] < 0.05 and abs(s["final_base_pose_error"]["yaw_rad"]) < 0.12
     assert max(r["landing_error_m"] for r in s["swings"]) < 0.02
+
+
+def test_offset_of_a_sole_from_a_footprint_wraps_the_yaw():
+    off, turn = footsteps.offset((0.0, 0.0, 3.1), (0.03, 0.04, -3.1))
+    assert off == pytest.approx(0.05, abs=1e-15) and turn == pytest.approx(2 * np.pi - 6.2, abs=1e-12)

@@ -14,7 +14,9 @@ from jismpc.plan import footsteps as fsteps
 from jismpc.plan import sources
 from jismpc.plan.footstep_plan import FootstepPlan, GaitParams
 
-START_TOLERANCE = (0.005, 0.01)  # m, rad: how far a plan file's initial soles may be from the robot's
+# m, rad: how far a plan file's initial soles may be from the robot's standing ones (the file has them to 4 decimals;
+# a controller's reset allows more, jismpc.control.controller.START_TOLERANCE, for a robot that stopped walking)
+START_TOLERANCE = (0.005, 0.01)
 
 
 def make_plan(robot: Robot, gait: GaitParams, footsteps=None, q: np.ndarray | None = None) -> FootstepPlan:
@@ -94,7 +96,8 @@ def check_footsteps(config) -> None:
 def _check_start(robot: Robot, src, soles: dict) -> None:
     for i, f in enumerate(src.prints[:2]):
         x, y, yaw = soles[f.side]
-        if max(abs(f.x - x), abs(f.y - y)) > START_TOLERANCE[0] or abs(f.yaw - yaw) > START_TOLERANCE[1]:
+        off, turn = fsteps.offset((x, y, yaw), (f.x, f.y, f.yaw))
+        if off > START_TOLERANCE[0] or turn > START_TOLERANCE[1]:
             raise ConfigError(
                 f"{src.path}: footsteps[{i}]: {robot.name}'s {f.side} sole stands at ({x:.4f}, {y:.4f}, "
                 f"{yaw:.3f}), the file has ({f.x:.4f}, {f.y:.4f}, {f.yaw:.3f}); the first two entries are "

@@ -19,6 +19,7 @@ import numpy as np
 
 from jismpc import checks
 from jismpc.errors import ConfigError
+from jismpc.plan import footsteps as fsteps
 from jismpc.plan.footstep_plan import FootstepPlan
 
 START_TOLERANCE = (0.03, 0.1)  # m, rad: how far the measured soles may stand from a new plan's initial footprints
@@ -99,8 +100,7 @@ def check_start(robot, plan: FootstepPlan, q: np.ndarray, tolerance=START_TOLERA
     for step in plan.footsteps[:2]:
         pos, rot = soles["lf" if step.foot == "left" else "rf"]
         yaw = float(np.arctan2(rot[1, 0], rot[0, 0]))
-        off = float(np.hypot(*(pos[:2] - step.position[:2])))
-        turn = abs((yaw - step.yaw + np.pi) % (2 * np.pi) - np.pi)
+        off, turn = fsteps.offset((pos[0], pos[1], yaw), (*step.position[:2], step.yaw))
         if off > tolerance[0] or turn > tolerance[1]:
             raise ConfigError(
                 f"plan: the {step.foot} sole stands at ({pos[0]:.3f}, {pos[1]:.3f}, yaw {yaw:.3f}), "

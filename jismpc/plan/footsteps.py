@@ -98,6 +98,12 @@ def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
+def offset(stand, footprint) -> tuple[float, float]:
+    """How far a sole standing at ``stand`` (x, y, yaw) is from ``footprint`` (x, y, yaw): the distance (m) and
+    the yaw (rad, wrapped). A plan's start check (a plan file's, a controller's reset) bounds both."""
+    return math.hypot(stand[0] - footprint[0], stand[1] - footprint[1]), abs(_wrap(stand[2] - footprint[2]))
+
+
 def corners(xy: np.ndarray, yaw: float, half: np.ndarray) -> np.ndarray:
     """The four corners (4, 2) of a sole of half-size ``half`` centered at ``xy``, turned by ``yaw``."""
     signs = np.array([[1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0], [1.0, -1.0]])
