@@ -46,9 +46,12 @@ UNITS = ("mm", "mm", "mm", "m/s^2", "rad/s^2", "m/s^2", "rad/s^2", "mm/s", "rad/
 SCALE = (1e3, 1e3, 1e3, 1.0, 1.0, 1.0, 1.0, 1e3, 1.0)
 
 
-def record(robot: Robot, config: WalkConfig, t_end: float) -> tuple[np.ndarray, np.ndarray, bool, dict]:
+def record(
+    robot: Robot, config: WalkConfig, t_end: float, axes: list | None = None
+) -> tuple[np.ndarray, np.ndarray, bool, dict]:
     """The closed loop of run.walk without its logging: per step the nine measures of COLUMNS, the number of soles
-    on the ground, whether the robot fell, and the iterations' ``timings_ms`` (lists per part)."""
+    on the ground, whether the robot fell, and the iterations' ``timings_ms`` (lists per part). ``axes``, if a
+    list: per step the three gaps as signed (x, y) vectors, six numbers, appended to it."""
     plan = make_plan(robot, config.gait_params())
     ctrl = make_controller(config, robot, plan)
     sim = _make_loop(config, robot, None)
@@ -74,6 +77,8 @@ def record(robot: Robot, config: WalkConfig, t_end: float) -> tuple[np.ndarray, 
                 vel = getattr(lin2, f"{tag}_J")[0] @ v2
                 soles.append(np.array([np.linalg.norm(x) for x in (acc[:3], acc[3:], vel[:3], vel[3:])]))
         err = realized[:6] - out.nu_dot[:6]
+        if axes is not None:
+            axes.append(np.concatenate([z_cmd - out.zmp_pred, z_real - z_cmd, m.zmp - z_real]))
         rows.append(
             [
                 np.linalg.norm(z_cmd - out.zmp_pred),
@@ -95,11 +100,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_walk_arguments(ap, sim="dart")
     ap.add_argument("--t-end", type=float, default=5.0, help="s of walking to record")
+    ap.add_argument("--per-axis", action="store_true", help="also each gap along x and along y, signed")
     args = ap.parse_args()
     gait, mpc = walk_settings(args)
     T = args.step_duration
     config = WalkConfig(robot=args.robot, gait_overrides=gait, simulator=args.sim, mpc_overrides=mpc, kalman=False)
-    rows, contacts, fell, timings = record(Robot(args.robot), config, args.t_end)
+    axes = []
+    rows, contacts, fell, timings = record(Robot(args.robot), config, args.t_end, axes)
+    axes = np.array(axes)
     t = np.arange(len(rows)) * 0.01
     print(
         f"{args.robot} {args.speed} m/s x {T} s ({args.sim}), overrides {mpc}: {'FELL' if fell else 'standing'} "
@@ -117,6 +125,14 @@ def main() -> None:
             x = x[np.isfinite(x)]
             if x.size:
                 print(f"    {name:26s} {np.median(x):8.3g} / {np.percentile(x, 90):8.3g} {unit}")
+        if args.per_axis:
+            print("    signed median / p90 of |.| (mm):")
+            for j, name in enumerate(COLUMNS[:3]):
+                for a, axis in enumerate("xy"):
+                    x = 1e3 * axes[mask, 2 * j + a]
+                    x = x[np.isfinite(x)]
+                    if x.size:
+                        print(f"      {name} {axis}   {np.median(x):+8.1f} / {np.percentile(np.abs(x), 90):8.1f}")
 
 
 if __name__ == "__main__":
