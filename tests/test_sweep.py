@@ -155,3 +155,48 @@ def test_a_gait_that_raised_is_a_fall_and_the_worst_swing_is_the_worst():
     worst = worst_swing(swings)
     assert worst["apex_error_m"] == pytest.approx(0.01) and worst["height_at_land_m"] == 0.002
     assert worst["touchdown_delay_s"] == 0.01 and worst["without_touchdown"] == 1 and worst["swings"] == 2
+
+
+def _region(controller: str, walked: set) -> dict:
+    """A crafted 2 x 1 x 1 region: the gaits at V 0.1 and 0.2 (T 1.0, fraction 0.7), those in ``walked`` walked."""
+    gaits = []
+    for v in (0.1, 0.2):
+        ok = v in walked
+        gaits.append(
+            dict(
+                label=f"v{v:g}-T1-ss0.7",
+                speed=v,
+                step_duration=1.0,
+                fraction=0.7,
+                status="walked" if ok else "fell",
+                walked=ok,
+                fell=not ok,
+                fell_at_step=None if ok else 3,
+                steps_completed=8 if ok else 2,
+                steps_planned=8,
+                qp_failures=0,
+            )
+        )
+    grid = dict(speeds=[0.1, 0.2], step_durations=[1.0], single_support_fractions=[0.7], max_stride=0.4, steps=8)
+    return dict(
+        robot="g1", controller=controller, simulator="dart", grid=grid, gaits=gaits, walked=len(walked), gaits_run=2
+    )
+
+
+def test_regions_side_by_side(tmp_path):
+    """bench/regions.py: per sweep the gaits walked, per fraction, the gaits one controller walks and the other
+    does not, and one figure with a row per sweep (jismpc.app.sweep.plot_regions)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("regions", Path(__file__).parents[1] / "bench" / "regions.py")
+    regions = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(regions)
+    jis, is_ = _region("jis", {0.1, 0.2}), _region("is", {0.1})
+    lines = regions.table([jis, is_])
+    assert lines[2] == "| g1 | jis | 2 of 2 | 2 of 2 |" and lines[3] == "| g1 | is | 1 of 2 | 1 of 2 |"
+    assert regions.only_in(jis, is_) == ["v0.2-T1-ss0.7"] and regions.only_in(is_, jis) == []
+    from jismpc.app.sweep import plot_regions
+
+    png = plot_regions([jis, is_], tmp_path / "regions.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

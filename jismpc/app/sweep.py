@@ -256,6 +256,11 @@ COLORS = {"walked": "#4caf50", "fell": "#e53935", "not walked": "#fb8c00", "skip
 
 def plot_region(region: dict, path: Path) -> Path:
     """One panel per single-support fraction: speed (x) by step duration (y), one colored cell per gait."""
+    return plot_regions([region], path)
+
+
+def plot_regions(regions: list[dict], path: Path) -> Path:
+    """:func:`plot_region` of each region (a robot and controller each, the same fractions), one row each."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -263,39 +268,49 @@ def plot_region(region: dict, path: Path) -> Path:
     from matplotlib.colors import ListedColormap
     from matplotlib.patches import Patch
 
-    grid = region["grid"]
+    grid = regions[0]["grid"]
     speeds, durations, fractions = grid["speeds"], grid["step_durations"], grid["single_support_fractions"]
     cmap = ListedColormap([COLORS[s] for s in STATUSES])
     fig, axes = plt.subplots(
-        1,
+        len(regions),
         len(fractions),
-        figsize=(1.2 + 0.75 * len(speeds) * len(fractions), 1.6 + 0.55 * len(durations)),
+        figsize=(1.2 + 0.75 * len(speeds) * len(fractions), 0.6 + len(regions) * (1.0 + 0.55 * len(durations))),
         dpi=110,
         squeeze=False,
     )
-    by_key = {(r["fraction"], r["step_duration"], r["speed"]): r for r in region["gaits"]}
-    for ax, f in zip(axes[0], fractions):
-        cells = [[STATUSES.index(by_key[(f, T, v)]["status"]) for v in speeds] for T in durations]
-        ax.imshow(cells, cmap=cmap, vmin=-0.5, vmax=len(STATUSES) - 0.5, origin="lower", aspect="auto")
-        for i, T in enumerate(durations):
-            for j, v in enumerate(speeds):
-                ax.text(j, i, _cell_text(by_key[(f, T, v)]), ha="center", va="center", fontsize=7)
-        ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds], fontsize=8)
-        ax.set_yticks(range(len(durations)), [f"{T:g}" for T in durations], fontsize=8)
-        ax.set_xlabel("speed (m/s)")
-        ax.set_title(f"single support {f:g} T", fontsize=9)
-    axes[0][0].set_ylabel("step duration T (s)")
-    sim = " (ideal loop)" if region["simulator"] == "ideal" else ""
-    fig.suptitle(
-        f"{region['robot']}, {region['controller']}{sim}: {region['walked']} of {region['gaits_run']} "
-        f"gaits walked (stride <= {grid['max_stride']:g} m, {grid['steps']}-step plans)",
-        fontsize=9,
-    )
+    for row, region in zip(axes, regions):
+        by_key = {(r["fraction"], r["step_duration"], r["speed"]): r for r in region["gaits"]}
+        for ax, f in zip(row, fractions):
+            cells = [[STATUSES.index(by_key[(f, T, v)]["status"]) for v in speeds] for T in durations]
+            ax.imshow(cells, cmap=cmap, vmin=-0.5, vmax=len(STATUSES) - 0.5, origin="lower", aspect="auto")
+            for i, T in enumerate(durations):
+                for j, v in enumerate(speeds):
+                    ax.text(j, i, _cell_text(by_key[(f, T, v)]), ha="center", va="center", fontsize=7)
+            ax.set_xticks(range(len(speeds)), [f"{v:g}" for v in speeds], fontsize=8)
+            ax.set_yticks(range(len(durations)), [f"{T:g}" for T in durations], fontsize=8)
+            ax.set_xlabel("speed (m/s)", fontsize=8)
+            ax.set_title(f"{_region_title(region)}, single support {f:g} T", fontsize=9)
+        label = "step duration T (s)"
+        if len(regions) > 1:
+            label = f"{_region_title(region)}: {region['walked']} of {region['gaits_run']}\n{label}"
+        row[0].set_ylabel(label, fontsize=8)
+    if len(regions) == 1:
+        g = regions[0]["grid"]
+        fig.suptitle(
+            f"{_region_title(regions[0])}: {regions[0]['walked']} of {regions[0]['gaits_run']} gaits walked "
+            f"(stride <= {g['max_stride']:g} m, {g['steps']}-step plans)",
+            fontsize=9,
+        )
     fig.legend(handles=[Patch(color=COLORS[s], label=s) for s in STATUSES], loc="lower center", ncol=4, fontsize=8)
-    fig.tight_layout(rect=(0, 0.08, 1, 0.95))
+    fig.tight_layout(rect=(0, 0.08 / len(regions), 1, 1 - 0.05 / len(regions)))
     fig.savefig(path)
     plt.close(fig)
     return path
+
+
+def _region_title(region: dict) -> str:
+    sim = " (ideal loop)" if region["simulator"] == "ideal" else ""
+    return f"{region['robot']}, {region['controller']}{sim}"
 
 
 def _cell_text(record: dict) -> str:
