@@ -112,6 +112,7 @@ class LIPMPC:
         y = -scipy.linalg.solve_triangular(D.T, Phi_U, lower=False)
         lo, hi = plan.zmp_box(times)
         z_tail = plan.zmp_reference(times[-1] + delta * np.arange(self.H - C + 1))
+        z_ref = plan.zmp_reference(times)
         return LIPHorizon(
             times,
             tau,
@@ -121,9 +122,9 @@ class LIPMPC:
             y,
             lo,
             hi,
-            plan.zmp_reference(times),
+            z_ref,
             self.feas.tail_weights @ z_tail,
-            plan.zmp_box_turned(times),
+            plan.zmp_box_turned(times, z_ref),
         )
 
     def region(self, s0: np.ndarray, hz: LIPHorizon) -> tuple[np.ndarray, FeasibilityRegion]:

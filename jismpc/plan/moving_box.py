@@ -104,11 +104,14 @@ class MovingBox:
         half = self.zmp_box_size(times) / 2.0
         return center - half, center + half
 
-    def zmp_box_turned(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def zmp_box_turned(
+        self, times: np.ndarray, center: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The moving box in its own frame, turned with the feet (paper IV-A in the feet's frames): its yaw
         ``psi`` (N,) and the bounds ``lo``, ``hi`` (N, 2) of ``R(psi)^T x_z``, the preset's ``box_size`` about
-        :meth:`zmp_reference` turned by psi. At psi = 0 they are :meth:`zmp_box`'s, bit for bit."""
-        center = self.zmp_reference(times)
+        :meth:`zmp_reference` turned by psi. At psi = 0 they are :meth:`zmp_box`'s, bit for bit. ``center``:
+        :meth:`zmp_reference` at ``times`` when the caller has it already."""
+        center = self.zmp_reference(times) if center is None else center
         psi = np.interp(self._times(times), self._knot_t, self._knot_y)
         c, s = np.cos(psi), np.sin(psi)
         local = np.stack([c * center[:, 0] + s * center[:, 1], c * center[:, 1] - s * center[:, 0]], axis=1)
