@@ -242,3 +242,20 @@ def test_result_files_are_strict_json(tmp_path):
     write_json(tmp_path / "x.json", obj)
     loaded = json.loads((tmp_path / "x.json").read_text(), parse_constant=refuse)
     assert loaded == dict(a=None, b=[None, 1.5, 3], c=dict(d=None, e=[0.5]), f="x", g=None, h=True)
+
+
+@pytest.mark.slow  # two walks of more than 20 s
+def test_foot_damping_walks_g1_at_0_4_m_s():
+    """G1's 0.4 m/s x 0.8 s gait in DART (docs/walking-region.md, section 10): without foot damping the stance sole
+    rocks between its side edges and G1 falls in its second full step; with the ankles turning it flat
+    (MPCParams.foot_damping) it walks, upright, to its last footprints."""
+    gait = dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=5)
+    plain = walk(WalkConfig(gait_overrides=gait)).summary
+    assert plain["fell"] and plain["steps_completed"] <= 3
+    result = walk(WalkConfig(gait_overrides=gait, mpc_overrides={"foot_damping": (100.0, 20.0)}))
+    s, log = result.summary, result.log
+    assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 5
+    assert s["max_zmp_violation_m"] <= 1e-4
+    assert max(np.abs(log["base_roll"]).max(), np.abs(log["base_pitch"]).max()) < 0.3
+    goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
+    assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05

@@ -26,6 +26,7 @@ from jismpc.control.controller import ControllerStatus, Restart
 from jismpc.control.deadline import Deadline
 from jismpc.control.feasibility import CentroidalFeasibility
 from jismpc.control.feasibility import kernels as kernels_of
+from jismpc.control.foot_damping import ankle_accelerations, ankle_columns
 from jismpc.control.heel_off import long_strides
 from jismpc.control.layout import QPLayout
 from jismpc.control.lifted import LiftedQP
@@ -134,6 +135,10 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
         self._down: dict[str, bool] = {foot: False for foot in FEET}  # the anchored sole was down
         self._landed: dict[str, bool] = {"lf": False, "rf": False}  # the sole touched in its current contact
+        if p.foot_damping is not None:  # the ankle joints of each sole (jismpc.control.foot_damping)
+            self._ankles = {
+                tag: ankle_columns(self.robot, sole) for tag, sole in (("lf", "left_sole"), ("rf", "right_sole"))
+            }
         self.iterations = 0
         self._plan_changed()  # heel-off's strides
         self.pivot_nodes = 0  # (17) rows held at a toe edge so far (heel_off)
@@ -407,9 +412,16 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             n_act = self._active(L.A, L.lo, L.hi, L.blocks, x)
             sparse_qp = self.sparse_qp() if keep_qp else None
         qp = self.condensed_qp() if (keep_qp or not sol.ok) else None
+        nu_dot = w[0].copy()
+        if p.foot_damping is not None:  # a landed sole on its edge: the ankle turns it back flat
+            for tag in ("lf", "rf"):
+                if self._landed[tag]:
+                    ankle = self._ankles[tag]
+                    R, J = getattr(lin, f"{tag}_rot")[0], getattr(lin, f"{tag}_J")[0]
+                    nu_dot[ankle] += ankle_accelerations(p.foot_damping, R, J, v, ankle)
         return MPCOutput(
-            joint_acc=w[0, 6:].copy(),
-            nu_dot=w[0].copy(),
+            joint_acc=nu_dot[6:].copy(),
+            nu_dot=nu_dot,
             status=sol.status if sol.ok else f"fallback:{sol.status}",
             ok=sol.ok,
             iterations=sol.iterations,

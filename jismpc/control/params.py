@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from jismpc import checks
+from jismpc.control.foot_damping import check_gains
 from jismpc.control.heel_off import HeelOff
 from jismpc.control.qp import QP, OSQPSettings, SparseQP
 from jismpc.control.solvers import SOLVERS, check_name
@@ -70,6 +71,9 @@ class MPCParams:
     # heel-off for long strides (jismpc.control.heel_off; a HeelOff or a dict of its fields): the rear sole turns
     # about its toe edge. None: flat soles, the paper's (17). Condensed formulation only
     heel_off: HeelOff | None = None
+    # stance-foot damping (jismpc.control.foot_damping): (kp 1/s^2, kd 1/s) with which the ankles turn a landed sole
+    # that rolled onto an edge back flat, added to the joint accelerations after the QP. None: off (the paper's)
+    foot_damping: tuple | None = None
     # an adapter of jismpc.control.solvers: "osqp", "daqp", "proxqp", "piqp". OSQP ("auto": on the lifted form) is the
     # one that walks every gait tested; DAQP and ProxQP are faster on the condensed QP, which G1's short-step
     # falls with in DART (docs/solvers.md)
@@ -141,6 +145,7 @@ class MPCParams:
         if not (np.isfinite(self.deadline_ms) and self.deadline_ms >= 0):
             raise ConfigError(f"deadline_ms: expected a time >= 0 ms (0: none), got {self.deadline_ms!r}")
         object.__setattr__(self, "heel_off", HeelOff.of(self.heel_off))
+        object.__setattr__(self, "foot_damping", check_gains(self.foot_damping))
         if self.formulation == "auto":
             sparse = (
                 self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper" and not self.blocking
