@@ -43,11 +43,9 @@ def ankle_columns(robot, sole: str) -> np.ndarray:
 
 
 def tilt(R: np.ndarray) -> np.ndarray:
-    """The world rotation vector (3,) from a flat sole at R's own yaw to ``R``."""
-    yaw = np.arctan2(R[1, 0], R[0, 0])
-    c, s = np.cos(yaw), np.sin(yaw)
-    flat = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    return pin.log3(R @ flat.T)
+    """The world rotation vector (3,) from a flat sole at R's own yaw to ``R`` (the orientation error of
+    jismpc.control.contacts._sole_pose, at the sole's own yaw)."""
+    return pin.log3(R @ pin.rpy.rpyToMatrix(0.0, 0.0, np.arctan2(R[1, 0], R[0, 0])).T)
 
 
 def ankle_accelerations(gains, R: np.ndarray, J: np.ndarray, v: np.ndarray, columns: np.ndarray) -> np.ndarray:

@@ -106,6 +106,8 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             "l": np.tile(np.asarray(p.w_l, dtype=float), (p.C, 1)),
             "f": np.full((p.C, 2), float(p.w_f)),
         }
+        if p.foot_damping is not None:  # the ankle joints of each sole (jismpc.control.foot_damping)
+            self._ankles = {tag: ankle_columns(robot, s) for tag, s in (("lf", "left_sole"), ("rf", "right_sole"))}
         self._layout()
         self._blocking()
         self._lifted: LiftedQP | None = None
@@ -135,10 +137,6 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         self._anchors: dict[str, np.ndarray | None] = {foot: None for foot in FEET}
         self._down: dict[str, bool] = {foot: False for foot in FEET}  # the anchored sole was down
         self._landed: dict[str, bool] = {"lf": False, "rf": False}  # the sole touched in its current contact
-        if p.foot_damping is not None:  # the ankle joints of each sole (jismpc.control.foot_damping)
-            self._ankles = {
-                tag: ankle_columns(self.robot, sole) for tag, sole in (("lf", "left_sole"), ("rf", "right_sole"))
-            }
         self.iterations = 0
         self._plan_changed()  # heel-off's strides
         self.pivot_nodes = 0  # (17) rows held at a toe edge so far (heel_off)

@@ -28,9 +28,8 @@ class PlanTargets:
             contact[foot] = _held(self.plan.contacts(foot, nodes))
         z_ref = self.plan.zmp_reference(times)
         lo, hi = self.plan.zmp_box(times)  # world-aligned, shrunk inside a turned sole: the region (18)'s
-        box = self.plan.zmp_box_turned(
-            times[: p.C], z_ref[: p.C]
-        )  # (10)'s box, turned with the feet: yaw, lo, hi at k..k+C-1
+        # (10)'s box, turned with the feet: yaw, lo, hi at k..k+C-1
+        box = self.plan.zmp_box_turned(times[: p.C], z_ref[: p.C])
         if p.heel_off is not None:  # heel-off plans along x: the turned box is the world-aligned one, slid
             slide_boxes(
                 self._strides, p.heel_off, times, lo, hi, z_ref, self.plan.box_size[0], self.robot.sole_length / 2
