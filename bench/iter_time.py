@@ -1,17 +1,17 @@
 """Milliseconds per JIS-MPC iteration, with a breakdown and ratios (docs/design.md, the benchmark's contract).
 
 Replays N control steps of the standard gait through the controller (C++ core) and, on the
-very same states, through its NumPy twin (same formulation, NumPy kernels); times every step
-and its parts (linearize = Pinocchio along the auxiliary trajectory, assemble = the core
-kernels: ``lifted_dynamics`` for the sparse QP, the condensing kernels for the condensed one,
-solve = OSQP, other = the rest of ``step()``); on a sample of the states records the QP OSQP
-solved and the paper's condensed QP of the same iteration (built outside the timing) and solves
-them with OSQP (both forms) and the dense backends (condensed form) against an exact,
-KKT-certified solution; and runs a short closed loop in DART for the real-time factor.
+very same states, through its NumPy twin (same QP, NumPy kernels); times every step and its parts
+(linearize = Pinocchio along the auxiliary trajectory, assemble = the core's condensing kernels,
+solve = the QP solver on the paper's condensed QP, other = the rest of ``step()``); on a sample of
+the states records the condensed QP the loop solved and solves it with every solver compared
+(OSQP and the other adapters of ``jismpc.control.solvers``) against an exact, KKT-certified
+solution; and runs a short closed loop in DART for the real-time factor. The loop's solver is the
+robot preset's (``MPCParams.qp_solver``) unless ``--qp-solver`` names one.
 
     python bench/iter_time.py [--robot g1|talos] [--iterations N] [--json FILE]
-                              [--qp-solver osqp|proxqp|daqp|all] [--source kinematic|dart]
-                              [--samples K] [--walk-seconds S] [--formulation sparse|condensed]
+                              [--qp-solver osqp|proxqp|daqp|piqp|all] [--source kinematic|dart]
+                              [--samples K] [--walk-seconds S]
                               [--baseline KEY=VALUE ...] [--walks all|none|ROBOT:GAIT[:push],...]
                               [--walk-steps N] [--quiet]
 
@@ -19,10 +19,9 @@ Then it walks the standard, short-step and long-step gaits of both robots and a 
 ``jismpc walk`` runs them (``bench/gait_walks.py``: ~10 min; ``--walks none`` skips them), and prints per walk
 the step time (median / p95 / max), its parts, deadline misses and the real-time factor.
 
-``--baseline KEY=VALUE`` (repeatable; OSQPSettings or MPCParams fields, e.g. ``eps_abs=1e-5``
-or ``zmp_height=varying``) steps a
-second controller with those settings on the very same states, interleaved with the first, and
-walks it in DART too: a before/after comparison within one run, as ratios that a shared machine's
+``--baseline KEY=VALUE`` (repeatable; MPCParams fields, e.g. ``qp_solver=daqp`` or
+``zmp_height=varying``) steps a second controller with those settings on the very same states,
+interleaved with the first, and walks it in DART too: a before/after comparison within one run, as ratios that a shared machine's
 load changes hit alike.
 
 States come from a kinematic rollout (the controller's accelerations integrated every 10 ms,
@@ -58,9 +57,10 @@ import numpy as np
 import jismpc.app.run as run
 from jismpc import reference
 from jismpc.control.mpc import MPCParams
-from jismpc.control.qp import QP, OSQPSettings, OSQPSolver, SparseOSQPSolver, SparseQP, solve_active_set
+from jismpc.control.qp import QP, solve_active_set
 from jismpc.control.solvers import SOLVERS as ADAPTERS
-from jismpc.control.solvers import available, make_solver
+from jismpc.control.solvers import QPSolver, available, make_solver
+from jismpc.control.solvers.osqp import OSQPSettings
 from jismpc.errors import ConfigError
 from jismpc.model.robot import ROBOTS, Robot
 from jismpc.plan.footstep_plan import GAITS
@@ -79,13 +79,12 @@ class BenchConfig:
 
     robot: str = "g1"
     iterations: int = 300
-    qp_solver: str = "all"
+    qp_solver: str = "all"  # the loop's solver and the side-by-side's; "all": the preset's, every installed one
     source: str = "kinematic"
     samples: int = 20
     walk_seconds: float = 2.7  # simulated time of the closed loop timed for the real-time factor
     progress: bool = True
-    formulation: str = "sparse"  # the QP OSQP solves in the loop: "sparse" (lifted) or "condensed"
-    baseline: tuple[tuple[str, object], ...] = ()  # OSQPSettings/MPCParams overrides of an A/B controller; () = none
+    baseline: tuple[tuple[str, object], ...] = ()  # MPCParams overrides of an A/B controller; () = none
     walks: str = "all"  # closed-loop walks in DART, per gait and robot (bench/gait_walks.py): all, none, or a list
     walk_steps: int | None = None  # their steps (None: each gait preset's)
 
@@ -102,35 +101,31 @@ class BenchConfig:
             raise ConfigError(f"--samples: expected an integer >= 1, got {self.samples!r}")
         if not (math.isfinite(self.walk_seconds) and self.walk_seconds >= 0.1):
             raise ConfigError(f"--walk-seconds: expected at least 0.1 s, got {self.walk_seconds!r}")
-        if self.formulation not in ("sparse", "condensed"):
-            raise ConfigError(f"--formulation: unknown {self.formulation!r}; valid: ['sparse', 'condensed']")
         if self.baseline:
             self.baseline_overrides()  # ConfigError naming a bad field or value
         parse_walks(self.walks)  # ConfigError naming a bad walk
         if self.walk_steps is not None and not (isinstance(self.walk_steps, int) and self.walk_steps >= 1):
             raise ConfigError(f"--walk-steps: expected an integer >= 1, got {self.walk_steps!r}")
 
+    def loop_overrides(self) -> dict:
+        """The MPCParams overrides of the timed controller: its solver when ``--qp-solver`` names one."""
+        return {} if self.qp_solver == "all" else {"qp_solver": self.qp_solver}
+
     def baseline_overrides(self) -> dict | None:
-        """The A/B controller's MPCParams overrides (OSQPSettings fields into its ``osqp``), None without."""
+        """The A/B controller's MPCParams overrides (on top of :meth:`loop_overrides`), None without."""
         if not self.baseline:
             return None
-        osqp_fields = {f.name for f in dataclasses.fields(OSQPSettings)}
-        mpc_fields = {f.name for f in dataclasses.fields(MPCParams)} - {"osqp", "heel_off", "w_l"}
-        osqp, mpc = {}, {}
+        fields = {f.name for f in dataclasses.fields(MPCParams)} - {"heel_off", "w_l"}
+        mpc = {}
         for key, value in self.baseline:
-            if key not in osqp_fields | mpc_fields:
-                raise ConfigError(
-                    f"--baseline: unknown field {key!r}; valid: OSQPSettings {sorted(osqp_fields)}, "
-                    f"MPCParams {sorted(mpc_fields)}"
-                )
-            (osqp if key in osqp_fields else mpc)[key] = value
+            if key not in fields:
+                raise ConfigError(f"--baseline: unknown field {key!r}; valid: MPCParams {sorted(fields)}")
+            mpc[key] = value
         try:
-            if osqp:
-                mpc["osqp"] = dataclasses.replace(OSQPSettings(), **osqp)
-            MPCParams(**mpc)  # the values checked
+            MPCParams(**{**self.loop_overrides(), **mpc})  # the values checked
         except (TypeError, ValueError) as exc:
             raise ConfigError(f"--baseline: {exc}") from None
-        return mpc
+        return {**self.loop_overrides(), **mpc}
 
     def solvers(self) -> tuple[str, ...]:
         """The QP solvers of the side-by-side; a named dense backend must be installed."""
@@ -175,17 +170,17 @@ class Sample:
     nu_dot: np.ndarray
     solve_ms: float
     ok: bool
-    sparse_qp: SparseQP | None = None  # the lifted QP OSQP solved in the loop (formulation "sparse")
 
 
 @dataclass
 class Record:
     """Per-iteration timings (ms) of the core controller and of its NumPy twin, and sampled QPs."""
 
+    solver: str = ""  # the QP solver of the loop (MPCParams.qp_solver)
     parts: dict[str, list[float]] = field(default_factory=lambda: {p: [] for p in PARTS})
     total: list[float] = field(default_factory=list)
     numpy_assemble: list[float] = field(default_factory=list)
-    osqp_iterations: list[int] = field(default_factory=list)
+    iterations: list[int] = field(default_factory=list)  # the solver's, per step
     failures: int = 0
     samples: list[Sample] = field(default_factory=list)
     baseline: Record | None = None  # the A/B controller's timings on the same states (--baseline)
@@ -211,24 +206,22 @@ def walk_overrides(robot: Robot, seconds: float) -> dict:
     return {"steps": 0, "initial_double_support": rest, "final_double_support": rest}
 
 
-def controllers(robot: Robot, steps: int, formulation: str = "sparse", baseline: dict | None = None):
-    """The controller ``walk`` would build for the standard gait (with ``formulation``), its NumPy twin,
-    and (with ``baseline`` MPCParams overrides) the A/B controller, else None."""
+def controllers(robot: Robot, steps: int, mpc: dict | None = None, baseline: dict | None = None):
+    """The controller ``walk`` would build for the standard gait (with the MPCParams overrides ``mpc``,
+    e.g. its ``qp_solver``; none: the robot preset's), its NumPy twin, and (with ``baseline`` MPCParams
+    overrides) the A/B controller, else None."""
     plan = run.make_plan(robot, GAITS["standard"].replace(steps=steps))
 
-    def make(kernels=None, **mpc):
+    def make(kernels=None, **overrides):
         return run.make_controller(
-            run.WalkConfig(
-                robot=robot.name,
-                gait_overrides={"steps": steps},
-                mpc_overrides={"formulation": formulation, "qp_solver": "osqp", **mpc},
-            ),
+            run.WalkConfig(robot=robot.name, gait_overrides={"steps": steps}, mpc_overrides=overrides),
             robot,
             plan,
             kernels,
         )
 
-    return make(), make(reference), (None if baseline is None else make(**baseline))
+    mpc = mpc or {}
+    return make(**mpc), make(reference, **mpc), (None if baseline is None else make(**baseline))
 
 
 def _copy(x) -> np.ndarray | None:
@@ -284,14 +277,12 @@ def closed_loop(
 # ---------------------------------------------------------------------------- the timed replay
 def timed_step(ctrl, state: State, keep_qp: bool):
     """One controller call; its output and its wall time (ms). With ``keep_qp`` the iteration's
-    QPs are attached to the output afterwards, outside the timing (building the condensed QP is
-    not part of a sparse iteration)."""
+    condensed QP is attached to the output afterwards, outside the timing."""
     t0 = time.perf_counter()
     out = ctrl.step(state.t, state.q, state.v, com_xy=state.com_xy, com_vel_xy=state.com_vel_xy)
     ms = 1e3 * (time.perf_counter() - t0)
     if keep_qp:
         out.qp = ctrl.condensed_qp()
-        out.sparse_qp = ctrl.sparse_qp() if ctrl.params.formulation == "sparse" else None
     return out, ms
 
 
@@ -302,11 +293,14 @@ def replay(
     ``n`` states, timing them.
 
     Without recorded ``states`` the states come from the kinematic rollout of the core
-    controller's own accelerations. Iteration 0 (OSQP setup) is run but not timed. The A/B
+    controller's own accelerations. Iteration 0 (the solver's setup) is run but not timed. The A/B
     controller steps before the core controller on odd iterations, after it on even ones.
     """
     sampled = set(np.linspace(1, n - 1, min(n_samples, n - 1)).round().astype(int).tolist())
-    rec = Record(baseline=None if baseline is None else Record())
+    rec = Record(
+        solver=core.params.qp_solver,
+        baseline=None if baseline is None else Record(solver=baseline.params.qp_solver),
+    )
     state = State(0.0, robot.q0.copy(), np.zeros(robot.nv))
     for i in range(n):
         if states is not None:
@@ -324,7 +318,7 @@ def replay(
                 diff = np.abs(out.nu_dot - b_out.nu_dot).max() / (1.0 + np.abs(b_out.nu_dot).max())
                 rec.baseline_nu_dot_diff = max(rec.baseline_nu_dot_diff, float(diff))
         if i in sampled:
-            rec.samples.append(Sample(out.qp, out.nu_dot.copy(), out.timings_ms["solve"], out.ok, out.sparse_qp))
+            rec.samples.append(Sample(out.qp, out.nu_dot.copy(), out.timings_ms["solve"], out.ok))
         if states is None:
             q, v = robot.integrate(state.q, state.v, out.nu_dot, DT)
             state = State((i + 1) * DT, q, v)
@@ -339,7 +333,7 @@ def _record(rec: Record, out, total: float, twin_out) -> None:
     rec.parts["other"].append(total - sum(ms[p] for p in PARTS[:3]))
     rec.total.append(total)
     rec.numpy_assemble.append(twin_out.timings_ms["assemble"])
-    rec.osqp_iterations.append(out.iterations)  # 0: OSQP did not run (the warm working set was certified)
+    rec.iterations.append(out.iterations)
     rec.failures += not out.ok
 
 
@@ -372,47 +366,27 @@ def exact_solution(qp: QP, guess: np.ndarray, tol: float = 1e-8) -> tuple[np.nda
 
 
 # ---------------------------------------------------------------------------- QP side-by-side
-def osqp_solver(samples: list[Sample], settings) -> OSQPSolver:
-    """OSQP on the union of the recorded constraint patterns, set up on the first sample (untimed)."""
+def osqp_solver(samples: list[Sample], settings: OSQPSettings) -> QPSolver:
+    """OSQP's adapter on the union of the recorded constraint patterns, set up on the first sample (untimed)."""
     mask = np.any([s.qp.A != 0 for s in samples], axis=0)
-    solver = OSQPSolver(samples[0].qp.n, mask, settings)
-    solver.solve(samples[0].qp)
+    solver = make_solver("osqp", settings, A_mask=mask)
+    solver.solve_qp(samples[0].qp)
     return solver
 
 
-class SparseSide:
-    """OSQP on the recorded lifted QPs, with ``OSQPSolver.solve``'s interface: ``solve(sample)``."""
-
-    def __init__(self, samples: list[Sample], settings):
-        first = samples[0].sparse_qp
-        self.solver = SparseOSQPSolver(first.P, first.A, settings)
-        self.solver.solve_qp(first)
-
-    def solve(self, s: Sample, x0=None, y0=None):
-        return self.solver.solve_qp(s.sparse_qp, x0, y0)
-
-    def cold(self, s: Sample):
-        return self.solve(s, np.zeros(self.solver.n), np.zeros(self.solver.m))
-
-
-def solver_for(name: str, samples: list[Sample], settings):
-    """A solver with ``OSQPSolver.solve``'s interface, set up and warmed on the first sample."""
-    if name == "osqp sparse":
-        return SparseSide(samples, settings)
+def solver_for(name: str, samples: list[Sample], settings: OSQPSettings) -> QPSolver:
+    """The adapter ``name`` (OSQP with ``settings``), set up and warmed on the first sample."""
     if name == "osqp":
         return osqp_solver(samples, settings)
-    qp = samples[0].qp
     solver = make_solver(name)
-    solver.solve_qp(qp)
+    solver.solve_qp(samples[0].qp)
     return solver
 
 
-def cold_solve(solver, qp: QP, sample: Sample | None = None):
+def cold_solve(solver: QPSolver, qp: QP):
     """A solve without warm start (OSQP, which otherwise starts from its last solution, from zeros)."""
-    if isinstance(solver, SparseSide):
-        return solver.cold(sample)
-    if isinstance(solver, OSQPSolver):
-        return solver.solve(qp, np.zeros(qp.n), np.zeros(qp.A.shape[0]))
+    if solver.name == "osqp":
+        return solver.solve_qp(qp, np.zeros(qp.n), np.zeros(qp.A.shape[0]))
     return solver.solve_qp(qp)
 
 
@@ -432,24 +406,23 @@ class Trial:
 
 
 def compare_solvers(
-    samples: list[Sample], names: tuple[str, ...], settings, nv: int, progress: Progress
+    samples: list[Sample], names: tuple[str, ...], settings: OSQPSettings, nv: int, progress: Progress, loop: str
 ) -> tuple[dict, int]:
-    """Time and accuracy of the first-step accelerations ``x[:nv]`` of each solver against the exact
-    optimum; OSQP on the lifted form too when the samples have it (same problem, same settings)."""
-    if samples[0].sparse_qp is not None:
-        names = ("osqp sparse", *names)
+    """Time and accuracy of the first-step accelerations ``x[:nv]`` of each solver (OSQP with
+    ``settings``) against the exact optimum, and of the loop's solver ``loop`` as it ran."""
     solvers = {name: solver_for(name, samples, settings) for name in names}
     guess_from = next((n for n in ("daqp", "proxqp") if n in solvers), "osqp")
-    trials: dict[str, list[Trial]] = {"osqp (in loop)": [], **{f"{n} (cold)": [] for n in names}}
+    in_loop = f"{loop} (in loop)"
+    trials: dict[str, list[Trial]] = {in_loop: [], **{f"{n} (cold)": [] for n in names}}
     certified = 0
     for k, s in enumerate(samples):
-        runs = {name: cold_solve(solver, s.qp, s) for name, solver in solvers.items()}
+        runs = {name: cold_solve(solver, s.qp) for name, solver in solvers.items()}
         x_ref, ok = exact_solution(s.qp, runs[guess_from].x)
         certified += ok
         ref = x_ref[:nv]
-        trials["osqp (in loop)"].append(Trial(s.solve_ms, s.nu_dot, s.ok, None, ref))
+        trials[in_loop].append(Trial(s.solve_ms, s.nu_dot, s.ok, None, ref))
         for name, sol in runs.items():
-            x = sol.x[: s.qp.n]  # the lifted form's accelerations come first
+            x = sol.x
             trials[f"{name} (cold)"].append(Trial(sol.solve_ms, x[:nv], sol.ok, float(s.qp.violation(x).max()), ref))
         progress.tick("QP side-by-side", k, len(samples))
     return {label: _solver_stats(t) for label, t in trials.items()}, certified
@@ -468,18 +441,20 @@ def _solver_stats(trials: list[Trial]) -> dict:
     )
 
 
-def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repeats: int = 3) -> dict[str, float]:
-    """Median cost (ms) of one OSQP solve's pieces on the recorded QPs (the form solved in the
-    loop): data update with the numeric refactorization of the KKT matrix, one ADMM iteration,
-    OSQP's solution polishing."""
+def osqp_cost_model(
+    samples: list[Sample], settings: OSQPSettings, iterations: int = 200, repeats: int = 3
+) -> dict[str, float]:
+    """Median cost (ms) of one OSQP solve's pieces on the recorded condensed QPs: data update with
+    the numeric refactorization of the KKT matrix, one ADMM iteration, OSQP's solution polishing."""
     # the same ADMM path in every solver, OSQP's own pieces only
     fixed = dataclasses.replace(settings, adaptive_rho_interval=10**9)
-    make = SparseSide if samples[0].sparse_qp is not None else osqp_solver
-    one = make(samples, dataclasses.replace(fixed, max_iter=1, check_termination=0, polish=False))
-    many = make(samples, dataclasses.replace(fixed, max_iter=iterations + 1, check_termination=0, polish=False))
-    plain = make(samples, dataclasses.replace(fixed, polish=False))
-    polished = make(samples, dataclasses.replace(fixed, polish=True))
-    converged = [cold_solve(polished, s.qp, s) for s in samples]  # from there both polish variants stop at once
+    one = osqp_solver(samples, dataclasses.replace(fixed, max_iter=1, check_termination=0, polishing=False))
+    many = osqp_solver(
+        samples, dataclasses.replace(fixed, max_iter=iterations + 1, check_termination=0, polishing=False)
+    )
+    plain = osqp_solver(samples, dataclasses.replace(fixed, polishing=False))
+    polished = osqp_solver(samples, dataclasses.replace(fixed, polishing=True))
+    converged = [cold_solve(polished, s.qp) for s in samples]  # from there both polish variants stop at once
     t_one = _sweep(one, samples, repeats)
     t_iter = (_sweep(many, samples, repeats) - t_one) / iterations
     t_polish = _paired(polished, plain, samples, converged, repeats)
@@ -494,7 +469,7 @@ def osqp_cost_model(samples: list[Sample], settings, iterations: int = 200, repe
 def _sweep(solver, samples: list[Sample], repeats: int) -> np.ndarray:
     """Best-of-``repeats`` cold solve time (ms) of each sample; each repeat sweeps all samples, so
     that every solve sees new data (OSQP is ~4 ms faster when the data did not change)."""
-    return np.min([[cold_solve(solver, s.qp, s).solve_ms for s in samples] for _ in range(repeats)], axis=0)
+    return np.min([[cold_solve(solver, s.qp).solve_ms for s in samples] for _ in range(repeats)], axis=0)
 
 
 def _paired(a, b, samples: list[Sample], warm: list, repeats: int) -> np.ndarray:
@@ -502,12 +477,7 @@ def _paired(a, b, samples: list[Sample], warm: list, repeats: int) -> np.ndarray
     warm-started alike and run back to back so that a change of load hits both."""
 
     def best_difference(s: Sample, w) -> float:
-        t = np.array(
-            [
-                [x.solve(s if isinstance(x, SparseSide) else s.qp, w.x, w.y).solve_ms for x in (a, b)]
-                for _ in range(repeats)
-            ]
-        )
+        t = np.array([[x.solve_qp(s.qp, w.x, w.y).solve_ms for x in (a, b)] for _ in range(repeats)])
         return float(t[:, 0].min() - t[:, 1].min())
 
     return np.array([best_difference(s, w) for s, w in zip(samples, warm)])
@@ -562,23 +532,6 @@ def qp_size(samples: list[Sample]) -> dict[str, int]:
     )
 
 
-def sparse_qp_size(samples: list[Sample]) -> dict[str, int] | None:
-    """Variables, equality and (bounded) inequality rows and nonzeros of the recorded lifted QPs."""
-    if samples[0].sparse_qp is None:
-        return None
-    qps = [s.sparse_qp for s in samples]
-    eq = [int(np.sum(q.lo == q.hi)) for q in qps]
-    bounded = [int(np.sum((np.isfinite(q.lo) | np.isfinite(q.hi)) & (q.lo < q.hi))) for q in qps]
-    return dict(
-        variables=int(qps[0].A.shape[1]),
-        eq=int(np.median(eq)),
-        ineq=int(np.median(bounded)),
-        rows=int(qps[0].A.shape[0]),
-        nnz_A=int(qps[0].A.nnz),
-        nnz_P=int(qps[0].P.nnz),
-    )
-
-
 def bench(config: BenchConfig) -> dict:
     """Run the whole benchmark and return the JSON document of docs/design.md's benchmark contract."""
     progress = Progress(config.progress)
@@ -588,21 +541,21 @@ def bench(config: BenchConfig) -> dict:
     states, walk_summary = None, None
     if config.source == "dart":
         progress.say(f"closed loop in DART ({steps} footsteps) to record states and the real-time factor")
-        walk_summary, states = closed_loop(config.robot, {"steps": steps}, progress)
+        walk_summary, states = closed_loop(config.robot, {"steps": steps}, progress, config.loop_overrides())
         if len(states) < 3:
             raise ConfigError(f"--source dart: the closed loop ran only {len(states)} steps; need at least 3")
     n = config.iterations if states is None else min(config.iterations, len(states))
-    progress.say(f"replaying {n} iterations ({config.source} states), core and NumPy twin")
-    core, twin, ab = controllers(robot, steps, config.formulation, config.baseline_overrides())
+    core, twin, ab = controllers(robot, steps, config.loop_overrides(), config.baseline_overrides())
+    progress.say(f"replaying {n} iterations ({config.source} states), core and NumPy twin, {core.params.qp_solver}")
     rec = replay(core, twin, robot, n, states, config.samples, progress, ab)
     progress.say(f"QP side-by-side on {len(rec.samples)} recorded QPs: {', '.join(names)}")
-    settings = core.params.osqp
-    solvers, certified = compare_solvers(rec.samples, names, settings, robot.nv, progress)
+    settings = OSQPSettings()  # the OSQP adapter's own
+    solvers, certified = compare_solvers(rec.samples, names, settings, robot.nv, progress, rec.solver)
     cost = osqp_cost_model(rec.samples, settings)
     if walk_summary is None:
         overrides = walk_overrides(robot, config.walk_seconds)
         progress.say(f"closed loop in DART ({overrides}) for the real-time factor")
-        walk_summary, _ = closed_loop(config.robot, overrides, progress)
+        walk_summary, _ = closed_loop(config.robot, overrides, progress, config.loop_overrides())
     ab_walk = None
     if config.baseline:
         progress.say(f"closed loop in DART, A/B controller ({dict(config.baseline)})")
@@ -633,10 +586,10 @@ def report(
         b = rec.baseline
         extra["baseline"] = dict(
             overrides=dict(config.baseline),
+            loop_solver=b.solver,
             iter_ms=stats(b.total),
             parts_ms={p: stats(v) for p, v in b.parts.items()},
-            osqp_iterations=stats(b.osqp_iterations),
-            osqp_runs=int(np.count_nonzero(b.osqp_iterations)),
+            solver_iterations=stats(b.iterations),
             qp_failures=b.failures,
             nu_dot_max_diff=rec.baseline_nu_dot_diff,
             real_time_factor=float(ab_walk["real_time_factor"]) if ab_walk else None,
@@ -646,7 +599,7 @@ def report(
         **extra,
         robot=config.robot,
         source=config.source,
-        formulation=config.formulation,
+        loop_solver=rec.solver,
         iterations=n,
         timed_iterations=len(rec.total),
         iter_ms=stats(rec.total),
@@ -654,11 +607,9 @@ def report(
         parts_ms={p: stats(v) for p, v in rec.parts.items()},
         numpy_assemble_ms=stats(rec.numpy_assemble),
         assemble_speedup_vs_numpy=float(np.median(rec.numpy_assemble) / core),
-        osqp_iterations=stats(rec.osqp_iterations),
-        osqp_runs=int(np.count_nonzero(rec.osqp_iterations)),
+        solver_iterations=stats(rec.iterations),
         qp_failures=rec.failures,
         qp=qp_size(rec.samples),
-        qp_sparse=sparse_qp_size(rec.samples),
         qp_solvers=solvers,
         qp_samples=len(rec.samples),
         reference_certified=certified,
@@ -681,26 +632,22 @@ def table(doc: dict) -> str:
     q = doc["qp"]
     lines = [
         f"JIS-MPC iteration time: {doc['robot']}, {doc['timed_iterations']} timed iterations "
-        f"({doc['source']} states), {doc['formulation']} QP solved by OSQP; condensed QP {q['variables']} "
-        f"variables, {q['eq']} eq ({q['eq_min']}-{q['eq_max']}) + {q['ineq']} ineq rows"
+        f"({doc['source']} states), condensed QP solved by {doc['loop_solver']}: {q['variables']} "
+        f"variables, {q['eq']} eq ({q['eq_min']}-{q['eq_max']}) + {q['ineq']} ineq rows",
+        f"{'part [ms]':<22s}{'median':>9s}{'p95':>9s}{'max':>9s}",
     ]
-    if (z := doc.get("qp_sparse")) is not None:
-        lines.append(
-            f"lifted QP {z['variables']} variables, {z['eq']} eq + {z['ineq']} ineq rows, "
-            f"nnz(A) {z['nnz_A']}, nnz(P) {z['nnz_P']}"
-        )
-    lines.append(f"{'part [ms]':<22s}{'median':>9s}{'p95':>9s}{'max':>9s}")
     rows = [*doc["parts_ms"].items(), ("total", doc["iter_ms"]), ("assemble (NumPy twin)", doc["numpy_assemble_ms"])]
     lines += [f"{name:<22s}{s['median']:9.2f}{s['p95']:9.2f}{s['max']:9.2f}" for name, s in rows]
-    it = doc["osqp_iterations"]
+    it = doc["solver_iterations"]
     lines.append(
         f"assemble speedup vs NumPy (core kernels vs their twin, same work): "
-        f"{doc['assemble_speedup_vs_numpy']:.2f}x;  OSQP ran on {doc['osqp_runs']}/{doc['timed_iterations']} "
-        f"steps, iterations median {it['median']:.0f}, p95 {it['p95']:.0f}, max {it['max']:.0f};  "
-        f"QP failures {doc['qp_failures']}"
+        f"{doc['assemble_speedup_vs_numpy']:.2f}x;  {doc['loop_solver']} iterations median {it['median']:.0f}, "
+        f"p95 {it['p95']:.0f}, max {it['max']:.0f};  QP failures {doc['qp_failures']}"
     )
     if (b := doc.get("baseline")) is not None:
-        lines.append(f"\nA/B on the same states, interleaved: baseline = {b['overrides']}")
+        lines.append(
+            f"\nA/B on the same states, interleaved: baseline = {b['overrides']} ({b['loop_solver']} in its loop)"
+        )
         lines.append(
             f"{'part [ms]':<22s}{'baseline median':>16s}{'p95':>9s}{'max':>9s}{'this/baseline':>15s}{'p95':>7s}"
         )
@@ -710,9 +657,9 @@ def table(doc: dict) -> str:
             ratio = mine[name]["median"] / s["median"] if s["median"] > 0 else float("nan")
             ratio95 = mine[name]["p95"] / s["p95"] if s["p95"] > 0 else float("nan")
             lines.append(f"{name:<22s}{s['median']:16.2f}{s['p95']:9.2f}{s['max']:9.2f}{ratio:15.2f}{ratio95:7.2f}")
-        rtf = b["real_time_factor"]
+        rtf, it = b["real_time_factor"], b["solver_iterations"]
         lines.append(
-            f"baseline: OSQP ran on {b['osqp_runs']}/{doc['timed_iterations']} steps, QP failures "
+            f"baseline: {b['loop_solver']} iterations median {it['median']:.0f}, max {it['max']:.0f}, QP failures "
             f"{b['qp_failures']}; largest nu_dot difference {b['nu_dot_max_diff']:.1e} (relative)"
             + (f"; real-time factor {rtf:.3f}" if rtf is not None else "")
         )
@@ -776,7 +723,12 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
     ap.add_argument("--robot", default="g1", help=f"one of {sorted(ROBOTS)}")
     ap.add_argument("--iterations", type=int, default=BenchConfig.iterations, help="control steps to replay")
     ap.add_argument("--json", default=None, help="write the results to this file")
-    ap.add_argument("--qp-solver", default="all", help=f"QP side-by-side: one of {[*SOLVERS, 'all']}")
+    ap.add_argument(
+        "--qp-solver",
+        default="all",
+        help=f"the loop's solver, compared with OSQP on the recorded QPs: one of {[*SOLVERS, 'all']} "
+        "(all: the robot preset's in the loop, every installed one compared)",
+    )
     ap.add_argument("--source", default="kinematic", help="states: kinematic (rollout) or dart (closed loop)")
     ap.add_argument("--samples", type=int, default=BenchConfig.samples, help="recorded QPs for the side-by-side")
     ap.add_argument(
@@ -785,13 +737,12 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
         default=BenchConfig.walk_seconds,
         help="simulated seconds of the DART walk for the real-time factor (kinematic source)",
     )
-    ap.add_argument("--formulation", default="sparse", help="QP OSQP solves in the loop: sparse (lifted) or condensed")
     ap.add_argument(
         "--baseline",
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="OSQPSettings override of an A/B controller timed on the same states (repeatable)",
+        help="MPCParams override of an A/B controller timed on the same states (repeatable)",
     )
     ap.add_argument(
         "--walks",
@@ -802,17 +753,16 @@ def parse(argv: list[str] | None) -> tuple[BenchConfig, str | None]:
     ap.add_argument("--quiet", action="store_true", help="no progress on stderr")
     a = ap.parse_args(argv)
     config = BenchConfig(
-        a.robot,
-        a.iterations,
-        a.qp_solver,
-        a.source,
-        a.samples,
-        a.walk_seconds,
-        not a.quiet,
-        a.formulation,
-        tuple(_override(text) for text in a.baseline),
-        a.walks,
-        a.walk_steps,
+        robot=a.robot,
+        iterations=a.iterations,
+        qp_solver=a.qp_solver,
+        source=a.source,
+        samples=a.samples,
+        walk_seconds=a.walk_seconds,
+        progress=not a.quiet,
+        baseline=tuple(_override(text) for text in a.baseline),
+        walks=a.walks,
+        walk_steps=a.walk_steps,
     )
     return config, a.json
 

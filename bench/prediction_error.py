@@ -11,7 +11,7 @@ the double integrator (8) in task space along the auxiliary trajectory the QP wa
 prints how far w is from that auxiliary trajectory's accelerations. With ``--at-aux`` the sequence integrated
 and predicted is w_bar itself (the shifted previous plan the auxiliary trajectory is integrated from): what
 (8) gets wrong with no optimization in between. The condensed QP is used (DAQP), whose
-prediction this is; the lifted twin predicts the same. See docs/walking-region.md.
+prediction this is. See docs/walking-region.md.
 """
 
 from __future__ import annotations

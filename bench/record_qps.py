@@ -2,10 +2,9 @@
 
     python bench/record_qps.py --robot g1 --gait standard --iterations 300 --out /tmp/qps/g1_standard.npz
 
-The walk is ``jismpc.app.run.walk`` as the user runs it (the robot's and gait's settings, the default
-formulation); the controller is wrapped so that ``--iterations`` consecutive steps after ``--skip``
-keep the condensed QP of the iteration (the QP every adapter solves) and, when the loop solves the
-lifted form (the project's ActiveSetRefinement path), that lifted QP too. The walk stops there.
+The walk is ``jismpc.app.run.walk`` as the user runs it (the robot's and gait's settings, its QP solver
+unless ``--qp-solver`` names one); the controller is wrapped so that ``--iterations`` consecutive steps
+after ``--skip`` keep the condensed QP of the iteration (the QP every adapter solves). The walk stops there.
 """
 
 from __future__ import annotations
@@ -21,10 +20,9 @@ if __name__ == "__main__":
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-import scipy.sparse as sp
 
 import jismpc.app.run as run
-from jismpc.control.qp import QP, SparseQP
+from jismpc.control.qp import QP
 
 
 class _Enough(Exception):
@@ -45,7 +43,7 @@ class _Keeper:
         keep = self._seen > self._skip
         out = self._ctrl.step(t, q, v, com_xy=com_xy, com_vel_xy=com_vel_xy, keep_qp=keep_qp or keep)
         if keep:
-            self._qps.append((out.qp, out.sparse_qp))
+            self._qps.append(out.qp)
         return out
 
     def __getattr__(self, name):
@@ -70,10 +68,12 @@ def keeping(qps: list, limit: int, skip: int, params: list | None = None):
         run.make_controller = original
 
 
-def record(robot: str, gait: str, iterations: int, skip: int = 0, mpc: dict | None = None) -> tuple[list, tuple]:
-    """``(condensed QP, lifted QP or None)`` of ``iterations`` consecutive steps after ``skip`` (fewer if
-    the plan ends or the robot falls first), and the horizon's sampling ``(C, delta)`` they were built with."""
-    qps: list = []
+def record(
+    robot: str, gait: str, iterations: int, skip: int = 0, mpc: dict | None = None
+) -> tuple[list[QP], tuple[int, float]]:
+    """The condensed QPs of ``iterations`` consecutive steps after ``skip`` (fewer if the plan ends or the
+    robot falls first), and the horizon's sampling ``(C, delta)`` they were built with."""
+    qps: list[QP] = []
     params: list = []
     config = run.WalkConfig(robot=robot, gait=gait, diagnose_failure=False, mpc_overrides=mpc or {})
     with keeping(qps, iterations, skip, params):
@@ -84,63 +84,31 @@ def record(robot: str, gait: str, iterations: int, skip: int = 0, mpc: dict | No
     return qps, (params[0].C, params[0].delta)
 
 
-def save(path: Path, qps: list, sampling: tuple[int, float]) -> None:
-    """The QPs stacked into one .npz (``QP.save``'s fields with a leading iteration axis; the lifted QPs
-    as their fixed P and A pattern plus the values of each iteration, prefixed ``s_``)."""
+def save(path: Path, qps: list[QP], sampling: tuple[int, float]) -> None:
+    """The QPs stacked into one .npz (``QP.save``'s fields with a leading iteration axis)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    dense = [d for d, _ in qps]
-    first = dense[0]
-    arrays = dict(
-        H=np.stack([q.H for q in dense]),
-        g=np.stack([q.g for q in dense]),
-        A=np.stack([q.A for q in dense]),
-        lo=np.stack([q.lo for q in dense]),
-        hi=np.stack([q.hi for q in dense]),
+    first = qps[0]
+    np.savez_compressed(
+        path,
+        H=np.stack([q.H for q in qps]),
+        g=np.stack([q.g for q in qps]),
+        A=np.stack([q.A for q in qps]),
+        lo=np.stack([q.lo for q in qps]),
+        hi=np.stack([q.hi for q in qps]),
         row_names=np.array(first.row_names),
         blocks=np.array(first.blocks, dtype=int).reshape(-1, 2),
         C=np.array(sampling[0]),
         delta=np.array(sampling[1]),
     )
-    lifted = [s for _, s in qps]
-    if lifted[0] is not None:
-        P, A = lifted[0].P.tocsc(), lifted[0].A.tocsc()
-        arrays.update(
-            s_P_data=P.data,
-            s_P_indices=P.indices,
-            s_P_indptr=P.indptr,
-            s_A_indices=A.indices,
-            s_A_indptr=A.indptr,
-            s_shape=np.array(A.shape),
-            s_Ax=np.stack([s.A.tocsc().data for s in lifted]),
-            s_q=np.stack([s.q for s in lifted]),
-            s_lo=np.stack([s.lo for s in lifted]),
-            s_hi=np.stack([s.hi for s in lifted]),
-        )
-    np.savez_compressed(path, **arrays)
 
 
-def load(path: str | Path) -> tuple[list[QP], list[SparseQP] | None]:
-    """The condensed QPs of a recording, and its lifted QPs (None when the loop solved the condensed form)."""
+def load(path: str | Path) -> list[QP]:
+    """The condensed QPs of a recording (the lifted QPs of an older recording, ``s_*``, are ignored)."""
     with np.load(path) as f:
-        z = {k: f[k] for k in f.files}  # each access of an NpzFile decompresses the array again
+        z = {k: f[k] for k in ("H", "g", "A", "lo", "hi", "row_names", "blocks")}  # each access decompresses
     names = tuple(str(s) for s in z["row_names"])
     blocks = tuple(tuple(int(v) for v in b) for b in z["blocks"])
-    dense = [QP(z["H"][k], z["g"][k], z["A"][k], z["lo"][k], z["hi"][k], names, blocks) for k in range(len(z["g"]))]
-    if "s_q" not in z:
-        return dense, None
-    m, n = (int(v) for v in z["s_shape"])
-    P = sp.csc_matrix((z["s_P_data"], z["s_P_indices"], z["s_P_indptr"]), shape=(n, n))
-    lifted = [
-        SparseQP(
-            P,
-            z["s_q"][k],
-            sp.csc_matrix((z["s_Ax"][k], z["s_A_indices"], z["s_A_indptr"]), shape=(m, n)),
-            z["s_lo"][k],
-            z["s_hi"][k],
-        )
-        for k in range(len(z["s_q"]))
-    ]
-    return dense, lifted
+    return [QP(z["H"][k], z["g"][k], z["A"][k], z["lo"][k], z["hi"][k], names, blocks) for k in range(len(z["g"]))]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -154,11 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     qps, sampling = record(a.robot, a.gait, a.iterations, a.skip, {"qp_solver": a.qp_solver} if a.qp_solver else None)
     save(Path(a.out), qps, sampling)
-    lifted = "with" if qps[0][1] is not None else "without"
-    print(
-        f"{a.robot} {a.gait}: {len(qps)} QPs (n={qps[0][0].n}, m={qps[0][0].A.shape[0]}, {lifted} the lifted form) "
-        f"-> {a.out}"
-    )
+    print(f"{a.robot} {a.gait}: {len(qps)} QPs (n={qps[0].n}, m={qps[0].A.shape[0]}) -> {a.out}")
     return 0
 
 

@@ -4,8 +4,7 @@
     python bench/solvers.py /tmp/qps/*.npz [--json FILE] [--solvers osqp,daqp,...]
 
 Each recording (``robot_gait.npz``, see record_qps.py) is replayed in order through every adapter of
-``jismpc.control.solvers`` on the condensed QP, and through OSQP on the lifted form (``qp.SparseOSQPSolver``,
-its answer polished) when the recording has the lifted QPs. Each solver is warm/hot-started
+``jismpc.control.solvers`` on its condensed QPs. Each solver is warm/hot-started
 from its own previous answer: the primal shifted by one control step (as ``JISMPC._auxiliary`` shifts
 it), the multipliers as they were. The solvers take turns on each QP (the order rotating), so that the
 load of a shared machine hits them alike. Per solver: median/p95/max solve time (update + solve),
@@ -21,7 +20,6 @@ import argparse
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 if __name__ == "__main__":
@@ -30,19 +28,15 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import numpy as np
-import scipy.sparse as sp
 from iter_time import exact_solution, machine, stats
 from record_qps import load
 
 from jismpc.control.mpc import MPCParams
-from jismpc.control.qp import OSQPSettings, SparseOSQPSolver
 from jismpc.control.solvers import available, make_solver
-
-LIFTED = "osqp (lifted)"
 
 
 def kkt(H, g, A, lo, hi, x, y) -> dict[str, float]:
-    """Primal violation, stationarity and complementarity of ``(x, y)`` (absolute; ``H`` dense or sparse, full)."""
+    """Primal violation, stationarity and complementarity of ``(x, y)`` (absolute; ``H`` full)."""
     Ax = A @ x
     prim = np.maximum(0.0, np.maximum(lo - Ax, Ax - hi))
     slack = np.abs(np.where(y > 0, hi - Ax, np.where(y < 0, Ax - lo, 0.0)))
@@ -66,21 +60,6 @@ class Shift:
         return np.concatenate([shifted.reshape(-1), x[n:]])
 
 
-class Lifted:
-    """The lifted form's solver (OSQP, its answer polished) on the recorded lifted QPs."""
-
-    def __init__(self, first):
-        self.solver = SparseOSQPSolver(first.P, first.A, OSQPSettings())
-        P = first.P
-        self.P_full = (P + sp.triu(P, 1).T).tocsr()
-
-    def solve(self, sqp, x0, y0):
-        t0 = time.perf_counter()
-        sol = self.solver.solve_qp(sqp, x0, y0)
-        sol.solve_ms = 1e3 * (time.perf_counter() - t0)
-        return sol
-
-
 def sampling(path: Path) -> tuple[int, float]:
     """The horizon's (C, delta) a recording was made with (bench/record_qps.py stores them)."""
     with np.load(path) as z:
@@ -91,45 +70,35 @@ def sampling(path: Path) -> tuple[int, float]:
 
 def replay(path: Path, names: list[str]) -> dict:
     """One recording through every solver; per-solver statistics."""
-    dense, lifted = load(path)
+    qps = load(path)
     C, delta = sampling(path)
-    n = dense[0].n
+    n = qps[0].n
     nv = n // C
     shift = Shift(C, delta, MPCParams.control_dt)
     solvers = {name: make_solver(name) for name in names}
-    if lifted is not None:
-        solvers[LIFTED] = Lifted(lifted[0])
     rows = {name: [] for name in solvers}
     prev = {name: None for name in solvers}
     certified = 0
     order = list(solvers)
-    for k, qp in enumerate(dense):
+    for k, qp in enumerate(qps):
         results = {}
         for name in order[k % len(order) :] + order[: k % len(order)]:
             p = prev[name]
             x0, y0 = (None, None) if p is None else (shift(p.x, n), p.y)
-            if name == LIFTED:
-                sol = solvers[name].solve(lifted[k], x0, y0)
-            else:
-                sol = solvers[name].solve_qp(qp, x0, y0)
+            sol = solvers[name].solve_qp(qp, x0, y0)
             prev[name] = sol if sol.ok else None
             results[name] = sol
         guess = next((results[g].x for g in ("daqp", "proxqp", "osqp") if g in results and results[g].ok), None)
         x_ref, ok = exact_solution(qp, guess if guess is not None else np.zeros(n))
         certified += ok
         for name, sol in results.items():
-            if name == LIFTED:
-                s = lifted[k]
-                res = kkt(solvers[name].P_full, s.q, s.A, s.lo, s.hi, sol.x, sol.y)
-                res["primal"] = max(res["primal"], float(qp.violation(sol.x[:n]).max()))
-            else:
-                res = kkt(qp.H, qp.g, qp.A, qp.lo, qp.hi, sol.x, sol.y)
+            res = kkt(qp.H, qp.g, qp.A, qp.lo, qp.hi, sol.x, sol.y)
             err = float(np.abs(sol.x[:nv] - x_ref[:nv]).max()) if sol.ok else np.nan
             rows[name].append(dict(ms=sol.solve_ms, it=sol.iterations, ok=sol.ok, err=err, **res))
     return dict(
-        qps=len(dense),
+        qps=len(qps),
         n=n,
-        m=int(dense[0].A.shape[0]),
+        m=int(qps[0].A.shape[0]),
         nv=nv,
         certified=certified,
         solvers={name: summarize(r) for name, r in rows.items()},

@@ -58,25 +58,6 @@ int jismpc_condense(int C, int m, int nv, const double *K, const double *J, cons
                     double *P, double *p);
 int jismpc_accumulate_lsq(int C, int m, int nv, const double *K, const double *J, const double *d,
                           const double *e0, const double *W, double *H, double *g);
-int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J, const double *d,
-                           const double *rd0, const unsigned char *mask, int nnz, double *values,
-                           double *b);
-int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const double *J,
-                       const double *d, const double *rd0, const double *p0,
-                       const unsigned char *mask, int nnz, const double *w,
-                       const double *W_pos, const double *W_vel, const double *target_pos,
-                       const double *target_vel, double *values, double *b_vel,
-                       double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
-typedef struct jismpc_lifted_fill_args {
-  int C, m, m_pos, nv;
-  double delta;
-  const double *J, *d, *rd0, *p0;
-  const unsigned char *mask;
-  int nnz;
-  const double *w, *W_pos, *W_vel, *target_pos, *target_vel;
-  double *values, *b_vel, *b_pos, *q_pos, *q_vel, *V, *P;
-} jismpc_lifted_fill_args;
-int jismpc_lifted_fill_packed(const jismpc_lifted_fill_args *args);
 """
 
 LIBRARY = Path(__file__).with_name("libjismpc_core.dylib" if sys.platform == "darwin" else "libjismpc_core.so")
@@ -382,7 +363,3 @@ def _is_culprit(status: int, name: str, value: object) -> bool:
     if status == lib.JISMPC_ERR_STRUCTURE:
         return name in ("K", "M") and bool(np.triu(value, 1).any())
     return False
-
-
-# the lifted QP's kernels (after the helpers they use): re-exported, so that ``kernels('core')`` has them all
-from jismpc._core_lifted import LIFTED_FILL_OUT, LiftedFill, lifted_dynamics, lifted_fill  # noqa: E402, F401

@@ -115,10 +115,7 @@ def test_defect_is_zero_for_a_task_the_double_integrator_predicts_exactly():
     np.testing.assert_allclose(anchoring.defect(Psi, J, np.zeros((C, 2)), w, free, np.array(exact)), 0.0, atol=1e-12)
 
 
-def test_anchored_needs_the_condensed_qp():
-    with pytest.raises(ConfigError, match="condensed"):
-        MPCParams(prediction="anchored", formulation="sparse")
-    assert MPCParams(prediction="anchored").formulation == "condensed"
+def test_an_unknown_prediction_is_a_clear_error():
     with pytest.raises(ConfigError, match="prediction"):
         MPCParams(prediction="exact")
 

@@ -101,16 +101,21 @@ def test_numbers_are_consistent(smoke):
     b = smoke["breakdown_ms"]
     assert b["linearize"] + b["assemble"] + b["solve"] <= smoke["iter_ms"]["max"]
     robot = Robot("g1")
-    C = make_controller(WalkConfig(), robot, make_plan(robot, GAITS["standard"])).params.C
+    params = make_controller(WalkConfig(), robot, make_plan(robot, GAITS["standard"])).params
+    assert smoke["loop_solver"] == params.qp_solver  # no --qp-solver: the robot preset's solver in the loop
     q = smoke["qp"]
-    assert q["variables"] == C * robot.nv
+    assert q["variables"] == params.C * robot.nv
     assert q["eq"] + q["ineq"] <= q["rows"]
-    assert smoke["timed_iterations"] == 4  # iteration 0 (OSQP setup) is not timed
+    assert smoke["timed_iterations"] == 4  # iteration 0 (the solver's setup) is not timed
+    it = smoke["solver_iterations"]
+    assert 0 <= it["median"] <= it["p95"] <= it["max"]
     cl = smoke["closed_loop"]
     assert smoke["real_time_factor"] == pytest.approx(cl["sim_time_s"] / cl["wall_time_s"], rel=1e-9)
     assert cl["sim_time_s"] == pytest.approx(0.2, abs=0.011) or cl["fell"]
-    for name in ("osqp (in loop)", "osqp (cold)", *(f"{b} (cold)" for b in available() if b != "osqp")):
-        assert _positive(smoke["qp_solvers"][name]["solve_ms"]["median"]), name
+    loop = f"{smoke['loop_solver']} (in loop)"
+    assert set(smoke["qp_solvers"]) == {loop, *(f"{b} (cold)" for b in available())}
+    for name, s in smoke["qp_solvers"].items():
+        assert _positive(s["solve_ms"]["median"]) and s["failures"] == 0, name
 
 
 def test_the_walks_are_the_users_walks(smoke):
@@ -210,9 +215,9 @@ def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
         "--walks",
         "none",
         "--qp-solver",
-        "osqp",
+        "daqp",
         "--baseline",
-        "eps_abs=1e-7",
+        "qp_solver=proxqp",
         "--json",
         str(out),
         "--quiet",
@@ -222,9 +227,11 @@ def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
     assert "A/B on the same states" in proc.stdout
     doc = json.loads(out.read_text())
     b = doc["baseline"]
-    assert b["overrides"] == {"eps_abs": 1e-7}
+    assert b["overrides"] == {"qp_solver": "proxqp"}
+    assert doc["loop_solver"] == "daqp" and b["loop_solver"] == "proxqp"  # --qp-solver, then the override
+    assert "condensed QP solved by daqp" in proc.stdout
     assert _positive(b["iter_ms"]["median"]) and _positive(b["real_time_factor"])
-    assert b["osqp_runs"] == doc["timed_iterations"]  # OSQP runs at every step
+    assert b["qp_failures"] == doc["qp_failures"] == 0
     assert b["nu_dot_max_diff"] < 1e-6  # the same exact optimum either way
 
 
@@ -256,6 +263,7 @@ def test_baseline_takes_controller_options_too(tmp_path):
 
 
 def test_bad_baseline_override_is_exit_2(tmp_path):
-    for bad in ("no_such_field=1", "warm_rounds=0", "missing-equals", "zmp_height=exact"):
+    # eps_abs: an OSQP setting, not an MPCParams field (the solvers' settings are their adapters')
+    for bad in ("no_such_field=1", "eps_abs=1e-7", "missing-equals", "zmp_height=exact", "qp_solver=cplex"):
         proc = run_bench("--baseline", bad, "--quiet", tmp_path=tmp_path)
         assert proc.returncode == 2 and proc.stderr.startswith("error: --baseline"), (bad, proc.stderr)

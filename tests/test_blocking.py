@@ -129,8 +129,5 @@ def test_bad_groups_are_rejected_with_the_rule(groups):
         MPCParams(blocking=groups)
 
 
-def test_blocking_needs_the_condensed_qp():
-    assert MPCParams(blocking=(5, 5)).formulation == "condensed"
-    with pytest.raises(ConfigError, match="blocking groups the condensed QP"):
-        MPCParams(blocking=(5, 5), formulation="sparse")
+def test_blocking_takes_any_sequence_of_group_sizes():
     assert MPCParams(blocking=np.array([5, 5])).blocking == (5, 5)

@@ -62,9 +62,9 @@ def test_header_declarations_match_the_cdef():
     header = HEADER.read_text()
     declared = c_declarations(header)
     assert declared == c_declarations(_core.CDEF)
-    assert len(declared) == 17  # the working-set KKT solver (5 functions) went with jismpc.control.solvers
-    typedefs = c_typedefs(header)
-    assert typedefs == c_typedefs(_core.CDEF) and "jismpc_lifted_fill_args" in typedefs  # same struct layout
+    # 14: the working-set KKT solver (5 functions) went with jismpc.control.solvers, the lifted QP's 3 with it
+    assert len(declared) == 14
+    assert c_typedefs(header) == c_typedefs(_core.CDEF)  # same struct layouts
     assert c_constants(header) == c_constants(_core.CDEF) and len(c_constants(header)) == 8
     for name in declared:
         getattr(_core.lib, name)  # resolves in the loaded library

@@ -46,9 +46,7 @@ def test_settings_are_validated():
     with pytest.raises(ConfigError, match=r"unknown field\(s\) \['pitch'\]; valid: \['theta'"):
         HeelOff.of({"pitch": 0.5})
     assert HeelOff.of({"theta": 0.4}) == HeelOff(theta=0.4)
-    assert MPCParams(heel_off={"theta": 0.4}).formulation == "condensed"  # "auto" picks the QP with pivot rows
-    with pytest.raises(ConfigError, match="condensed QP only"):
-        MPCParams(heel_off=CFG, formulation="sparse", qp_solver="osqp")
+    assert MPCParams(heel_off={"theta": 0.4}).heel_off == HeelOff(theta=0.4)
 
 
 def test_long_strides(plan):

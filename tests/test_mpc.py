@@ -19,12 +19,12 @@ def robot():
     return Robot("g1")
 
 
-@pytest.fixture(scope="module", params=["condensed", "sparse"])
+@pytest.fixture(scope="module", params=["daqp", "osqp"])
 def rollout(robot, request):
     """Open-loop kinematic rollout of the standard gait (2 steps), re-planning every 10 ms, with
-    the paper's condensed QP and with its lifted (sparse) twin."""
+    the default solver and with OSQP (ADMM: exact only where it polishes)."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))
-    mpc = JISMPC(robot, plan, MPCParams(formulation=request.param, qp_solver="osqp"))
+    mpc = JISMPC(robot, plan, MPCParams(qp_solver=request.param))
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     record = dict(t=[], q=[], v=[], out=[])
     for k in range(int(round(plan.duration / DT))):
@@ -83,22 +83,25 @@ def test_solutions_satisfy_the_qp_constraints(rollout):
 
 
 def test_applied_accelerations_match_an_exact_solve(robot, rollout):
-    """OSQP's first-step nu_dot against the exact optimum (an active-set solve of the same QP).
+    """The first-step nu_dot against the exact optimum (an active-set solve of the same QP).
 
-    Tolerances: 1e-6 relative when OSQP's polishing succeeded (most solves), 5e-2 otherwise.
+    Tolerances: 1e-6 relative for DAQP (an active-set solver: exact) and for OSQP where its polishing succeeded (most
+    solves), 5e-2 for OSQP otherwise (ADMM's eps-accuracy).
     """
     nv = robot.nv
+    admm = rollout["mpc"].params.qp_solver == "osqp"
     recorded = [o for o in rollout["out"] if o.qp is not None]
-    polished = 0
+    exact_ones = 0
     for out in recorded:
         x = out.w.reshape(-1)
         exact = solve_active_set(out.qp, x)
         assert out.qp.violation(exact).max() < 1e-7 * (1 + np.abs(out.qp.A @ exact).max())
         err = np.linalg.norm(x[:nv] - exact[:nv]) / (1e-3 + np.linalg.norm(exact[:nv]))
-        assert err < (1e-6 if out.polished else 5e-2), (out.polished, err)
+        sharp = out.polished or not admm
+        assert err < (1e-6 if sharp else 5e-2), (out.polished, err)
         assert out.qp.objective(exact) <= out.qp.objective(x) + 1e-9 * (1 + abs(out.qp.objective(x)))
-        polished += out.polished
-    assert polished >= 0.7 * len(recorded)
+        exact_ones += sharp
+    assert exact_ones >= 0.7 * len(recorded)
 
 
 def test_qp_has_every_term_of_the_paper(robot, rollout):
@@ -220,7 +223,7 @@ def twin_qps(robot):
     from jismpc import _core, reference
 
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))
-    params = MPCParams.for_robot(robot, formulation="condensed", qp_solver="osqp")
+    params = MPCParams.for_robot(robot, qp_solver="osqp")
     mpcs = [JISMPC(robot, plan, params, kernels=k) for k in (_core, reference)]
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     pairs = []

@@ -24,7 +24,7 @@ from jismpc.plan.footstep_plan import GAITS
 def setup():
     robot = Robot("g1")
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))
-    base = MPCParams(qp_solver="osqp")  # the solver of both formulations
+    base = MPCParams()
     C = base.C
     # at rest from q0 with a zero previous solution, the auxiliary trajectory is q0 at every node
     lin = robot.linearize(np.repeat(robot.q0[None], C, axis=0), np.zeros((C, robot.nv)))
@@ -85,14 +85,13 @@ def test_zmp_tracking_replaces_feasibility_tracking(setup):
     np.testing.assert_allclose(qp_zmp.H - without_f, base.w_f * P_z.T @ P_z, atol=1e-8)
 
 
-@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
-def test_contact_press_lowers_the_height_target_of_17(setup, formulation):
+def test_contact_press_lowers_the_height_target_of_17(setup):
     """(17) holds ``v + lambda e = 0`` with the height error measured to ``contact_press`` below the
     ground: only the height rows of the feet in contact move, by ``-contact_gain * contact_press``."""
     robot, plan, base, _, _, _, _, _, _, qp = setup
     press = 1e-3
-    q0, _ = qp(dataclasses.replace(base, contact_press=0.0, formulation=formulation))
-    q1, _ = qp(dataclasses.replace(base, contact_press=press, formulation=formulation))
+    q0, _ = qp(dataclasses.replace(base, contact_press=0.0))
+    q1, _ = qp(dataclasses.replace(base, contact_press=press))
     for foot in ("left", "right"):
         a, b = q0.blocks[q0.row_names.index(f"contact_{foot}")]
         on = np.isfinite(q0.lo[a:b]).reshape(base.C, 6)
@@ -105,8 +104,7 @@ def test_contact_press_lowers_the_height_target_of_17(setup, formulation):
     np.testing.assert_allclose(q1.H, q0.H, atol=1e-9)
 
 
-@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
-def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
+def test_landing_speed_presses_a_hovering_sole_deeper(setup):
     """A landing sole (planned in contact, not yet down) ``h`` above the ground is pressed to
     ``landing_speed / gain - h`` below it, so (17) brings it down at ``landing_speed``; on the ground, or
     up again after it was down, only ``contact_press`` acts."""
@@ -116,11 +114,7 @@ def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
     lifted[2] += h  # both soles 1 mm up, planned in contact
 
     def height_rhs(params, q):
-        qp = (
-            JISMPC(robot, plan, dataclasses.replace(params, formulation=formulation))
-            .step(0.0, q, np.zeros(robot.nv), keep_qp=True)
-            .qp
-        )
+        qp = JISMPC(robot, plan, params).step(0.0, q, np.zeros(robot.nv), keep_qp=True).qp
         a, b = qp.blocks[qp.row_names.index("contact_left")]
         return qp.lo[a:b].reshape(base.C, 6)[:, 2]
 
@@ -128,11 +122,11 @@ def test_landing_speed_presses_a_hovering_sole_deeper(setup, formulation):
         shift = height_rhs(dataclasses.replace(base, landing_speed=speed), q) - height_rhs(base, q)
         np.testing.assert_allclose(shift, -base.contact_gain * (depth - base.contact_press), atol=1e-9)
     # once down, a sole that rises again (rocking on an edge) is held by contact_press alone
-    mpc = JISMPC(robot, plan, dataclasses.replace(base, landing_speed=speed, formulation=formulation))
+    mpc = JISMPC(robot, plan, dataclasses.replace(base, landing_speed=speed))
     mpc.step(0.0, robot.q0, np.zeros(robot.nv))
     qp = mpc.step(0.01, lifted, np.zeros(robot.nv), keep_qp=True).qp
     a, b = qp.blocks[qp.row_names.index("contact_left")]
-    again = JISMPC(robot, plan, dataclasses.replace(base, formulation=formulation))
+    again = JISMPC(robot, plan, base)
     again.step(0.0, robot.q0, np.zeros(robot.nv))
     ref_qp = again.step(0.01, lifted, np.zeros(robot.nv), keep_qp=True).qp
     np.testing.assert_allclose(qp.lo[a:b], ref_qp.lo[a:b], atol=1e-12)
@@ -171,7 +165,7 @@ def test_anchor_is_where_the_sole_first_is_down(setup):
     the anchor follows it (no pull toward where it was at the planned contact time), then stays at its
     first pose on the ground, through a later 2 mm slide."""
     robot, plan, base, _, _, _, _, _, _, _ = setup
-    mpc = JISMPC(robot, plan, dataclasses.replace(base, formulation="condensed"))
+    mpc = JISMPC(robot, plan, base)
     sole_x0 = robot.sole_placements(robot.q0)["lf"][0][0]
 
     def step(dx, dz, t):

@@ -105,15 +105,13 @@ def test_what_a_library_prints_goes_to_stderr(tmp_path):
 
 def test_bounds_beyond_osqps_infinity_are_clipped_silently(capfd):
     """Issue 29, 5: a lower bound of 1e300 passed invalid_data and made OSQP print on stdout."""
-    from jismpc.control.qp import QP, OSQPSolver, clip_to_infinity
+    from jismpc.control.qp import QP, OSQPSolver
 
     A = np.eye(2)
     qp = QP(np.eye(2), np.zeros(2), A, np.array([1e300, -np.inf]), np.array([np.inf, 1e300]))
     solution = OSQPSolver(2, A != 0).solve(qp)
     assert not solution.ok
     assert capfd.readouterr().out == ""
-    lo, hi = clip_to_infinity(np.array([1e300, -1e300, -np.inf]), np.array([np.inf, -1e299, 1.0]), 1e30)
-    assert lo.tolist() == [1e30, -1e30, -1e30] and hi.tolist() == [1e30, -1e30, 1.0] and np.all(lo <= hi)
 
 
 # --- crafted files -----------------------------------------------------------------------------------

@@ -30,7 +30,7 @@ def robot():
 
 def _controller(robot, **params):
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))
-    return JISMPC(robot, plan, MPCParams(formulation="condensed", qp_solver="daqp", **params))
+    return JISMPC(robot, plan, MPCParams(qp_solver="daqp", **params))
 
 
 @pytest.fixture(scope="module")
@@ -103,6 +103,34 @@ def test_invalid_data_is_a_failed_solve(recorded, name):
     assert not sol.ok and sol.status.startswith("invalid data")
 
 
+def test_a_rejected_osqp_update_is_never_the_previous_problem_solved(recorded, monkeypatch):
+    """OSQP keeps its previous problem when it rejects an in-place update (e.g. a KKT matrix that is not
+    quasi-definite, which no check before it can foresee), and its Python wrapper drops the exit code: the
+    adapter reads it and sets up anew, so the answer is the new QP's."""
+    first, later = recorded[0], recorded[-1]
+    solver = make_solver("osqp")
+    assert solver.solve_qp(first).ok
+    low = solver._solver._solver
+    monkeypatch.setattr(type(low), "update_data_mat", lambda self, **kwargs: 1, raising=True)
+    sol = solver.solve_qp(later)
+    monkeypatch.undo()
+    fresh = make_solver("osqp").solve_qp(later)
+    assert solver.resetups == 1 and sol.ok and fresh.ok
+    assert np.abs(sol.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
+
+
+def test_a_qp_osqp_cannot_factor_is_a_failed_solve_and_the_next_one_solved(recorded):
+    """OSQP raises from its setup when the KKT matrix cannot be factored (a non-convex H): a failed solve with
+    the reason, not an exception; the next valid QP is set up anew and solved."""
+    qp = recorded[0]
+    concave = dataclasses.replace(qp, H=qp.H - 2.0 * np.abs(qp.H).sum(axis=1).max() * np.eye(qp.n))
+    solver = make_solver("osqp")
+    bad = solver.solve_qp(concave)
+    assert not bad.ok and "OSQP setup failed" in bad.status and not np.isfinite(bad.prim_res), bad.status
+    good, fresh = solver.solve_qp(qp), make_solver("osqp").solve_qp(qp)
+    assert good.ok and np.abs(good.x - fresh.x).max() < 1e-6 * (1 + np.abs(fresh.x).max())
+
+
 @pytest.mark.parametrize("name", [n for n in ("osqp", "daqp", "proxqp") if n in ADAPTERS])
 def test_warm_start_takes_fewer_iterations_than_a_cold_start(recorded, name):
     """The previous QP's answer as the start of the next (as the loop does): fewer iterations over the
@@ -167,14 +195,13 @@ def test_update_rejects_another_shape(recorded):
         solver.update(small)
 
 
-@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
-def test_deadline_overrun_returns_the_shifted_plan_counts_it_and_recovers(robot, formulation):
+@pytest.mark.parametrize("qp_solver", ["daqp", "proxqp", "osqp"])
+def test_deadline_overrun_returns_the_shifted_plan_counts_it_and_recovers(robot, qp_solver):
     """A deadline no solve can meet: the step returns the previous plan shifted by one control step
     (checked against this iteration's QP rows) without running the solver, counts a deadline miss and a
     fallback (not a QP failure), and the next step with time to solve is solved again."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=2))
-    qp_solver = "osqp" if formulation == "sparse" else "daqp"
-    mpc = JISMPC(robot, plan, MPCParams(formulation=formulation, qp_solver=qp_solver, deadline_ms=1e-6))
+    mpc = JISMPC(robot, plan, MPCParams(qp_solver=qp_solver, deadline_ms=1e-6))
     q, v = robot.q0.copy(), np.zeros(robot.nv)
     first = mpc.step(0.0, q, v)  # the first step sets the solver up: no deadline
     assert first.ok and mpc.fallbacks == 0

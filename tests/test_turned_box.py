@@ -1,5 +1,5 @@
 """The ZMP box of (10) in the feet's frames: the plan's turned box (FootstepPlan.zmp_box_turned) against hand-computed
-corners, its rows in the condensed QP (jismpc.control.zmp_rows.turned_box_rows) and in the lifted one, and a turning
+corners, its rows in the condensed QP (jismpc.control.zmp_rows.turned_box_rows), and a turning
 walk whose ZMP stays in the turned box."""
 
 from __future__ import annotations
@@ -87,23 +87,22 @@ def robot():
     return Robot("g1")
 
 
-@pytest.mark.parametrize("formulation", ["condensed", "sparse"])
-def test_a_turning_walk_keeps_its_zmp_in_the_turned_box(robot, formulation):
+def test_a_turning_walk_keeps_its_zmp_in_the_turned_box(robot):
     """G1, ideal loop, 0.25 rad a step: at every iteration the solution's ZMP at k is inside the box turned by the
-    plan's yaw there (10 um, OSQP's accuracy), and the box turns (its yaw reaches 0.5 rad); the lifted QP's box rows hold R(psi)^T."""
+    plan's yaw there (10 um), and the box turns (its yaw reaches 0.5 rad)."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=4), (0.05, 0.0, 0.25))
-    params = MPCParams.for_robot(robot, formulation=formulation, qp_solver="osqp")
+    params = MPCParams.for_robot(robot)
     mpc = JISMPC(robot, plan, params)
     q, v, dt = robot.q0.copy(), np.zeros(robot.nv), params.control_dt
     turned = 0.0
     for k in range(int(round(plan.duration / dt))):
-        out = mpc.step(k * dt, q, v, keep_qp=(formulation == "condensed" and k == 250))
+        out = mpc.step(k * dt, q, v)
         assert out.ok, k
         psi, lo, hi = plan.zmp_box_turned(np.array([k * dt]))
         c, s = math.cos(psi[0]), math.sin(psi[0])
         z = out.zmp_pred
         local = np.array([c * z[0] + s * z[1], c * z[1] - s * z[0]])
-        assert np.all(local >= lo[0] - 1e-5) and np.all(local <= hi[0] + 1e-5), (k, local, lo, hi)  # OSQP: 10 um
+        assert np.all(local >= lo[0] - 1e-5) and np.all(local <= hi[0] + 1e-5), (k, local, lo, hi)
         turned = max(turned, abs(psi[0]))
         q, v = robot.integrate(q, v, out.nu_dot, dt)
     assert turned == pytest.approx(0.5, abs=1e-9)
@@ -119,15 +118,6 @@ def test_a_turning_walk_keeps_its_zmp_in_the_turned_box(robot, formulation):
         placed = [pos[:2] + R[:2, :2] @ (a * L / 2, b * W / 2) for a, b in CORNER_SIGNS]
         assert abs(psi) == pytest.approx(0.5)
         np.testing.assert_allclose(placed, by_hand, atol=5e-3, err_msg=step.foot)
-    if formulation == "sparse":
-        L = mpc._lifted
-        a, b = L.blocks["zmp"]
-        A = L.A.tocsr()[a:b]
-        psi = plan.zmp_box_turned(mpc._last[0] + params.delta * np.arange(params.C))[0]
-        for i in range(params.C):
-            block = A[2 * i : 2 * i + 2][:, [L.Z(i, 0), L.Z(i, 1)]].toarray()
-            c, s = math.cos(psi[i]), math.sin(psi[i])
-            np.testing.assert_allclose(block, [[c, s], [-s, c]], atol=1e-15)
 
 
 def test_the_ismpc_lip_keeps_its_zmp_samples_in_the_turned_box(robot):

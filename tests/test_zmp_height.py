@@ -98,13 +98,12 @@ def test_terms_check_their_input(robot):
 
 def test_the_controllers_zmp_at_k_is_the_motion_zmp_of_its_auxiliary_accelerations(robot):
     """(11) at node k evaluated at the auxiliary accelerations: the motion's ZMP with a varying height
-    (1e-9), off by 0.1 mm or more with the paper's constant height. (The lifted form's rows are the
-    condensed ones: tests/test_sparse_qp.py, "varying-height".)"""
+    (1e-9), off by 0.1 mm or more with the paper's constant height."""
     plan = make_plan(robot, GAITS["standard"].replace(steps=1))
     _, w, _ = _rollout(robot, 2)
     errors = {}
     for zmp_height in ("varying", "constant"):
-        mpc = JISMPC(robot, plan, MPCParams(zmp_height=zmp_height, formulation="condensed"))
+        mpc = JISMPC(robot, plan, MPCParams(zmp_height=zmp_height))
         mpc._w = w.copy()  # a previous plan that moves the CoM vertically
         q, v = robot.q0.copy(), 0.2 * np.random.default_rng(3).standard_normal(robot.nv)
         mpc.step(0.0, q, v)

@@ -84,43 +84,6 @@ JISMPC_API int jismpc_accumulate_lsq(int C, int m, int nv, const double *K, cons
                                      const double *d, const double *e0, const double *W, double *H,
                                      double *g);
 
-/* (7), (9) lifted: the velocity rows v^{i+1} - v^i - delta J_i nu'^i = delta d_i (+ rd0 at i = 0) of
- * the non-condensed QP. J is a Jacobian stack (C steps of m x nv), d a per-step stack, rd0 (m) the
- * task velocities at k, mask (m x nv, row-major: entry (r, c) at [c + nv r], values 0 or 1) the
- * structural nonzeros of every J_i. Writes values (nnz = C x the ones in mask): the CSC values of
- * blkdiag(-delta J_0, ..., -delta J_{C-1}) on the mask, columns (i, c) in turn and rows ascending
- * within a column; and b (C m, a per-step stack). A nonzero of J outside the mask: status 5. */
-JISMPC_API int jismpc_lifted_dynamics(int C, int m, int nv, double delta, const double *J,
-                                      const double *d, const double *rd0, const unsigned char *mask,
-                                      int nnz, double *values, double *b);
-
-/* One iteration's arithmetic of the lifted QP, all but a few scalars: jismpc_lifted_dynamics' values
- * and b_vel (same arguments); b_pos (C m_pos, a per-step stack), the position rows' right-hand
- * sides p0 + delta/2 rd0[:m_pos] at the first node and 0 after (9); the tracking terms
- * q_pos = -W_pos * target_pos (C m_pos) and q_vel = -W_vel * target_vel (C m); and the warm start
- * V (C m), P (C m_pos): the task velocities and positions at k+1..k+C that the accelerations w
- * (C x nv, a per-step stack) reach from rd0 and p0 (m_pos, the first m_pos tasks have positions):
- * V^{i+1} = V^i + delta (J_i w_i + d_i), P^{i+1} = P^i + delta/2 (V^i + V^{i+1}). 0 < m_pos <= m. */
-JISMPC_API int jismpc_lifted_fill(int C, int m, int m_pos, int nv, double delta, const double *J,
-                                  const double *d, const double *rd0, const double *p0,
-                                  const unsigned char *mask, int nnz, const double *w,
-                                  const double *W_pos, const double *W_vel, const double *target_pos,
-                                  const double *target_vel, double *values, double *b_vel,
-                                  double *b_pos, double *q_pos, double *q_vel, double *V, double *P);
-
-/* jismpc_lifted_fill with its arguments in a struct (same names, same meaning), for a caller that
- * binds them once and calls at every step: one pointer to pass instead of 23 values. NULL: status 1. */
-typedef struct jismpc_lifted_fill_args {
-  int C, m, m_pos, nv;
-  double delta;
-  const double *J, *d, *rd0, *p0;
-  const unsigned char *mask;
-  int nnz;
-  const double *w, *W_pos, *W_vel, *target_pos, *target_vel;
-  double *values, *b_vel, *b_pos, *q_pos, *q_vel, *V, *P;
-} jismpc_lifted_fill_args;
-JISMPC_API int jismpc_lifted_fill_packed(const jismpc_lifted_fill_args *args);
-
 #ifdef __cplusplus
 }
 #endif

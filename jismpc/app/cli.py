@@ -162,8 +162,7 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument(
         "--qp-solver",
         choices=("daqp", "osqp", "proxqp", "piqp"),
-        help="QP solver of JIS-MPC (default: the robot's gait preset, else osqp; proxqp, piqp: pip install "
-        "jismpc[dense]; docs/solvers.md)",
+        help="QP solver of JIS-MPC (default: daqp; proxqp, piqp: pip install jismpc[dense]; docs/solvers.md)",
     )
     w.add_argument(
         "--push",

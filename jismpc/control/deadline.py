@@ -35,9 +35,7 @@ class Deadline:
         sol = solve()  # OSQP's status "run time limit reached", DAQP's, ProxQP's and PIQP's "time limit"
         return sol, not sol.ok and ("time limit" in sol.status or 1e3 * (time.perf_counter() - t0) >= left)
 
-    def _accept(
-        self, sol: QPSolution, w_shift: np.ndarray, stopped: bool = False, extra: dict | None = None
-    ) -> np.ndarray:
+    def _accept(self, sol: QPSolution, w_shift: np.ndarray, stopped: bool = False) -> np.ndarray:
         """Keep the QP solution, or fall back to the shifted previous plan when the solve failed or was
         stopped by the deadline (not counted as a QP failure), checked against this iteration's QP rows."""
         if sol.ok:
@@ -48,12 +46,8 @@ class Deadline:
         self.fallbacks += 1
         self._w = w_shift
         self._y = None
-        if self._lifted is None and self._last_qp is not None:
+        if self._last_qp is not None:
             self.fallback_violation = float(self._last_qp.violation(w_shift.reshape(-1)).max(initial=0.0))
-        elif self._lifted is not None and extra is not None:
-            L = self._lifted
-            z = L.A @ extra["x0"]
-            self.fallback_violation = float(np.maximum(0.0, np.maximum(L.lo - z, z - L.hi)).max(initial=0.0))
         return self._w
 
     @staticmethod

@@ -29,18 +29,15 @@ from jismpc.control.feasibility import kernels as kernels_of
 from jismpc.control.foot_damping import ankle_accelerations, ankle_columns
 from jismpc.control.heel_off import long_strides
 from jismpc.control.layout import QPLayout
-from jismpc.control.lifted import LiftedQP
-from jismpc.control.lifted_form import LiftedForm
 from jismpc.control.params import (  # noqa: F401  (re-exported: jismpc.control.mpc is where users find them)
     FEET,
-    FORMULATIONS,
     PREDICTIONS,
     QP_SOLVERS,
     MPCOutput,
     MPCParams,
     joint_weights,
 )
-from jismpc.control.qp import QP, SparseOSQPSolver
+from jismpc.control.qp import QP
 from jismpc.control.solvers import make_solver
 from jismpc.control.targets import PlanTargets
 from jismpc.control.timed_kernels import TimedKernels
@@ -52,7 +49,7 @@ from jismpc.plan.velocity import VelocityControl
 from jismpc.reference import angular_momentum_zmp_gains
 
 
-class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRows, MoveBlocking, LiftedForm, Deadline):
+class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRows, MoveBlocking, Deadline):
     """Joint-Level IS-MPC for a :class:`~jismpc.model.robot.Robot` walking a :class:`~jismpc.plan.footstep_plan.FootstepPlan`."""
 
     def __init__(
@@ -110,21 +107,15 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             self._ankles = {tag: ankle_columns(robot, s) for tag, s in (("lf", "left_sole"), ("rf", "right_sole"))}
         self._layout()
         self._blocking()
-        self._lifted: LiftedQP | None = None
-        if p.formulation == "sparse":
-            self._setup_lifted()
         self._reset_state()
 
     def _reset_state(self) -> None:
         """What a walk changes: the solver's warm start, the previous solution, the soles' contact memory,
         the counters (at construction, and by :meth:`reset`)."""
         p = self.params
-        if self._lifted is not None:
-            self._solver = SparseOSQPSolver(self._lifted.P_matrix, self._lifted.A, p.osqp)
-        else:
-            # blocked: a row touches a group where it touches one of its nodes
-            mask = self._A_mask if self._N is None else self._group_columns(self._A_mask) > 0
-            self._solver = make_solver(p.qp_solver, **({"A_mask": mask} if p.qp_solver == "osqp" else {}))
+        # blocked: a row touches a group where it touches one of its nodes
+        mask = self._A_mask if self._N is None else self._group_columns(self._A_mask) > 0
+        self._solver = make_solver(p.qp_solver, **({"A_mask": mask} if p.qp_solver == "osqp" else {}))
         self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
         self._y: np.ndarray | None = None
         self._nodes = None  # prediction="anchored": the auxiliary trajectory at k+1..k+C (anchoring.split)
@@ -304,13 +295,9 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         return errors
 
     def condensed_qp(self) -> QP:
-        """The paper's condensed QP of the last iteration (built on demand under formulation="sparse")."""
-        if self._last is None:
-            raise ConfigError("condensed_qp: no iteration has run yet")
+        """The paper's condensed QP of the last iteration."""
         if self._last_qp is None:
-            seconds = self.k.seconds
-            self._last_qp, _ = self._assemble(*self._last)
-            self.k.seconds = seconds
+            raise ConfigError("condensed_qp: no iteration has run yet")
         return self._last_qp
 
     def status(self) -> ControllerStatus:
@@ -361,36 +348,28 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         t1 = time.perf_counter()
         self.k.seconds = 0.0
         tg = self._targets(t)
-        self._last, self._last_qp = (t, q, v, lin, com_xy, com_vel_xy, tg), None
+        self._last = (t, q, v, lin, com_xy, com_vel_xy, tg)
         self._w_shift = w_shift
-        if self._lifted is None:
-            self._last_qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
-            if self._N is None:
-                t2 = time.perf_counter()
-
-                def solve():
-                    return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
-            else:
-                reduced = self._blocked(self._last_qp)
-                t2 = time.perf_counter()
-
-                def solve():
-                    sol = self._solver.solve_qp(reduced, w_shift[self._first].reshape(-1), self._y)
-                    if sol.ok:  # back to one acceleration per node
-                        sol.x = (self._N @ sol.x.reshape(-1, self.nv)).reshape(-1)
-                    return sol
-        else:
-            extra = self._assemble_lifted(q, v, lin, com_xy, com_vel_xy, tg)
-            L = self._lifted
+        self._last_qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
+        if self._N is None:
             t2 = time.perf_counter()
 
             def solve():
-                return self._solver.solve(L.q, L.Ax, L.lo, L.hi, extra["x0"], self._y)
+                return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
+        else:
+            reduced = self._blocked(self._last_qp)
+            t2 = time.perf_counter()
+
+            def solve():
+                sol = self._solver.solve_qp(reduced, w_shift[self._first].reshape(-1), self._y)
+                if sol.ok:  # back to one acceleration per node
+                    sol.x = (self._N @ sol.x.reshape(-1, self.nv)).reshape(-1)
+                return sol
 
         sol, stopped = self._solve_in_time(solve, 1e3 * (t2 - t0))
         t3 = time.perf_counter()
         self.iterations += 1
-        w = self._accept(sol, w_shift, stopped, extra)
+        w = self._accept(sol, w_shift, stopped)
         self.deadline_misses += (
             bool(p.deadline_ms) and self.iterations > 1 and 1e3 * (time.perf_counter() - t0) > p.deadline_ms
         )
@@ -400,16 +379,9 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             "solve": 1e3 * (t3 - t2),
             "other": 1e3 * (t2 - t1 - self.k.seconds),
         }
-        if self._lifted is None:
-            zmp = extra["P_z"][[0, self.params.C]] @ w.reshape(-1) + extra["p_z"][[0, self.params.C]]
-            n_act = self._active(self._last_qp.A, self._last_qp.lo, self._last_qp.hi, self._blocks, w.reshape(-1))
-            sparse_qp = None
-        else:
-            x = sol.x if sol.ok else extra["x0"]
-            zmp = x[L.Z(0, np.arange(2))]
-            n_act = self._active(L.A, L.lo, L.hi, L.blocks, x)
-            sparse_qp = self.sparse_qp() if keep_qp else None
-        qp = self.condensed_qp() if (keep_qp or not sol.ok) else None
+        zmp = extra["P_z"][[0, self.params.C]] @ w.reshape(-1) + extra["p_z"][[0, self.params.C]]
+        n_act = self._active(self._last_qp.A, self._last_qp.lo, self._last_qp.hi, self._blocks, w.reshape(-1))
+        qp = self._last_qp if (keep_qp or not sol.ok) else None
         nu_dot = w[0].copy()
         if p.foot_damping is not None:  # a landed sole on its edge: the ankle turns it back flat
             for tag in ("lf", "rf"):
@@ -437,6 +409,4 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             l=lin.l[0].copy(),
             w=w.copy(),
             polished=sol.polished,
-            refined_by=sol.refined_by,
-            sparse_qp=sparse_qp,
         )

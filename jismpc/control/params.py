@@ -12,7 +12,7 @@ import numpy as np
 from jismpc import checks
 from jismpc.control.foot_damping import check_gains
 from jismpc.control.heel_off import HeelOff
-from jismpc.control.qp import QP, OSQPSettings, SparseQP
+from jismpc.control.qp import QP
 from jismpc.control.solvers import SOLVERS, check_name
 from jismpc.control.zmp_height import ZMP_HEIGHTS
 from jismpc.errors import ConfigError
@@ -21,7 +21,6 @@ FEET = ("left", "right")
 _LANDED = 2e-4  # m, a sole planned in contact this low has landed, for landing_speed
 _DOWN = 2e-3  # m, a sole planned in contact this low is down: where it is, is its footprint (heel-off's toe edge)
 QP_SOLVERS = tuple(SOLVERS)  # jismpc.control.solvers' adapters
-FORMULATIONS = ("condensed", "sparse")
 PREDICTIONS = ("paper", "anchored")
 
 
@@ -74,14 +73,10 @@ class MPCParams:
     # stance-foot damping (jismpc.control.foot_damping): (kp 1/s^2, kd 1/s) with which the ankles turn a landed sole
     # that rolled onto an edge back flat, added to the joint accelerations after the QP. None: off (the paper's)
     foot_damping: tuple | None = None
-    # an adapter of jismpc.control.solvers: "osqp", "daqp", "proxqp", "piqp". OSQP ("auto": on the lifted form) is the
-    # one that walks every gait tested; DAQP and ProxQP are faster on the condensed QP, which G1's short-step
-    # falls with in DART (docs/solvers.md)
-    qp_solver: str = "osqp"
-    # "sparse": the lifted twin of the paper's condensed QP (jismpc.control.lifted; OSQP only, its answer polished),
-    # "condensed": the paper's QP itself; "auto": sparse for OSQP, condensed for the others (docs/solvers.md)
-    formulation: str = "auto"
-    osqp: OSQPSettings = field(default_factory=OSQPSettings)
+    # an adapter of jismpc.control.solvers ("daqp", "proxqp", "osqp", "piqp") on the paper's condensed QP. DAQP,
+    # the default, is exact, hot-started from the previous active set, and reports an infeasible QP in
+    # milliseconds (docs/solvers.md)
+    qp_solver: str = "daqp"
     # ms per step() (0: none). The solver gets what is left of it as its time limit (OSQP, DAQP) or iteration
     # cap (ProxQP, PIQP); a solve that fails, is stopped, or has no time left gives way to the previous plan
     # shifted by one control step (JISMPC.fallbacks), a step longer than this is counted (JISMPC.deadline_misses).
@@ -146,31 +141,6 @@ class MPCParams:
             raise ConfigError(f"deadline_ms: expected a time >= 0 ms (0: none), got {self.deadline_ms!r}")
         object.__setattr__(self, "heel_off", HeelOff.of(self.heel_off))
         object.__setattr__(self, "foot_damping", check_gains(self.foot_damping))
-        if self.formulation == "auto":
-            sparse = (
-                self.qp_solver == "osqp" and self.heel_off is None and self.prediction == "paper" and not self.blocking
-            )
-            object.__setattr__(self, "formulation", "sparse" if sparse else "condensed")
-        if self.formulation not in FORMULATIONS:
-            raise ConfigError(f"formulation: expected one of {list(FORMULATIONS)}, got {self.formulation!r}")
-        if self.formulation == "sparse" and self.qp_solver != "osqp":
-            raise ConfigError(
-                f"formulation: 'sparse' is solved by OSQP only; qp_solver {self.qp_solver!r} "
-                "needs formulation='condensed'"
-            )
-        if self.formulation == "sparse" and self.prediction != "paper":
-            raise ConfigError(
-                "formulation: prediction='anchored' is written in the condensed QP only; use "
-                "formulation='condensed' (or 'auto')"
-            )
-        if self.formulation == "sparse" and self.blocking:
-            raise ConfigError(
-                "formulation: blocking groups the condensed QP's accelerations; use formulation='condensed' (or 'auto')"
-            )
-        if self.formulation == "sparse" and self.heel_off is not None:
-            raise ConfigError(
-                "formulation: heel_off has pivot rows in the condensed QP only; use formulation='condensed' (or 'auto')"
-            )
 
 
 @dataclass
@@ -196,9 +166,7 @@ class MPCOutput:
     zmp_box_turned: tuple[float, np.ndarray, np.ndarray] | None = None
     l: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))  # centroidal angular momentum now
     w: np.ndarray | None = None  # (C, nv) the whole optimal sequence (or the fallback plan)
-    polished: bool = False  # the exact active-set solution (OSQP's polishing or the core's refinement)
-    refined_by: str = ""  # "core" (jismpc.control.qp.ActiveSetRefinement), "osqp" (its polishing) or ""
-    sparse_qp: SparseQP | None = None  # with formulation="sparse" and keep_qp: the lifted QP OSQP solved
+    polished: bool = False  # an exact active-set solution (an active-set solver's, or OSQP's polishing)
 
     def summary(self) -> str:
         """A status dump a person can read."""

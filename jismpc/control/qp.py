@@ -7,19 +7,15 @@ and afterwards only updates values in place, warm-starting every solve.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import osqp
-import scipy.sparse as sp
 
 from jismpc.errors import ConfigError
 from jismpc.files import read_qp_arrays
 
 from .solvers.base import QPSolution  # noqa: F401  (one solution type for every solver)
-from .solvers.osqp import solve_passing_interrupts
 
 INF = np.inf
 
@@ -119,9 +115,6 @@ class OSQPSettings:
         )
 
 
-_OK = {"solved", "solved inaccurate"}
-
-
 def invalid_data(lo: np.ndarray, hi: np.ndarray, **values: np.ndarray) -> str:
     """Why this QP data is invalid, or "": a non-finite value in one of ``values`` (named), or a lower
     bound above its upper one (or NaN). OSQP would reject it, and its update keeps the previous problem
@@ -133,68 +126,6 @@ def invalid_data(lo: np.ndarray, hi: np.ndarray, **values: np.ndarray) -> str:
     if bad.size:
         return f"lo > hi (or NaN) at {bad.size} rows, first row {int(bad[0])}"
     return ""
-
-
-def clip_to_infinity(lo: np.ndarray, hi: np.ndarray, infinity: float) -> tuple[np.ndarray, np.ndarray]:
-    """Both bounds into [-infinity, infinity] (OSQP's): a finite bound beyond it (a lower bound of 1e300 as
-    well as an upper one) would make OSQP print and reject the data; ``lo <= hi`` is kept."""
-    return np.clip(lo, -infinity, infinity), np.clip(hi, -infinity, infinity)
-
-
-def _rejected(reason: str, n: int, m: int, x0: np.ndarray | None, t0: float) -> QPSolution:
-    x = np.array(x0, dtype=float) if x0 is not None else np.zeros(n)
-    return QPSolution(
-        x=x,
-        y=np.zeros(m),
-        status=f"invalid data: {reason}",
-        ok=False,
-        iterations=0,
-        prim_res=np.inf,
-        dual_res=np.inf,
-        solve_ms=1e3 * (time.perf_counter() - t0),
-    )
-
-
-def _update(solver: osqp.OSQP, q, lo, hi, Px=None, Ax=None) -> str:
-    """OSQP's in-place update with its exit codes checked, or why it failed: the Python wrapper drops them,
-    and a rejected update leaves the previous data in place, which the next solve would silently solve."""
-    low = getattr(solver, "_solver", None)
-    if low is None or not hasattr(low, "update_data_vec") or not hasattr(low, "update_data_mat"):
-        solver.update(**{k: v for k, v in dict(q=q, l=lo, u=hi, Px=Px, Ax=Ax).items() if v is not None})
-        return ""
-    if low.update_data_vec(q=q, l=lo, u=hi):
-        return "OSQP rejected q, l, u"
-    if low.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None):
-        return "OSQP rejected the matrix values (KKT not quasi-definite)"
-    return ""
-
-
-def _setup(P: sp.csc_matrix, q, A: sp.csc_matrix, lo, hi, **settings) -> tuple[osqp.OSQP | None, str]:
-    """A new OSQP workspace, or (None, why not): OSQP raises when its KKT matrix cannot be factored
-    (e.g. a non-convex P), and that is a failed QP like any other, not an error of the caller."""
-    solver = osqp.OSQP()
-    try:
-        solver.setup(P, q, A, lo, hi, **settings)
-    except (osqp.OSQPException, ValueError) as exc:
-        return None, f"OSQP setup failed ({type(exc).__name__} {exc}; KKT not factorizable, e.g. P not convex)"
-    return solver, ""
-
-
-def _workspace(
-    solver: osqp.OSQP | None, P: sp.csc_matrix, Px, A: sp.csc_matrix, Ax, q, lo, hi, settings: dict
-) -> tuple[osqp.OSQP | None, str]:
-    """The OSQP workspace holding this QP: set up on first use (``P``'s pattern with the values ``Px`` when
-    given, ``A``'s with ``Ax``), updated in place after that; ``(None, why)`` when OSQP refuses either, so
-    that the next QP is set up anew rather than solved against stale data."""
-    if solver is None:
-        if Px is not None:
-            P = P.copy()
-            P.data = np.array(Px, dtype=float)
-        A = A.copy()
-        A.data = np.array(Ax, dtype=float)
-        return _setup(P, q, A, lo, hi, **settings)
-    reason = _update(solver, q, lo, hi, Px=Px, Ax=Ax)
-    return (None, reason) if reason else (solver, "")
 
 
 class OSQPSolver:
@@ -263,79 +194,3 @@ def solve_active_set(qp: QP, x_guess: np.ndarray, tol: float = 1e-7, max_changes
             return x
         side[rows[np.argmin(np.where(wrong, side[rows] * lam, np.inf))]] = 0
     raise RuntimeError("solve_active_set: no KKT point within the allowed working-set changes")
-
-
-@dataclass
-class SparseQP:
-    """A QP in OSQP's own sparse form: ``min 1/2 x^T P x + q^T x  s.t.  lo <= A x <= hi``, ``P`` upper triangular."""
-
-    P: sp.csc_matrix
-    q: np.ndarray
-    A: sp.csc_matrix
-    lo: np.ndarray
-    hi: np.ndarray
-
-    def violation(self, x: np.ndarray) -> np.ndarray:
-        Ax = self.A @ x
-        return np.maximum(0.0, np.maximum(self.lo - Ax, Ax - self.hi))
-
-    def objective(self, x: np.ndarray) -> float:
-        Px = self.P @ x + self.P.T @ x - self.P.diagonal() * x
-        return float(0.5 * x @ Px + self.q @ x)
-
-
-class SparseOSQPSolver:
-    """OSQP on a fixed sparse pattern (the lifted QP): set up on the first solve, then values updated in place,
-    warm-started, its answer polished by OSQP."""
-
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, settings: OSQPSettings = OSQPSettings()):
-        if P.shape != (A.shape[1], A.shape[1]):
-            raise ConfigError(f"P: expected shape {(A.shape[1], A.shape[1])}, got {P.shape}")
-        self.n, self.m = A.shape[1], A.shape[0]
-        self.P, self.A_pattern, self.settings = P, A, settings
-        self._solver: osqp.OSQP | None = None
-        self._infty = osqp.constant("OSQP_INFTY")
-
-    def solve(
-        self,
-        q: np.ndarray,
-        Ax: np.ndarray,
-        lo: np.ndarray,
-        hi: np.ndarray,
-        x0: np.ndarray | None = None,
-        y0: np.ndarray | None = None,
-    ) -> QPSolution:
-        """Solve with new ``q``, A values ``Ax`` (CSC order of the pattern) and bounds; warm-started from ``(x0, y0)``."""
-        if Ax.shape != (self.A_pattern.nnz,):
-            raise ConfigError(f"Ax: expected {self.A_pattern.nnz} values, got shape {Ax.shape}")
-        t0 = time.perf_counter()
-        if reason := invalid_data(lo, hi, q=q, A=Ax):
-            return _rejected(reason, self.n, self.m, x0, t0)
-        lo, hi = clip_to_infinity(lo, hi, self._infty)
-        self._solver, reason = _workspace(
-            self._solver, self.P, None, self.A_pattern, Ax, q, lo, hi, self.settings.as_kwargs()
-        )
-        if reason:
-            return _rejected(reason, self.n, self.m, x0, t0)
-        if x0 is not None:
-            self._solver.warm_start(x=x0, y=y0 if y0 is not None else np.zeros(self.m))
-        res = solve_passing_interrupts(self._solver)
-        status = str(res.info.status)
-        x = np.asarray(res.x, dtype=float)
-        polished = int(res.info.status_polish) == 1
-        return QPSolution(
-            x=x,
-            y=np.asarray(res.y, dtype=float),
-            status=status,
-            ok=status in _OK and bool(np.all(np.isfinite(x))),
-            iterations=int(res.info.iter),
-            prim_res=float(res.info.prim_res),
-            dual_res=float(res.info.dual_res),
-            solve_ms=1e3 * (time.perf_counter() - t0),
-            polished=polished,
-            refined_by="osqp" if polished else "",
-        )
-
-    def solve_qp(self, qp: SparseQP, x0: np.ndarray | None = None, y0: np.ndarray | None = None) -> QPSolution:
-        """:meth:`solve` on a recorded :class:`SparseQP` of this pattern."""
-        return self.solve(qp.q, qp.A.data, qp.lo, qp.hi, x0, y0)

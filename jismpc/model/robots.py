@@ -117,7 +117,6 @@ ROBOTS: dict[str, RobotPreset] = {
                 mpc={
                     "heel_off": {"theta": 0.5, "pivot_tolerance": 0.005},
                     "zmp_height": "varying",
-                    "qp_solver": "daqp",
                     "delta": 0.05,
                     "C": 20,
                     "H": 40,
@@ -128,8 +127,7 @@ ROBOTS: dict[str, RobotPreset] = {
                 "toe strip (heel_off) with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it "
                 "in DART, with the horizon sampled every 0.05 s (docs/walking-region.md, section 9: without "
                 "the swing's lower cubic apex, the varying height or these heel-off settings it falls; G1's own "
-                "weights do as well as the 3e4 feet and W_l 1e-2 this tuning had); DAQP finishes the heel-off "
-                "QPs, OSQP does not",
+                "weights do as well as the 3e4 feet and W_l 1e-2 this tuning had)",
             )
         },
     ),

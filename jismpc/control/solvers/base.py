@@ -45,13 +45,7 @@ class QPSolution:
     prim_res: float
     dual_res: float
     solve_ms: float = field(default=0.0)
-    polished: bool = (
-        False  # an exact active-set solution (OSQP's polishing, an active-set solver, the core's refinement)
-    )
-    refined_by: str = (
-        ""  # lifted form only: "core" (jismpc.control.qp.ActiveSetRefinement), "osqp" (its polishing) or ""
-    )
-    working_set: str = ""  # lifted form only: where the core's working set came from, "warm" or "osqp"
+    polished: bool = False  # an exact active-set solution (an active-set solver's, or OSQP's polishing)
 
 
 def failed(status: str, n: int, m: int, x0: np.ndarray | None, t0: float) -> QPSolution:
