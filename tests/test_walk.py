@@ -11,6 +11,7 @@ import pytest
 from jismpc.app.plots import write_walk_plots
 from jismpc.app.run import WalkConfig, make_controller, walk
 from jismpc.app.walk_plan import make_plan
+from jismpc.control.mpc import MPCParams
 from jismpc.model.robot import Robot
 
 
@@ -248,11 +249,12 @@ def test_result_files_are_strict_json(tmp_path):
 def test_foot_damping_walks_g1_at_0_4_m_s():
     """G1's 0.4 m/s x 0.8 s gait in DART (docs/walking-region.md, section 10): without foot damping the stance sole
     rocks between its side edges and G1 falls in its second full step; with the ankles turning it flat
-    (MPCParams.foot_damping) it walks, upright, to its last footprints."""
+    (MPCParams.foot_damping, on in G1's preset) it walks, upright, to its last footprints."""
     gait = dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=5)
-    plain = walk(WalkConfig(gait_overrides=gait)).summary
+    assert MPCParams.for_robot(Robot("g1")).foot_damping == (100.0, 20.0)  # G1's preset
+    plain = walk(WalkConfig(gait_overrides=gait, mpc_overrides={"foot_damping": None})).summary
     assert plain["fell"] and plain["steps_completed"] <= 3
-    result = walk(WalkConfig(gait_overrides=gait, mpc_overrides={"foot_damping": (100.0, 20.0)}))
+    result = walk(WalkConfig(gait_overrides=gait))
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 5
     assert s["max_zmp_violation_m"] <= 1e-4

@@ -281,7 +281,11 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             hi[a:b] = (self.robot.q_max[None, :] - pos).reshape(-1)
         names = tuple(self._blocks)
         qp = QP(H, g, A, lo, hi, names, tuple(self._blocks[nm] for nm in names))
-        extra = dict(f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, P_z=P_z, p_z=p_z, errors=errors)
+        # a sole heel-off turns on an edge at the first node is tilted by plan: foot damping leaves it alone
+        edged = {tag: any(0 in nodes for nodes in pivots[foot].values()) for foot, tag in zip(FEET, ("lf", "rf"))}
+        extra = dict(
+            f=f_now, f_min=f_min[0], f_max=f_max[0], margin=margin, P_z=P_z, p_z=p_z, errors=errors, edged=edged
+        )
         return qp, extra
 
     def _task_errors(self, q, lin, tg, e_t, r0: dict) -> dict[str, float]:
@@ -385,7 +389,7 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         nu_dot = w[0].copy()
         if p.foot_damping is not None:  # a landed sole on its edge: the ankle turns it back flat
             for tag in ("lf", "rf"):
-                if self._landed[tag]:
+                if self._landed[tag] and not extra["edged"][tag]:
                     ankle = self._ankles[tag]
                     R, J = getattr(lin, f"{tag}_rot")[0], getattr(lin, f"{tag}_J")[0]
                     nu_dot[ankle] += ankle_accelerations(p.foot_damping, R, J, v, ankle)
