@@ -21,9 +21,10 @@ _GRID = ("speeds", "step_durations", "single_support_fractions")
 
 
 def load(folder: str) -> dict:
+    """A sweep's region.json, with its folder's name as ``name`` (what tells two sweeps of one controller apart)."""
     path = Path(folder) / "region.json"
     try:
-        return json.loads(path.read_text())
+        return {**json.loads(path.read_text()), "name": Path(folder).name}
     except (OSError, ValueError) as exc:
         sys.exit(f"regions: {path}: {exc}")
 
@@ -31,15 +32,17 @@ def load(folder: str) -> dict:
 def table(regions: list[dict]) -> list[str]:
     fractions = regions[0]["grid"]["single_support_fractions"]
     lines = [
-        "| robot | controller | walked | " + " | ".join(f"single support {f:g} T" for f in fractions) + " |",
-        "|---|---|---|" + "---|" * len(fractions),
+        "| sweep | robot | controller | walked | " + " | ".join(f"single support {f:g} T" for f in fractions) + " |",
+        "|---|---|---|---|" + "---|" * len(fractions),
     ]
     for r in regions:
         run = [g for g in r["gaits"] if g["status"] != "skipped"]
         per = [sum(g["walked"] for g in run if g["fraction"] == f) for f in fractions]
         counts = [sum(1 for g in run if g["fraction"] == f) for f in fractions]
         cells = " | ".join(f"{w} of {n}" for w, n in zip(per, counts))
-        lines.append(f"| {r['robot']} | {r['controller']} | {r['walked']} of {r['gaits_run']} | {cells} |")
+        lines.append(
+            f"| {r['name']} | {r['robot']} | {r['controller']} | {r['walked']} of {r['gaits_run']} | {cells} |"
+        )
     return lines
 
 
@@ -63,9 +66,7 @@ def main() -> None:
         for b in regions:
             if a is not b and a["robot"] == b["robot"]:
                 gaits = only_in(a, b)
-                print(
-                    f"{a['robot']}: {a['controller']} walks {len(gaits)} gaits {b['controller']} does not: {', '.join(gaits)}"
-                )
+                print(f"{a['name']} walks {len(gaits)} gaits {b['name']} does not: {', '.join(gaits)}")
     print(f"figure: {plot_regions(regions, Path(args.out))}")
 
 

@@ -192,9 +192,14 @@ def test_regions_side_by_side(tmp_path):
     spec = importlib.util.spec_from_file_location("regions", Path(__file__).parents[1] / "bench" / "regions.py")
     regions = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(regions)
-    jis, is_ = _region("jis", {0.1, 0.2}), _region("is", {0.1})
+    import json
+
+    for name, region in (("g1-jis", _region("jis", {0.1, 0.2})), ("g1-is", _region("is", {0.1}))):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "region.json").write_text(json.dumps(region))
+    jis, is_ = regions.load(tmp_path / "g1-jis"), regions.load(tmp_path / "g1-is")
     lines = regions.table([jis, is_])
-    assert lines[2] == "| g1 | jis | 2 of 2 | 2 of 2 |" and lines[3] == "| g1 | is | 1 of 2 | 1 of 2 |"
+    assert lines[2] == "| g1-jis | g1 | jis | 2 of 2 | 2 of 2 |" and lines[3] == "| g1-is | g1 | is | 1 of 2 | 1 of 2 |"
     assert regions.only_in(jis, is_) == ["v0.2-T1-ss0.7"] and regions.only_in(is_, jis) == []
     from jismpc.app.sweep import plot_regions
 
