@@ -2,6 +2,7 @@
 
     python bench/gait_walks.py                                    # every walk of WALKS (~10 min)
     python bench/gait_walks.py --walks g1:standard,talos:long-step --steps 4 --json /tmp/walks.json
+    python bench/gait_walks.py --qp-solver proxqp                 # every walk with another of JIS-MPC's adapters
 
 A walk is ``ROBOT:GAIT`` (a gait preset of ``jismpc.plan.footstep_plan.GAITS``) or ``ROBOT:GAIT:push`` (the push campaign's
 40 N from 225 deg at 3 s for 0.1 s). Per walk: outcome, steps, QP failures, deadline misses and fallbacks, the
@@ -20,6 +21,7 @@ import sys
 from dataclasses import dataclass
 
 from jismpc.app.run import TIMING_PARTS, WalkConfig, outcome, walk
+from jismpc.control.solvers import SOLVERS, make_solver
 from jismpc.errors import ConfigError
 from jismpc.model.robot import ROBOTS
 from jismpc.plan.footstep_plan import GAITS
@@ -70,8 +72,8 @@ def parse_walks(text: str) -> tuple[Walk, ...]:
     return tuple(Walk.parse(w) for w in (WALKS if text == "all" else text.split(",")))
 
 
-def run_walk(w: Walk, steps: int | None = None, deadline_ms: float = 0.0) -> dict:
-    """One closed-loop walk in DART; its row of the table, from the run's summary."""
+def run_walk(w: Walk, steps: int | None = None, deadline_ms: float = 0.0, qp_solver: str | None = None) -> dict:
+    """One closed-loop walk in DART (``qp_solver``: JIS-MPC's, None: the preset's); its row, from the summary."""
     if steps is not None and w.push:
         steps = max(steps, PUSHED_STEPS)
     gait = {"steps": steps} if steps is not None else {}
@@ -83,6 +85,7 @@ def run_walk(w: Walk, steps: int | None = None, deadline_ms: float = 0.0) -> dic
             push=PUSH if w.push else None,
             diagnose_failure=False,
             deadline_ms=deadline_ms,
+            mpc_overrides={} if qp_solver is None else {"qp_solver": qp_solver},
         )
     ).summary
     return dict(
@@ -102,12 +105,14 @@ def run_walk(w: Walk, steps: int | None = None, deadline_ms: float = 0.0) -> dic
     )
 
 
-def walk_table(walks: tuple[Walk, ...], steps: int | None = None, say=None, deadline_ms: float = 0.0) -> list[dict]:
+def walk_table(
+    walks: tuple[Walk, ...], steps: int | None = None, say=None, deadline_ms: float = 0.0, qp_solver: str | None = None
+) -> list[dict]:
     rows = []
     for w in walks:
         if say is not None:
             say(f"walking {w.name} in DART")
-        rows.append(run_walk(w, steps, deadline_ms))
+        rows.append(run_walk(w, steps, deadline_ms, qp_solver))
     return rows
 
 
@@ -143,17 +148,23 @@ def main(argv: list[str] | None = None) -> int:
         default=0.0,
         help="JIS-MPC's deadline per step, as jismpc walk --deadline-ms (default 0: none)",
     )
+    ap.add_argument(
+        "--qp-solver", default=None, help=f"JIS-MPC's QP solver, one of {list(SOLVERS)} (default: the preset's)"
+    )
     ap.add_argument("--json", default=None, help="write the rows to this file")
     a = ap.parse_args(argv)
     try:
         walks = parse_walks(a.walks)
         if a.steps is not None and a.steps < 1:
             raise ConfigError(f"--steps: expected at least 1, got {a.steps}")
+        if a.qp_solver is not None:
+            make_solver(a.qp_solver)  # an unknown name or a missing package: ConfigError listing the valid ones
     except ConfigError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
-        rows = walk_table(walks, a.steps, say=lambda text: print(text, file=sys.stderr), deadline_ms=a.deadline_ms)
+        say = lambda text: print(text, file=sys.stderr)  # noqa: E731
+        rows = walk_table(walks, a.steps, say=say, deadline_ms=a.deadline_ms, qp_solver=a.qp_solver)
     except ConfigError as exc:  # a deadline out of bounds, checked by WalkConfig
         print(f"error: {exc}", file=sys.stderr)
         return 2
