@@ -46,8 +46,7 @@ class Deadline:
         self.fallbacks += 1
         self._w = w_shift
         self._y = None
-        if self._last_qp is not None:
-            self.fallback_violation = float(self._last_qp.violation(w_shift.reshape(-1)).max(initial=0.0))
+        self.fallback_violation = float(self._last_qp.violation(w_shift.reshape(-1)).max(initial=0.0))
         return self._w
 
     @staticmethod

@@ -68,7 +68,7 @@ class MPCParams:
     # region and (15) stay the paper's
     zmp_height: str = "constant"
     # heel-off for long strides (jismpc.control.heel_off; a HeelOff or a dict of its fields): the rear sole turns
-    # about its toe edge. None: flat soles, the paper's (17). Condensed formulation only
+    # about its toe edge. None: flat soles, the paper's (17)
     heel_off: HeelOff | None = None
     # stance-foot damping (jismpc.control.foot_damping): (kp 1/s^2, kd 1/s) with which the ankles turn a landed sole
     # that rolled onto an edge back flat, added to the joint accelerations after the QP. None: off (the paper's)

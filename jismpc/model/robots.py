@@ -109,9 +109,9 @@ ROBOTS: dict[str, RobotPreset] = {
         # JIS-MPC regulates the hip yaws 100x the paper's W_qj: with 5e-3 nothing holds the pelvis's yaw (the
         # torso task holds the torso's, the waist yaw turns between them); it wandered 0.3 rad in the standard
         # gait and 0.7 in the short-step, which fell after 11 steps (DART, 14- and 20-step plans; 5e-2: +-0.5
-        # rad). The IS-MPC baseline's tracker keeps the preset's (its posture task falls over with these)
-        # and its ankles turn a stance sole that rolled onto an edge back flat (foot damping, critically damped at
-        # 10 rad/s): the ZMP box leaves 5 mm of the 7.5 cm sole a side (Talos's and Romeo's 15 mm), and without it
+        # rad). The IS-MPC baseline's tracker keeps the preset's (its posture task falls over with these).
+        # JIS-MPC's ankles also turn a stance sole that rolled onto an edge back flat (foot damping, critically damped
+        # at 10 rad/s): the ZMP box leaves 5 mm of the 7.5 cm sole a side (Talos's and Romeo's 15 mm), and without it
         # the sole rocks between its side edges: G1 then falls at 0.4 m/s and in the 11th step of the short-step
         # gait (DART; its grid walks 44 gaits of 75 with it, 40 without; Talos's 57 of 81 with, 58 without:
         # docs/walking-region.md, section 13)
