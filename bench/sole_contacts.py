@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-from swing_probe import add_walk_arguments
+from swing_probe import add_walk_arguments, walk_settings
 
 from jismpc.app.run import WalkConfig, walk
 from jismpc.sim import dart
@@ -68,12 +68,12 @@ def main() -> None:
     args = ap.parse_args()
     if args.sim != "dart":
         ap.error("--sim: contacts are DART's; only 'dart'")
-    T = args.step_duration
-    gait = dict(speed=args.speed, step_duration=T, single_support=args.single_support_fraction * T, steps=args.steps)
+    gait, mpc = walk_settings(args)  # --paper-weights and --mpc as the other probes take them
     rows = record_contacts()
-    s = walk(WalkConfig(robot=args.robot, gait_overrides=gait, mpc_overrides=args.mpc, diagnose_failure=False)).summary
+    s = walk(WalkConfig(robot=args.robot, gait_overrides=gait, mpc_overrides=mpc, diagnose_failure=False)).summary
     print(
-        f"{args.robot}, {args.speed} m/s x {T} s: {s['steps_completed']}/{s['steps_planned']} steps, fell: {s['fell']}"
+        f"{args.robot}, {args.speed} m/s x {args.step_duration} s: {s['steps_completed']}/{s['steps_planned']} steps, "
+        f"fell: {s['fell']}"
     )
     for side in ("left", "right"):
         d = single_support(rows, side)
