@@ -1,11 +1,15 @@
 """DAQP (a dual active-set method, dense) on the condensed QP, hot-started from the previous active set.
 
 DAQP's ``Model`` is its workspace for a sequence of similar problems (memory allocated once in
-``setup``, no allocation in ``solve``; DAQP's recommended interface for real-time use). Every row of
-``A`` is passed each time, so the shape never changes: equalities carry DAQP's IMMUTABLE|ACTIVE sense,
-inactive rows (no finite bound) infinite bounds, and the hot start marks the rows whose multipliers in
-``y0`` (the previous solution's) are nonzero as active at the side of their sign, which is how DAQP
-is warm-started: from a working set, not from a primal point.
+``setup``, no allocation in ``solve``; DAQP's recommended interface for real-time use). By default
+(``eliminate_equalities``) DAQP sees the QP on the null space of its equality rows
+(:mod:`.nullspace`): DAQP spends 4-5 ms setting up the 86-116 equality rows of a JIS-MPC QP, which the
+reduction replaces by 2-3 ms of LAPACK and BLAS (docs/solvers.md, "Equalities eliminated"). The
+reduced QP has the inequality rows only, so its shape follows the contacts and the workspace is set up
+anew when it changes. Without the reduction every row of ``A`` is passed each time: equalities carry
+DAQP's IMMUTABLE|ACTIVE sense, inactive rows (no finite bound) infinite bounds. Either way the hot
+start marks the rows whose multipliers in ``y0`` (the previous solution's) are nonzero as active at
+the side of their sign, which is how DAQP is warm-started: from a working set, not from a primal point.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import DenseQP, QPSolution, QPSolver, residuals, validate
+from .nullspace import eliminate
 
 _STATUS = {
     1: "solved",
@@ -34,12 +39,14 @@ _EQUALITY, _ACTIVE, _LOWER = 5, 1, 2  # DAQP sense bits: IMMUTABLE|ACTIVE, ACTIV
 @dataclass(frozen=True)
 class DAQPSettings:
     """DAQP settings (its names; its defaults but for an explicit iteration limit). ``hot_tol``: a
-    multiplier of ``y0`` this large (relative to the largest) marks its row active in the hot start."""
+    multiplier of ``y0`` this large (relative to the largest) marks its row active in the hot start;
+    ``eliminate_equalities``: solve on the equalities' null space (:mod:`.nullspace`)."""
 
     primal_tol: float = 1e-6
     dual_tol: float = 1e-12
     iter_limit: int = 2000
     hot_tol: float = 1e-9
+    eliminate_equalities: bool = True
 
     def __post_init__(self):
         validate(self, positive=("primal_tol", "dual_tol"), nonnegative=("hot_tol",), counts=("iter_limit",))
@@ -47,31 +54,29 @@ class DAQPSettings:
 
 class DAQPAdapter(QPSolver):
     name, package, Settings = "daqp", "daqp", DAQPSettings
-    _model, cold_retries = None, 0  # cold_retries: hot starts DAQP could not use, solved again cold
-
-    def _data(self, qp: DenseQP):
-        self._qp = qp
-        self._eq = qp.lo == qp.hi
-        return (
-            np.ascontiguousarray(qp.H, dtype=float),
-            np.ascontiguousarray(qp.g, dtype=float),
-            np.ascontiguousarray(qp.A, dtype=float),
-            np.ascontiguousarray(qp.hi, dtype=float),
-            np.ascontiguousarray(qp.lo, dtype=float),
-        )
+    _model, _shape, cold_retries = None, None, 0  # cold_retries: hot starts DAQP could not use, solved again cold
 
     def _setup(self, qp: DenseQP) -> None:
-        H, g, A, hi, lo = self._data(qp)
-        self._model = self.lib.Model()
-        self._model.setup(H, g, A, hi, lo, self._sense(None))
-        s = self.settings
-        self._model.settings = dict(
-            primal_tol=s.primal_tol, dual_tol=s.dual_tol, iter_limit=s.iter_limit, time_limit=self.time_limit_ms * 1e-3
-        )
+        self._model, self._shape = None, None
+        self._update(qp)
 
     def _update(self, qp: DenseQP) -> None:
-        H, g, A, hi, lo = self._data(qp)
-        self._model.update(H=H, f=g, A=A, bupper=hi, blower=lo)
+        self._qp = qp
+
+    def _load(self, qp: DenseQP, eq: np.ndarray) -> None:
+        """DAQP's workspace holding ``qp`` (whose rows ``eq`` are equalities): set up for a new shape, else updated."""
+        H, g, A = (np.ascontiguousarray(x, dtype=float) for x in (qp.H, qp.g, qp.A))
+        hi, lo = np.ascontiguousarray(qp.hi, dtype=float), np.ascontiguousarray(qp.lo, dtype=float)
+        if not A.shape[0]:  # DAQP needs a row: an inactive one (an equality-only QP reduced to none)
+            A, lo, hi, eq = np.zeros((1, A.shape[1])), np.array([-np.inf]), np.array([np.inf]), np.zeros(1, dtype=bool)
+        self._eq, self._active_ok = eq, np.isfinite(lo) | np.isfinite(hi)
+        if self._shape != A.shape:
+            self._model, self._shape = self.lib.Model(), A.shape
+            self._model.setup(H, g, A, hi, lo, self._sense(None))
+            s = self.settings
+            self._model.settings = dict(primal_tol=s.primal_tol, dual_tol=s.dual_tol, iter_limit=s.iter_limit)
+        else:
+            self._model.update(H=H, f=g, A=A, bupper=hi, blower=lo)
 
     def _sense(self, y0: np.ndarray | None) -> np.ndarray:
         sense = np.zeros(self._eq.size, dtype=np.int32)
@@ -79,29 +84,43 @@ class DAQPAdapter(QPSolver):
             tol = self.settings.hot_tol * (1.0 + np.abs(y0).max(initial=0.0))
             sense[y0 > tol] = _ACTIVE
             sense[y0 < -tol] = _ACTIVE | _LOWER
-        sense[~(np.isfinite(self._qp.lo) | np.isfinite(self._qp.hi))] = 0  # never active
+        sense[~self._active_ok] = 0  # never active
         sense[self._eq] = _EQUALITY
         return sense
 
-    def _run(self, y0):
+    def _run(self, y0, time_limit_s: float):
+        self._model.settings = dict(time_limit=time_limit_s)
         self._model.update(sense=self._sense(y0))
         x, _, flag, info = self._model.solve()
         return np.asarray(x, dtype=float), int(flag), info
 
     def _solve(self, x0, y0) -> QPSolution:
         t0 = time.perf_counter()
-        if self.time_limit_ms * 1e-3 != self._model.settings["time_limit"]:
-            self._model.settings = dict(time_limit=self.time_limit_ms * 1e-3)
-        x, flag, info = self._run(y0)
+        qp, reduced = self._qp, None
+        if self.settings.eliminate_equalities:
+            reduced = eliminate(qp)
+            if reduced is None:  # equalities no point meets
+                return self._unsolved("primal infeasible", np.zeros(self.n), x0, t0, 0)
+            self._load(reduced, np.zeros(reduced.lo.size, dtype=bool))
+            y0 = None if y0 is None else y0[reduced.rows.ineq]
+        else:
+            self._load(qp, qp.lo == qp.hi)
+        limit = self.time_limit_ms * 1e-3
+        if limit:  # what is left of it after the reduction
+            limit = max(limit - (time.perf_counter() - t0), 1e-9)
+        x, flag, info = self._run(y0, limit)
         if y0 is not None and not (flag > 0 and np.all(np.isfinite(x))):
             # a hot-start working set DAQP could not use (G1's heel-off rows: a singular one, "solved" with
             # NaNs on 23 of 300 recorded long-step QPs): solved again from the equalities alone
             self.cold_retries += 1
-            x, flag, info = self._run(None)
+            x, flag, info = self._run(None, limit)
+        y = np.asarray(info["lam"], dtype=float)[: (qp if reduced is None else reduced).lo.size]
+        if reduced is not None and np.all(np.isfinite(x)):
+            x = reduced.x(x)
+            y = reduced.y(qp, x, y)
         if bad := self._unsolved(_STATUS.get(int(flag), f"exitflag {int(flag)}"), x, x0, t0, int(info["iterations"])):
             return bad
-        y = np.asarray(info["lam"], dtype=float)
-        prim, dual = residuals(self._qp, x, y)
+        prim, dual = residuals(qp, x, y)
         return QPSolution(
             x=x,
             y=y,
