@@ -700,10 +700,15 @@ def table(doc: dict) -> str:
 
 
 def _override(text: str) -> tuple[str, object]:
-    """``KEY=VALUE`` with VALUE a bool (true/false), an int, a float or a string."""
+    """``KEY=VALUE`` with VALUE a bool (true/false), an int, a float, a JSON object or a string."""
     key, sep, value = text.partition("=")
     if not sep or not key:
         raise ConfigError(f"--baseline: expected KEY=VALUE, got {text!r}")
+    if value.startswith("{"):
+        try:
+            return key, json.loads(value)
+        except json.JSONDecodeError as exc:
+            raise ConfigError(f"--baseline {key}: {value!r} is not a JSON object ({exc.msg})") from None
     if value.lower() in ("true", "false"):
         return key, value.lower() == "true"
     for kind in (int, float):

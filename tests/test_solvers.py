@@ -173,6 +173,25 @@ def test_registry_and_settings_errors_list_the_valid_names():
         OSQPSettings(eps_abs=-1.0)
     with pytest.raises(ConfigError, match="deadline_ms"):
         MPCParams(deadline_ms=-1.0)
+    with pytest.raises(ConfigError, match=r"unknown daqp setting\(s\) \['eps_abs'\]; valid: .*eliminate_equalities"):
+        MPCParams(qp_settings={"eps_abs": 1e-6})
+    with pytest.raises(ConfigError, match="hot_start: expected True or False"):
+        MPCParams(qp_settings={"hot_start": 1})
+
+
+def test_daqp_on_the_equalities_null_space_equals_daqp_on_every_row(recorded):
+    """The default (equalities eliminated, jismpc.control.solvers.nullspace) and DAQP given every row, each
+    hot-started along the recorded sequence: the same optimum, multipliers that satisfy the KKT conditions."""
+    reduced, full = make_solver("daqp"), make_solver("daqp", {"eliminate_equalities": False})
+    prev_r = prev_f = None
+    for qp in recorded:
+        r = reduced.solve_qp(qp, *(() if prev_r is None else (prev_r.x, prev_r.y)))
+        f = full.solve_qp(qp, *(() if prev_f is None else (prev_f.x, prev_f.y)))
+        assert r.ok and f.ok
+        assert np.abs(r.x - f.x).max() <= 1e-8 * (1 + np.abs(f.x).max())
+        prim, dual = residuals(qp, r.x, r.y)
+        assert prim <= 1e-9 * (1 + np.abs(r.x).max()) and dual <= 1e-8 * (1 + np.abs(qp.g).max()), (prim, dual)
+        prev_r, prev_f = r, f
 
 
 @pytest.mark.parametrize("name", ["daqp", "proxqp", "piqp"])

@@ -115,7 +115,7 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         p = self.params
         # blocked: a row touches a group where it touches one of its nodes
         mask = self._A_mask if self._N is None else self._group_columns(self._A_mask) > 0
-        self._solver = make_solver(p.qp_solver, **({"A_mask": mask} if p.qp_solver == "osqp" else {}))
+        self._solver = make_solver(p.qp_solver, p.qp_settings, **({"A_mask": mask} if p.qp_solver == "osqp" else {}))
         self._w = np.zeros((p.C, self.nv))  # previous solution; zero acceleration as the first guess
         self._y: np.ndarray | None = None
         self._nodes = None  # prediction="anchored": the auxiliary trajectory at k+1..k+C (anchoring.split)

@@ -14,6 +14,7 @@ from jismpc.control.foot_damping import check_gains
 from jismpc.control.heel_off import HeelOff
 from jismpc.control.qp import QP
 from jismpc.control.solvers import SOLVERS, check_name
+from jismpc.control.solvers.registry import make_settings
 from jismpc.control.zmp_height import ZMP_HEIGHTS
 from jismpc.errors import ConfigError
 
@@ -77,6 +78,9 @@ class MPCParams:
     # the default, is exact, hot-started from the previous active set, and reports an infeasible QP in
     # milliseconds (docs/solvers.md)
     qp_solver: str = "daqp"
+    # the adapter's settings over its defaults, by the names of its settings dataclass (e.g. DAQPSettings:
+    # {"eliminate_equalities": False}); an unknown name is an error that lists the valid ones
+    qp_settings: dict = field(default_factory=dict)
     # ms per step() (0: none). The solver gets what is left of it as its time limit (OSQP, DAQP) or iteration
     # cap (ProxQP, PIQP); a solve that fails, is stopped, or has no time left gives way to the previous plan
     # shifted by one control step (JISMPC.fallbacks), a step longer than this is counted (JISMPC.deadline_misses).
@@ -124,6 +128,7 @@ class MPCParams:
         if self.zmp_height not in ZMP_HEIGHTS:
             raise ConfigError(f"zmp_height: expected one of {list(ZMP_HEIGHTS)}, got {self.zmp_height!r}")
         check_name(self.qp_solver)
+        make_settings(self.qp_solver, self.qp_settings)
         try:
             groups = tuple(self.blocking)
         except TypeError:

@@ -1,15 +1,14 @@
 """DAQP (a dual active-set method, dense) on the condensed QP, hot-started from the previous active set.
 
-DAQP's ``Model`` is its workspace for a sequence of similar problems (memory allocated once in
-``setup``, no allocation in ``solve``; DAQP's recommended interface for real-time use). By default
-(``eliminate_equalities``) DAQP sees the QP on the null space of its equality rows
-(:mod:`.nullspace`): DAQP spends 4-5 ms setting up the 86-116 equality rows of a JIS-MPC QP, which the
-reduction replaces by 2-3 ms of LAPACK and BLAS (docs/solvers.md, "Equalities eliminated"). The
-reduced QP has the inequality rows only, so its shape follows the contacts and the workspace is set up
-anew when it changes. Without the reduction every row of ``A`` is passed each time: equalities carry
-DAQP's IMMUTABLE|ACTIVE sense, inactive rows (no finite bound) infinite bounds. Either way the hot
-start marks the rows whose multipliers in ``y0`` (the previous solution's) are nonzero as active at
-the side of their sign, which is how DAQP is warm-started: from a working set, not from a primal point.
+By default (``eliminate_equalities``) DAQP sees the QP on the null space of its equality rows
+(:mod:`.nullspace`): DAQP spends 4-5 ms on the 86-116 equality rows of a JIS-MPC QP (with its own
+``eq_reduction`` setting too), which the reduction replaces by 2-3 ms of LAPACK and BLAS
+(docs/solvers.md, "Equalities eliminated"). Without it every row of ``A`` is passed: equalities carry
+DAQP's IMMUTABLE|ACTIVE sense, inactive rows (no finite bound) infinite bounds. Each QP is one call of
+``daqp.solve``: DAQP's ``Model`` workspace, meant for a sequence of problems, spends 1 ms in its
+``update`` on a reduced JIS-MPC QP that ``daqp.solve`` sets up and solves in 0.2 ms. The hot start
+marks the rows whose multipliers in ``y0`` (the previous solution's) are nonzero as active at the side
+of their sign, which is how DAQP is warm-started: from a working set, not from a primal point.
 """
 
 from __future__ import annotations
@@ -18,6 +17,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+
+from jismpc.errors import ConfigError
 
 from .base import DenseQP, QPSolution, QPSolver, residuals, validate
 from .nullspace import eliminate
@@ -47,36 +48,32 @@ class DAQPSettings:
     iter_limit: int = 2000
     hot_tol: float = 1e-9
     eliminate_equalities: bool = True
+    hot_start: bool = True
 
     def __post_init__(self):
         validate(self, positive=("primal_tol", "dual_tol"), nonnegative=("hot_tol",), counts=("iter_limit",))
+        for name in ("eliminate_equalities", "hot_start"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"DAQPSettings.{name}: expected True or False, got {getattr(self, name)!r}")
 
 
 class DAQPAdapter(QPSolver):
     name, package, Settings = "daqp", "daqp", DAQPSettings
-    _model, _shape, cold_retries = None, None, 0  # cold_retries: hot starts DAQP could not use, solved again cold
+    cold_retries = 0  # cold_retries: hot starts DAQP could not use, solved again cold
 
     def _setup(self, qp: DenseQP) -> None:
-        self._model, self._shape = None, None
         self._update(qp)
 
     def _update(self, qp: DenseQP) -> None:
         self._qp = qp
 
     def _load(self, qp: DenseQP, eq: np.ndarray) -> None:
-        """DAQP's workspace holding ``qp`` (whose rows ``eq`` are equalities): set up for a new shape, else updated."""
+        """The arrays DAQP is called on for ``qp``, whose rows ``eq`` are equalities."""
         H, g, A = (np.ascontiguousarray(x, dtype=float) for x in (qp.H, qp.g, qp.A))
         hi, lo = np.ascontiguousarray(qp.hi, dtype=float), np.ascontiguousarray(qp.lo, dtype=float)
         if not A.shape[0]:  # DAQP needs a row: an inactive one (an equality-only QP reduced to none)
             A, lo, hi, eq = np.zeros((1, A.shape[1])), np.array([-np.inf]), np.array([np.inf]), np.zeros(1, dtype=bool)
-        self._eq, self._active_ok = eq, np.isfinite(lo) | np.isfinite(hi)
-        if self._shape != A.shape:
-            self._model, self._shape = self.lib.Model(), A.shape
-            self._model.setup(H, g, A, hi, lo, self._sense(None))
-            s = self.settings
-            self._model.settings = dict(primal_tol=s.primal_tol, dual_tol=s.dual_tol, iter_limit=s.iter_limit)
-        else:
-            self._model.update(H=H, f=g, A=A, bupper=hi, blower=lo)
+        self._data, self._eq, self._active_ok = (H, g, A, hi, lo), eq, np.isfinite(lo) | np.isfinite(hi)
 
     def _sense(self, y0: np.ndarray | None) -> np.ndarray:
         sense = np.zeros(self._eq.size, dtype=np.int32)
@@ -89,14 +86,21 @@ class DAQPAdapter(QPSolver):
         return sense
 
     def _run(self, y0, time_limit_s: float):
-        self._model.settings = dict(time_limit=time_limit_s)
-        self._model.update(sense=self._sense(y0))
-        x, _, flag, info = self._model.solve()
+        st = self.settings
+        x, _, flag, info = self.lib.solve(
+            *self._data,
+            self._sense(y0),
+            primal_tol=st.primal_tol,
+            dual_tol=st.dual_tol,
+            iter_limit=st.iter_limit,
+            time_limit=time_limit_s,
+        )
         return np.asarray(x, dtype=float), int(flag), info
 
     def _solve(self, x0, y0) -> QPSolution:
         t0 = time.perf_counter()
         qp, reduced = self._qp, None
+        y0 = y0 if self.settings.hot_start else None
         if self.settings.eliminate_equalities:
             reduced = eliminate(qp)
             if reduced is None:  # equalities no point meets

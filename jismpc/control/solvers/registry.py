@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import importlib.util
 
@@ -37,13 +38,32 @@ def check_name(name: str) -> None:
         raise ConfigError(f"qp_solver: unknown {name!r}; valid: {sorted(SOLVERS)}")
 
 
-def make_solver(name: str, settings=None, **options) -> QPSolver:
-    """The adapter ``name`` with its settings dataclass ``settings`` (its defaults when None) and
-    adapter ``options`` (e.g. ``A_mask`` for OSQP)."""
+def _adapter(name: str) -> type[QPSolver]:
+    """The adapter class (its module imports without the solver's package)."""
     check_name(name)
-    module, cls, package = SOLVERS[name]
+    module, cls, _ = SOLVERS[name]
+    return getattr(importlib.import_module(f"{__package__}.{module}"), cls)
+
+
+def make_settings(name: str, fields: dict):
+    """The settings dataclass of adapter ``name`` with ``fields`` over its defaults; a ConfigError that lists
+    the valid field names for an unknown one."""
+    settings_cls = _adapter(name).Settings
+    if not isinstance(fields, dict):
+        raise ConfigError(f"qp_settings: expected a dict of {name} settings, got {fields!r}")
+    valid = [f.name for f in dataclasses.fields(settings_cls)]
+    if unknown := sorted(set(fields) - set(valid)):
+        raise ConfigError(f"qp_settings: unknown {name} setting(s) {unknown}; valid: {valid}")
+    return settings_cls(**fields)
+
+
+def make_solver(name: str, settings=None, **options) -> QPSolver:
+    """The adapter ``name`` with its settings dataclass ``settings`` (its defaults when None; a dict: those
+    fields over the defaults) and adapter ``options`` (e.g. ``A_mask`` for OSQP)."""
+    adapter, package = _adapter(name), SOLVERS[name][2]
+    if isinstance(settings, dict):
+        settings = make_settings(name, settings)
     try:
-        adapter = getattr(importlib.import_module(f"{__package__}.{module}"), cls)
         return adapter(**options) if settings is None else adapter(settings, **options)
     except ImportError as exc:
         raise ConfigError(
