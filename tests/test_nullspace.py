@@ -98,3 +98,23 @@ def test_an_equality_only_qp_reduces_to_no_rows_and_solves():
     sol = make_solver("daqp").solve_qp(qp)
     assert sol.ok
     _kkt(qp, sol.x, sol.y)
+
+
+def test_a_solve_with_non_finite_multipliers_is_retried_cold_then_failed_not_raised(monkeypatch):
+    """DAQP has returned a finite x with NaN multipliers (G1, heel-off, a hot start): the adapter retries from
+    the equalities alone and, still non-finite, reports a failed solve instead of raising in the map back."""
+    qp = _random_qp(11)
+    solver = make_solver("daqp")
+    good = solver.solve_qp(qp)
+    real, calls = solver.lib.solve, []
+
+    def nan_multipliers(*args, **kwargs):
+        x, fval, flag, info = real(*args, **kwargs)
+        calls.append(args[5].copy())
+        return x, fval, flag, dict(info, lam=np.full_like(info["lam"], np.nan))
+
+    monkeypatch.setattr(solver.lib, "solve", nan_multipliers)
+    sol = solver.solve_qp(qp, good.x, good.y)
+    assert not sol.ok and sol.status == "solved with non-finite values"
+    assert len(calls) == 2 and calls[0].any() and not calls[1].any()  # hot, then cold (no row marked active)
+    assert solver.cold_retries == 1

@@ -57,6 +57,11 @@ class DAQPSettings:
                 raise ConfigError(f"DAQPSettings.{name}: expected True or False, got {getattr(self, name)!r}")
 
 
+def _finite(flag: int, x: np.ndarray, y: np.ndarray) -> bool:
+    """DAQP solved, and its primal and dual answers are finite."""
+    return flag > 0 and bool(np.all(np.isfinite(x)) and np.all(np.isfinite(y)))
+
+
 class DAQPAdapter(QPSolver):
     name, package, Settings = "daqp", "daqp", DAQPSettings
     cold_retries = 0  # cold_retries: hot starts DAQP could not use, solved again cold
@@ -95,7 +100,7 @@ class DAQPAdapter(QPSolver):
             iter_limit=st.iter_limit,
             time_limit=time_limit_s,
         )
-        return np.asarray(x, dtype=float), int(flag), info
+        return np.asarray(x, dtype=float), np.asarray(info["lam"], dtype=float), int(flag), info
 
     def _solve(self, x0, y0) -> QPSolution:
         t0 = time.perf_counter()
@@ -112,18 +117,21 @@ class DAQPAdapter(QPSolver):
         limit = self.time_limit_ms * 1e-3
         if limit:  # what is left of it after the reduction
             limit = max(limit - (time.perf_counter() - t0), 1e-9)
-        x, flag, info = self._run(y0, limit)
-        if y0 is not None and not (flag > 0 and np.all(np.isfinite(x))):
+        x, y, flag, info = self._run(y0, limit)
+        if y0 is not None and not _finite(flag, x, y):
             # a hot-start working set DAQP could not use (G1's heel-off rows: a singular one, "solved" with
             # NaNs on 23 of 300 recorded long-step QPs): solved again from the equalities alone
             self.cold_retries += 1
-            x, flag, info = self._run(None, limit)
-        y = np.asarray(info["lam"], dtype=float)[: (qp if reduced is None else reduced).lo.size]
-        if reduced is not None and np.all(np.isfinite(x)):
-            x = reduced.x(x)
-            y = reduced.y(qp, x, y)
-        if bad := self._unsolved(_STATUS.get(int(flag), f"exitflag {int(flag)}"), x, x0, t0, int(info["iterations"])):
+            x, y, flag, info = self._run(None, limit)
+        status = _STATUS.get(flag, f"exitflag {flag}")
+        if flag > 0 and not _finite(flag, x, y):  # "solved" with NaN in x or the multipliers
+            status = "solved with non-finite values"
+        if bad := self._unsolved(status, x, x0, t0, int(info["iterations"])):
             return bad
+        if reduced is not None:
+            x = reduced.x(x)
+            y = reduced.y(qp, x, y[: reduced.lo.size])
+        y = y[: qp.A.shape[0]]
         prim, dual = residuals(qp, x, y)
         return QPSolution(
             x=x,
