@@ -268,7 +268,7 @@ def test_diagnose_names_the_conflict_of_a_saved_qp(tmp_path):
 
 @pytest.mark.slow  # a walk of more than 20 s
 def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
-    """G1's long-step from the CLI: the robot's GaitTuning (heel-off, varying-height rows, the CoM 5 cm low);
+    """G1's long-step from the CLI: the robot's GaitTuning (the CoM 5 cm low, the cubic swing, the 0.05 s grid);
     an explicit flag wins over it; --no-gait-tuning walks the preset as jismpc.plan.footstep_plan has it. Zero steps: the
     initial and final double supports only (2 s)."""
     import json
@@ -308,12 +308,13 @@ def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
 
     nominal = Robot("g1").com_height
     tuned = summary()
-    assert tuned["heel_off"]["theta"] == 0.5 and tuned["zmp_height"] == "varying"
+    assert tuned["gait_tuning"]["mpc"] == {"delta": 0.05, "C": 20, "H": 40}
     assert tuned["qp_solver"] == MPCParams().qp_solver  # no gait chooses its solver
     assert abs(tuned["gait"]["com_height"] - (nominal - 0.05)) < 1e-9
     assert tuned["gait_tuning"]["gait"]["com_height_offset"] == -0.05 and "qp_solver" not in tuned["gait_tuning"]["mpc"]
-    flagged = summary("--zmp-height", "constant", "--qp-solver", "proxqp")
-    assert flagged["zmp_height"] == "constant" and flagged["qp_solver"] == "proxqp" and flagged["heel_off"]
+    flagged = summary("--com-height", "0.6", "--zmp-height", "varying", "--qp-solver", "proxqp")
+    assert flagged["zmp_height"] == "varying" and flagged["qp_solver"] == "proxqp"
+    assert abs(flagged["gait"]["com_height"] - 0.6) < 1e-9  # the flag, not the tuning's 5 cm lower
     paper = summary("--no-gait-tuning")
     assert (
         paper["heel_off"] is None and paper["zmp_height"] == "constant" and paper["qp_solver"] == MPCParams().qp_solver

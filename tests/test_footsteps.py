@@ -400,7 +400,7 @@ def test_a_walk_checks_its_footsteps_against_the_robot(tmp_path, g1):
             r"push time_s: expected a start in \[0, 3.7\) s",
         ),
         (
-            dict(footsteps=(0.1, 0.0, 0.05), gait="long-step", gait_overrides={"steps": 3}),
+            dict(footsteps=(0.1, 0.0, 0.05), mpc_overrides={"heel_off": {"theta": 0.5}}, gait_overrides={"steps": 3}),
             "heel_off .* needs every footprint at yaw 0",
         ),
     ):

@@ -359,11 +359,13 @@ def test_gait_tuning_sits_between_the_presets_and_explicit_overrides():
     robot = Robot("g1")
     plan = make_plan(robot, GAITS["long-step"].replace(steps=2))
     params = make_controller(tuned, robot, plan).params
-    assert params.heel_off is not None and params.zmp_height == "varying" and params.qp_solver == "daqp"  # the default
-    assert params.delta == tuning.mpc["delta"] == 0.05 and params.w_feet == ROBOTS["g1"].mpc["w_feet"]
-    mine = dataclasses.replace(tuned, mpc_overrides={"zmp_height": "constant", "heel_off": None, "qp_solver": "osqp"})
+    assert params.qp_solver == "daqp"  # the default
+    assert (
+        params.delta == tuning.mpc["delta"] == 0.05 and params.C == 20 and params.w_feet == ROBOTS["g1"].mpc["w_feet"]
+    )
+    mine = dataclasses.replace(tuned, mpc_overrides={"delta": 0.1, "C": 10, "H": 20, "qp_solver": "osqp"})
     params = make_controller(mine, robot, plan).params
-    assert params.heel_off is None and params.zmp_height == "constant" and params.qp_solver == "osqp"
+    assert params.delta == 0.1 and params.C == 10 and params.qp_solver == "osqp"
     baseline = make_controller(dataclasses.replace(tuned, controller="is"), robot, plan).params
     assert not hasattr(baseline, "heel_off")
 

@@ -12,7 +12,7 @@ from jismpc.app.plots import write_walk_plots
 from jismpc.app.run import WalkConfig, make_controller, walk
 from jismpc.app.walk_plan import make_plan
 from jismpc.control.mpc import MPCParams
-from jismpc.model.robot import Robot
+from jismpc.model.robot import ROBOTS, Robot
 
 
 @pytest.mark.parametrize("robot", ["talos", "g1"])
@@ -190,18 +190,17 @@ def test_g1_keeps_its_heading_through_a_long_short_step_walk():
 
 @pytest.mark.slow  # a walk of more than 20 s
 def test_g1_walks_the_long_step_gait_at_its_tuning():
-    """Issue #5's long-step on G1 in DART, 8 steps of 0.5 m: with the robot's GaitTuning (the CoM 5 cm low,
-    heel-off, the varying-height ZMP rows, DAQP) it walks the plan with no QP failure and the measured ZMP in
-    the soles, the rear sole rising on its toe (pivot rows used). Measured around it: plans of 8-20 steps,
-    the CoM +-4 mm, pushes of 10-20 N walk too (docs/investigations.md)."""
+    """Issue #5's long-step on G1 in DART, 8 steps of 0.5 m: with the robot's GaitTuning (the CoM 5 cm low, the
+    cubic swing, the 0.05 s grid; flat soles, the paper's ZMP rows) it walks the plan with no QP failure and the
+    measured ZMP in the soles (docs/walking-region.md, section 16: 10 and 20 steps walk too)."""
     result = walk(WalkConfig(robot="g1", gait="long-step", gait_overrides={"steps": 8}))
     s, log = result.summary, result.log
-    assert s["heel_off"]["theta"] == 0.5 and s["zmp_height"] == "varying" and s["qp_solver"] == "daqp"
+    assert s["heel_off"] is None and s["zmp_height"] == "constant" and s["qp_solver"] == "daqp"
+    assert s["gait_tuning"] == {"gait": ROBOTS["g1"].gaits["long-step"].gait, "mpc": {"delta": 0.05, "C": 20, "H": 40}}
     assert abs(s["gait"]["com_height"] - (Robot("g1").com_height - 0.05)) < 1e-12
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 8
     assert s["max_zmp_violation_m"] <= 1e-4 and s["joint_limit_violation_rad"] <= 1e-9
-    assert s["pivot_nodes"] > 0
     goal = np.mean([[x, y] for x, y, _, _ in s["footsteps_planned"][-2:]], axis=0)
     assert goal[0] > 2.9  # 0.5 m steps: the first in place, the closing pair 3 m ahead
     assert np.linalg.norm(np.array([log["com_x"][-1], log["com_y"][-1]]) - goal) < 0.05

@@ -122,21 +122,13 @@ ROBOTS: dict[str, RobotPreset] = {
         },
         gaits={
             "long-step": GaitTuning(
-                gait={"com_height_offset": -0.05, "swing_height": 0.04, "swing_time_law": "cubic"},
-                mpc={
-                    "heel_off": {"theta": 0.5, "pivot_tolerance": 0.005},
-                    "zmp_height": "varying",
-                    "delta": 0.05,
-                    "C": 20,
-                    "H": 40,
-                    "landing_speed": 0.05,
-                },
+                gait={"com_height_offset": -0.05, "swing_time_law": "cubic"},
+                mpc={"delta": 0.05, "C": 20, "H": 40},
                 why="G1's flat soles barely span a 0.5 m stride, and only with the CoM 4-6 cm low (jismpc reach): "
-                "the CoM 5 cm low (0.607 m) and the rear sole rising on its toe once the ZMP box is on its "
-                "toe strip (heel_off) with the ZMP rows knowing the CoM's vertical motion (zmp_height) walk it "
-                "in DART, with the horizon sampled every 0.05 s (docs/walking-region.md, section 9: without "
-                "the swing's lower cubic apex, the varying height or these heel-off settings it falls; G1's own "
-                "weights do as well as the 3e4 feet and W_l 1e-2 this tuning had)",
+                "the CoM 5 cm low (0.607 m); the swing on the cubic time law, and the horizon sampled every 0.05 s "
+                "(docs/walking-region.md, section 16: with the quintic law it falls after 2 steps, at the 0.1 s "
+                "sampling after 2; the heel-off, the varying ZMP height, the 4 cm apex and the landing speed "
+                "this tuning had are no longer needed)",
             )
         },
     ),

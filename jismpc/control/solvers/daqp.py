@@ -64,7 +64,7 @@ def _finite(flag: int, x: np.ndarray, y: np.ndarray) -> bool:
 
 class DAQPAdapter(QPSolver):
     name, package, Settings = "daqp", "daqp", DAQPSettings
-    cold_retries = 0  # cold_retries: hot starts DAQP could not use, solved again cold
+    cold_retries = 0  # hot starts DAQP could not use, solved again cold
 
     def _setup(self, qp: DenseQP) -> None:
         self._update(qp)
