@@ -19,8 +19,8 @@ Then it walks the standard, short-step and long-step gaits of both robots and a 
 ``jismpc walk`` runs them (``bench/gait_walks.py``: ~10 min; ``--walks none`` skips them), and prints per walk
 the step time (median / p95 / max), its parts, deadline misses and the real-time factor.
 
-``--baseline KEY=VALUE`` (repeatable; MPCParams fields, e.g. ``qp_solver=daqp`` or
-``zmp_height=varying``) steps a second controller with those settings on the very same states,
+``--baseline KEY=VALUE`` (repeatable; MPCParams fields, e.g. ``qp_solver=daqp``, ``zmp_height=varying``
+or ``qp_settings={"eliminate_equalities": false}``) steps a second controller with those settings on the very same states,
 interleaved with the first, and walks it in DART too: a before/after comparison within one run, as ratios that a shared machine's
 load changes hit alike.
 

@@ -264,6 +264,14 @@ def test_baseline_takes_controller_options_too(tmp_path):
 
 def test_bad_baseline_override_is_exit_2(tmp_path):
     # eps_abs: an OSQP setting, not an MPCParams field (the solvers' settings are their adapters')
-    for bad in ("no_such_field=1", "eps_abs=1e-7", "missing-equals", "zmp_height=exact", "qp_solver=cplex"):
+    for bad in (
+        "no_such_field=1",
+        "eps_abs=1e-7",
+        "missing-equals",
+        "zmp_height=exact",
+        "qp_solver=cplex",
+        'qp_settings={"hot_start": tru}',  # not JSON
+        'qp_settings={"eps_abs": 1e-7}',  # not a DAQP setting: the error lists DAQP's
+    ):
         proc = run_bench("--baseline", bad, "--quiet", tmp_path=tmp_path)
         assert proc.returncode == 2 and proc.stderr.startswith("error: --baseline"), (bad, proc.stderr)
