@@ -60,10 +60,12 @@ def make_settings(name: str, fields: dict):
 def make_solver(name: str, settings=None, **options) -> QPSolver:
     """The adapter ``name`` with its settings dataclass ``settings`` (its defaults when None; a dict: those
     fields over the defaults) and adapter ``options`` (e.g. ``A_mask`` for OSQP)."""
-    adapter, package = _adapter(name), SOLVERS[name][2]
-    if isinstance(settings, dict):
-        settings = make_settings(name, settings)
+    check_name(name)
+    package = SOLVERS[name][2]
     try:
+        adapter = _adapter(name)
+        if isinstance(settings, dict):
+            settings = make_settings(name, settings)
         return adapter(**options) if settings is None else adapter(settings, **options)
     except ImportError as exc:
         raise ConfigError(
