@@ -21,7 +21,7 @@ import numpy as np
 from jismpc.errors import ConfigError
 
 from .base import DenseQP, QPSolution, QPSolver, residuals, validate
-from .nullspace import eliminate
+from .nullspace import eliminate, one_blas_thread
 
 _STATUS = {
     1: "solved",
@@ -103,6 +103,10 @@ class DAQPAdapter(QPSolver):
         return np.asarray(x, dtype=float), np.asarray(info["lam"], dtype=float), int(flag), info
 
     def _solve(self, x0, y0) -> QPSolution:
+        with one_blas_thread():
+            return self._solve_here(x0, y0)
+
+    def _solve_here(self, x0, y0) -> QPSolution:
         t0 = time.perf_counter()
         qp, reduced = self._qp, None
         y0 = y0 if self.settings.hot_start else None

@@ -10,17 +10,32 @@ Its multipliers are those of the inequality rows; the equalities' follow from st
 ``E^T y_eq = -(H x + g + A_in^T y_in)``, which the range ``Y R`` of ``E^T`` solves exactly. A dependent
 equality row (a pivot below ``rank_tol`` of the largest) gets multiplier 0, and an inconsistent one makes
 the QP primal infeasible. DAQP spends 4-5 ms on the 98 equality rows of a 260-variable JIS-MPC QP that
-this reduction (0.8 ms of QR and 1 ms of products) removes (docs/solvers.md, "Equalities eliminated").
+this reduction (0.8 ms of QR and 1 ms of products, BLAS on one thread) removes (docs/solvers.md, "Equalities
+eliminated").
 """
 
 from __future__ import annotations
 
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lapack, solve_triangular
+from threadpoolctl import ThreadpoolController
 
 from .base import DenseQP, Rows
+
+_BLAS = None  # threadpoolctl's view of the BLAS libraries loaded (NumPy's and SciPy's OpenBLAS), made on first use
+
+
+def one_blas_thread() -> AbstractContextManager:
+    """BLAS on one thread for the block: these products are too small to share. With OpenBLAS's default of one
+    thread a core, the reduction of a JIS-MPC QP took 8.0 ms (median) and up to 135 ms on this 2-core machine,
+    against 4.2 and 5.6 ms on one thread (docs/solvers.md); entering and leaving costs about 16 us."""
+    global _BLAS
+    if _BLAS is None:
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
 
 
 @dataclass
