@@ -183,10 +183,14 @@ class QPSolver(ABC):
 
 
 def validate(
-    settings, positive: tuple[str, ...] = (), nonnegative: tuple[str, ...] = (), counts: tuple[str, ...] = ()
+    settings,
+    positive: tuple[str, ...] = (),
+    nonnegative: tuple[str, ...] = (),
+    counts: tuple[str, ...] = (),
+    flags: tuple[str, ...] = (),
 ) -> None:
     """A settings dataclass's fields checked: finite and > 0 (``positive``), finite and >= 0 (``nonnegative``),
-    integers >= 1 (``counts``); a ConfigError naming the solver and the field otherwise."""
+    integers >= 1 (``counts``), True or False (``flags``); a ConfigError naming the solver and the field otherwise."""
     who = type(settings).__name__
     for name in positive + nonnegative:
         value = getattr(settings, name)
@@ -197,6 +201,9 @@ def validate(
         value = getattr(settings, name)
         if not (isinstance(value, int) and not isinstance(value, bool) and value >= 1):
             raise ConfigError(f"{who}.{name}: expected an integer >= 1, got {value!r}")
+    for name in flags:
+        if not isinstance(getattr(settings, name), bool):
+            raise ConfigError(f"{who}.{name}: expected True or False, got {getattr(settings, name)!r}")
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from jismpc.errors import ConfigError
-
 from .base import DenseQP, QPSolution, QPSolver, residuals, validate
 from .nullspace import eliminate, one_blas_thread
 
@@ -51,10 +49,13 @@ class DAQPSettings:
     hot_start: bool = True
 
     def __post_init__(self):
-        validate(self, positive=("primal_tol", "dual_tol"), nonnegative=("hot_tol",), counts=("iter_limit",))
-        for name in ("eliminate_equalities", "hot_start"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"DAQPSettings.{name}: expected True or False, got {getattr(self, name)!r}")
+        validate(
+            self,
+            positive=("primal_tol", "dual_tol"),
+            nonnegative=("hot_tol",),
+            counts=("iter_limit",),
+            flags=("eliminate_equalities", "hot_start"),
+        )
 
 
 def _finite(flag: int, x: np.ndarray, y: np.ndarray) -> bool:
