@@ -50,6 +50,7 @@ class ReducedQP:
     rows: Rows
     x_p: np.ndarray
     Z: np.ndarray
+    _A_in: np.ndarray  # the full QP's inequality rows, for the equalities' multipliers
     _qr: np.ndarray  # LAPACK's QR of E^T P: R in the upper triangle, the reflectors below
     _tau: np.ndarray
     _pivots: np.ndarray  # rows of E in the order the QR took them (the first ``rank`` independent)
@@ -62,7 +63,7 @@ class ReducedQP:
     def y(self, qp: DenseQP, x: np.ndarray, y_in: np.ndarray) -> np.ndarray:
         """Multipliers of every row of ``qp`` (OSQP's convention): ``y_in`` on the inequality rows, the
         equality rows' from stationarity, 0 on inactive and dependent rows."""
-        r = qp.H @ x + qp.g + qp.A[self.rows.ineq].T @ y_in
+        r = qp.H @ x + qp.g + self._A_in.T @ y_in
         y_eq = np.zeros(self.rows.eq.size)
         if self.rank:
             Qt_r = _apply_Q(self._qr, self._tau, r[:, None], "T")[: self.rank, 0]
@@ -100,6 +101,7 @@ def eliminate(qp: DenseQP, rank_tol: float = 1e-10, consistency_tol: float = 1e-
             rows,
             np.zeros(n),
             np.eye(n),
+            A_in,
             empty,
             np.zeros(0),
             np.zeros(0, dtype=int),
@@ -127,5 +129,17 @@ def eliminate(qp: DenseQP, rank_tol: float = 1e-10, consistency_tol: float = 1e-
     g_z = Z.T @ (qp.H @ x_p + qp.g)
     offset = A_in @ x_p
     return ReducedQP(
-        H_z, g_z, A_in @ Z, qp.lo[rows.ineq] - offset, qp.hi[rows.ineq] - offset, rows, x_p, Z, qr, tau, pivots, rank
+        H_z,
+        g_z,
+        A_in @ Z,
+        qp.lo[rows.ineq] - offset,
+        qp.hi[rows.ineq] - offset,
+        rows,
+        x_p,
+        Z,
+        A_in,
+        qr,
+        tau,
+        pivots,
+        rank,
     )
