@@ -77,6 +77,7 @@ class DAQPAdapter(QPSolver):
         """The arrays DAQP is called on for ``qp``, whose rows ``eq`` are equalities."""
         H, g, A = (np.ascontiguousarray(x, dtype=float) for x in (qp.H, qp.g, qp.A))
         hi, lo = np.ascontiguousarray(qp.hi, dtype=float), np.ascontiguousarray(qp.lo, dtype=float)
+        self._rows = A.shape[0]  # the multipliers returned: of these rows, not of the padding below
         if not A.shape[0]:  # DAQP needs a row: an inactive one (an equality-only QP reduced to none)
             A, lo, hi, eq = np.zeros((1, A.shape[1])), np.array([-np.inf]), np.array([np.inf]), np.zeros(1, dtype=bool)
         self._data, self._eq, self._active_ok = (H, g, A, hi, lo), eq, np.isfinite(lo) | np.isfinite(hi)
@@ -101,7 +102,7 @@ class DAQPAdapter(QPSolver):
             iter_limit=st.iter_limit,
             time_limit=time_limit_s,
         )
-        return np.asarray(x, dtype=float), np.asarray(info["lam"], dtype=float), int(flag), info
+        return np.asarray(x, dtype=float), np.asarray(info["lam"], dtype=float)[: self._rows], int(flag), info
 
     def _solve(self, x0, y0) -> QPSolution:
         with one_blas_thread():
@@ -135,8 +136,7 @@ class DAQPAdapter(QPSolver):
             return bad
         if reduced is not None:
             x = reduced.x(x)
-            y = reduced.y(qp, x, y[: reduced.lo.size])
-        y = y[: qp.A.shape[0]]
+            y = reduced.y(qp, x, y)
         prim, dual = residuals(qp, x, y)
         return QPSolution(
             x=x,
