@@ -7,6 +7,8 @@ it keeps."""
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 
@@ -14,6 +16,7 @@ from jismpc.app.run import WalkConfig, make_controller, make_plan
 from jismpc.control.mpc import MPCParams
 from jismpc.control.qp import QP
 from jismpc.control.solvers import make_solver
+from jismpc.control.solvers.base import failed
 from jismpc.errors import ConfigError
 from jismpc.model.robot import Robot
 from jismpc.sim.ideal import IdealLoop
@@ -131,3 +134,20 @@ def test_bad_groups_are_rejected_with_the_rule(groups):
 
 def test_blocking_takes_any_sequence_of_group_sizes():
     assert MPCParams(blocking=np.array([5, 5])).blocking == (5, 5)
+
+
+def test_a_failed_blocked_qp_is_kept_as_solved(robot, monkeypatch):
+    """A failed step keeps the QP the solver got, over the groups: the full QP can be feasible where the blocked one
+    is not, so `jismpc diagnose` must judge the blocked one."""
+    ctrl, _ = _walk_to(robot, 0.3, MPC)
+    got = []
+
+    def fail(qp, x0=None, y0=None):
+        got.append(qp)
+        return failed("primal infeasible", qp.n, qp.A.shape[0], x0, time.perf_counter())
+
+    monkeypatch.setattr(ctrl._solver, "solve_qp", fail)
+    q, v = ctrl._last[1], ctrl._last[2]
+    out = ctrl.step(0.31, q, v)
+    assert not out.ok and out.qp is got[0]
+    assert out.qp.n == len(GROUPS) * ctrl.nv < ctrl.condensed_qp().n

@@ -355,17 +355,18 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         self._last = (t, q, v, lin, com_xy, com_vel_xy, tg)
         self._w_shift = w_shift
         self._last_qp, extra = self._assemble(t, q, v, lin, com_xy, com_vel_xy, tg)
+        solved = self._last_qp  # the QP the solver gets: with blocking, the one over the groups
         if self._N is None:
             t2 = time.perf_counter()
 
             def solve():
                 return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
         else:
-            reduced = self._blocked(self._last_qp)
+            solved = self._blocked(self._last_qp)
             t2 = time.perf_counter()
 
             def solve():
-                sol = self._solver.solve_qp(reduced, w_shift[self._first].reshape(-1), self._y)
+                sol = self._solver.solve_qp(solved, w_shift[self._first].reshape(-1), self._y)
                 if sol.ok:  # back to one acceleration per node
                     sol.x = (self._N @ sol.x.reshape(-1, self.nv)).reshape(-1)
                 return sol
@@ -385,7 +386,9 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
         }
         zmp = extra["P_z"][[0, self.params.C]] @ w.reshape(-1) + extra["p_z"][[0, self.params.C]]
         n_act = self._active(self._last_qp.A, self._last_qp.lo, self._last_qp.hi, self._blocks, w.reshape(-1))
-        qp = self._last_qp if (keep_qp or not sol.ok) else None
+        # a failed QP as solved (jismpc diagnose judges the blocked one: blocking can make it infeasible where the
+        # full QP is not); a kept one (keep_qp) as assembled
+        qp = solved if not sol.ok else (self._last_qp if keep_qp else None)
         nu_dot = w[0].copy()
         if p.foot_damping is not None:  # a landed sole on its edge: the ankle turns it back flat
             for tag in ("lf", "rf"):
