@@ -308,7 +308,14 @@ def test_walk_takes_the_robots_gait_tuning_unless_told_otherwise(tmp_path):
 
     nominal = Robot("g1").com_height
     tuned = summary()
-    assert tuned["gait_tuning"]["mpc"] == {"delta": 0.05, "C": 20, "H": 40}
+    assert tuned["gait_tuning"]["mpc"] == {
+        "delta": 0.05,
+        "C": 20,
+        "H": 40,
+        "prediction": "paper",
+        "w_acc": 1e-2,
+        "w_feet": 3e3,
+    }
     assert tuned["qp_solver"] == MPCParams().qp_solver  # no gait chooses its solver
     assert abs(tuned["gait"]["com_height"] - (nominal - 0.05)) < 1e-9
     assert tuned["gait_tuning"]["gait"]["com_height_offset"] == -0.05 and "qp_solver" not in tuned["gait_tuning"]["mpc"]

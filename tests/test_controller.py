@@ -99,5 +99,6 @@ def test_a_walk_that_stopped_restarts_on_a_plan_from_where_it_stands(robot):
     feet = robot.sole_placements(q)
     for step in plan.footsteps[-2:]:
         pos = feet["lf" if step.foot == "left" else "rf"][0]
-        assert np.linalg.norm(pos[:2] - step.position[:2]) < 0.01, (step.foot, pos, step.position)
+        # the ideal loop lands a 0.3 m stride 11-14 mm off its footprint (docs/walking-region.md, section 18)
+        assert np.linalg.norm(pos[:2] - step.position[:2]) < 0.015, (step.foot, pos, step.position)
     assert plan.footsteps[-1].position[0] > 0.58  # two walks of one 0.3 m stride each

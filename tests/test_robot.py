@@ -360,9 +360,8 @@ def test_gait_tuning_sits_between_the_presets_and_explicit_overrides():
     plan = make_plan(robot, GAITS["long-step"].replace(steps=2))
     params = make_controller(tuned, robot, plan).params
     assert params.qp_solver == "daqp"  # the default
-    assert (
-        params.delta == tuning.mpc["delta"] == 0.05 and params.C == 20 and params.w_feet == ROBOTS["g1"].mpc["w_feet"]
-    )
+    assert params.delta == tuning.mpc["delta"] == 0.05 and params.C == 20 and params.w_feet == tuning.mpc["w_feet"]
+    assert params.w_torso == ROBOTS["g1"].mpc["w_torso"]  # what the tuning does not name: the robot's
     mine = dataclasses.replace(tuned, mpc_overrides={"delta": 0.1, "C": 10, "H": 20, "qp_solver": "osqp"})
     params = make_controller(mine, robot, plan).params
     assert params.delta == 0.1 and params.C == 10 and params.qp_solver == "osqp"

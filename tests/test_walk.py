@@ -196,7 +196,9 @@ def test_g1_walks_the_long_step_gait_at_its_tuning():
     result = walk(WalkConfig(robot="g1", gait="long-step", gait_overrides={"steps": 8}))
     s, log = result.summary, result.log
     assert s["heel_off"] is None and s["zmp_height"] == "constant" and s["qp_solver"] == "daqp"
-    assert s["gait_tuning"] == {"gait": ROBOTS["g1"].gaits["long-step"].gait, "mpc": {"delta": 0.05, "C": 20, "H": 40}}
+    tuning = ROBOTS["g1"].gaits["long-step"]
+    assert s["gait_tuning"] == {"gait": tuning.gait, "mpc": tuning.mpc}
+    assert {k: tuning.mpc[k] for k in ("delta", "C", "H")} == {"delta": 0.05, "C": 20, "H": 40}
     assert abs(s["gait"]["com_height"] - (Robot("g1").com_height - 0.05)) < 1e-12
     assert not s["fell"] and s["qp_failures"] == 0
     assert s["steps_completed"] == s["steps_planned"] == 8
@@ -245,14 +247,15 @@ def test_result_files_are_strict_json(tmp_path):
 
 
 @pytest.mark.slow  # two walks of more than 20 s
-def test_foot_damping_walks_g1_at_0_4_m_s():
-    """G1's 0.4 m/s x 0.8 s gait in DART (docs/walking-region.md, section 10): without foot damping the stance sole
-    rocks between its side edges and G1 falls in its second full step; with the ankles turning it flat
-    (MPCParams.foot_damping, on in G1's preset) it walks, upright, to its last footprints."""
+def test_g1_walks_0_4_m_s_with_and_without_foot_damping():
+    """G1's 0.4 m/s x 0.8 s gait in DART walks, upright, to its last footprints. With the weights before session 23
+    (the paper's (8), W_nu_dot 1e-2) only G1's foot damping carried it: without it the stance sole rocked between its
+    side edges and G1 fell in its second full step (docs/walking-region.md, sections 10 and 18). Today's weights walk
+    it either way."""
     gait = dict(speed=0.4, step_duration=0.8, single_support=0.56, steps=5)
     assert MPCParams.for_robot(Robot("g1")).foot_damping == (100.0, 20.0)  # G1's preset
     plain = walk(WalkConfig(gait_overrides=gait, mpc_overrides={"foot_damping": None})).summary
-    assert plain["fell"] and plain["steps_completed"] <= 3
+    assert not plain["fell"] and plain["qp_failures"] == 0 and plain["steps_completed"] == 5
     result = walk(WalkConfig(gait_overrides=gait))
     s, log = result.summary, result.log
     assert not s["fell"] and s["qp_failures"] == 0 and s["steps_completed"] == s["steps_planned"] == 5

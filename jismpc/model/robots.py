@@ -41,15 +41,17 @@ _ROMEO_LEGS = _sides(("HipYaw", "HipRoll", "HipPitch", "KneePitch", "AnklePitch"
 # ElbowYaw bends the elbow (ElbowRoll turns the forearm about the upper arm: locked)
 _ROMEO_ARMS = _sides(("ShoulderPitch", "ShoulderYaw", "ElbowYaw"))
 
-# MPCParams overrides both presets share (measured in DART, docs/limitations.md). On G1, standard
-# gait: with the paper's weights the QP sequence diverges at the first full stride even in a kinematic
-# rollout; the acceleration weight (1e-2) keeps it bounded, the CoM-height weight (100) keeps the height
-# within 1-2 cm (the ZMP row assumes it constant), the angular-momentum weights (3e-3) stop the whole body
-# pitching forward in the final double support, the torso weight (3) and the swing-velocity term keep the
-# posture.
+# MPCParams overrides the presets share (measured in DART: docs/walking-region.md, section 18): the anchored
+# prediction (8), with which the paper's W_nu_dot no longer diverges on G1 (section 1), W_nu_dot 1e-3 with the feet
+# at 5e3 (W_nu_dot 1e-2 with 3e3 left the swing 4-5 cm low and 0.2 s late; G1 walks 54 of its 75 grid gaits and
+# Talos 65 of 81 with these, supersets of the 44 and 58 with those), the CoM-height weight (100) keeping the height
+# within 1-2 cm (the ZMP row assumes it constant), the angular-momentum weights (3e-3) that stop the whole body
+# pitching forward in the final double support, the torso weight (3) and the swing-velocity term that keep the
+# posture (with the paper's 1e-2 the torso turns 0.6-0.7 rad from its reference in the ideal loop).
 _WALK_WEIGHTS = {
-    "w_acc": 1e-2,
-    "w_feet": 3e3,
+    "prediction": "anchored",
+    "w_acc": 1e-3,
+    "w_feet": 5e3,
     "w_feet_vel": 50.0,
     "w_torso": 3.0,
     "w_com_height": 100.0,
@@ -123,12 +125,14 @@ ROBOTS: dict[str, RobotPreset] = {
         gaits={
             "long-step": GaitTuning(
                 gait={"com_height_offset": -0.05, "swing_time_law": "cubic"},
-                mpc={"delta": 0.05, "C": 20, "H": 40},
+                mpc={"delta": 0.05, "C": 20, "H": 40, "prediction": "paper", "w_acc": 1e-2, "w_feet": 3e3},
                 why="G1's flat soles barely span a 0.5 m stride, and only with the CoM 4-6 cm low (jismpc reach): "
                 "the CoM 5 cm low (0.607 m); the swing on the cubic time law, and the horizon sampled every 0.05 s "
                 "(docs/walking-region.md, section 16: with the quintic law it falls after 2 steps, at the 0.1 s "
                 "sampling after 2; the heel-off, the varying ZMP height, the 4 cm apex and the landing speed "
-                "this tuning had are no longer needed)",
+                "this tuning had are no longer needed); and G1's earlier weights (the paper's (8), W_nu_dot 1e-2, "
+                "the feet at 3e3): with the robot's own the pelvis's yaw swings +-0.5 rad and G1 falls within two "
+                "steps (section 18)",
             )
         },
     ),
@@ -181,7 +185,6 @@ ROBOTS: dict[str, RobotPreset] = {
         # the footstep issue")
         mpc={
             **_WALK_WEIGHTS,
-            "prediction": "anchored",
             "landing_speed": 0.05,
             "joint_weights": {"leg_left_1_joint": 0.15, "leg_right_1_joint": 0.15},
         },
