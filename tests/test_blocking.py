@@ -22,7 +22,7 @@ from jismpc.model.robot import Robot
 from jismpc.sim.ideal import IdealLoop
 
 GROUPS = (1, 1, 1, 1, 2, 2, 2)  # C = 10
-# G1's weights of before session 23 (W_nu_dot 1e-2, feet 3e3): with the preset's (1e-4, 5e3) the blocked QP is infeasible
+# G1's weights of before session 23 (W_nu_dot 1e-2, feet 3e3): with W_nu_dot 1e-4 and the feet at 5e3 the blocked QP was infeasible
 # at 1.2 s, where the full one is not (docs/walking-region.md, section 18); these tests need a feasible mid-swing state
 MPC = {"qp_solver": "daqp", "prediction": "anchored", "w_acc": 1e-2, "w_feet": 3e3, "blocking": GROUPS}
 
