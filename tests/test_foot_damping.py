@@ -69,7 +69,7 @@ def test_the_ankles_give_the_sole_the_damping_acceleration(g1):
 
 def test_flat_soles_get_nothing_in_the_ideal_loop(g1):
     """The ideal loop keeps the landed soles nearly flat, so damping changes the commands by less than 0.1 (the
-    largest change measured: 0.08 rad/s^2 at 1.77 s, of accelerations up to 10; 0.0002 in the first 0.25 s) and the
+    largest change measured: 0.04 rad/s^2 at 1.78 s, of accelerations up to 7; 0.0003 in the first 0.25 s) and the
     walk ends where it did, to 0.1 mm."""
     plan = make_plan(g1, GAITS["standard"].replace(steps=2))
     runs, ends = [], []
