@@ -232,8 +232,7 @@ def test_baseline_steps_an_ab_controller_on_the_same_states(tmp_path):
     assert "condensed QP solved by daqp" in proc.stdout
     assert _positive(b["iter_ms"]["median"]) and _positive(b["real_time_factor"])
     assert b["qp_failures"] == doc["qp_failures"] == 0
-    # the same optimum either way, to ProxQP's accuracy on a Hessian of condition ~3e7 (G1's preset: 3e-6 measured)
-    assert b["nu_dot_max_diff"] < 1e-5
+    assert b["nu_dot_max_diff"] < 1e-6  # the same exact optimum either way
 
 
 def test_baseline_takes_controller_options_too(tmp_path):

@@ -101,8 +101,7 @@ def test_the_plan_file_keeps_each_steps_timing(tmp_path):
 
 def test_a_walk_lands_each_step_on_its_own_time(tmp_path):
     """G1, ideal loop: a plan file with a slow and a quick step walks; summary.json's footstep_times are the
-    file's; each swing touches down from 0.02 s before to 0.15 s after its own planned touchdown, nearer it than the
-    gait's."""
+    file's; each swing touches down within 0.15 s after its own planned touchdown, nearer it than the gait's."""
     from jismpc.app.run import WalkConfig, walk
     from jismpc.app.walk_plan import make_plan
     from jismpc.model.robot import Robot
@@ -124,5 +123,5 @@ def test_a_walk_lands_each_step_on_its_own_time(tmp_path):
     uniform = [1.7, 2.7, 3.7, 4.7]  # the touchdowns the gait's own timing would have planned
     for r, other in zip(s["swings"], uniform):
         # G1's swings land late in the ideal loop (0.06-0.13 s here, issue 25), but on their own plan's times
-        assert r["touchdown_s"] is not None and -0.02 <= r["touchdown_delay_s"] <= 0.15, r
+        assert r["touchdown_s"] is not None and 0.0 <= r["touchdown_delay_s"] <= 0.15, r
         assert abs(r["touchdown_s"] - r["t_land"]) <= abs(r["touchdown_s"] - other), r
