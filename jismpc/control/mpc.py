@@ -360,7 +360,7 @@ class JISMPC(Restart, VelocityControl, PlanTargets, QPLayout, ContactRows, ZMPRo
             t2 = time.perf_counter()
 
             def solve():
-                return self._solver.solve_qp(self._last_qp, w_shift.reshape(-1), self._y)
+                return self._solver.solve_qp(solved, w_shift.reshape(-1), self._y)
         else:
             solved = self._blocked(self._last_qp)
             t2 = time.perf_counter()
